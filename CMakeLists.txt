@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.22)
+project(pickpose VERSION 0.1.0 LANGUAGES CXX C)
+
+# A default build type only when the user gave none (never override the user's choice).
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+option(PICKPOSE_BUILD_TESTS "Build unit and end-to-end tests" ON)
+option(PICKPOSE_BUILD_BENCHMARKS "Build benchmark executables" ON)
+option(PICKPOSE_BUILD_PEER_BENCHMARKS "Build benchmarks against Open3D / OpenCV (heavy)" OFF)
+option(PICKPOSE_BUILD_SIM "Build the simulator (Bullet, KDL, EGL)" ON)
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(PickposeHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+
+# Shared data (real captures) lives beside the repository: ../shared/data
+get_filename_component(PICKPOSE_SHARED_DATA "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(PICKPOSE_SHARED_DATA "${PICKPOSE_SHARED_DATA}" CACHE PATH "Folder with the shared real data")
+
+if(PICKPOSE_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+
+# Layers, lowest first; each folder is one library target pickpose::<module>.
+add_subdirectory(src/pickpose/core)
+foreach(module io geometry eval ppf sim learn keypoints grasp)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/pickpose/${module}/CMakeLists.txt)
+    add_subdirectory(src/pickpose/${module})
+  endif()
+endforeach()
+add_subdirectory(apps/pickpose)
+if(PICKPOSE_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

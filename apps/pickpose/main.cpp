@@ -1,0 +1,46 @@
+// pickpose: the command-line tool. See `pickpose --help`.
+#include <algorithm>
+#include <iostream>
+
+#include "command.h"
+#include "pickpose/core/error.h"
+
+namespace pickpose::app {
+
+std::vector<CommandSpec>& CommandRegistry() {
+  static std::vector<CommandSpec> registry;
+  return registry;
+}
+
+namespace {
+int g_threads = 0;
+}
+int RequestedThreads() { return g_threads; }
+
+}  // namespace pickpose::app
+
+int main(int argc, char** argv) {
+  using namespace pickpose::app;
+  CLI::App app{"pickpose: 6D pose estimation and grasping for bin picking (PPF, LPPPF, PVNet-style)"};
+  app.require_subcommand(1);
+  app.add_option("--threads", g_threads, "worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  auto& registry = CommandRegistry();
+  std::stable_sort(registry.begin(), registry.end(),
+                   [](const CommandSpec& a, const CommandSpec& b) { return a.order < b.order; });
+  for (auto& spec : registry) {
+    CLI::App* sub = app.add_subcommand(spec.name, spec.description);
+    spec.setup(*sub);
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const pickpose::Error& e) {
+    std::cerr << "pickpose: error: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "pickpose: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,57 @@
+// pickpose/eval/evaluate.h: scores a BOP result file against a dataset's ground truth.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "pickpose/io/bop.h"
+
+namespace pickpose {
+
+struct EvalOptions {
+  double add_threshold = 0.1;         // fraction of the diameter (ADD(-S) < 0.1 d)
+  double pick_translation = 0.003;    // metres (plank paper: 3 mm)
+  double pick_rotation_deg = 2.0;     // degrees (plank paper: 2 degrees)
+  // ADD-S for these objects (PVNet's convention for LM-O: eggbox 10, glue 11); when empty, ADD-S
+  // is used for objects with symmetries in models_info.json.
+  std::vector<double> adds_obj_ids = {};
+  template <class V> void Visit(V& v) {
+    v("add_threshold", add_threshold, "diameter", "ADD(-S) threshold as a fraction of the diameter");
+    v("pick_translation", pick_translation, "m", "picking criterion translation error");
+    v("pick_rotation_deg", pick_rotation_deg, "deg", "picking criterion rotation error");
+    v("adds_obj_ids", adds_obj_ids, "-", "objects scored with ADD-S (default: those with symmetries)");
+  }
+  std::string Check() const;
+};
+
+// Errors of one estimate against the ground-truth instance it was matched to.
+struct InstanceErrors {
+  int scene_id = 0, im_id = 0, obj_id = 0, gt_index = -1;
+  double score = 0;
+  double add = -1, adds = -1, mssd = -1, mspd = -1;  // metres, metres, metres, pixels
+  PoseError picking;                                  // minimised over symmetries
+};
+
+struct ObjectScores {
+  int instances = 0;            // ground-truth instances
+  int images = 0;               // images that contain the object
+  double add_recall = 0;        // ADD(-S) < threshold, per instance
+  double pick_rate = 0;         // per image: best-scoring estimate correct for any instance
+  double mssd_recall = 0;       // BOP: mean over thresholds 0.05..0.5 d
+  double mspd_recall = 0;       // BOP: mean over thresholds 5..50 px (x image width / 640)
+  double mean_time = -1;        // seconds per image (-1 when unknown)
+};
+
+struct EvalReport {
+  std::map<int, ObjectScores> per_object;
+  ObjectScores overall;  // instance-weighted means
+  std::vector<InstanceErrors> instances;
+};
+
+// For each image and object, estimates are matched greedily to ground-truth instances in order
+// of decreasing score (BOP protocol: each instance matched at most once, by the smallest error).
+EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& estimates,
+                    const std::vector<int>& obj_ids, const EvalOptions& options = {});
+
+}  // namespace pickpose

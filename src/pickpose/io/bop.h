@@ -1,0 +1,110 @@
+// pickpose/io/bop.h: BOP datasets (bop_toolkit docs/bop_datasets_format.md) and result CSVs.
+//
+// Layout (CONVENTIONS.md): DIR/models/ (obj_%06d.ply, models_info.json), optional
+// DIR/models_eval/, DIR/camera.json, DIR/<split>/<scene:%06d>/ with scene_camera.json,
+// scene_gt.json, optional scene_gt_info.json, scene_photos.json, and optional folders rgb/,
+// depth/, mask/, mask_visib/. Everything here is in metres: millimetres are converted on read
+// and write (camera_from_object = [cam_R_m2c | cam_t_m2c / 1000]).
+#pragma once
+
+#include <array>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pickpose/core/types.h"
+
+namespace pickpose {
+
+struct BopObjectInfo {
+  int obj_id = 0;
+  double diameter = 0;          // metres
+  Bounds bounds;                // metres, model frame
+  // object_from_object transforms S with P and P * S the same physical pose (metres).
+  std::vector<Pose> symmetries_discrete;
+  // Continuous symmetries (axis, offset in metres), as in models_info.json.
+  struct ContinuousSymmetry { Vec3d axis; Vec3d offset; };
+  std::vector<ContinuousSymmetry> symmetries_continuous;
+  bool Symmetric() const { return !symmetries_discrete.empty() || !symmetries_continuous.empty(); }
+};
+
+// One object instance (ground truth, or a printed photo of the object in scene_photos.json).
+struct BopInstance {
+  int obj_id = 0;
+  Pose camera_from_object = Pose::Identity();
+};
+
+// scene_gt_info.json entry (pixels; bbox as x, y, width, height; -1 when absent).
+struct BopInstanceInfo {
+  std::array<int, 4> bbox_obj{{-1, -1, -1, -1}};
+  std::array<int, 4> bbox_visib{{-1, -1, -1, -1}};
+  int px_count_all = 0, px_count_valid = 0, px_count_visib = 0;
+  double visib_fract = 0;
+};
+
+struct BopImage {
+  int scene_id = 0;
+  int im_id = 0;
+  Intrinsics intrinsics;
+  double depth_scale = 1.0;  // raw value * depth_scale = mm
+  std::optional<Pose> camera_from_world;  // cam_R_w2c / cam_t_w2c when present
+  std::vector<BopInstance> gt;
+  std::vector<BopInstanceInfo> gt_info;   // empty or one per gt
+  std::vector<BopInstance> photos;        // printed photos (distractors), never objects
+  // Paths; empty when the file does not exist (optional folders).
+  std::string rgb_path, depth_path;
+  std::string MaskPath(int gt_index, bool visible) const;  // "" when absent
+  std::string scene_dir;
+};
+
+class BopDataset {
+ public:
+  // Reads the index (models_info.json, camera.json, every scene's JSON files). Images are read
+  // lazily. Throws Error naming the file for missing required files or malformed JSON.
+  static BopDataset Open(const std::string& dir, const std::string& split = "test");
+
+  const std::string& dir() const { return dir_; }
+  const std::string& split() const { return split_; }
+  const std::map<int, BopObjectInfo>& objects() const { return objects_; }
+  const BopObjectInfo& object(int obj_id) const;  // throws for unknown ids
+  const std::vector<BopImage>& images() const { return images_; }
+  const BopImage* FindImage(int scene_id, int im_id) const;
+  std::optional<Intrinsics> camera() const { return camera_; }  // camera.json
+
+  // Path of the model mesh; eval = true prefers models_eval/.
+  std::string ModelPath(int obj_id, bool eval = false) const;
+  Mesh LoadModel(int obj_id, bool eval = false) const;  // metres
+  RgbdFrame LoadFrame(const BopImage& image) const;      // colour and/or depth as available
+  ImageU8 LoadMask(const BopImage& image, int gt_index, bool visible) const;
+
+ private:
+  std::string dir_, split_;
+  std::map<int, BopObjectInfo> objects_;
+  std::vector<BopImage> images_;
+  std::optional<Intrinsics> camera_;
+};
+
+// Writes BOP files (used by the simulator). All inputs in metres.
+void WriteModelsInfo(const std::string& path, const std::vector<BopObjectInfo>& objects);
+void WriteCameraJson(const std::string& path, const Intrinsics& intrinsics, double depth_scale);
+// Writes scene_gt.json, scene_camera.json, scene_gt_info.json (when gt_info given) and
+// scene_photos.json (when any image has photos) for one scene folder.
+void WriteSceneJson(const std::string& scene_dir, const std::vector<BopImage>& images);
+
+// One row of a BOP result CSV: scene_id,im_id,obj_id,score,R,t,time.
+struct PoseEstimate {
+  int scene_id = 0;
+  int im_id = 0;
+  int obj_id = 0;
+  double score = 0;
+  Pose camera_from_object = Pose::Identity();  // metres
+  double time = -1;  // seconds for the whole image, -1 if unknown
+};
+
+// Reads a result CSV; throws Error naming the file, line and problem (missing columns, bad
+// numbers, a rotation that is not a rotation).
+std::vector<PoseEstimate> ReadResultsCsv(const std::string& path);
+void WriteResultsCsv(const std::string& path, const std::vector<PoseEstimate>& estimates);
+
+}  // namespace pickpose

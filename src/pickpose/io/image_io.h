@@ -1,0 +1,32 @@
+// pickpose/io/image_io.h: PNG (8/16-bit, grey/RGB/RGBA) and JPEG images, and depth conversion.
+//
+// BOP depth PNGs store z along the optical axis in units of depth_scale millimetres
+// (value * depth_scale = mm); 0 = no measurement.
+#pragma once
+
+#include <string>
+
+#include "pickpose/core/types.h"
+
+namespace pickpose {
+
+// 8-bit image: colour files come back as 3-channel RGB (alpha dropped, grey expanded) unless
+// keep_channels is true; masks are read with keep_channels = true (1 channel).
+ImageU8 ReadImageU8(const std::string& path, bool keep_channels = false);
+// 16-bit single-channel PNG (8-bit files are widened). Throws for multi-channel files.
+ImageU16 ReadImageU16(const std::string& path);
+void WritePng(const std::string& path, const ImageU8& image);   // 1, 3 or 4 channels
+void WritePng(const std::string& path, const ImageU16& image);  // 1 channel
+
+// Metric depth (metres) from a raw 16-bit depth image: z = value * depth_scale / 1000.
+ImageF DepthFromRaw(const ImageU16& raw, double depth_scale = 1.0);
+// Raw 16-bit depth from metres: value = round(z * 1000 / depth_scale); 0 for z <= 0 or
+// non-finite; throws Error when a depth does not fit 16 bits.
+ImageU16 DepthToRaw(const ImageF& depth, double depth_scale = 1.0);
+
+// Reads colour (may be empty path), depth and checks sizes against the intrinsics; the result
+// passes RgbdFrame::Check() or an Error names the problem and the files.
+RgbdFrame ReadRgbdFrame(const std::string& color_path, const std::string& depth_path,
+                        const Intrinsics& intrinsics, double depth_scale = 1.0);
+
+}  // namespace pickpose
