@@ -1,0 +1,70 @@
+// pickpose/render/sensor.h: RGB-D sensor models applied to ideal renders.
+#pragma once
+
+#include <string>
+
+#include "pickpose/core/random.h"
+#include "pickpose/core/types.h"
+
+namespace pickpose {
+
+// Structured-light / stereo depth noise (Khoshelham & Elberink 2012 for the Kinect v1 /
+// PrimeSense; Nguyen et al. 2012 for lateral and axial noise growing with distance and angle).
+struct DepthNoiseOptions {
+  double quantization_coeff = 2.85e-3;   // 1/m: depth step = coeff * z^2 (PrimeSense disparity quantisation)
+  double axial_sigma_coeff = 1.4e-3;     // 1/m: sigma_z = coeff * z^2 (before quantisation)
+  double lateral_sigma_px = 0.5;         // pixels: jitter of the sampled position
+  double grazing_dropout_deg = 78.0;     // degrees: surfaces steeper than this give no depth
+  double edge_dropout = 0.5;             // probability of losing a pixel at a depth discontinuity
+  double flying_pixel_prob = 0.3;        // probability that an edge pixel takes an interpolated depth
+  double hole_fraction = 0.002;          // fraction of pixels seeding small random holes
+  double min_range = 0.4, max_range = 4.0;  // metres: outside, no depth
+  template <class V> void Visit(V& v) {
+    v("quantization_coeff", quantization_coeff, "1/m", "depth step = coeff * z^2");
+    v("axial_sigma_coeff", axial_sigma_coeff, "1/m", "axial noise sigma = coeff * z^2");
+    v("lateral_sigma_px", lateral_sigma_px, "px", "lateral jitter");
+    v("grazing_dropout_deg", grazing_dropout_deg, "deg", "no depth on surfaces steeper than this");
+    v("edge_dropout", edge_dropout, "1", "probability of dropping an edge pixel");
+    v("flying_pixel_prob", flying_pixel_prob, "1", "probability of a flying pixel at an edge");
+    v("hole_fraction", hole_fraction, "1", "fraction of pixels seeding holes");
+    v("min_range", min_range, "m", "closer gives no depth");
+    v("max_range", max_range, "m", "farther gives no depth");
+  }
+  std::string Check() const;
+};
+
+struct ColorNoiseOptions {
+  double gaussian_sigma = 3.0;   // 8-bit levels
+  double blur_sigma_px = 0.6;    // pixels (Gaussian blur, 0 = none)
+  double gain_jitter = 0.08;     // relative exposure variation per frame
+  template <class V> void Visit(V& v) {
+    v("gaussian_sigma", gaussian_sigma, "levels", "per-pixel Gaussian noise");
+    v("blur_sigma_px", blur_sigma_px, "px", "optical blur");
+    v("gain_jitter", gain_jitter, "1", "per-frame exposure variation");
+  }
+  std::string Check() const;
+};
+
+// A camera preset: colour intrinsics, optional separate depth sensor (depth is then rendered at
+// the depth sensor and registered into the colour camera, since BOP has one K per image).
+struct CameraModel {
+  std::string name;
+  Intrinsics color;
+  bool separate_depth = false;
+  Intrinsics depth;                          // when separate_depth
+  Pose color_from_depth = Pose::Identity();  // extrinsics of the depth sensor
+  DepthNoiseOptions depth_noise;
+  ColorNoiseOptions color_noise;
+};
+// "xtion" (Asus Xtion Pro Live, PrimeSense like the Kinect v1) or "kg3" (Kinova Gen3 vision
+// module: OV5640 640x480 colour + RealSense D410 480x270 depth). Throws Error for unknown names.
+CameraModel CameraPreset(const std::string& name);
+
+// Applies the depth model to an ideal depth image (metres) in place; `normals_hint` may be empty.
+void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoiseOptions& options, Rng& rng);
+void ApplyColorNoise(ImageU8& color, const ColorNoiseOptions& options, Rng& rng);
+// Re-projects a depth image of the depth sensor into the colour camera (z-buffered splat).
+ImageF RegisterDepth(const ImageF& depth, const Intrinsics& depth_intrinsics, const Intrinsics& color_intrinsics,
+                     const Pose& color_from_depth);
+
+}  // namespace pickpose
