@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "pickpose/eval/pose_error.h"
 #include "pickpose/io/bop.h"
 
 namespace pickpose {
@@ -45,12 +46,27 @@ struct ObjectScores {
 
 struct EvalReport {
   std::map<int, ObjectScores> per_object;
-  ObjectScores overall;  // instance-weighted means
+  // Recalls: instance-weighted means; pick_rate: over (image, object) pairs; images and
+  // mean_time: over distinct images that contain a selected object.
+  ObjectScores overall;
+  // One per estimate matched to a ground-truth instance (greedy by ADD(-S), no threshold).
   std::vector<InstanceErrors> instances;
+  // Rows whose image is not in the dataset or whose object is not selected (not scored).
+  int ignored_estimates = 0;
 };
+
+// {I}, the discrete symmetries, and the continuous ones discretised in steps of at most
+// `max_step` radians (combined with the discrete ones), as bop_toolkit's
+// get_symmetry_transformations (BOP: max_sym_disc_step 0.01 -> 315 steps). Metres.
+std::vector<Pose> SymmetryTransforms(const BopObjectInfo& info, double max_step = 0.01);
 
 // For each image and object, estimates are matched greedily to ground-truth instances in order
 // of decreasing score (BOP protocol: each instance matched at most once, by the smallest error).
+// As in BOP, only the n highest-scoring estimates count for an image with n instances of the
+// object (recall metrics; the picking rate uses the highest-scoring one). Metric points are
+// the vertices of models_eval/ when present. `obj_ids` empty = every object in
+// models_info.json. Throws Error for unknown object ids, non-finite estimates or invalid
+// options.
 EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& estimates,
                     const std::vector<int>& obj_ids, const EvalOptions& options = {});
 
