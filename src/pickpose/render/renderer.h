@@ -27,7 +27,8 @@ struct Light {
 struct RenderInstance {
   int mesh = -1;                            // handle from Renderer::AddMesh
   Pose world_from_object = Pose::Identity();
-  int instance_id = 0;                      // written to the instance mask (1..65535; 0 = background)
+  int instance_id = 0;                      // written to the instance mask (1..65535); 0 draws colour and
+                                            // depth but leaves the mask at background
   Vec3f tint = Vec3f::Ones();               // multiplies colour
 };
 

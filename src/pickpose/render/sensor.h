@@ -12,21 +12,29 @@ namespace pickpose {
 // PrimeSense; Nguyen et al. 2012 for lateral and axial noise growing with distance and angle).
 struct DepthNoiseOptions {
   double quantization_coeff = 2.85e-3;   // 1/m: depth step = coeff * z^2 (PrimeSense disparity quantisation)
-  double axial_sigma_coeff = 1.4e-3;     // 1/m: sigma_z = coeff * z^2 (before quantisation)
+  double axial_sigma_coeff = 1.4e-3;     // 1/m: sigma_z = offset + coeff * z^2 (before quantisation)
+  double axial_sigma_offset = 0.0;       // m: constant part of sigma_z
   double lateral_sigma_px = 0.5;         // pixels: jitter of the sampled position
   double grazing_dropout_deg = 78.0;     // degrees: surfaces steeper than this give no depth
   double edge_dropout = 0.5;             // probability of losing a pixel at a depth discontinuity
   double flying_pixel_prob = 0.3;        // probability that an edge pixel takes an interpolated depth
+  double edge_jump_rel = 0.04;           // 1: a neighbour differing by more than this * z is a discontinuity
   double hole_fraction = 0.002;          // fraction of pixels seeding small random holes
+  double hole_radius_px = 2.0;           // pixels: largest radius of a random hole
+  double depth_unit = 0.0;               // m: output rounded to this (0.001 = whole mm as OpenNI); 0 = none
   double min_range = 0.4, max_range = 4.0;  // metres: outside, no depth
   template <class V> void Visit(V& v) {
     v("quantization_coeff", quantization_coeff, "1/m", "depth step = coeff * z^2");
-    v("axial_sigma_coeff", axial_sigma_coeff, "1/m", "axial noise sigma = coeff * z^2");
+    v("axial_sigma_coeff", axial_sigma_coeff, "1/m", "axial noise sigma = offset + coeff * z^2");
+    v("axial_sigma_offset", axial_sigma_offset, "m", "constant part of the axial noise sigma");
     v("lateral_sigma_px", lateral_sigma_px, "px", "lateral jitter");
     v("grazing_dropout_deg", grazing_dropout_deg, "deg", "no depth on surfaces steeper than this");
     v("edge_dropout", edge_dropout, "1", "probability of dropping an edge pixel");
     v("flying_pixel_prob", flying_pixel_prob, "1", "probability of a flying pixel at an edge");
+    v("edge_jump_rel", edge_jump_rel, "1", "relative depth jump that marks a discontinuity");
     v("hole_fraction", hole_fraction, "1", "fraction of pixels seeding holes");
+    v("hole_radius_px", hole_radius_px, "px", "largest radius of a random hole");
+    v("depth_unit", depth_unit, "m", "output rounded to this unit (0 = none)");
     v("min_range", min_range, "m", "closer gives no depth");
     v("max_range", max_range, "m", "farther gives no depth");
   }
@@ -60,10 +68,18 @@ struct CameraModel {
 // module: OV5640 640x480 colour + RealSense D410 480x270 depth). Throws Error for unknown names.
 CameraModel CameraPreset(const std::string& name);
 
-// Applies the depth model to an ideal depth image (metres) in place; `normals_hint` may be empty.
+// Applies the depth model to an ideal depth image (metres, 0 = none) in place. Order per pixel:
+// lateral jitter (sample position), edge dropout / flying pixels at discontinuities, grazing-angle
+// dropout (normal from the depth gradient), axial noise, disparity quantisation (1/z in steps of
+// quantization_coeff, so depth steps = coeff * z^2), rounding to depth_unit, range limits; then
+// random holes. Throws Error for a size mismatch with the intrinsics, NaN or negative depth.
+// Deterministic for a given Rng state.
 void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoiseOptions& options, Rng& rng);
+// Blur, one exposure gain per frame, per-pixel Gaussian noise; 1 to 4 channels.
 void ApplyColorNoise(ImageU8& color, const ColorNoiseOptions& options, Rng& rng);
-// Re-projects a depth image of the depth sensor into the colour camera (z-buffered splat).
+// Re-projects a depth image of the depth sensor into the colour camera (z-buffered splat): each
+// depth pixel's square footprint is projected into the colour image; the result is the colour
+// camera's z (metres, 0 = none) at the colour intrinsics' size.
 ImageF RegisterDepth(const ImageF& depth, const Intrinsics& depth_intrinsics, const Intrinsics& color_intrinsics,
                      const Pose& color_from_depth);
 

@@ -1,0 +1,407 @@
+// Tests of the RGB-D sensor models: quantisation steps (analytic and against a real Kinect
+// scene), noise statistics, edge and grazing behaviour, registration, determinism, bad input.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <set>
+
+#include "pickpose/core/error.h"
+#include "pickpose/render/sensor.h"
+#ifdef PICKPOSE_RENDER_TEST_HAS_IO
+#include "pickpose/io/mesh_io.h"
+#endif
+
+namespace pickpose {
+namespace {
+
+// Everything off: the sensor returns its input.
+DepthNoiseOptions Quiet() {
+  DepthNoiseOptions o;
+  o.quantization_coeff = 0;
+  o.axial_sigma_coeff = 0;
+  o.axial_sigma_offset = 0;
+  o.lateral_sigma_px = 0;
+  o.grazing_dropout_deg = 90;
+  o.edge_dropout = 0;
+  o.flying_pixel_prob = 0;
+  o.hole_fraction = 0;
+  o.depth_unit = 0;
+  o.min_range = 0;
+  o.max_range = 100;
+  return o;
+}
+
+Intrinsics Vga() { return Intrinsics{640, 480, 570.3422, 570.3422, 319.5, 239.5}; }
+
+// Depth ramp: row v has z = z0 + (z1 - z0) v / (h - 1), constant along each row.
+ImageF Ramp(const Intrinsics& k, double z0, double z1) {
+  ImageF d(k.width, k.height, 1);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) d.At(u, v) = static_cast<float>(z0 + (z1 - z0) * v / (k.height - 1));
+  return d;
+}
+
+// Adjacent differences of the sorted distinct positive values, keyed by their midpoint.
+std::vector<std::pair<double, double>> Steps(const std::vector<float>& values) {
+  std::set<float> distinct;
+  for (float z : values)
+    if (std::isfinite(z) && z > 0) distinct.insert(z);
+  std::vector<std::pair<double, double>> steps;
+  for (auto it = distinct.begin(), next = std::next(distinct.begin()); next != distinct.end(); ++it, ++next) {
+    steps.emplace_back(0.5 * (*it + *next), *next - *it);
+  }
+  return steps;
+}
+
+[[maybe_unused]] double Median(std::vector<double> x) {
+  if (x.empty()) return std::nan("");
+  std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+  return x[x.size() / 2];
+}
+
+TEST(DepthNoiseTest, QuietOptionsReturnTheInput) {
+  const Intrinsics k = Vga();
+  ImageF d = Ramp(k, 0.8, 1.6);
+  const ImageF ideal = d;
+  Rng rng(1);
+  ApplyDepthNoise(d, k, Quiet(), rng);
+  EXPECT_EQ(d.data, ideal.data);
+}
+
+// PrimeSense disparity quantisation: steps of 2.85e-3 z^2 m, i.e. 5.9 mm at 1.44 m.
+TEST(DepthNoiseTest, QuantisationStepAt144mIs5point9mm) {
+  const Intrinsics k = Vga();
+  ImageF d = Ramp(k, 1.40, 1.48);
+  DepthNoiseOptions o = Quiet();
+  o.quantization_coeff = 2.85e-3;
+  Rng rng(2);
+  ApplyDepthNoise(d, k, o, rng);
+  bool found = false;
+  for (const auto& [z, step] : Steps(d.data)) {
+    EXPECT_NEAR(step, 2.85e-3 * z * z, 0.02 * step) << "at z = " << z;
+    if (std::abs(z - 1.44) < 0.004) {
+      EXPECT_NEAR(step, 5.9e-3, 0.1e-3);
+      found = true;
+    }
+  }
+  EXPECT_TRUE(found) << "no quantisation step near 1.44 m";
+}
+
+// The Xtion preset's steps at 1-1.5 m against the real Kinect scene of the PCL test data.
+TEST(DepthNoiseTest, XtionStepsMatchTheRealKinectScene) {
+  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/pcl/milk_cartoon_all_small_clorox.pcd";
+#ifndef PICKPOSE_RENDER_TEST_HAS_IO
+  GTEST_SKIP() << "the io module (ReadPcd) is not built, cannot read " << path;
+#else
+  if (!std::ifstream(path).good()) GTEST_SKIP() << "real scene absent: " << path;
+  const PointCloud scene = ReadPcd(path);
+  std::vector<float> real_z;
+  for (const Vec3f& p : scene.points)
+    if (p.allFinite()) real_z.push_back(p.z());
+  ASSERT_GT(real_z.size(), 100000u);
+  const Intrinsics k = Vga();
+  ImageF d = Ramp(k, 0.95, 1.55);
+  DepthNoiseOptions o = CameraPreset("xtion").depth_noise;
+  const double q = o.quantization_coeff;
+  o.axial_sigma_coeff = 0;
+  o.lateral_sigma_px = 0;
+  o.edge_dropout = 0;
+  o.hole_fraction = 0;
+  o.grazing_dropout_deg = 90;
+  Rng rng(3);
+  ApplyDepthNoise(d, k, o, rng);
+  const auto real = Steps(real_z), simulated = Steps(d.data);
+  for (double lo = 1.0; lo < 1.45; lo += 0.1) {
+    std::vector<double> r, s;
+    for (const auto& [z, step] : real)
+      if (z >= lo && z < lo + 0.1) r.push_back(step / (z * z));
+    for (const auto& [z, step] : simulated)
+      if (z >= lo && z < lo + 0.1) s.push_back(step / (z * z));
+    ASSERT_GE(r.size(), 5u) << "too few distinct real depths in [" << lo << ", " << lo + 0.1 << ") m";
+    ASSERT_GE(s.size(), 5u);
+    const double real_coeff = Median(r), sim_coeff = Median(s);
+    std::cout << "z in [" << lo << ", " << lo + 0.1 << "): real step " << real_coeff << " z^2, simulated "
+              << sim_coeff << " z^2 (model " << q << ")\n";
+    EXPECT_NEAR(sim_coeff / real_coeff, 1.0, 0.2) << "at z in [" << lo << ", " << lo + 0.1 << ") m";
+  }
+#endif
+}
+
+// Axial noise: the standard deviation of a flat, fronto-parallel plane is sigma = coeff z^2.
+TEST(DepthNoiseTest, AxialNoiseStandardDeviationFollowsTheModel) {
+  const Intrinsics k = Vga();
+  for (double z : {1.0, 2.0}) {
+    ImageF d(k.width, k.height, 1, static_cast<float>(z));
+    DepthNoiseOptions o = Quiet();
+    o.axial_sigma_coeff = 1.4e-3;
+    o.lateral_sigma_px = 0.5;  // a flat fronto-parallel plane is unchanged by lateral jitter
+    Rng rng(4);
+    ApplyDepthNoise(d, k, o, rng);
+    double sum = 0, sum2 = 0;
+    for (float x : d.data) {
+      sum += x - z;
+      sum2 += (x - z) * (x - z);
+    }
+    const double n = static_cast<double>(d.data.size());
+    const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
+    const double expected = 1.4e-3 * z * z;
+    EXPECT_NEAR(sd, expected, 0.02 * expected) << "at z = " << z;
+    EXPECT_NEAR(mean, 0.0, 5.0 * expected / std::sqrt(n));
+  }
+}
+
+// Two planes with a step: edge pixels drop out, or become flying pixels between the surfaces.
+TEST(DepthNoiseTest, EdgesDropOrFly) {
+  const Intrinsics k = Vga();
+  ImageF step(k.width, k.height, 1);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) step.At(u, v) = u < 320 ? 1.0f : 1.5f;
+  DepthNoiseOptions o = Quiet();
+  o.edge_dropout = 1.0;
+  ImageF d = step;
+  Rng rng(5);
+  ApplyDepthNoise(d, k, o, rng);
+  for (int v = 0; v < k.height; ++v) {
+    EXPECT_EQ(d.At(319, v), 0.0f);
+    EXPECT_EQ(d.At(320, v), 0.0f);
+    EXPECT_EQ(d.At(318, v), 1.0f);
+    EXPECT_EQ(d.At(321, v), 1.5f);
+  }
+  o.edge_dropout = 0.0;
+  o.flying_pixel_prob = 1.0;
+  d = step;
+  ApplyDepthNoise(d, k, o, rng);
+  int between = 0;
+  for (int v = 0; v < k.height; ++v) {
+    for (int u : {319, 320}) {
+      EXPECT_GE(d.At(u, v), 1.0f);
+      EXPECT_LE(d.At(u, v), 1.5f);
+      between += d.At(u, v) > 1.01f && d.At(u, v) < 1.49f;
+    }
+  }
+  EXPECT_GT(between, 800);  // nearly all 960 edge pixels lie between the surfaces
+}
+
+// A plane seen at 85 degrees gives no depth; at 45 degrees it is kept.
+TEST(DepthNoiseTest, GrazingSurfacesDropOut) {
+  const Intrinsics k = Vga();
+  for (double tilt_deg : {45.0, 85.0}) {
+    // Plane through (0, 0, 1) with normal (0, sin t, -cos t): z(v) along each ray.
+    const double t = tilt_deg * M_PI / 180.0;
+    const Vec3d n(0, std::sin(t), -std::cos(t));
+    ImageF d(k.width, k.height, 1);
+    for (int v = 0; v < k.height; ++v)
+      for (int u = 0; u < k.width; ++u) {
+        const Vec3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+        const double z = n.dot(Vec3d(0, 0, 1)) / n.dot(ray);
+        d.At(u, v) = (z > 0 && z < 20) ? static_cast<float>(z) : 0.0f;
+      }
+    DepthNoiseOptions o = Quiet();
+    o.grazing_dropout_deg = 78;
+    Rng rng(6);
+    ApplyDepthNoise(d, k, o, rng);
+    // Check a central patch, where the viewing angle is close to the tilt.
+    int kept = 0, total = 0;
+    for (int v = 230; v < 250; ++v)
+      for (int u = 310; u < 330; ++u) {
+        ++total;
+        kept += d.At(u, v) > 0;
+      }
+    if (tilt_deg < 78) {
+      EXPECT_EQ(kept, total);
+    } else {
+      EXPECT_EQ(kept, 0);
+    }
+  }
+}
+
+TEST(DepthNoiseTest, RangeLimitsAndHoles) {
+  const Intrinsics k = Vga();
+  ImageF d = Ramp(k, 0.2, 5.0);
+  DepthNoiseOptions o = Quiet();
+  o.min_range = 0.5;
+  o.max_range = 3.5;
+  Rng rng(7);
+  ApplyDepthNoise(d, k, o, rng);
+  const ImageF ideal = Ramp(k, 0.2, 5.0);
+  for (std::size_t i = 0; i < d.data.size(); ++i) {
+    const float z = ideal.data[i];
+    if (z < 0.5f || z > 3.5f) {
+      EXPECT_EQ(d.data[i], 0.0f);
+    } else {
+      EXPECT_EQ(d.data[i], z);
+    }
+  }
+  // Holes: about hole_fraction seeds each clearing a few pixels.
+  d = ImageF(k.width, k.height, 1, 1.0f);
+  o = Quiet();
+  o.hole_fraction = 0.002;
+  o.hole_radius_px = 2.0;
+  ApplyDepthNoise(d, k, o, rng);
+  const auto zeros = std::count(d.data.begin(), d.data.end(), 0.0f);
+  const double seeds = 0.002 * k.width * k.height;  // 614
+  EXPECT_GT(zeros, seeds);
+  EXPECT_LT(zeros, seeds * 14);  // at most a disc of radius 2.5 (~21 px) each, most smaller
+}
+
+// A scene with steps, a slope and background, through a full preset.
+ImageF TestScene(const Intrinsics& k) {
+  ImageF d(k.width, k.height, 1);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      float z = 1.2f + 0.0005f * v;
+      if (u > 200 && u < 400 && v > 100 && v < 300) z = 0.9f;
+      if (u < 40) z = 0.0f;
+      d.At(u, v) = z;
+    }
+  return d;
+}
+
+TEST(DepthNoiseTest, DeterministicForTheSameSeed) {
+  for (const std::string name : {"xtion", "kg3"}) {
+    const CameraModel cam = CameraPreset(name);
+    const Intrinsics k = cam.separate_depth ? cam.depth : cam.color;
+    ImageF a = TestScene(k), b = TestScene(k), c = TestScene(k);
+    Rng ra(42), rb(42), rc(43);
+    ApplyDepthNoise(a, k, cam.depth_noise, ra);
+    ApplyDepthNoise(b, k, cam.depth_noise, rb);
+    ApplyDepthNoise(c, k, cam.depth_noise, rc);
+    EXPECT_EQ(a.data, b.data) << name;
+    EXPECT_NE(a.data, c.data) << name;
+    ImageU8 ca(64, 48, 3, 128), cb(64, 48, 3, 128);
+    ApplyColorNoise(ca, cam.color_noise, ra);
+    ApplyColorNoise(cb, cam.color_noise, rb);
+    EXPECT_EQ(ca.data, cb.data) << name;
+  }
+}
+
+TEST(DepthNoiseTest, BadInputThrows) {
+  const Intrinsics k = Vga();
+  Rng rng(8);
+  ImageF d = Ramp(k, 1, 2);
+  d.At(5, 5) = std::nanf("");
+  EXPECT_THROW(ApplyDepthNoise(d, k, DepthNoiseOptions{}, rng), Error);
+  d = Ramp(k, 1, 2);
+  d.At(7, 5) = -1.0f;
+  EXPECT_THROW(ApplyDepthNoise(d, k, DepthNoiseOptions{}, rng), Error);
+  ImageF small(320, 240, 1, 1.0f);
+  EXPECT_THROW(ApplyDepthNoise(small, k, DepthNoiseOptions{}, rng), Error);
+  DepthNoiseOptions o;
+  o.edge_dropout = 1.5;
+  EXPECT_NE(o.Check(), "");
+  d = Ramp(k, 1, 2);
+  EXPECT_THROW(ApplyDepthNoise(d, k, o, rng), Error);
+  EXPECT_THROW(ApplyDepthNoise(d, Intrinsics{}, DepthNoiseOptions{}, rng), Error);
+  ImageU8 empty;
+  EXPECT_THROW(ApplyColorNoise(empty, ColorNoiseOptions{}, rng), Error);
+  EXPECT_THROW(CameraPreset("kinect9"), Error);
+}
+
+TEST(ColorNoiseTest, StatisticsAndBlur) {
+  ImageU8 img(200, 200, 3, 128);
+  ColorNoiseOptions o;
+  o.gaussian_sigma = 3.0;
+  o.blur_sigma_px = 0.0;
+  o.gain_jitter = 0.0;
+  Rng rng(9);
+  ApplyColorNoise(img, o, rng);
+  double sum = 0, sum2 = 0;
+  for (auto x : img.data) {
+    sum += x - 128.0;
+    sum2 += (x - 128.0) * (x - 128.0);
+  }
+  const double n = static_cast<double>(img.data.size());
+  // Rounding to integers adds 1/12 of a level^2 of variance.
+  EXPECT_NEAR(std::sqrt(sum2 / n), std::sqrt(9.0 + 1.0 / 12.0), 0.05);
+  EXPECT_NEAR(sum / n, 0.0, 0.05);
+  // Blur spreads an impulse and keeps its energy (away from the borders).
+  ImageU8 dot(41, 41, 1, 0);
+  dot.At(20, 20) = 250;
+  o.gaussian_sigma = 0;
+  o.blur_sigma_px = 1.0;
+  ApplyColorNoise(dot, o, rng);
+  int total = 0;
+  for (auto x : dot.data) total += x;
+  EXPECT_NEAR(total, 250, 10);
+  EXPECT_LT(dot.At(20, 20), 60);
+  EXPECT_GT(dot.At(21, 20), 10);
+  EXPECT_EQ(dot.At(21, 20), dot.At(19, 20));
+  EXPECT_EQ(dot.At(20, 21), dot.At(21, 20));
+}
+
+// With identical cameras and no baseline, registration is the identity.
+TEST(RegisterDepthTest, IdentityWhenCamerasCoincide) {
+  const Intrinsics k = Vga();
+  const ImageF d = TestScene(k);
+  const ImageF r = RegisterDepth(d, k, k, Pose::Identity());
+  EXPECT_EQ(r.data, d.data);
+}
+
+// The kg3 preset: a plane in front of the depth sensor lands in the colour image shifted by the
+// baseline; a single depth pixel lands where its 3-D point projects.
+TEST(RegisterDepthTest, KinovaBaselineShiftsThePlane) {
+  const CameraModel cam = CameraPreset("kg3");
+  ASSERT_TRUE(cam.separate_depth);
+  const ImageF plane(cam.depth.width, cam.depth.height, 1, 1.0f);
+  const ImageF r = RegisterDepth(plane, cam.depth, cam.color, cam.color_from_depth);
+  ASSERT_EQ(r.width, cam.color.width);
+  ASSERT_EQ(r.height, cam.color.height);
+  int covered = 0;
+  for (float z : r.data) {
+    if (z == 0) continue;
+    ++covered;
+    EXPECT_NEAR(z, 1.0f, 1e-6f);
+  }
+  // The depth camera's wider field of view (71 deg vs 52 deg) covers the whole colour image even
+  // after the 27.5 mm shift, and the footprint splats leave no gaps.
+  EXPECT_EQ(covered, cam.color.width * cam.color.height);
+  ImageF one(cam.depth.width, cam.depth.height, 1, 0.0f);
+  one.At(100, 50) = 0.8f;
+  const ImageF s = RegisterDepth(one, cam.depth, cam.color, cam.color_from_depth);
+  const Vec2d uv = cam.color.Project(cam.color_from_depth * cam.depth.Backproject(100, 50, 0.8));
+  EXPECT_NEAR(s.At(static_cast<int>(std::lround(uv.x())), static_cast<int>(std::lround(uv.y()))), 0.8f, 1e-6f);
+  int lit = 0;
+  for (float z : s.data) lit += z > 0;
+  // One depth pixel covers (653.7 / 336)^2 = 3.8 colour pixels.
+  EXPECT_GE(lit, 2);
+  EXPECT_LE(lit, 6);
+}
+
+// Nearest surface wins where two depth pixels land on the same colour pixel.
+TEST(RegisterDepthTest, ZBufferKeepsTheNearest) {
+  const Intrinsics k{64, 48, 60.0, 60.0, 31.5, 23.5};
+  ImageF d(64, 48, 1, 2.0f);
+  for (int v = 0; v < 48; ++v)
+    for (int u = 30; u < 34; ++u) d.At(u, v) = 0.5f;
+  Pose color_from_depth = Pose::Identity();
+  color_from_depth.translation() = Vec3d(0.05, 0, 0);  // near pixels shift by 6 px, far by 1.5 px
+  const ImageF r = RegisterDepth(d, k, k, color_from_depth);
+  for (int u = 36; u < 40; ++u) EXPECT_FLOAT_EQ(r.At(u, 20), 0.5f) << u;
+}
+
+TEST(CameraPresetTest, PresetsAreValid) {
+  for (const std::string name : {"xtion", "kg3"}) {
+    const CameraModel cam = CameraPreset(name);
+    EXPECT_EQ(cam.name, name);
+    EXPECT_TRUE(cam.color.Valid()) << cam.color.Check();
+    EXPECT_EQ(cam.depth_noise.Check(), "");
+    EXPECT_EQ(cam.color_noise.Check(), "");
+    if (cam.separate_depth) {
+      EXPECT_TRUE(cam.depth.Valid()) << cam.depth.Check();
+    }
+  }
+  const CameraModel xtion = CameraPreset("xtion");
+  EXPECT_EQ(xtion.color.width, 640);
+  EXPECT_NEAR(xtion.color.fx, 570.3, 0.1);
+  EXPECT_EQ(xtion.color.cx, 319.5);
+  EXPECT_NEAR(xtion.depth_noise.quantization_coeff * 1.44 * 1.44, 5.9e-3, 0.05e-3);
+  const CameraModel kg3 = CameraPreset("kg3");
+  EXPECT_EQ(kg3.depth.width, 480);
+  EXPECT_EQ(kg3.depth.height, 270);
+}
+
+}  // namespace
+}  // namespace pickpose
