@@ -1,0 +1,338 @@
+// PNG through libpng (classic API: exact 16-bit values, no gamma conversion) and JPEG through
+// libjpeg(-turbo). libpng and libjpeg report errors with longjmp; the C++ objects that must be
+// destroyed live outside the setjmp frames and are released after the jump.
+#include "pickpose/io/image_io.h"
+
+#include <png.h>
+#include <jpeglib.h>
+
+#include <cmath>
+#include <csetjmp>
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <memory>
+
+#include "pickpose/core/error.h"
+#include "pickpose/io/file_util.h"
+
+namespace pickpose {
+namespace {
+
+// deflate cannot expand data more than about 1032 times: larger image claims are lies.
+constexpr std::uint64_t kDeflateMaxRatio = 1100;
+constexpr int kMaxSide = 1 << 16;
+
+struct FileCloser {
+  void operator()(std::FILE* f) const { if (f) std::fclose(f); }
+};
+using FilePtr = std::unique_ptr<std::FILE, FileCloser>;
+
+FilePtr OpenOrFail(const std::string& path, const char* mode) {
+  if (mode[0] == 'r') Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
+  FilePtr f(std::fopen(path.c_str(), mode));
+  if (!f) Fail(path, ": cannot open image for ", mode[0] == 'r' ? "reading" : "writing");
+  return f;
+}
+
+// ---------------------------------------------------------------------------------------- PNG
+
+struct PngErrorState {
+  std::jmp_buf jump;
+  char message[256] = {0};
+};
+
+void PngError(png_structp png, png_const_charp msg) {
+  auto* state = static_cast<PngErrorState*>(png_get_error_ptr(png));
+  std::snprintf(state->message, sizeof(state->message), "%s", msg);
+  std::longjmp(state->jump, 1);
+}
+void PngWarning(png_structp, png_const_charp) {}
+
+// Decoded PNG: 8 or 16 bits per channel, 1-4 channels, after palette / low-bit-depth expansion.
+struct PngPixels {
+  int width = 0, height = 0, channels = 0, bit_depth = 0;
+  std::vector<unsigned char> bytes;  // row-major; 16-bit samples in host byte order
+};
+
+// Returns false with state->message set on a libpng error. No C++ object with a destructor is
+// created between setjmp and the end of the function.
+bool DecodePng(std::FILE* file, std::uint64_t file_size, bool keep16, PngPixels* out, PngErrorState* state,
+               std::vector<png_bytep>* rows) {
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, state, PngError, PngWarning);
+  if (!png) {
+    std::snprintf(state->message, sizeof(state->message), "libpng could not start");
+    return false;
+  }
+  png_infop info = png_create_info_struct(png);
+  if (!info || setjmp(state->jump)) {
+    png_destroy_read_struct(&png, info ? &info : nullptr, nullptr);
+    return false;
+  }
+  png_set_user_limits(png, kMaxSide, kMaxSide);
+  png_init_io(png, file);
+  png_read_info(png, info);
+  const png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
+  const int color_type = png_get_color_type(png, info);
+  const int depth = png_get_bit_depth(png, info);
+  if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+  if (color_type == PNG_COLOR_TYPE_GRAY && depth < 8) png_set_expand_gray_1_2_4_to_8(png);
+  if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
+  if (depth == 16) {
+    if (keep16) {
+      if (io_detail::HostIsLittleEndian()) png_set_swap(png);
+    } else {
+      png_set_scale_16(png);
+    }
+  }
+  png_read_update_info(png, info);
+  const int channels = png_get_channels(png, info);
+  const int out_depth = png_get_bit_depth(png, info);
+  const std::uint64_t row_bytes = png_get_rowbytes(png, info);
+  const std::uint64_t total = row_bytes * h;
+  if (total > file_size * kDeflateMaxRatio + 4096) {
+    std::snprintf(state->message, sizeof(state->message),
+                  "header claims %ux%u pixels, more than %llu compressed bytes can hold (size check before allocation)",
+                  static_cast<unsigned>(w), static_cast<unsigned>(h), static_cast<unsigned long long>(file_size));
+    png_destroy_read_struct(&png, &info, nullptr);
+    return false;
+  }
+  out->width = static_cast<int>(w);
+  out->height = static_cast<int>(h);
+  out->channels = channels;
+  out->bit_depth = out_depth;
+  out->bytes.resize(total);
+  rows->resize(h);
+  for (png_uint_32 y = 0; y < h; ++y) (*rows)[y] = out->bytes.data() + y * row_bytes;
+  png_read_image(png, rows->data());
+  png_read_end(png, nullptr);
+  png_destroy_read_struct(&png, &info, nullptr);
+  return true;
+}
+
+PngPixels ReadPngPixels(const std::string& path, bool keep16) {
+  const std::int64_t size = io_detail::FileSize(path);
+  FilePtr f = OpenOrFail(path, "rb");
+  unsigned char sig[8] = {0};
+  const std::size_t got = std::fread(sig, 1, 8, f.get());
+  Require(got == 8 && png_sig_cmp(sig, 0, 8) == 0, path, ": not a PNG file (bad signature)");
+  std::rewind(f.get());
+  PngPixels pixels;
+  auto state = std::make_unique<PngErrorState>();
+  std::vector<png_bytep> rows;
+  if (!DecodePng(f.get(), static_cast<std::uint64_t>(size), keep16, &pixels, state.get(), &rows)) {
+    Fail(path, ": cannot read PNG: ", state->message);
+  }
+  Require(pixels.width > 0 && pixels.height > 0, path, ": PNG has zero size");
+  return pixels;
+}
+
+struct PngWriteState {
+  PngErrorState error;
+};
+
+bool EncodePng(std::FILE* file, int width, int height, int channels, int bit_depth, const unsigned char* data,
+               PngErrorState* state, std::vector<png_bytep>* rows) {
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, state, PngError, PngWarning);
+  if (!png) return false;
+  png_infop info = png_create_info_struct(png);
+  if (!info || setjmp(state->jump)) {
+    png_destroy_write_struct(&png, info ? &info : nullptr);
+    return false;
+  }
+  png_init_io(png, file);
+  const int type = channels == 1 ? PNG_COLOR_TYPE_GRAY : channels == 2 ? PNG_COLOR_TYPE_GRAY_ALPHA
+                 : channels == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGB_ALPHA;
+  png_set_IHDR(png, info, width, height, bit_depth, type, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+               PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  if (bit_depth == 16 && io_detail::HostIsLittleEndian()) png_set_swap(png);
+  const std::size_t row_bytes = static_cast<std::size_t>(width) * channels * (bit_depth / 8);
+  rows->resize(height);
+  for (int y = 0; y < height; ++y) (*rows)[y] = const_cast<unsigned char*>(data) + y * row_bytes;
+  png_write_image(png, rows->data());
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  return true;
+}
+
+template <typename T>
+void WritePngImpl(const std::string& path, const Image<T>& image, int bit_depth) {
+  Require(!image.Empty(), path, ": cannot write an empty image (", image.width, "x", image.height, ")");
+  Require(image.data.size() == static_cast<std::size_t>(image.width) * image.height * image.channels, path,
+          ": image data holds ", image.data.size(), " values for ", image.width, "x", image.height, "x",
+          image.channels);
+  FilePtr f = OpenOrFail(path, "wb");
+  auto state = std::make_unique<PngErrorState>();
+  std::vector<png_bytep> rows;
+  const bool ok = EncodePng(f.get(), image.width, image.height, image.channels, bit_depth,
+                            reinterpret_cast<const unsigned char*>(image.data.data()), state.get(), &rows);
+  if (!ok) Fail(path, ": cannot write PNG: ", state->message);
+  std::FILE* raw = f.release();
+  Require(std::fclose(raw) == 0, path, ": write failed on close");
+}
+
+// --------------------------------------------------------------------------------------- JPEG
+
+struct JpegError {
+  jpeg_error_mgr mgr;
+  std::jmp_buf jump;
+  char message[JMSG_LENGTH_MAX] = {0};
+  int warnings = 0;
+};
+
+void JpegExit(j_common_ptr cinfo) {
+  auto* err = reinterpret_cast<JpegError*>(cinfo->err);
+  (*cinfo->err->format_message)(cinfo, err->message);
+  std::longjmp(err->jump, 1);
+}
+void JpegMessage(j_common_ptr cinfo, int level) {
+  // level -1: a warning (e.g. premature end of data); keep the first one's text.
+  auto* err = reinterpret_cast<JpegError*>(cinfo->err);
+  if (level < 0) {
+    if (err->warnings++ == 0) (*cinfo->err->format_message)(cinfo, err->message);
+  }
+}
+
+bool DecodeJpeg(std::FILE* file, bool grey_ok, ImageU8* out, JpegError* err) {
+  jpeg_decompress_struct cinfo;
+  cinfo.err = jpeg_std_error(&err->mgr);
+  err->mgr.error_exit = JpegExit;
+  err->mgr.emit_message = JpegMessage;
+  if (setjmp(err->jump)) {
+    jpeg_destroy_decompress(&cinfo);
+    return false;
+  }
+  jpeg_create_decompress(&cinfo);
+  jpeg_stdio_src(&cinfo, file);
+  jpeg_read_header(&cinfo, TRUE);
+  cinfo.out_color_space = (grey_ok && cinfo.num_components == 1) ? JCS_GRAYSCALE : JCS_RGB;
+  jpeg_start_decompress(&cinfo);
+  const int w = static_cast<int>(cinfo.output_width), h = static_cast<int>(cinfo.output_height);
+  const int c = cinfo.output_components;
+  out->width = w;
+  out->height = h;
+  out->channels = c;
+  out->data.assign(static_cast<std::size_t>(w) * h * c, 0);
+  while (cinfo.output_scanline < cinfo.output_height) {
+    JSAMPROW row = out->data.data() + static_cast<std::size_t>(cinfo.output_scanline) * w * c;
+    jpeg_read_scanlines(&cinfo, &row, 1);
+  }
+  jpeg_finish_decompress(&cinfo);
+  jpeg_destroy_decompress(&cinfo);
+  return true;
+}
+
+ImageU8 ReadJpeg(const std::string& path, bool keep_channels) {
+  FilePtr f = OpenOrFail(path, "rb");
+  auto err = std::make_unique<JpegError>();
+  ImageU8 image;
+  if (!DecodeJpeg(f.get(), keep_channels, &image, err.get())) Fail(path, ": cannot read JPEG: ", err->message);
+  Require(err->warnings == 0, path, ": corrupt or truncated JPEG: ", err->message);
+  Require(!image.Empty(), path, ": JPEG has zero size");
+  return image;
+}
+
+bool IsJpeg(const std::string& path) {
+  FilePtr f(std::fopen(path.c_str(), "rb"));
+  unsigned char sig[3] = {0};
+  return f && std::fread(sig, 1, 3, f.get()) == 3 && sig[0] == 0xFF && sig[1] == 0xD8 && sig[2] == 0xFF;
+}
+
+}  // namespace
+
+ImageU8 ReadImageU8(const std::string& path, bool keep_channels) {
+  Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
+  if (IsJpeg(path)) {
+    ImageU8 image = ReadJpeg(path, keep_channels);
+    return image;
+  }
+  const PngPixels px = ReadPngPixels(path, false);
+  ImageU8 image;
+  image.width = px.width;
+  image.height = px.height;
+  const std::size_t n = static_cast<std::size_t>(px.width) * px.height;
+  if (keep_channels) {
+    image.channels = px.channels;
+    image.data = px.bytes;
+    return image;
+  }
+  // Colour: RGB, grey expanded, alpha dropped.
+  image.channels = 3;
+  image.data.resize(n * 3);
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char* s = px.bytes.data() + i * px.channels;
+    for (int c = 0; c < 3; ++c) image.data[3 * i + c] = px.channels >= 3 ? s[c] : s[0];
+  }
+  return image;
+}
+
+ImageU16 ReadImageU16(const std::string& path) {
+  Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
+  Require(!IsJpeg(path), path, ": a JPEG cannot hold 16-bit depth");
+  const PngPixels px = ReadPngPixels(path, true);
+  Require(px.channels == 1, path, ": expected a single-channel PNG, got ", px.channels, " channels");
+  ImageU16 image(px.width, px.height, 1);
+  if (px.bit_depth == 16) {
+    std::memcpy(image.data.data(), px.bytes.data(), image.data.size() * 2);
+  } else {
+    for (std::size_t i = 0; i < image.data.size(); ++i) image.data[i] = px.bytes[i];
+  }
+  return image;
+}
+
+void WritePng(const std::string& path, const ImageU8& image) {
+  Require(image.channels >= 1 && image.channels <= 4, path, ": cannot write ", image.channels, " channels");
+  WritePngImpl(path, image, 8);
+}
+
+void WritePng(const std::string& path, const ImageU16& image) {
+  Require(image.channels == 1, path, ": 16-bit PNGs are written with 1 channel, got ", image.channels);
+  WritePngImpl(path, image, 16);
+}
+
+ImageF DepthFromRaw(const ImageU16& raw, double depth_scale) {
+  Require(std::isfinite(depth_scale) && depth_scale > 0, "DepthFromRaw: depth_scale must be positive, got ",
+          depth_scale);
+  Require(raw.channels == 1, "DepthFromRaw: depth must have 1 channel, got ", raw.channels);
+  ImageF depth(raw.width, raw.height, 1);
+  const double k = depth_scale / 1000.0;
+  for (std::size_t i = 0; i < raw.data.size(); ++i) depth.data[i] = static_cast<float>(raw.data[i] * k);
+  return depth;
+}
+
+ImageU16 DepthToRaw(const ImageF& depth, double depth_scale) {
+  Require(std::isfinite(depth_scale) && depth_scale > 0, "DepthToRaw: depth_scale must be positive, got ",
+          depth_scale);
+  Require(depth.channels == 1, "DepthToRaw: depth must have 1 channel, got ", depth.channels);
+  ImageU16 raw(depth.width, depth.height, 1);
+  const double k = 1000.0 / depth_scale;
+  for (std::size_t i = 0; i < depth.data.size(); ++i) {
+    const float z = depth.data[i];
+    if (!(z > 0) || !std::isfinite(z)) continue;
+    const double v = std::round(z * k);
+    if (v > 65535.0) {
+      Fail("DepthToRaw: depth ", z, " m at pixel ", i % depth.width, ",", i / depth.width,
+           " does not fit 16 bits with depth_scale ", depth_scale, " (max ", 65535.0 / k, " m)");
+    }
+    raw.data[i] = static_cast<std::uint16_t>(v);
+  }
+  return raw;
+}
+
+RgbdFrame ReadRgbdFrame(const std::string& color_path, const std::string& depth_path, const Intrinsics& intrinsics,
+                        double depth_scale) {
+  const std::string files = color_path.empty() ? depth_path : color_path + " + " + depth_path;
+  const std::string k = intrinsics.Check();
+  Require(k.empty(), files, ": camera intrinsics are invalid: ", k);
+  Require(!depth_path.empty(), files, ": a depth image path is required");
+  RgbdFrame frame;
+  frame.intrinsics = intrinsics;
+  frame.depth = DepthFromRaw(ReadImageU16(depth_path), depth_scale);
+  if (!color_path.empty()) frame.color = ReadImageU8(color_path);
+  const std::string why = frame.Check();
+  Require(why.empty(), files, ": ", why);
+  return frame;
+}
+
+}  // namespace pickpose

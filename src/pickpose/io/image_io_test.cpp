@@ -1,0 +1,144 @@
+#include "pickpose/io/image_io.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "pickpose/core/error.h"
+#include "pickpose/io/test_util.h"
+
+namespace pickpose {
+namespace {
+
+using testing::Exists;
+using testing::TempDir;
+using testing::WriteText;
+
+const std::string kData = PICKPOSE_SHARED_DATA;
+
+ImageU8 Pattern(int w, int h, int c) {
+  ImageU8 im(w, h, c);
+  for (std::size_t i = 0; i < im.data.size(); ++i) im.data[i] = static_cast<std::uint8_t>((i * 37 + i / 7) & 255);
+  return im;
+}
+
+TEST(Png, EightBitRoundTripAllChannelCounts) {
+  TempDir dir;
+  for (int c : {1, 3, 4}) {
+    const ImageU8 im = Pattern(13, 7, c);
+    const std::string path = dir.File("p" + std::to_string(c) + ".png");
+    WritePng(path, im);
+    const ImageU8 kept = ReadImageU8(path, true);
+    EXPECT_EQ(kept.channels, c);
+    EXPECT_EQ(kept.data, im.data);
+    const ImageU8 rgb = ReadImageU8(path);
+    ASSERT_EQ(rgb.channels, 3);
+    EXPECT_EQ(rgb.width, 13);
+    EXPECT_EQ(rgb.height, 7);
+    for (int v = 0; v < 7; ++v)
+      for (int u = 0; u < 13; ++u)
+        for (int k = 0; k < 3; ++k) EXPECT_EQ(rgb.At(u, v, k), im.At(u, v, c == 1 ? 0 : k));
+  }
+}
+
+TEST(Png, SixteenBitRoundTripIsExact) {
+  TempDir dir;
+  ImageU16 im(17, 5, 1);
+  for (std::size_t i = 0; i < im.data.size(); ++i) im.data[i] = static_cast<std::uint16_t>(i * 3851 + 1);
+  im.data[0] = 65535;
+  im.data[1] = 0;
+  WritePng(dir.File("d.png"), im);
+  const ImageU16 back = ReadImageU16(dir.File("d.png"));
+  EXPECT_EQ(back.width, 17);
+  EXPECT_EQ(back.data, im.data);
+  // 8-bit files widen; multi-channel files are refused.
+  WritePng(dir.File("g.png"), Pattern(4, 4, 1));
+  const ImageU16 wide = ReadImageU16(dir.File("g.png"));
+  EXPECT_EQ(wide.data[5], Pattern(4, 4, 1).data[5]);
+  WritePng(dir.File("rgb.png"), Pattern(4, 4, 3));
+  EXPECT_ERROR_WITH(ReadImageU16(dir.File("rgb.png")), "single-channel");
+}
+
+TEST(Png, BadFiles) {
+  TempDir dir;
+  const std::string p = dir.File("bad.png");
+  EXPECT_ERROR_WITH(ReadImageU8(dir.File("none.png")), "none.png");
+  WriteText(p, "not a png at all");
+  EXPECT_ERROR_WITH(ReadImageU8(p), "not a PNG");
+  WritePng(dir.File("ok.png"), Pattern(64, 64, 3));
+  const std::string full = testing::ReadText(dir.File("ok.png"));
+  for (std::size_t cut : {std::size_t{8}, std::size_t{20}, std::size_t{40}, full.size() / 2, full.size() - 13}) {
+    WriteText(p, full.substr(0, cut));
+    EXPECT_ERROR_WITH(ReadImageU8(p), p);
+  }
+  // A header claiming 60000 x 60000 pixels in a tiny file fails before allocating.
+  std::string lying = full.substr(0, 33);
+  auto put_be = [&](std::size_t at, std::uint32_t v) {
+    for (int k = 0; k < 4; ++k) lying[at + k] = static_cast<char>((v >> (24 - 8 * k)) & 255);
+  };
+  put_be(16, 60000);
+  put_be(20, 60000);
+  WriteText(p, lying + full.substr(33));
+  EXPECT_THROW(ReadImageU8(p), Error);
+  EXPECT_ERROR_WITH(WritePng(dir.File("e.png"), ImageU8()), "empty");
+  EXPECT_ERROR_WITH(WritePng(dir.File("nodir/e.png"), Pattern(2, 2, 1)), "nodir");
+}
+
+TEST(Depth, RawConversionsRoundTrip) {
+  ImageU16 raw(3, 1, 1);
+  raw.data = {0, 1000, 65535};
+  const ImageF z = DepthFromRaw(raw, 0.1);
+  EXPECT_FLOAT_EQ(z.data[0], 0.0f);
+  EXPECT_FLOAT_EQ(z.data[1], 0.1f);
+  EXPECT_EQ(DepthToRaw(z, 0.1).data, raw.data);
+  ImageF bad(2, 1, 1);
+  bad.data = {std::nanf(""), -1.0f};
+  EXPECT_EQ(DepthToRaw(bad).data, (std::vector<std::uint16_t>{0, 0}));
+  bad.data = {70.0f, 0.0f};
+  EXPECT_ERROR_WITH(DepthToRaw(bad), "16 bits");
+  EXPECT_THROW(DepthFromRaw(raw, 0.0), Error);
+}
+
+Intrinsics Camera(int w, int h) {
+  Intrinsics k;
+  k.width = w;
+  k.height = h;
+  k.fx = k.fy = 500;
+  k.cx = w / 2.0;
+  k.cy = h / 2.0;
+  return k;
+}
+
+TEST(Rgbd, ReadFrameChecksSizes) {
+  TempDir dir;
+  ImageU16 depth(8, 6, 1, 1234);
+  WritePng(dir.File("depth.png"), depth);
+  WritePng(dir.File("rgb.png"), Pattern(8, 6, 3));
+  WritePng(dir.File("small.png"), Pattern(4, 6, 3));
+  const RgbdFrame f = ReadRgbdFrame(dir.File("rgb.png"), dir.File("depth.png"), Camera(8, 6), 1.0);
+  EXPECT_TRUE(f.Check().empty());
+  EXPECT_FLOAT_EQ(f.depth.At(3, 3), 1.234f);
+  EXPECT_EQ(f.color.channels, 3);
+  const RgbdFrame d = ReadRgbdFrame("", dir.File("depth.png"), Camera(8, 6));
+  EXPECT_TRUE(d.color.Empty());
+  EXPECT_ERROR_WITH(ReadRgbdFrame(dir.File("small.png"), dir.File("depth.png"), Camera(8, 6)), "small.png");
+  EXPECT_ERROR_WITH(ReadRgbdFrame(dir.File("rgb.png"), dir.File("depth.png"), Camera(640, 480)), "640x480");
+  Intrinsics wrong = Camera(8, 6);
+  wrong.fx = -1;
+  EXPECT_ERROR_WITH(ReadRgbdFrame(dir.File("rgb.png"), dir.File("depth.png"), wrong), "intrinsics");
+  EXPECT_ERROR_WITH(ReadRgbdFrame(dir.File("rgb.png"), dir.File("rgb.png"), Camera(8, 6)), "single-channel");
+}
+
+TEST(Real, PalletizerCapture) {
+  const std::string dir = kData + "/palletizer/small_box";
+  if (!Exists(dir + "/raw_depth.png")) GTEST_SKIP() << dir << " absent";
+  const RgbdFrame f = ReadRgbdFrame(dir + "/color_image.png", dir + "/raw_depth.png", Camera(640, 480), 1.0);
+  EXPECT_EQ(f.depth.width, 640);
+  float zmax = 0;
+  for (float z : f.depth.data) zmax = std::max(zmax, z);
+  EXPECT_GT(zmax, 0.3f);  // a pallet a metre or so from the camera, in metres
+  EXPECT_LT(zmax, 10.0f);
+}
+
+}  // namespace
+}  // namespace pickpose
