@@ -1,0 +1,19 @@
+find_package(nanoflann QUIET)
+find_package(OpenMP)
+set(PICKPOSE_GEOMETRY_PRIVATE_DEPS)
+if(TARGET nanoflann::nanoflann)
+  list(APPEND PICKPOSE_GEOMETRY_PRIVATE_DEPS nanoflann::nanoflann)
+endif()
+if(OpenMP_CXX_FOUND)
+  list(APPEND PICKPOSE_GEOMETRY_PRIVATE_DEPS OpenMP::OpenMP_CXX)
+endif()
+
+pickpose_library(geometry
+  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp
+  DEPS pickpose::core
+  PRIVATE_DEPS ${PICKPOSE_GEOMETRY_PRIVATE_DEPS})
+
+pickpose_test(geometry_kdtree_test SOURCES kdtree_test.cpp DEPS pickpose::geometry)
+pickpose_test(geometry_cloud_test SOURCES cloud_test.cpp DEPS pickpose::geometry)
+pickpose_test(geometry_normals_test SOURCES normals_test.cpp DEPS pickpose::geometry)
+pickpose_test(geometry_sampling_test SOURCES sampling_test.cpp DEPS pickpose::geometry)

@@ -1,0 +1,111 @@
+#include "pickpose/geometry/cloud.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <tuple>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/random.h"
+#include "pickpose/core/transform.h"
+
+namespace pickpose {
+namespace {
+
+Intrinsics Lmo() {
+  Intrinsics k;
+  k.width = 640, k.height = 480, k.fx = 572.4114, k.fy = 573.57043, k.cx = 325.2611, k.cy = 242.04899;
+  return k;
+}
+
+TEST(CloudFromDepth, BackprojectsAndMarksMissingDepth) {
+  const Intrinsics k = Lmo();
+  ImageF depth(640, 480, 1, 0.0f);
+  depth.At(100, 50) = 0.8f;
+  depth.At(325, 242) = 1.5f;
+  ImageU8 color(640, 480, 3, 0);
+  color.At(100, 50, 0) = 200, color.At(100, 50, 2) = 7;
+  const PointCloud cloud = CloudFromDepth(depth, k, &color);
+  ASSERT_TRUE(cloud.Organized());
+  ASSERT_TRUE(cloud.HasColors());
+  const Vec3f p = cloud.points[50 * 640 + 100];
+  const Vec3d expected = k.Backproject(100, 50, 0.8);
+  EXPECT_NEAR(p.x(), expected.x(), 1e-6);
+  EXPECT_NEAR(p.y(), expected.y(), 1e-6);
+  EXPECT_FLOAT_EQ(p.z(), 0.8f);
+  // Round trip: the point projects back onto its pixel.
+  const Vec2d uv = k.Project(p.cast<double>());
+  EXPECT_NEAR(uv.x(), 100, 1e-4);
+  EXPECT_NEAR(uv.y(), 50, 1e-4);
+  EXPECT_EQ(cloud.colors[50 * 640 + 100], Rgb8(200, 0, 7));
+  EXPECT_FALSE(cloud.points[0].allFinite());
+  int finite = 0;
+  for (const Vec3f& q : cloud.points) finite += q.allFinite();
+  EXPECT_EQ(finite, 2);
+}
+
+TEST(CloudFromDepth, RejectsMismatchedInput) {
+  Intrinsics k = Lmo();
+  EXPECT_THROW(CloudFromDepth(ImageF(320, 240, 1, 1.0f), k), Error);
+  k.fx = -1;
+  EXPECT_THROW(CloudFromDepth(ImageF(640, 480, 1, 1.0f), k), Error);
+  k = Lmo();
+  ImageF depth(640, 480, 1, 1.0f);
+  depth.At(3, 3) = std::numeric_limits<float>::quiet_NaN();
+  const PointCloud cloud = CloudFromDepth(depth, k);
+  EXPECT_FALSE(cloud.points[3 * 640 + 3].allFinite());
+}
+
+TEST(VoxelDownsample, CountsAndMeansMatchOracle) {
+  Rng rng(11);
+  PointCloud cloud;
+  for (int i = 0; i < 5000; ++i) {
+    cloud.points.push_back(Vec3f(rng.Uniform(-0.1, 0.1), rng.Uniform(-0.1, 0.1), rng.Uniform(0.5, 0.6)));
+    cloud.normals.push_back(Vec3f(0, 0, -1));
+    cloud.colors.push_back(Rgb8(10, 20, static_cast<std::uint8_t>(rng.Below(256))));
+  }
+  cloud.points.push_back(Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+  cloud.normals.push_back(Vec3f(0, 0, -1));
+  cloud.colors.push_back(Rgb8(0, 0, 0));
+  const float voxel = 0.03f;
+  std::map<std::tuple<long, long, long>, std::pair<Vec3d, int>> oracle;
+  for (const Vec3f& p : cloud.points) {
+    if (!p.allFinite()) continue;
+    const double inv = 1.0 / voxel;
+    auto it = oracle.try_emplace({std::lround(std::floor(p.x() * inv)), std::lround(std::floor(p.y() * inv)),
+                                  std::lround(std::floor(p.z() * inv))},
+                                 Vec3d::Zero(), 0).first;
+    auto& e = it->second;
+    e.first += p.cast<double>();
+    e.second += 1;
+  }
+  const PointCloud down = VoxelDownsample(cloud, voxel);
+  ASSERT_EQ(down.size(), oracle.size());
+  ASSERT_TRUE(down.HasNormals());
+  ASSERT_TRUE(down.HasColors());
+  std::size_t i = 0;
+  for (const auto& [key, sum] : oracle) {  // std::map is sorted by key, as the output is
+    EXPECT_LT((down.points[i].cast<double>() - sum.first / sum.second).norm(), 1e-6);
+    EXPECT_LT((down.normals[i] - Vec3f(0, 0, -1)).norm(), 1e-6);
+    EXPECT_EQ(down.colors[i].x(), 10);
+    ++i;
+  }
+  EXPECT_THROW(VoxelDownsample(cloud, 0.0f), Error);
+  EXPECT_THROW(VoxelDownsample(cloud, std::numeric_limits<float>::quiet_NaN()), Error);
+  EXPECT_TRUE(VoxelDownsample(PointCloud{}, 0.01f).empty());
+}
+
+TEST(Transformed, MapsPointsAndNormals) {
+  PointCloud cloud;
+  cloud.points = {Vec3f(1, 0, 0), Vec3f::Constant(std::numeric_limits<float>::quiet_NaN())};
+  cloud.normals = {Vec3f(0, 1, 0), Vec3f(0, 0, 1)};
+  const Pose b_from_a = MakePose(AxisAngle(Vec3d::UnitZ(), M_PI / 2), Vec3d(0, 0, 2));
+  const PointCloud out = Transformed(cloud, b_from_a);
+  EXPECT_LT((out.points[0] - Vec3f(0, 1, 2)).norm(), 1e-6);
+  EXPECT_LT((out.normals[0] - Vec3f(-1, 0, 0)).norm(), 1e-6);
+  EXPECT_FALSE(out.points[1].allFinite());
+}
+
+}  // namespace
+}  // namespace pickpose
