@@ -1,0 +1,20 @@
+# ppf: Drost PPF and colour PPF (CPPF) model databases, pair matchers and the voting detector.
+set(PPF_DEPS pickpose::core)
+set(PPF_DEFS "")
+# ICP refinement comes from the geometry module once its ICP is built.
+if(TARGET pickpose::geometry AND EXISTS ${PROJECT_SOURCE_DIR}/src/pickpose/geometry/icp.cpp)
+  list(APPEND PPF_DEPS pickpose::geometry)
+  set(PPF_DEFS PICKPOSE_PPF_WITH_ICP=1)
+endif()
+pickpose_library(ppf
+  SOURCES feature.cpp cloud_ops.cpp model.cpp matcher.cpp detector.cpp
+  DEPS ${PPF_DEPS})
+target_compile_definitions(pickpose_ppf PUBLIC ${PPF_DEFS})
+
+pickpose_test(ppf_feature_test SOURCES feature_test.cpp DEPS pickpose::ppf)
+
+# Synthetic scenes (point-splat renderer) shared by the tests and benchmarks; not installed.
+add_library(pickpose_ppf_test_scene STATIC test_scene.cpp)
+target_link_libraries(pickpose_ppf_test_scene PUBLIC pickpose::ppf)
+target_compile_options(pickpose_ppf_test_scene PRIVATE -Wall -Wextra -Wno-unused-parameter)
+pickpose_test(ppf_model_test SOURCES model_test.cpp DEPS pickpose::ppf pickpose_ppf_test_scene)

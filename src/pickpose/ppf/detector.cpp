@@ -1,0 +1,509 @@
+#include "pickpose/ppf/detector.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <thread>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/ppf/cloud_ops.h"
+#ifdef PICKPOSE_PPF_WITH_ICP
+#include "pickpose/geometry/icp.h"
+#endif
+
+namespace pickpose {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+// Votes of one scene reference point (Drost 2010 Sec. 3.3; Vidal 2018 Sec. 3.3).
+struct Voter {
+  const PointCloud& scene;
+  const PpfModel& model;
+  const PairMatcher& matcher;
+  const PpfOptions& options;
+  const ppf::PointIndex& index;
+  int bins;
+  std::vector<int> accumulator;
+  std::vector<std::uint32_t> flags;
+  std::vector<std::uint32_t> touched;
+  std::vector<int> neighbours;
+  std::vector<ModelPairMatch> matches;
+
+  Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const ppf::PointIndex& i)
+      : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
+    accumulator.assign(matcher.NumModelReferences() * static_cast<std::size_t>(bins), 0);
+    if (options.deduplicate_votes) flags.assign(matcher.NumGroups(), 0);
+  }
+
+  void Vote(int r, std::vector<PoseHypothesis>& out) {
+    std::fill(accumulator.begin(), accumulator.end(), 0);
+    const Vec3f& pr = scene.points[r];
+    const Vec3f& nr = scene.normals[r];
+    const Eigen::Isometry3f scene_g_from_camera = AlignToX(pr, nr);  // T_{s->g}, Eq. 8
+    const float max_distance = static_cast<float>(model.options().max_pair_distance * model.diameter());
+    index.Radius(pr, max_distance, neighbours);
+    ScenePair pair;
+    pair.ref = r;
+    pair.scene = &scene;
+    for (int j : neighbours) {
+      if (j == r) continue;
+      const Vec3f& pj = scene.points[j];
+      pair.feature = ComputePpf(pr, nr, pj, scene.normals[j]);  // Eq. 4-5
+      if (pair.feature.distance <= 0) continue;
+      pair.other = j;
+      const float alpha_s = PlanarAngle(scene_g_from_camera * pj);
+      const std::uint32_t bit = 1u << AlphaBin(alpha_s, bins);
+      matches.clear();
+      matcher.Match(pair, matches);
+      std::uint32_t current = std::numeric_limits<std::uint32_t>::max();
+      bool skip = false;
+      for (const ModelPairMatch& m : matches) {
+        if (options.deduplicate_votes && m.group != current) {
+          if (current != std::numeric_limits<std::uint32_t>::max() && !skip) {
+            if (flags[current] == 0) touched.push_back(current);
+            flags[current] |= bit;
+          }
+          current = m.group;
+          skip = (flags[current] & bit) != 0;
+        }
+        if (skip) continue;
+        const float alpha = WrapAngle(m.alpha_m - alpha_s);  // Eq. 9
+        ++accumulator[static_cast<std::size_t>(m.model_ref) * bins + AlphaBin(alpha, bins)];
+      }
+      if (options.deduplicate_votes && current != std::numeric_limits<std::uint32_t>::max() && !skip) {
+        if (flags[current] == 0) touched.push_back(current);
+        flags[current] |= bit;
+      }
+    }
+    for (std::uint32_t g : touched) flags[g] = 0;
+    touched.clear();
+    // Peaks: the best `peaks_per_reference` cells with at least peak_fraction of the maximum.
+    const int k = options.peaks_per_reference;
+    std::vector<std::pair<int, int>> best;  // (votes, cell), descending
+    best.reserve(k + 1);
+    for (int cell = 0; cell < static_cast<int>(accumulator.size()); ++cell) {
+      const int v = accumulator[cell];
+      if (v < options.min_votes) continue;
+      if (static_cast<int>(best.size()) == k && v <= best.back().first) continue;
+      auto it = std::upper_bound(best.begin(), best.end(), std::make_pair(v, cell),
+                                 [](const auto& a, const auto& b) { return a.first > b.first; });
+      best.insert(it, {v, cell});
+      if (static_cast<int>(best.size()) > k) best.pop_back();
+    }
+    if (best.empty()) return;
+    const double limit = options.peak_fraction * best.front().first;
+    for (const auto& [v, cell] : best) {
+      if (v < limit) break;
+      const int ref = cell / bins, bin = cell % bins;
+      PoseHypothesis h;
+      h.camera_from_object = PoseFromAlignment(scene_g_from_camera, model.reference_frames()[ref],
+                                               AlphaBinCentre(bin, bins));  // Eq. 8
+      h.votes = v;
+      out.push_back(h);
+    }
+  }
+};
+
+// What verification compares a pose with.
+struct SceneView {
+  const ImageF* depth = nullptr;         // organised depth (metres), or null
+  const Intrinsics* intrinsics = nullptr;
+  const PointCloud* points = nullptr;    // subsampled scene
+  const ppf::PointIndex* index = nullptr;
+};
+
+struct Score {
+  double score = 0, fitness = 0;
+};
+
+// Visible model points at the pose: facing the camera and in front in a point-splat z-buffer.
+std::vector<Vec3f> VisiblePoints(const PointCloud& model, const Pose& camera_from_object,
+                                 const Intrinsics* intrinsics, double splat, double tolerance) {
+  const Eigen::Isometry3f pose = camera_from_object.cast<float>();
+  std::vector<Vec3f> facing;
+  facing.reserve(model.size());
+  for (std::size_t i = 0; i < model.size(); ++i) {
+    const Vec3f p = pose * model.points[i];
+    const Vec3f n = pose.linear() * model.normals[i];
+    if (p.z() > 0 && n.dot(p) < 0) facing.push_back(p);  // back-face culling
+  }
+  if (!intrinsics || facing.empty()) return facing;
+  // Coarse z-buffer (4x4-pixel cells) of splats of radius `splat` metres.
+  const int cell = 4;
+  const int w = (intrinsics->width + cell - 1) / cell, h = (intrinsics->height + cell - 1) / cell;
+  std::vector<float> zbuf(static_cast<std::size_t>(w) * h, std::numeric_limits<float>::infinity());
+  std::vector<Eigen::Vector2i> px(facing.size());
+  for (std::size_t i = 0; i < facing.size(); ++i) {
+    const Vec2d uv = intrinsics->Project(facing[i].cast<double>());
+    const int u = static_cast<int>(std::lround(uv.x())) / cell, v = static_cast<int>(std::lround(uv.y())) / cell;
+    px[i] = {uv.x() < -0.5 ? -1 : u, uv.y() < -0.5 ? -1 : v};
+    const int r = std::max(0, static_cast<int>(intrinsics->fx * splat / facing[i].z() / cell));
+    for (int dv = -r; dv <= r; ++dv)
+      for (int du = -r; du <= r; ++du) {
+        const int uu = px[i].x() + du, vv = px[i].y() + dv;
+        if (px[i].x() < 0 || px[i].y() < 0 || uu < 0 || vv < 0 || uu >= w || vv >= h) continue;
+        float& z = zbuf[static_cast<std::size_t>(vv) * w + uu];
+        z = std::min(z, facing[i].z());
+      }
+  }
+  std::vector<Vec3f> visible;
+  for (std::size_t i = 0; i < facing.size(); ++i) {
+    const auto [u, v] = std::make_pair(px[i].x(), px[i].y());
+    if (u < 0 || v < 0 || u >= w || v >= h) continue;
+    if (facing[i].z() <= zbuf[static_cast<std::size_t>(v) * w + u] + tolerance) visible.push_back(facing[i]);
+  }
+  return visible;
+}
+
+Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, double distance) {
+  const double step = model.options().tau_d * model.diameter();
+  const std::vector<Vec3f> visible = VisiblePoints(model.cloud(), pose, view.intrinsics, 0.75 * step, 0.5 * step);
+  if (visible.size() < 5) return {};
+  int explained = 0, violating = 0;
+  const float d2 = static_cast<float>(distance * distance);
+  for (const Vec3f& p : visible) {
+    if (view.depth) {
+      // Organised frame: compare with the measured depth along the pixel's ray.
+      const Vec2d uv = view.intrinsics->Project(p.cast<double>());
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      if (!view.depth->Contains(u, v)) continue;
+      const float z = view.depth->At(u, v);
+      if (!(z > 0)) continue;  // no measurement: neither explained nor violating
+      if (std::abs(p.z() - z) <= distance) ++explained;
+      else if (p.z() < z - distance) ++violating;  // the model would hide what was measured
+    } else {
+      float sq = 0;
+      if (view.index->Nearest(p, &sq) >= 0 && sq <= d2) ++explained;
+    }
+  }
+  Score s;
+  s.fitness = static_cast<double>(explained) / visible.size();
+  s.score = static_cast<double>(explained - violating) / visible.size();
+  return s;
+}
+
+// Euclidean clusters of the subsampled scene (breadth-first over radius neighbours).
+std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const ppf::PointIndex& index, float tolerance,
+                                       int min_points) {
+  std::vector<int> label(cloud.size(), -1);
+  std::vector<std::vector<int>> clusters;
+  std::vector<int> neighbours;
+  for (std::size_t seed = 0; seed < cloud.size(); ++seed) {
+    if (label[seed] >= 0) continue;
+    std::vector<int> members{static_cast<int>(seed)};
+    label[seed] = static_cast<int>(clusters.size());
+    for (std::size_t q = 0; q < members.size(); ++q) {
+      index.Radius(cloud.points[members[q]], tolerance, neighbours);
+      for (int n : neighbours)
+        if (label[n] < 0) { label[n] = label[seed]; members.push_back(n); }
+    }
+    std::sort(members.begin(), members.end());
+    clusters.push_back(std::move(members));
+  }
+  std::vector<std::vector<int>> kept;
+  for (auto& c : clusters) if (static_cast<int>(c.size()) >= min_points) kept.push_back(std::move(c));
+  return kept;
+}
+
+}  // namespace
+
+std::string PpfOptions::Check() const {
+  if (!(scene_step > 0.005 && scene_step <= 0.5)) return "scene_step must be in (0.005, 0.5] (fraction of the diameter)";
+  if (reference_stride < 1) return "reference_stride must be >= 1";
+  if (peaks_per_reference < 1 || peaks_per_reference > 64) return "peaks_per_reference must be in [1, 64]";
+  if (!(peak_fraction >= 0 && peak_fraction <= 1)) return "peak_fraction must be in [0, 1]";
+  if (min_votes < 1) return "min_votes must be >= 1";
+  if (!(cluster_translation > 0) || !(cluster_rotation > 0)) return "cluster_translation and cluster_rotation must be positive";
+  if (max_clusters < 1) return "max_clusters must be >= 1";
+  if (!(verify_distance > 0 && verify_distance < 1)) return "verify_distance must be in (0, 1) (fraction of the diameter)";
+  if (!(min_score >= -1 && min_score <= 1)) return "min_score must be in [-1, 1]";
+  if (!(nms_distance >= 0)) return "nms_distance must be >= 0";
+  if (max_detections < 1) return "max_detections must be >= 1";
+  if (max_refined < 0) return "max_refined must be >= 0";
+  if (!(segment_tolerance > 0)) return "segment_tolerance must be positive (metres)";
+  if (segment_min_points < 1) return "segment_min_points must be >= 1";
+  if (!up_axis.empty() && (up_axis.size() != 3 || !(Vec3d(up_axis[0], up_axis[1], up_axis[2]).norm() > 0)))
+    return "up_axis must be empty or 3 numbers, not all zero";
+  if (threads < 0 || threads > 256) return "threads must be in [0, 256] (0 = hardware concurrency)";
+  return "";
+}
+
+std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfModel& model,
+                                           const PairMatcher& matcher, const PpfOptions& options,
+                                           int* num_references) {
+  Require(scene.HasNormals(), "PPF voting: the scene has no normals");
+  Require(!matcher.NeedsColor() || scene.HasColors(), "CPPF voting: the scene has no colours");
+  ppf::PointIndex index(scene.points);
+  std::vector<int> refs;
+  for (std::size_t i = 0; i < scene.size(); i += static_cast<std::size_t>(options.reference_stride))
+    refs.push_back(static_cast<int>(i));
+  if (num_references) *num_references = static_cast<int>(refs.size());
+  int threads = options.threads == 0 ? static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))
+                                     : options.threads;
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(refs.size())));
+  // Each worker takes an interleaved set of references; results are merged by reference order,
+  // so the output does not depend on the number of threads.
+  std::vector<std::vector<PoseHypothesis>> per_ref(refs.size());
+  auto work = [&](int t) {
+    Voter voter(scene, model, matcher, options, index);
+    for (std::size_t k = static_cast<std::size_t>(t); k < refs.size(); k += static_cast<std::size_t>(threads))
+      voter.Vote(refs[k], per_ref[k]);
+  };
+  if (threads == 1) {
+    work(0);
+  } else {
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t) pool.emplace_back(work, t);
+    for (auto& th : pool) th.join();
+  }
+  std::vector<PoseHypothesis> out;
+  for (auto& v : per_ref) out.insert(out.end(), v.begin(), v.end());
+  return out;
+}
+
+std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses, const Vec3f& model_center,
+                                         double max_translation, double max_rotation,
+                                         const std::vector<Pose>& symmetries) {
+  std::stable_sort(hypotheses.begin(), hypotheses.end(),
+                   [](const PoseHypothesis& a, const PoseHypothesis& b) { return a.votes > b.votes; });
+  std::vector<Pose> forms{Pose::Identity()};
+  forms.insert(forms.end(), symmetries.begin(), symmetries.end());
+  const Vec3d c = model_center.cast<double>();
+  struct Cluster {
+    Pose representative;
+    Vec3d center_representative;
+    std::vector<Mat3d> rotations;
+    std::vector<double> weights;
+    Vec3d center_sum = Vec3d::Zero();
+    int votes = 0;
+  };
+  std::vector<Cluster> clusters;
+  const double t2 = max_translation * max_translation;
+  for (const PoseHypothesis& h : hypotheses) {
+    bool joined = false;
+    for (Cluster& cl : clusters) {
+      // Symmetry-canonical form: the P * S closest to the cluster's representative.
+      int best = -1;
+      double best_angle = max_rotation;
+      for (std::size_t s = 0; s < forms.size(); ++s) {
+        const Pose p = h.camera_from_object * forms[s];
+        if ((p * c - cl.center_representative).squaredNorm() > t2) continue;
+        const double angle = RotationAngle(p.linear(), cl.representative.linear());
+        if (angle < best_angle) { best_angle = angle; best = static_cast<int>(s); }
+      }
+      if (best < 0) continue;
+      const Pose p = h.camera_from_object * forms[best];
+      cl.rotations.push_back(p.linear());
+      cl.weights.push_back(h.votes);
+      cl.center_sum += h.votes * (p * c);
+      cl.votes += h.votes;
+      joined = true;
+      break;
+    }
+    if (!joined) {
+      Cluster cl;
+      cl.representative = h.camera_from_object;
+      cl.center_representative = h.camera_from_object * c;
+      cl.rotations.push_back(h.camera_from_object.linear());
+      cl.weights.push_back(h.votes);
+      cl.center_sum = h.votes * cl.center_representative;
+      cl.votes = h.votes;
+      clusters.push_back(std::move(cl));
+    }
+  }
+  std::vector<PoseHypothesis> out;
+  out.reserve(clusters.size());
+  for (const Cluster& cl : clusters) {
+    PoseHypothesis h;
+    const Mat3d r = ChordalMean(cl.rotations, cl.weights);  // Hartley 2013 chordal L2 mean
+    const Vec3d center = cl.center_sum / cl.votes;
+    h.camera_from_object = MakePose(r, center - r * c);
+    h.votes = cl.votes;
+    out.push_back(h);
+  }
+  std::stable_sort(out.begin(), out.end(), [](const PoseHypothesis& a, const PoseHypothesis& b) { return a.votes > b.votes; });
+  return out;
+}
+
+PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, const PpfOptions& options, std::vector<Pose> symmetries)
+    : PpfDetector(model, model ? MakePairMatcher(model, options.spread_keys) : nullptr, options, std::move(symmetries)) {}
+
+PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<PairMatcher> matcher,
+                         const PpfOptions& options, std::vector<Pose> symmetries)
+    : model_(std::move(model)), matcher_(std::move(matcher)), options_(options), symmetries_(std::move(symmetries)) {
+  Require(model_ != nullptr, "PpfDetector: no model");
+  Require(matcher_ != nullptr, "PpfDetector: no matcher");
+  RequireValid(options_, "PPF detector options");
+  Require(matcher_->NumModelReferences() == model_->cloud().size(),
+          "PpfDetector: the matcher's model has ", matcher_->NumModelReferences(), " reference points, the model ",
+          model_->cloud().size());
+}
+
+PpfDetector::~PpfDetector() = default;
+
+std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* stats) const {
+  const std::string why = frame.Check();
+  Require(why.empty(), "PPF detection: invalid frame: ", why);
+  PointCloud cloud;
+  const int w = frame.depth.width, h = frame.depth.height;
+  cloud.width = w;
+  cloud.height = h;
+  cloud.points.resize(static_cast<std::size_t>(w) * h);
+  const bool color = !frame.color.Empty() && frame.color.width == w && frame.color.height == h && frame.color.channels >= 3;
+  if (color) cloud.colors.resize(cloud.points.size());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      const float z = frame.depth.At(u, v);
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      cloud.points[i] = z > 0 ? frame.intrinsics.Backproject(u, v, z).cast<float>() : Vec3f(nan, nan, nan);
+      if (color) cloud.colors[i] = Rgb8(frame.color.At(u, v, 0), frame.color.At(u, v, 1), frame.color.At(u, v, 2));
+    }
+  return Detect(cloud, &frame.intrinsics, stats);
+}
+
+std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Intrinsics* intrinsics,
+                                           PpfStats* stats) const {
+  PpfStats local;
+  PpfStats& st = stats ? *stats : local;
+  st = PpfStats{};
+  if (intrinsics) {
+    const std::string why = intrinsics->Check();
+    Require(why.empty(), "PPF detection: invalid intrinsics: ", why);
+  }
+  Require(!matcher_->NeedsColor() || scene_in.HasColors(), "CPPF detection: the scene has no colours");
+  auto t0 = Clock::now();
+  const PpfModel& model = *model_;
+  const double d = model.diameter();
+  // 1. Scene front end.
+  PointCloud bare;
+  bare.points = scene_in.points;
+  bare.colors = scene_in.colors;
+  PointCloud scene = ppf::VoxelSubsample(bare, static_cast<float>(options_.scene_step * d), Vec3f::Zero(), false);
+  if (!matcher_->NeedsColor()) scene.colors.clear();
+  std::vector<Detection> detections;
+  if (scene.size() < 3) {
+    st.preprocess = Seconds(t0, Clock::now());
+    return detections;  // nothing (or too little) measured: no object
+  }
+  ImageF depth;
+  const bool organised = intrinsics && scene_in.Organized() && scene_in.width == intrinsics->width &&
+                         scene_in.height == intrinsics->height;
+  if (organised) {
+    depth = ImageF(scene_in.width, scene_in.height, 1, 0.0f);
+    for (std::size_t i = 0; i < scene_in.size(); ++i) {
+      const float z = scene_in.points[i].z();
+      depth.data[i] = std::isfinite(z) && z > 0 && scene_in.points[i].allFinite() ? z : 0.0f;
+    }
+  }
+  if (options_.segment) {
+    ppf::PointIndex index(scene.points);
+    auto clusters = Clusters(scene, index, static_cast<float>(options_.segment_tolerance), options_.segment_min_points);
+    if (clusters.empty()) {
+      st.preprocess = Seconds(t0, Clock::now());
+      return detections;
+    }
+    // Plank paper 4.1: the top cluster (highest along up, else nearest to the camera).
+    double best = -std::numeric_limits<double>::infinity();
+    std::size_t best_i = 0;
+    for (std::size_t c = 0; c < clusters.size(); ++c) {
+      Vec3d mean = Vec3d::Zero();
+      for (int i : clusters[c]) mean += scene.points[i].cast<double>();
+      mean /= static_cast<double>(clusters[c].size());
+      const double height = options_.up_axis.empty()
+                                ? -mean.z()
+                                : mean.dot(Vec3d(options_.up_axis[0], options_.up_axis[1], options_.up_axis[2]).normalized());
+      if (height > best) { best = height; best_i = c; }
+    }
+    scene = scene.Select(clusters[best_i]);
+  }
+  st.scene_points = static_cast<int>(scene.size());
+  auto t1 = Clock::now();
+  st.preprocess = Seconds(t0, t1);
+
+  // 2-3. Voting.
+  std::vector<PoseHypothesis> hypotheses = VoteHypotheses(scene, model, *matcher_, options_, &st.reference_points);
+  st.hypotheses = static_cast<int>(hypotheses.size());
+  auto t2 = Clock::now();
+  st.voting = Seconds(t1, t2);
+
+  // 4. Clustering.
+  std::vector<PoseHypothesis> clusters = ClusterPoses(std::move(hypotheses), model.center(),
+                                                      options_.cluster_translation * d, options_.cluster_rotation, symmetries_);
+  st.clusters = static_cast<int>(clusters.size());
+  if (static_cast<int>(clusters.size()) > options_.max_clusters) clusters.resize(options_.max_clusters);
+  auto t3 = Clock::now();
+  st.clustering = Seconds(t2, t3);
+
+  // 5. Verification.
+  ppf::PointIndex scene_index(scene.points);
+  SceneView view;
+  view.depth = organised ? &depth : nullptr;
+  view.intrinsics = intrinsics;
+  view.points = &scene;
+  view.index = &scene_index;
+  const double verify = options_.verify_distance * d;
+  for (const PoseHypothesis& h : clusters) {
+    const Score s = ScorePose(model, h.camera_from_object, view, verify);
+    Detection det;
+    det.camera_from_object = h.camera_from_object;
+    det.votes = h.votes;
+    det.score = s.score;
+    det.fitness = s.fitness;
+    detections.push_back(det);
+  }
+  const Vec3d c = model.center().cast<double>();
+  const auto nms = [&](std::vector<Detection>& list) {
+    std::stable_sort(list.begin(), list.end(), [](const Detection& a, const Detection& b) {
+      return a.score != b.score ? a.score > b.score : a.votes > b.votes;
+    });
+    std::vector<Detection> kept;
+    const double limit2 = std::pow(options_.nms_distance * d, 2);
+    for (const Detection& det : list) {
+      if (det.score < options_.min_score) continue;
+      bool overlaps = false;
+      for (const Detection& k : kept)
+        if ((det.camera_from_object * c - k.camera_from_object * c).squaredNorm() < limit2) { overlaps = true; break; }
+      if (!overlaps) kept.push_back(det);
+    }
+    list = std::move(kept);
+  };
+  nms(detections);
+  auto t4 = Clock::now();
+  st.verification = Seconds(t3, t4);
+
+  // 6. ICP refinement and re-scoring.
+#ifdef PICKPOSE_PPF_WITH_ICP
+  if (options_.refine && !detections.empty() && options_.max_refined > 0) {
+    IcpScene icp_scene(scene, nullptr);
+    IcpOptions icp;
+    const double step = options_.scene_step * d;
+    icp.distance_schedule = {std::max(2.0 * verify, 2.0 * step), std::max(verify, step), 0.5 * std::max(verify, step)};
+    const int n = std::min<int>(options_.max_refined, static_cast<int>(detections.size()));
+    for (int i = 0; i < n; ++i) {
+      Detection& det = detections[i];
+      const IcpResult r = RefineIcp(model.cloud(), icp_scene, det.camera_from_object, icp, intrinsics);
+      if (!r.camera_from_model.matrix().allFinite()) continue;
+      const Score s = ScorePose(model, r.camera_from_model, view, verify);
+      if (s.score >= det.score - 0.05) {
+        det.camera_from_object = r.camera_from_model;
+        det.score = s.score;
+        det.fitness = s.fitness;
+      }
+    }
+    nms(detections);
+  }
+#endif
+  if (static_cast<int>(detections.size()) > options_.max_detections) detections.resize(options_.max_detections);
+  st.refinement = Seconds(t4, Clock::now());
+  return detections;
+}
+
+}  // namespace pickpose

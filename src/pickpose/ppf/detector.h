@@ -1,0 +1,140 @@
+// pickpose/ppf/detector.h: PPF / CPPF object detection in a depth (RGB-D) frame.
+//
+// Pipeline (Drost et al. 2010 with Vidal et al. 2018's improvements; plank paper Sec. 3-4):
+//  1. scene front end: voxel subsampling at tau_d * diameter with PCA normals from the full-
+//     resolution points (towards the camera); optionally Euclidean clusters and the top one
+//     (plank paper Sec. 4.1: smallest mean depth, or highest along an "up" axis);
+//  2. every k-th scene point is a reference point s_r; pairs (s_r, s_i) within the model
+//     diameter (kd-tree radius search) are matched (matcher.h) and vote in a 2-D accumulator
+//     over (model reference point, alpha), alpha = alpha_m - alpha_s (Eq. 8-9), at most once per
+//     (quantised feature, alpha_s bin) and reference point (Vidal 2018);
+//  3. several peaks per reference point give pose hypotheses (Eq. 8);
+//  4. hypotheses are clustered (translation of the model centre and rotation thresholds, after
+//     mapping each pose to its symmetry-closest form); a cluster's votes are summed, its pose is
+//     the vote-weighted mean (chordal L2 mean for rotations);
+//  5. the best clusters are verified against the scene: the fraction of visible model points
+//     (back-face culling + z-buffer) explained by the scene within verify_distance, minus those
+//     lying in front of the measured depth (free-space violations, organised frames only);
+//  6. optional ICP refinement (geometry/icp.h), re-scoring, non-maximum suppression, and every
+//     detection above min_score is returned, best first.
+// Units: metres and radians; fractions are relative to the model diameter.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "pickpose/core/types.h"
+#include "pickpose/ppf/matcher.h"
+#include "pickpose/ppf/model.h"
+
+namespace pickpose {
+
+struct PpfOptions {
+  double scene_step = 0.05;          // fraction of the diameter: scene voxel size (Drost: tau_d)
+  int reference_stride = 5;          // every k-th subsampled scene point is a reference point
+  bool spread_keys = true;           // Vidal 2018: look up neighbouring bins near borders
+  bool deduplicate_votes = true;     // Vidal 2018: one vote per (feature, alpha_s bin) and reference
+  int peaks_per_reference = 3;       // accumulator peaks kept per reference point
+  double peak_fraction = 0.8;        // a peak must have this fraction of the reference's best votes
+  int min_votes = 3;                 // peaks with fewer votes are ignored
+  double cluster_translation = 0.1;  // fraction of the diameter: pose clustering distance
+  double cluster_rotation = 0.2094;  // radians (12 deg): pose clustering angle
+  int max_clusters = 30;             // best clusters (by votes) verified against the scene
+  double verify_distance = 0.05;     // fraction of the diameter: a model point is explained within it
+  double min_score = 0.3;            // detections with a lower verification score are dropped
+  double nms_distance = 0.3;         // fraction of the diameter: closer model centres are one object
+  int max_detections = 10;           // at most this many detections
+  bool refine = true;                // ICP refinement of the verified detections
+  int max_refined = 5;               // refine at most this many best detections
+  bool segment = false;              // plank paper 4.1: keep only the top Euclidean cluster
+  double segment_tolerance = 0.01;   // metres: neighbour distance linking points into a cluster
+  int segment_min_points = 30;       // subsampled points: smaller clusters are ignored
+  std::vector<double> up_axis;       // camera frame; empty: top cluster = smallest mean depth
+  int threads = 1;                   // worker threads for voting (results do not depend on it)
+
+  template <class V> void Visit(V& v) {
+    v("scene_step", scene_step, "1", "scene voxel size as a fraction of the model diameter");
+    v("reference_stride", reference_stride, "count", "every k-th scene point is a reference point");
+    v("spread_keys", spread_keys, "-", "also look up neighbouring quantisation bins near borders (Vidal 2018)");
+    v("deduplicate_votes", deduplicate_votes, "-", "vote once per feature and alpha bin per reference point (Vidal 2018)");
+    v("peaks_per_reference", peaks_per_reference, "count", "accumulator peaks kept per reference point");
+    v("peak_fraction", peak_fraction, "1", "peaks need this fraction of the reference point's best votes");
+    v("min_votes", min_votes, "votes", "peaks with fewer votes are ignored");
+    v("cluster_translation", cluster_translation, "1", "pose clustering distance as a fraction of the diameter");
+    v("cluster_rotation", cluster_rotation, "rad", "pose clustering angle");
+    v("max_clusters", max_clusters, "count", "best pose clusters verified against the scene");
+    v("verify_distance", verify_distance, "1", "inlier distance of verification as a fraction of the diameter");
+    v("min_score", min_score, "1", "minimum verification score (explained minus violating visible fraction)");
+    v("nms_distance", nms_distance, "1", "detections whose centres are closer (fraction of diameter) are one object");
+    v("max_detections", max_detections, "count", "most detections returned");
+    v("refine", refine, "-", "refine detections with ICP");
+    v("max_refined", max_refined, "count", "refine at most this many best detections");
+    v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
+    v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");
+    v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");
+    v("up_axis", up_axis, "camera frame", "direction of up; empty: the top cluster has the smallest mean depth");
+    v("threads", threads, "count", "worker threads for voting (the result does not depend on it)");
+  }
+  std::string Check() const;
+};
+
+struct Detection {
+  Pose camera_from_object = Pose::Identity();  // metres
+  double score = 0;     // verification score in [-1, 1] (explained minus violating fraction)
+  int votes = 0;        // summed votes of the pose cluster
+  double fitness = 0;   // fraction of visible model points explained by the scene
+};
+
+// Times of the stages of the last Detect call, seconds.
+struct PpfStats {
+  double preprocess = 0, voting = 0, clustering = 0, verification = 0, refinement = 0;
+  int scene_points = 0, reference_points = 0, hypotheses = 0, clusters = 0;
+};
+
+// One vote peak: a pose hypothesis with its vote count.
+struct PoseHypothesis {
+  Pose camera_from_object = Pose::Identity();
+  int votes = 0;
+};
+
+// Step 2-3: voting over every `reference_stride`-th point of `scene` (subsampled, with normals).
+// Serial for threads <= 1; the parallel version gives identical hypotheses in the same order.
+std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfModel& model,
+                                           const PairMatcher& matcher, const PpfOptions& options,
+                                           int* num_references = nullptr);
+
+// Step 4: greedy clustering of hypotheses (sorted by votes) with symmetry-canonical poses.
+// `symmetries` are object_from_object transforms S (P and P * S are the same physical pose).
+std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses, const Vec3f& model_center,
+                                         double max_translation, double max_rotation,
+                                         const std::vector<Pose>& symmetries);
+
+class PpfDetector {
+ public:
+  PpfDetector(std::shared_ptr<const PpfModel> model, const PpfOptions& options = {},
+              std::vector<Pose> symmetries = {});
+  // With a custom matcher (e.g. LPPPF's learned codes).
+  PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<PairMatcher> matcher,
+              const PpfOptions& options, std::vector<Pose> symmetries = {});
+  ~PpfDetector();
+
+  // Detections in an RGB-D frame (colour used by CPPF), best first.
+  std::vector<Detection> Detect(const RgbdFrame& frame, PpfStats* stats = nullptr) const;
+  // Detections in a cloud in the camera frame. Organised clouds with `intrinsics` are verified
+  // against their depth (free space); otherwise against the nearest scene points. Normals of
+  // the cloud are ignored (re-estimated on the subsampled scene).
+  std::vector<Detection> Detect(const PointCloud& scene, const Intrinsics* intrinsics,
+                                PpfStats* stats = nullptr) const;
+
+  const PpfModel& model() const { return *model_; }
+  const PpfOptions& options() const { return options_; }
+
+ private:
+  std::shared_ptr<const PpfModel> model_;
+  std::unique_ptr<PairMatcher> matcher_;
+  PpfOptions options_;
+  std::vector<Pose> symmetries_;
+};
+
+}  // namespace pickpose

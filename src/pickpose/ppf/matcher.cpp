@@ -1,0 +1,77 @@
+#include "pickpose/ppf/matcher.h"
+
+#include <algorithm>
+
+#include "pickpose/core/error.h"
+
+namespace pickpose {
+
+HashPairMatcher::HashPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys, float spread_margin)
+    : model_(std::move(model)), spread_keys_(spread_keys), spread_margin_(spread_margin) {
+  Require(model_ != nullptr, "HashPairMatcher: no model");
+  Require(spread_margin_ >= 0 && spread_margin_ < 0.5f, "HashPairMatcher: spread_margin must be in [0, 0.5)");
+}
+
+void HashPairMatcher::PairColors(const ScenePair&, std::uint32_t* c1, std::uint32_t* c2) const {
+  *c1 = 0;
+  *c2 = 0;
+}
+
+void HashPairMatcher::Match(const ScenePair& pair, std::vector<ModelPairMatch>& out) const {
+  const PpfQuantizer& q = model_->quantizer();
+  std::uint32_t c1 = 0, c2 = 0;
+  PairColors(pair, &c1, &c2);
+  float coord[4];
+  q.Coordinates(pair.feature, coord);
+  const int limits[4] = {q.distance_bins, q.angle_bins, q.angle_bins, q.angle_bins};
+  // Candidate bins per dimension: the bin itself, plus its neighbour when near a border
+  // (Vidal 2018, Sec. 3.3: the scene value may be quantised differently than the model's).
+  int options[4][2];
+  int counts[4];
+  for (int d = 0; d < 4; ++d) {
+    const int b = static_cast<int>(coord[d]);
+    options[d][0] = b;
+    counts[d] = 1;
+    if (spread_keys_) {
+      const float frac = coord[d] - static_cast<float>(b);
+      if (frac < spread_margin_ && b > 0) options[d][counts[d]++] = b - 1;
+      else if (frac > 1.0f - spread_margin_ && b + 1 < limits[d]) options[d][counts[d]++] = b + 1;
+    }
+  }
+  int bins[4];
+  for (int i0 = 0; i0 < counts[0]; ++i0) {
+    bins[0] = options[0][i0];
+    for (int i1 = 0; i1 < counts[1]; ++i1) {
+      bins[1] = options[1][i1];
+      for (int i2 = 0; i2 < counts[2]; ++i2) {
+        bins[2] = options[2][i2];
+        for (int i3 = 0; i3 < counts[3]; ++i3) {
+          bins[3] = options[3][i3];
+          const std::int64_t slot = model_->FindSlot(model_->PairKey(q.KeyOfBins(bins), c1, c2));
+          if (slot < 0) continue;
+          for (const PpfModel::Entry* e = model_->slot_begin(slot); e != model_->slot_end(slot); ++e)
+            out.push_back({static_cast<std::uint32_t>(slot), e->ref, e->alpha});
+        }
+      }
+    }
+  }
+}
+
+ColorPairMatcher::ColorPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys, float spread_margin)
+    : HashPairMatcher(std::move(model), spread_keys, spread_margin) {
+  Require(model_->options().UsesColor(), "ColorPairMatcher: the model was built with method '",
+          model_->options().method, "', not 'cppf'");
+}
+
+void ColorPairMatcher::PairColors(const ScenePair& pair, std::uint32_t* c1, std::uint32_t* c2) const {
+  // Choi & Christensen 2012: colour of both points in the key.
+  *c1 = ColorCode(pair.scene->colors[pair.ref], model_->options());
+  *c2 = ColorCode(pair.scene->colors[pair.other], model_->options());
+}
+
+std::unique_ptr<PairMatcher> MakePairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys) {
+  if (model->options().UsesColor()) return std::make_unique<ColorPairMatcher>(std::move(model), spread_keys);
+  return std::make_unique<HashPairMatcher>(std::move(model), spread_keys);
+}
+
+}  // namespace pickpose

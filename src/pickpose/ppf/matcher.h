@@ -1,0 +1,82 @@
+// pickpose/ppf/matcher.h: which model pairs a scene pair votes for.
+//
+// The voting engine (detector.h) is independent of how pairs are matched: a PairMatcher gets a
+// scene pair (its 4-D feature and the indices of both points in the subsampled scene, whose
+// colours or per-point codes a matcher may read) and appends the model pairs (reference index,
+// alpha_m) it matches. Each match carries a `group` (a dense id < NumGroups(), e.g. the hash
+// slot): the detector votes at most once per (group, alpha_s bin) and scene reference point
+// (Vidal et al. 2018, Sec. 3.3), so groups should identify "the same quantised feature".
+// Implementations: Drost's hash table (PPF) and its colour variant (CPPF, Choi 2012); the
+// learned LPPPF matcher plugs in here with a kd-tree over [PPF, l1, l2] codes.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "pickpose/core/types.h"
+#include "pickpose/ppf/feature.h"
+#include "pickpose/ppf/model.h"
+
+namespace pickpose {
+
+struct ScenePair {
+  PpfFeature feature;
+  int ref = 0;      // index of the reference point in the subsampled scene
+  int other = 0;    // index of the second point
+  const PointCloud* scene = nullptr;  // subsampled scene (points, normals, optional colours)
+};
+
+struct ModelPairMatch {
+  std::uint32_t group = 0;
+  std::uint32_t model_ref = 0;  // index into the model's sampled points
+  float alpha_m = 0;            // radians
+};
+
+class PairMatcher {
+ public:
+  virtual ~PairMatcher() = default;
+  // Number of model reference points (rows of the accumulator).
+  virtual std::size_t NumModelReferences() const = 0;
+  // Groups are in [0, NumGroups()).
+  virtual std::size_t NumGroups() const = 0;
+  // Appends the matching model pairs of `pair` to `out` (not cleared); matches of one group
+  // are contiguous.
+  virtual void Match(const ScenePair& pair, std::vector<ModelPairMatch>& out) const = 0;
+  // Whether the matcher needs scene colours.
+  virtual bool NeedsColor() const { return false; }
+};
+
+// Drost 2010 hash lookup. With `spread_keys` (Vidal 2018, Sec. 3.3) a feature value close to a
+// bin border (within `spread_margin` of a bin width) also looks up the neighbouring bin.
+class HashPairMatcher : public PairMatcher {
+ public:
+  HashPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys = true, float spread_margin = 0.25f);
+  std::size_t NumModelReferences() const override { return model_->cloud().size(); }
+  std::size_t NumGroups() const override { return model_->num_slots(); }
+  void Match(const ScenePair& pair, std::vector<ModelPairMatch>& out) const override;
+  bool NeedsColor() const override { return model_->options().UsesColor(); }
+
+ protected:
+  // Colour codes of the pair's points (0, 0 for the geometric PPF).
+  virtual void PairColors(const ScenePair& pair, std::uint32_t* c1, std::uint32_t* c2) const;
+
+  std::shared_ptr<const PpfModel> model_;
+  bool spread_keys_;
+  float spread_margin_;
+};
+
+// CPPF (Choi & Christensen 2012): the hash key includes the HSV codes of both scene points.
+// Requires a model built with method "cppf" and a scene with colours.
+class ColorPairMatcher : public HashPairMatcher {
+ public:
+  ColorPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys = true, float spread_margin = 0.25f);
+
+ protected:
+  void PairColors(const ScenePair& pair, std::uint32_t* c1, std::uint32_t* c2) const override;
+};
+
+// The matcher for the model's method ("ppf" -> HashPairMatcher, "cppf" -> ColorPairMatcher).
+std::unique_ptr<PairMatcher> MakePairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys = true);
+
+}  // namespace pickpose

@@ -1,0 +1,356 @@
+#include "pickpose/ppf/model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <unordered_map>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/random.h"
+#include "pickpose/ppf/cloud_ops.h"
+
+namespace pickpose {
+
+namespace {
+
+constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
+constexpr char kMagic[8] = {'P', 'I', 'C', 'K', 'P', 'P', 'F', '\0'};
+constexpr std::uint32_t kVersion = 1;
+
+std::uint64_t Mix(std::uint64_t x) {  // splitmix64 finaliser
+  x ^= x >> 30; x *= 0xbf58476d1ce4e5b9ULL;
+  x ^= x >> 27; x *= 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+// Keeps points whose normal differs by more than `angle` from every kept point of its voxel
+// (Vidal et al. 2018, Sec. 3.1; Hinterstoisser et al. 2016).
+PointCloud ThinByVoxelAndNormal(const PointCloud& dense, float step, double angle) {
+  const float cos_limit = static_cast<float>(std::cos(angle));
+  std::unordered_map<std::uint64_t, std::vector<int>> kept;
+  std::vector<int> keep;
+  for (std::size_t i = 0; i < dense.size(); ++i) {
+    const Vec3f& p = dense.points[i];
+    const Eigen::Vector3i c((p / step).array().floor().cast<int>());
+    const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(c.x()) & 0x1FFFFF) << 42) |
+                              (static_cast<std::uint64_t>(static_cast<std::uint32_t>(c.y()) & 0x1FFFFF) << 21) |
+                              (static_cast<std::uint64_t>(static_cast<std::uint32_t>(c.z()) & 0x1FFFFF));
+    auto& list = kept[key];
+    bool distinct = true;
+    for (int k : list) {
+      if (dense.normals[k].dot(dense.normals[i]) > cos_limit) { distinct = false; break; }
+    }
+    if (distinct) { list.push_back(static_cast<int>(i)); keep.push_back(static_cast<int>(i)); }
+  }
+  std::sort(keep.begin(), keep.end());
+  PointCloud out = dense.Select(keep);
+  return out;
+}
+
+void RequireNotDegenerate(const std::vector<Vec3f>& points, double diameter, const std::string& what) {
+  Require(diameter > 0 && std::isfinite(diameter), what, ": all points coincide (diameter 0): no pose can be defined");
+  Require(ppf::PlanarityRatio(points) > 1e-8, what, ": all points are collinear: the rotation about their line is undefined");
+}
+
+// ---- binary I/O -------------------------------------------------------------------------------
+struct Writer {
+  std::ofstream& out;
+  void Bytes(const void* p, std::size_t n) { out.write(static_cast<const char*>(p), static_cast<std::streamsize>(n)); }
+  template <class T> void Pod(const T& v) { Bytes(&v, sizeof(T)); }
+  void String(const std::string& s) { Pod(static_cast<std::uint32_t>(s.size())); Bytes(s.data(), s.size()); }
+  template <class T> void Vector(const std::vector<T>& v) {
+    Pod(static_cast<std::uint64_t>(v.size()));
+    if (!v.empty()) Bytes(v.data(), v.size() * sizeof(T));
+  }
+};
+
+struct Reader {
+  std::ifstream& in;
+  std::string path;
+  std::uint64_t remaining;
+  void Bytes(void* p, std::size_t n) {
+    Require(n <= remaining, path, ": truncated PPF model file (needs ", n, " more bytes, ", remaining, " left)");
+    in.read(static_cast<char*>(p), static_cast<std::streamsize>(n));
+    Require(static_cast<std::size_t>(in.gcount()) == n, path, ": read error");
+    remaining -= n;
+  }
+  template <class T> T Pod() { T v; Bytes(&v, sizeof(T)); return v; }
+  std::string String() {
+    const auto n = Pod<std::uint32_t>();
+    Require(n <= remaining && n < (1u << 20), path, ": corrupt string length ", n);
+    std::string s(n, '\0');
+    Bytes(s.data(), n);
+    return s;
+  }
+  template <class T> std::vector<T> Vector() {
+    const auto n = Pod<std::uint64_t>();
+    Require(n <= remaining / sizeof(T), path, ": array of ", n, " elements does not fit the ",
+            remaining, " bytes left in the file");
+    std::vector<T> v(n);
+    if (n) Bytes(v.data(), n * sizeof(T));
+    return v;
+  }
+};
+
+struct OptionsWriter {
+  Writer* w;
+  void operator()(const char* name, bool& v, const char*, const char*) { w->String(name); w->Pod<std::uint8_t>(v); }
+  void operator()(const char* name, int& v, const char*, const char*) { w->String(name); w->Pod<std::int32_t>(v); }
+  void operator()(const char* name, double& v, const char*, const char*) { w->String(name); w->Pod(v); }
+  void operator()(const char* name, std::string& v, const char*, const char*) { w->String(name); w->String(v); }
+};
+struct OptionsReader {
+  Reader* r;
+  void Name(const char* name) {
+    const std::string got = r->String();
+    Require(got == name, r->path, ": expected option '", name, "' in the PPF model file, found '", got, "'");
+  }
+  void operator()(const char* name, bool& v, const char*, const char*) { Name(name); v = r->Pod<std::uint8_t>() != 0; }
+  void operator()(const char* name, int& v, const char*, const char*) { Name(name); v = r->Pod<std::int32_t>(); }
+  void operator()(const char* name, double& v, const char*, const char*) { Name(name); v = r->Pod<double>(); }
+  void operator()(const char* name, std::string& v, const char*, const char*) { Name(name); v = r->String(); }
+};
+
+}  // namespace
+
+std::string PpfModelOptions::Check() const {
+  if (method != "ppf" && method != "cppf") return "method must be 'ppf' or 'cppf', got '" + method + "'";
+  if (!(tau_d > 0.005 && tau_d <= 0.5)) return "tau_d must be in (0.005, 0.5] (fraction of the diameter)";
+  if (angle_bins < 4 || angle_bins > 90) return "angle_bins must be in [4, 90]";
+  if (alpha_bins < 4 || alpha_bins > 32) return "alpha_bins must be in [4, 32]";
+  if (!(thin_normal_angle >= 0 && thin_normal_angle <= M_PI)) return "thin_normal_angle must be in [0, pi] radians";
+  if (!(max_pair_distance > tau_d && max_pair_distance <= 2.0)) return "max_pair_distance must be in (tau_d, 2] (fraction of the diameter)";
+  if (dense_samples_per_step2 < 1 || dense_samples_per_step2 > 1000) return "dense_samples_per_step2 must be in [1, 1000]";
+  if (hue_bins < 1 || saturation_bins < 1 || value_bins < 1 || hue_bins * saturation_bins * value_bins > 4096)
+    return "hue_bins, saturation_bins and value_bins must be >= 1 with a product <= 4096";
+  if (!(grey_saturation >= 0 && grey_saturation < 1)) return "grey_saturation must be in [0, 1)";
+  if (cloud_normal_neighbors < 3) return "cloud_normal_neighbors must be >= 3";
+  return "";
+}
+
+std::uint32_t ColorCode(const Rgb8& rgb, const PpfModelOptions& o) {
+  // HSV (Choi & Christensen 2012 use HSV for its robustness to illumination).
+  const float r = rgb[0] / 255.0f, g = rgb[1] / 255.0f, b = rgb[2] / 255.0f;
+  const float mx = std::max({r, g, b}), mn = std::min({r, g, b});
+  const float v = mx, s = mx > 0 ? (mx - mn) / mx : 0.0f;
+  float h = 0;
+  if (mx > mn) {
+    if (mx == r) h = 60.0f * std::fmod((g - b) / (mx - mn), 6.0f);
+    else if (mx == g) h = 60.0f * ((b - r) / (mx - mn) + 2.0f);
+    else h = 60.0f * ((r - g) / (mx - mn) + 4.0f);
+    if (h < 0) h += 360.0f;
+  }
+  const auto bin = [](float x, int n) { return std::clamp(static_cast<int>(x * n), 0, n - 1); };
+  const int hb = s < o.grey_saturation ? 0 : bin(h / 360.0f, o.hue_bins);
+  const int sb = bin(s, o.saturation_bins);
+  const int vb = bin(v, o.value_bins);
+  return static_cast<std::uint32_t>((hb * o.saturation_bins + sb) * o.value_bins + vb);
+}
+
+std::uint64_t PpfModel::PairKey(std::uint32_t ppf_key, std::uint32_t c1, std::uint32_t c2) const {
+  if (!options_.UsesColor()) return ppf_key;
+  // Choi & Christensen 2012, Eq. 3: the 4-D feature extended by the colours of both points.
+  const std::uint64_t nc = static_cast<std::uint64_t>(options_.hue_bins) * options_.saturation_bins * options_.value_bins;
+  return (static_cast<std::uint64_t>(ppf_key) * nc + c1) * nc + c2;
+}
+
+std::int64_t PpfModel::FindSlot(std::uint64_t key) const {
+  if (slot_keys_.empty()) return -1;
+  const std::size_t mask = slot_keys_.size() - 1;
+  for (std::size_t s = Mix(key) & mask;; s = (s + 1) & mask) {
+    if (slot_keys_[s] == key) return static_cast<std::int64_t>(s);
+    if (slot_keys_[s] == kEmpty) return -1;
+  }
+}
+
+PpfModel PpfModel::FromMesh(const Mesh& mesh, const PpfModelOptions& options) {
+  RequireValid(options, "PPF model options");
+  Require(!mesh.vertices.empty(), "PPF model: the mesh has no vertices");
+  Require(!mesh.faces.empty(), "PPF model: the mesh has no faces (use a point cloud model instead)");
+  for (const auto& v : mesh.vertices) Require(v.allFinite(), "PPF model: the mesh has non-finite vertices");
+  const double diameter = ppf::PointsDiameter(mesh.vertices);
+  RequireNotDegenerate(mesh.vertices, diameter, "PPF model mesh");
+  const double area = ppf::MeshArea(mesh);
+  Require(area > 0, "PPF model: the mesh has zero surface area");
+  const double step = options.tau_d * diameter;
+  const double wanted = area / (step * step) * options.dense_samples_per_step2;
+  const int count = static_cast<int>(std::clamp(wanted, 2000.0, 400000.0));
+  Rng rng(static_cast<std::uint64_t>(options.seed));
+  const PointCloud dense = ppf::SampleMeshSurface(mesh, count, rng);
+  PpfModel model;
+  model.options_ = options;
+  model.diameter_ = diameter;
+  model.cloud_ = ThinByVoxelAndNormal(dense, static_cast<float>(step), options.thin_normal_angle);
+  if (!options.UsesColor()) model.cloud_.colors.clear();
+  Require(!options.UsesColor() || model.cloud_.HasColors(),
+          "CPPF model: the mesh has no vertex colours (use method ppf)");
+  const Bounds b = ComputeBounds(mesh.vertices);
+  model.center_ = 0.5f * (b.min + b.max);
+  model.Build();
+  return model;
+}
+
+PpfModel PpfModel::FromCloud(const PointCloud& input, const PpfModelOptions& options) {
+  RequireValid(options, "PPF model options");
+  const PointCloud cloud = input.Finite();
+  Require(!cloud.empty(), "PPF model: the cloud has no finite points");
+  const double diameter = ppf::PointsDiameter(cloud.points);
+  RequireNotDegenerate(cloud.points, diameter, "PPF model cloud");
+  const double step = options.tau_d * diameter;
+  PpfModel model;
+  model.options_ = options;
+  model.diameter_ = diameter;
+  if (cloud.HasNormals()) {
+    PointCloud normalised = cloud;
+    std::vector<int> keep;
+    for (std::size_t i = 0; i < normalised.size(); ++i) {
+      const float n = normalised.normals[i].norm();
+      if (std::isfinite(n) && n > 1e-6f) { normalised.normals[i] /= n; keep.push_back(static_cast<int>(i)); }
+    }
+    Require(!keep.empty(), "PPF model: every normal of the cloud is zero or NaN");
+    model.cloud_ = ThinByVoxelAndNormal(normalised.Select(keep), static_cast<float>(step), options.thin_normal_angle);
+  } else {
+    // Normals from full-resolution moments around each voxel, oriented away from the centroid.
+    model.cloud_ = ppf::VoxelSubsample(cloud, static_cast<float>(step), Vec3f::Zero(), true);
+    Require(model.cloud_.size() >= 2, "PPF model: no normals could be estimated from the cloud (",
+            cloud.size(), " points, too sparse or degenerate at a step of ", step, " m)");
+  }
+  if (!options.UsesColor()) model.cloud_.colors.clear();
+  Require(!options.UsesColor() || model.cloud_.HasColors(), "CPPF model: the cloud has no colours (use method ppf)");
+  const Bounds b = ComputeBounds(cloud.points);
+  model.center_ = 0.5f * (b.min + b.max);
+  model.Build();
+  return model;
+}
+
+void PpfModel::Build() {
+  const std::size_t n = cloud_.size();
+  Require(n >= 2 && n < (1u << 31), "PPF model: ", n, " sampled points (need at least 2)");
+  quantizer_.distance_step = static_cast<float>(options_.tau_d * diameter_);
+  quantizer_.angle_bins = options_.angle_bins;
+  quantizer_.distance_bins = static_cast<int>(std::ceil(options_.max_pair_distance / options_.tau_d)) + 1;
+  RequireValid(quantizer_, "PPF quantiser");
+  frames_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) frames_[i] = AlignToX(cloud_.points[i], cloud_.normals[i]);
+  std::vector<std::uint32_t> colors(n, 0);
+  if (options_.UsesColor())
+    for (std::size_t i = 0; i < n; ++i) colors[i] = ColorCode(cloud_.colors[i], options_);
+
+  const float max_d2 = static_cast<float>(std::pow(options_.max_pair_distance * diameter_, 2));
+  std::vector<std::uint64_t> keys;
+  std::vector<Entry> pairs;
+  keys.reserve(n * (n - 1));
+  pairs.reserve(n * (n - 1));
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3f& pi = cloud_.points[i];
+    const Vec3f& ni = cloud_.normals[i];
+    for (std::size_t j = 0; j < n; ++j) {
+      if (i == j) continue;
+      const Vec3f& pj = cloud_.points[j];
+      if ((pj - pi).squaredNorm() > max_d2) continue;  // pairs limited to the diameter
+      const PpfFeature f = ComputePpf(pi, ni, pj, cloud_.normals[j]);
+      if (f.distance <= 0) continue;
+      keys.push_back(PairKey(quantizer_.Key(f), colors[i], colors[j]));
+      pairs.push_back({static_cast<std::uint32_t>(i), PlanarAngle(frames_[i] * pj)});  // alpha_m, Eq. 8
+    }
+  }
+  Require(!pairs.empty(), "PPF model: no point pairs within the diameter");
+  std::vector<std::uint64_t> unique = keys;
+  std::sort(unique.begin(), unique.end());
+  unique.erase(std::unique(unique.begin(), unique.end()), unique.end());
+  num_keys_ = unique.size();
+  std::size_t capacity = 16;
+  while (capacity < 2 * unique.size()) capacity *= 2;
+  slot_keys_.assign(capacity, kEmpty);
+  for (std::uint64_t k : unique) {
+    for (std::size_t s = Mix(k) & (capacity - 1);; s = (s + 1) & (capacity - 1)) {
+      if (slot_keys_[s] == kEmpty) { slot_keys_[s] = k; break; }
+    }
+  }
+  // Counting sort of the pairs by slot: entries of one key are contiguous, in pair order.
+  std::vector<std::uint32_t> slot_of(keys.size());
+  slot_begin_.assign(capacity + 1, 0);
+  for (std::size_t p = 0; p < keys.size(); ++p) {
+    slot_of[p] = static_cast<std::uint32_t>(FindSlot(keys[p]));
+    ++slot_begin_[slot_of[p] + 1];
+  }
+  for (std::size_t s = 0; s < capacity; ++s) slot_begin_[s + 1] += slot_begin_[s];
+  entries_.resize(pairs.size());
+  std::vector<std::uint32_t> fill(slot_begin_.begin(), slot_begin_.end() - 1);
+  for (std::size_t p = 0; p < pairs.size(); ++p) entries_[fill[slot_of[p]]++] = pairs[p];
+}
+
+void PpfModel::Save(const std::string& path) const {
+  std::ofstream out(path, std::ios::binary);
+  Require(out.good(), path, ": cannot open for writing");
+  Writer w{out};
+  w.Bytes(kMagic, sizeof(kMagic));
+  w.Pod(kVersion);
+  PpfModelOptions o = options_;
+  OptionsWriter ow{&w};
+  o.Visit(ow);
+  w.Pod(diameter_);
+  w.Pod(center_.x()); w.Pod(center_.y()); w.Pod(center_.z());
+  w.Vector(cloud_.points);
+  w.Vector(cloud_.normals);
+  w.Vector(cloud_.colors);
+  w.Pod(static_cast<std::uint64_t>(num_keys_));
+  w.Vector(slot_keys_);
+  w.Vector(slot_begin_);
+  w.Vector(entries_);
+  Require(out.good(), path, ": write error");
+}
+
+PpfModel PpfModel::Load(const std::string& path) {
+  std::ifstream in(path, std::ios::binary | std::ios::ate);
+  Require(in.good(), path, ": cannot open PPF model file");
+  const auto size = static_cast<std::uint64_t>(in.tellg());
+  in.seekg(0);
+  Reader r{in, path, size};
+  char magic[8];
+  r.Bytes(magic, sizeof(magic));
+  Require(std::memcmp(magic, kMagic, sizeof(magic)) == 0, path, ": not a pickpose PPF model file (bad magic)");
+  const auto version = r.Pod<std::uint32_t>();
+  Require(version == kVersion, path, ": PPF model file version ", version, ", this build reads version ", kVersion);
+  PpfModel m;
+  OptionsReader orr{&r};
+  m.options_.Visit(orr);
+  RequireValid(m.options_, path + ": options");
+  m.diameter_ = r.Pod<double>();
+  Require(std::isfinite(m.diameter_) && m.diameter_ > 0, path, ": invalid diameter");
+  const float cx = r.Pod<float>(), cy = r.Pod<float>(), cz = r.Pod<float>();
+  m.center_ = Vec3f(cx, cy, cz);
+  m.cloud_.points = r.Vector<Vec3f>();
+  m.cloud_.normals = r.Vector<Vec3f>();
+  m.cloud_.colors = r.Vector<Rgb8>();
+  m.cloud_.width = static_cast<int>(m.cloud_.points.size());
+  m.cloud_.height = 1;
+  Require(m.cloud_.normals.size() == m.cloud_.points.size() && m.cloud_.points.size() >= 2,
+          path, ": point and normal counts disagree");
+  Require(m.cloud_.colors.empty() || m.cloud_.colors.size() == m.cloud_.points.size(), path, ": colour count disagrees");
+  Require(!m.options_.UsesColor() || m.cloud_.HasColors(), path, ": CPPF model without colours");
+  m.num_keys_ = r.Pod<std::uint64_t>();
+  m.slot_keys_ = r.Vector<std::uint64_t>();
+  m.slot_begin_ = r.Vector<std::uint32_t>();
+  m.entries_ = r.Vector<Entry>();
+  const std::size_t cap = m.slot_keys_.size();
+  Require(cap >= 16 && (cap & (cap - 1)) == 0 && m.slot_begin_.size() == cap + 1 &&
+          m.slot_begin_.back() == m.entries_.size() && m.num_keys_ <= cap / 2, path, ": inconsistent hash table");
+  for (std::size_t s = 0; s < cap; ++s) Require(m.slot_begin_[s] <= m.slot_begin_[s + 1], path, ": corrupt table offsets");
+  for (const Entry& e : m.entries_) Require(e.ref < m.cloud_.size(), path, ": table entry refers to point ", e.ref);
+  Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
+  m.quantizer_.distance_step = static_cast<float>(m.options_.tau_d * m.diameter_);
+  m.quantizer_.angle_bins = m.options_.angle_bins;
+  m.quantizer_.distance_bins = static_cast<int>(std::ceil(m.options_.max_pair_distance / m.options_.tau_d)) + 1;
+  m.frames_.resize(m.cloud_.size());
+  for (std::size_t i = 0; i < m.cloud_.size(); ++i) {
+    Require(m.cloud_.points[i].allFinite() && std::abs(m.cloud_.normals[i].norm() - 1.0f) < 1e-3f, path,
+            ": point ", i, " is not finite or its normal is not unit length");
+    m.frames_[i] = AlignToX(m.cloud_.points[i], m.cloud_.normals[i]);
+  }
+  return m;
+}
+
+}  // namespace pickpose
