@@ -5,12 +5,14 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <set>
 #include <tuple>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/geometry/kdtree.h"
 
 namespace pickpose {
 
@@ -53,6 +55,7 @@ struct ObjectModel {
   std::vector<Pose> symmetries;  // including the identity
   double diameter = 0;           // metres
   bool use_adds = false;
+  std::unique_ptr<KdTree> tree;  // over points, for ADD-S
 };
 
 using ErrorMatrix = std::vector<std::vector<double>>;  // [estimate][gt]
@@ -144,7 +147,10 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
     m.diameter = info.diameter;
     m.symmetries = SymmetryTransforms(info);
     m.use_adds = adds_ids.empty() ? info.Symmetric() : adds_ids.count(obj_id) > 0;
-    return models.emplace(obj_id, std::move(m)).first->second;
+    ObjectModel& stored = models.emplace(obj_id, std::move(m)).first->second;
+    // The tree refers to the vector it indexes: build it on the stored one (map nodes are stable).
+    stored.tree = std::make_unique<KdTree>(stored.points);
+    return stored;
   };
 
   std::map<int, Tally> tallies;
@@ -199,7 +205,7 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
         const Pose& est = all_ests[e]->camera_from_object;
         for (std::size_t g = 0; g < gts.size(); ++g) {
           const Pose& truth = image.gt[gts[g]].camera_from_object;
-          add[e][g] = model.use_adds ? AddS(model.points, est, truth) : Add(model.points, est, truth);
+          add[e][g] = model.use_adds ? AddS(*model.tree, model.points, est, truth) : Add(model.points, est, truth);
           mssd[e][g] = Mssd(model.points, est, truth, model.symmetries);
           mspd[e][g] = Mspd(model.points, image.intrinsics, est, truth, model.symmetries);
         }
@@ -237,7 +243,7 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
         ie.gt_index = gts[best];
         ie.score = all_ests[e]->score;
         ie.add = Add(model.points, all_ests[e]->camera_from_object, truth);
-        ie.adds = AddS(model.points, all_ests[e]->camera_from_object, truth);
+        ie.adds = AddS(*model.tree, model.points, all_ests[e]->camera_from_object, truth);
         ie.mssd = mssd[e][best];
         ie.mspd = mspd[e][best];
         ie.picking = SymmetricPoseError(all_ests[e]->camera_from_object, truth, model.symmetries);

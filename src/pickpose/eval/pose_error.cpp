@@ -95,10 +95,14 @@ double Add(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& t
 
 double AddS(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth) {
   RequireInputs("ADD-S", points, estimate, truth);
+  return AddS(KdTree(points), points, estimate, truth);
+}
+
+double AddS(const KdTree& tree, const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth) {
+  RequireInputs("ADD-S", points, estimate, truth);
+  Require(tree.size() > 0, "ADD-S: the model has no finite points");
   // Hinterstoisser 2012 / Hodan 2016 (ADI): e = avg_x1 min_x2 || P_e x1 - P_g x2 ||.
   // Rigid motions keep distances, so search in the model frame: min_x2 || P_g^-1 P_e x1 - x2 ||.
-  const KdTree tree(points);
-  Require(tree.size() > 0, "ADD-S: the model has no finite points");
   const Pose model_from_estimate = truth.inverse() * estimate;
   double sum = 0;
   for (const Vec3f& x : points) {

@@ -10,6 +10,8 @@
 
 namespace pickpose {
 
+class KdTree;
+
 // Rotation angle (radians) between two poses' rotations and translation distance (metres).
 struct PoseError {
   double rotation = 0;
@@ -29,6 +31,8 @@ bool CorrectForPicking(const Pose& estimate, const Pose& truth, const std::vecto
 double Add(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth);
 // ADD-S: mean distance to the closest transformed point (kd-tree; exact).
 double AddS(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth);
+// The same with a kd-tree built once over `points` (geometry/kdtree.h), for many poses.
+double AddS(const KdTree& tree, const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth);
 // BOP MSSD: min over symmetries of the max distance of corresponding points.
 double Mssd(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth,
             const std::vector<Pose>& symmetries);

@@ -13,6 +13,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/geometry/kdtree.h"
 #include "pickpose/io/mesh_io.h"
 
 namespace pickpose {
@@ -156,6 +157,7 @@ TEST(PoseError, MatchesBruteForce) {
   const Intrinsics k = Kinect();
   // A symmetry: half-turn about z through a point off the origin (mm-scale offset).
   const Pose sym = MakePose(AxisAngle(Vec3d::UnitZ(), M_PI), Vec3d(0.001, -0.0005, 0.0));
+  const KdTree tree(pts);
   for (int trial = 0; trial < 6; ++trial) {
     const Pose truth = RandomPose(rng);
     Pose est = truth;
@@ -163,6 +165,7 @@ TEST(PoseError, MatchesBruteForce) {
     est.translation() += rng.Uniform(0, 0.02) * RandomUnit(rng);
     if (trial % 2) est = est * sym;  // near the symmetric equivalent
     EXPECT_NEAR(AddS(pts, est, truth), BruteAddS(pts, est, truth), 1e-6) << trial;
+    EXPECT_EQ(AddS(tree, pts, est, truth), AddS(pts, est, truth)) << trial;
     EXPECT_NEAR(Mssd(pts, est, truth, {sym}), BruteMssd(pts, est, truth, {sym}), 1e-9) << trial;
     EXPECT_NEAR(Mspd(pts, k, est, truth, {sym}), BruteMspd(pts, k, est, truth, {sym}), 1e-6) << trial;
     EXPECT_NEAR(Mssd(pts, est, truth, {}), BruteMssd(pts, est, truth, {}), 1e-9) << trial;
