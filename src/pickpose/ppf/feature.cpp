@@ -68,14 +68,15 @@ std::string PpfQuantizer::Check() const {
 Eigen::Isometry3f AlignToX(const Vec3f& point, const Vec3f& normal) {
   // T_{m->g} of plank paper Eq. 8: rotation taking `normal` onto +x (shortest arc), applied after
   // moving `point` to the origin.
-  Eigen::Matrix3f r;
-  const Vec3f x = Vec3f::UnitX();
-  const float c = normal.dot(x);
-  if (c < -1.0f + 1e-6f) {
-    r = Eigen::AngleAxisf(kPi, Vec3f::UnitY()).toRotationMatrix();  // normal = -x
+  // In double: the shortest arc is ill-conditioned in float for normals close to -x.
+  const Eigen::Vector3d n = normal.cast<double>().normalized();
+  Eigen::Matrix3d rd;
+  if (n.x() < -1.0 + 1e-12) {
+    rd = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitY()).toRotationMatrix();  // normal = -x
   } else {
-    r = Eigen::Quaternionf::FromTwoVectors(normal, x).toRotationMatrix();
+    rd = Eigen::Quaterniond::FromTwoVectors(n, Eigen::Vector3d::UnitX()).toRotationMatrix();
   }
+  const Eigen::Matrix3f r = rd.cast<float>();
   Eigen::Isometry3f t = Eigen::Isometry3f::Identity();
   t.linear() = r;
   t.translation() = -(r * point);
