@@ -9,7 +9,7 @@ if(OpenMP_CXX_FOUND)
 endif()
 
 pickpose_library(geometry
-  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp
+  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp segmentation.cpp
   DEPS pickpose::core
   PRIVATE_DEPS ${PICKPOSE_GEOMETRY_PRIVATE_DEPS})
 
@@ -17,3 +17,8 @@ pickpose_test(geometry_kdtree_test SOURCES kdtree_test.cpp DEPS pickpose::geomet
 pickpose_test(geometry_cloud_test SOURCES cloud_test.cpp DEPS pickpose::geometry)
 pickpose_test(geometry_normals_test SOURCES normals_test.cpp DEPS pickpose::geometry)
 pickpose_test(geometry_sampling_test SOURCES sampling_test.cpp DEPS pickpose::geometry)
+pickpose_test(geometry_segmentation_test SOURCES segmentation_test.cpp DEPS pickpose::geometry)
+if(TARGET pickpose::io AND TARGET geometry_segmentation_test)
+  target_link_libraries(geometry_segmentation_test PRIVATE pickpose::io)
+  target_compile_definitions(geometry_segmentation_test PRIVATE PICKPOSE_TEST_WITH_IO=1)
+endif()
