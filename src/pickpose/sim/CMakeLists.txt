@@ -1,0 +1,36 @@
+# The simulator: scene content, Bullet piles, arm kinematics (urdfdom + KDL), BOP generation.
+if(NOT PICKPOSE_BUILD_SIM)
+  return()
+endif()
+
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)  # the float build, never bullet-float64
+find_package(orocos_kdl REQUIRED)
+find_package(urdfdom REQUIRED)
+
+set(sim_sources content.cpp physics.cpp arm.cpp)
+set(sim_deps pickpose::core)
+# Dataset generation needs the io and render modules; built as soon as both exist.
+if(TARGET pickpose::io AND TARGET pickpose::render AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/generator.cpp)
+  list(APPEND sim_sources textures.cpp generator.cpp)
+  list(APPEND sim_deps pickpose::io pickpose::render)
+  set(PICKPOSE_SIM_GENERATOR ON)
+endif()
+if(TARGET pickpose::geometry)
+  list(APPEND sim_deps pickpose::geometry)
+endif()
+
+pickpose_library(sim
+  SOURCES ${sim_sources}
+  DEPS ${sim_deps}
+  PRIVATE_DEPS PkgConfig::BULLET ${orocos_kdl_LIBRARIES} ${urdfdom_LIBRARIES})
+target_include_directories(pickpose_sim SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS} ${urdfdom_INCLUDE_DIRS})
+if(PICKPOSE_SIM_GENERATOR)
+  target_compile_definitions(pickpose_sim PUBLIC PICKPOSE_SIM_GENERATOR=1)
+endif()
+
+pickpose_test(sim_content_test SOURCES content_test.cpp DEPS pickpose::sim)
+pickpose_test(sim_physics_test SOURCES physics_test.cpp DEPS pickpose::sim)
+pickpose_test(sim_arm_test SOURCES arm_test.cpp DEPS pickpose::sim)
+if(PICKPOSE_SIM_GENERATOR)
+  pickpose_test(sim_generator_test SOURCES generator_test.cpp DEPS pickpose::sim)
+endif()

@@ -1,0 +1,366 @@
+#include "pickpose/sim/arm.h"
+
+#include <kdl/chain.hpp>
+#include <kdl/chainfksolverpos_recursive.hpp>
+#include <kdl/chainiksolverpos_lma.hpp>
+#include <kdl/frames.hpp>
+#include <kdl/jntarray.hpp>
+#include <console_bridge/console.h>
+#include <urdf_model/model.h>
+#include <urdf_parser/urdf_parser.h>
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+
+namespace pickpose {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// One row of a classical (distal) Denavit-Hartenberg table:
+// frame_{i-1}_from_frame_i = Rz(theta_i + offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i).
+struct DhRow {
+  double alpha, a, d, offset;  // rad, m, m, rad
+  double lower, upper;         // joint limits, rad
+  bool continuous;
+};
+
+Pose FixedPart(const DhRow& r) {
+  Pose p = Pose::Identity();
+  p.rotate(Eigen::AngleAxisd(r.offset, Vec3d::UnitZ()));
+  p.translate(Vec3d(0, 0, r.d));
+  p.translate(Vec3d(r.a, 0, 0));
+  p.rotate(Eigen::AngleAxisd(r.alpha, Vec3d::UnitX()));
+  return p;
+}
+
+std::string OriginXml(const Pose& p) {
+  const Mat3d& m = p.linear();
+  // URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll).
+  const double pitch = std::atan2(-m(2, 0), std::hypot(m(0, 0), m(1, 0)));
+  const double roll = std::atan2(m(2, 1), m(2, 2));
+  const double yaw = std::atan2(m(1, 0), m(0, 0));
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "<origin xyz=\"%.12g %.12g %.12g\" rpy=\"%.12g %.12g %.12g\"/>",
+                p.translation().x(), p.translation().y(), p.translation().z(), roll, pitch, yaw);
+  return buf;
+}
+
+// URDF of a DH chain. Link i is the frame of joint i rotated by q_i, so joint i's origin is the
+// fixed part of row i-1 (the base transform for joint 1) and a fixed joint adds the last row's
+// fixed part to reach the flange (frame n of the DH table).
+std::string UrdfFromDh(const std::string& name, const Pose& base_from_frame0, const std::vector<DhRow>& rows) {
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\"?>\n<robot name=\"" << name << "\">\n  <link name=\"base_link\"/>\n";
+  for (std::size_t i = 0; i < rows.size(); ++i) x << "  <link name=\"link_" << i + 1 << "\"/>\n";
+  x << "  <link name=\"flange\"/>\n";
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const DhRow& r = rows[i];
+    const Pose origin = i == 0 ? base_from_frame0 : FixedPart(rows[i - 1]);
+    const std::string parent = i == 0 ? "base_link" : "link_" + std::to_string(i);
+    x << "  <joint name=\"joint_" << i + 1 << "\" type=\"" << (r.continuous ? "continuous" : "revolute")
+      << "\">\n    <parent link=\"" << parent << "\"/>\n    <child link=\"link_" << i + 1 << "\"/>\n    "
+      << OriginXml(origin) << "\n    <axis xyz=\"0 0 1\"/>\n";
+    if (!r.continuous) {
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "    <limit lower=\"%.12g\" upper=\"%.12g\" effort=\"100\" velocity=\"1\"/>\n",
+                    r.lower, r.upper);
+      x << buf;
+    }
+    x << "  </joint>\n";
+  }
+  x << "  <joint name=\"flange_joint\" type=\"fixed\">\n    <parent link=\"link_" << rows.size()
+    << "\"/>\n    <child link=\"flange\"/>\n    " << OriginXml(FixedPart(rows.back())) << "\n  </joint>\n";
+  x << "</robot>\n";
+  return x.str();
+}
+
+double Deg(double d) { return d * kPi / 180.0; }
+
+KDL::Frame ToKdl(const urdf::Pose& p) {
+  return KDL::Frame(KDL::Rotation::Quaternion(p.rotation.x, p.rotation.y, p.rotation.z, p.rotation.w),
+                    KDL::Vector(p.position.x, p.position.y, p.position.z));
+}
+
+Pose FromKdl(const KDL::Frame& f) {
+  Pose p = Pose::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) p.linear()(r, c) = f.M(r, c);
+    p.translation()(r) = f.p(r);
+  }
+  return p;
+}
+
+KDL::Frame ToKdl(const Pose& p) {
+  const Mat3d& m = p.linear();
+  return KDL::Frame(KDL::Rotation(m(0, 0), m(0, 1), m(0, 2), m(1, 0), m(1, 1), m(1, 2), m(2, 0), m(2, 1), m(2, 2)),
+                    KDL::Vector(p.translation().x(), p.translation().y(), p.translation().z()));
+}
+
+// Collects urdfdom's console_bridge messages while parsing (the library never prints), then
+// restores the previous handler.
+class CollectMessages : public console_bridge::OutputHandler {
+ public:
+  CollectMessages() { console_bridge::useOutputHandler(this); }
+  ~CollectMessages() override { console_bridge::restorePreviousOutputHandler(); }
+  void log(const std::string& text, console_bridge::LogLevel level, const char*, int) override {
+    if (level >= console_bridge::CONSOLE_BRIDGE_LOG_WARN) text_ += (text_.empty() ? "" : "; ") + text;
+  }
+  const std::string& text() const { return text_; }
+
+ private:
+  std::string text_;
+};
+
+}  // namespace
+
+// Kinova Gen3 7-DoF with spherical wrist: Kinova, "Kinova Gen3 Ultra lightweight robot, User
+// Guide" (rev. 2019), section "Kinematics", table "Classical DH parameters" (base frame: alpha =
+// pi; theta offsets of pi on joints 2-7; tool frame at the interface module, d7 = -(0.1059 +
+// 0.0615) m) and the actuator ranges (joints 2, 4, 6: +-128.9, +-147.8, +-120.3 degrees;
+// joints 1, 3, 5, 7 continuous).
+ArmDescription KinovaGen3Description() {
+  const Pose base = MakePose(AxisAngle(Vec3d::UnitX(), kPi), Vec3d::Zero());
+  const std::vector<DhRow> rows = {
+      {kPi / 2, 0, -(0.1564 + 0.1284), 0, 0, 0, true},
+      {kPi / 2, 0, -(0.0054 + 0.0064), kPi, Deg(-128.9), Deg(128.9), false},
+      {kPi / 2, 0, -(0.2104 + 0.2104), kPi, 0, 0, true},
+      {kPi / 2, 0, -(0.0064 + 0.0064), kPi, Deg(-147.8), Deg(147.8), false},
+      {kPi / 2, 0, -(0.2084 + 0.1059), kPi, 0, 0, true},
+      {kPi / 2, 0, 0, kPi, Deg(-120.3), Deg(120.3), false},
+      {kPi, 0, -(0.1059 + 0.0615), kPi, 0, 0, true},
+  };
+  return {"gen3", UrdfFromDh("kinova_gen3", base, rows), "base_link", "flange"};
+}
+
+// Universal Robots UR5 (CB3/e-Series kinematics): Universal Robots, "DH parameters for
+// calculations of kinematics and dynamics" (support article): d1 = 0.089159, a2 = -0.425,
+// a3 = -0.39225, d4 = 0.10915, d5 = 0.09465, d6 = 0.0823 m; alpha = pi/2, 0, 0, pi/2, -pi/2, 0;
+// every joint +-360 degrees.
+ArmDescription Ur5Description() {
+  const double l = 2 * kPi;
+  const std::vector<DhRow> rows = {
+      {kPi / 2, 0, 0.089159, 0, -l, l, false},  {0, -0.425, 0, 0, -l, l, false},
+      {0, -0.39225, 0, 0, -l, l, false},        {kPi / 2, 0, 0.10915, 0, -l, l, false},
+      {-kPi / 2, 0, 0.09465, 0, -l, l, false},  {0, 0, 0.0823, 0, -l, l, false},
+  };
+  return {"ur5", UrdfFromDh("ur5", Pose::Identity(), rows), "base_link", "flange"};
+}
+
+ArmDescription ArmDescriptionByName(const std::string& name) {
+  if (name == "gen3" || name == "kinova_gen3") return KinovaGen3Description();
+  if (name == "ur5") return Ur5Description();
+  Fail("unknown arm '", name, "' (known: gen3, ur5)");
+}
+
+std::string IkOptions::Check() const {
+  if (restarts < 0) return "restarts must be >= 0";
+  if (max_iterations < 1) return "max_iterations must be >= 1";
+  if (!(position_tolerance > 0) || !(rotation_tolerance > 0)) return "tolerances must be positive";
+  return "";
+}
+
+std::string ViewpointOptions::Check() const {
+  if (views < 1) return "views must be >= 1";
+  if (!(distance > 0.05) || !std::isfinite(distance)) return "distance must be > 0.05 m";
+  if (!(distance_jitter >= 0) || distance_jitter >= distance) return "distance_jitter must be in [0, distance)";
+  if (!(max_tilt_deg >= 0 && max_tilt_deg < 89)) return "max_tilt_deg must be in [0, 89)";
+  if (max_attempts < views) return "max_attempts must be >= views";
+  return "";
+}
+
+struct Arm::Impl {
+  std::string name;
+  KDL::Chain chain;
+  std::vector<double> lower, upper;
+  std::vector<bool> continuous;
+};
+
+Arm Arm::FromDescription(const ArmDescription& d) {
+  urdf::ModelInterfaceSharedPtr model;
+  std::string messages;
+  {
+    CollectMessages collect;
+    model = urdf::parseURDF(d.urdf);
+    messages = collect.text();
+  }
+  Require(model != nullptr, "arm '", d.name, "': the URDF could not be parsed (", messages, ")");
+  urdf::LinkConstSharedPtr link = model->getLink(d.tip_link);
+  Require(link != nullptr, "arm '", d.name, "': tip link '", d.tip_link, "' not in the URDF");
+  Require(model->getLink(d.base_link) != nullptr, "arm '", d.name, "': base link '", d.base_link,
+          "' not in the URDF");
+  auto impl = std::make_shared<Impl>();
+  impl->name = d.name;
+  // Walk from the tip to the base, then add the segments base first.
+  std::vector<KDL::Segment> segments;
+  std::vector<urdf::JointConstSharedPtr> joints;
+  while (link->name != d.base_link) {
+    urdf::JointConstSharedPtr joint = link->parent_joint;
+    Require(joint != nullptr, "arm '", d.name, "': link '", link->name, "' is not below '", d.base_link, "'");
+    const KDL::Frame origin = ToKdl(joint->parent_to_joint_origin_transform);
+    const KDL::Vector axis(joint->axis.x, joint->axis.y, joint->axis.z);
+    switch (joint->type) {
+      case urdf::Joint::REVOLUTE:
+      case urdf::Joint::CONTINUOUS:
+        // Same construction as kdl_parser: the joint axis expressed in the parent frame.
+        segments.emplace_back(link->name, KDL::Joint(joint->name, origin.p, origin.M * axis, KDL::Joint::RotAxis),
+                              origin);
+        break;
+      case urdf::Joint::FIXED:
+        segments.emplace_back(link->name, KDL::Joint(joint->name, KDL::Joint::None), origin);
+        break;
+      default:
+        Fail("arm '", d.name, "': joint '", joint->name, "' has an unsupported type (only revolute, continuous, fixed)");
+    }
+    joints.push_back(joint);
+    link = link->getParent();
+    Require(link != nullptr, "arm '", d.name, "': chain ends before the base link");
+  }
+  for (std::size_t i = segments.size(); i-- > 0;) {
+    impl->chain.addSegment(segments[i]);
+    const auto& j = joints[i];
+    if (j->type == urdf::Joint::FIXED) continue;
+    const bool cont = j->type == urdf::Joint::CONTINUOUS || !j->limits;
+    impl->continuous.push_back(cont);
+    impl->lower.push_back(cont ? -2 * kPi : j->limits->lower);
+    impl->upper.push_back(cont ? 2 * kPi : j->limits->upper);
+  }
+  Require(impl->chain.getNrOfJoints() > 0, "arm '", d.name, "': the chain has no joints");
+  Arm arm;
+  arm.impl_ = impl;
+  return arm;
+}
+
+const std::string& Arm::name() const { return impl_->name; }
+int Arm::dof() const { return static_cast<int>(impl_->chain.getNrOfJoints()); }
+const std::vector<double>& Arm::lower() const { return impl_->lower; }
+const std::vector<double>& Arm::upper() const { return impl_->upper; }
+
+bool Arm::WithinLimits(const std::vector<double>& q) const {
+  if (static_cast<int>(q.size()) != dof()) return false;
+  for (int i = 0; i < dof(); ++i) {
+    if (!(q[i] >= impl_->lower[i] - 1e-12 && q[i] <= impl_->upper[i] + 1e-12)) return false;
+  }
+  return true;
+}
+
+Pose Arm::Forward(const std::vector<double>& q) const {
+  Require(static_cast<int>(q.size()) == dof(), "arm '", name(), "': ", q.size(), " joint values for ", dof(),
+          " joints");
+  KDL::JntArray jq(dof());
+  for (int i = 0; i < dof(); ++i) jq(i) = q[i];
+  KDL::ChainFkSolverPos_recursive fk(impl_->chain);
+  KDL::Frame out;
+  Require(fk.JntToCart(jq, out) >= 0, "arm '", name(), "': forward kinematics failed");
+  return FromKdl(out);
+}
+
+std::vector<double> Arm::RandomJoints(Rng& rng) const {
+  std::vector<double> q(dof());
+  for (int i = 0; i < dof(); ++i) {
+    const double lo = std::max(impl_->lower[i], -kPi), hi = std::min(impl_->upper[i], kPi);
+    q[i] = rng.Uniform(lo, hi);
+  }
+  return q;
+}
+
+std::optional<std::vector<double>> Arm::Inverse(const Pose& base_from_hand, Rng& rng, const IkOptions& options,
+                                                const std::vector<double>* seed) const {
+  RequireValid(options, "IkOptions");
+  Require(base_from_hand.matrix().allFinite(), "arm '", name(), "': IK target is not finite");
+  const int n = dof();
+  Eigen::Matrix<double, 6, 1> weights;
+  weights << 1, 1, 1, 0.1, 0.1, 0.1;  // metres vs radians (KDL's default weighting)
+  KDL::ChainIkSolverPos_LMA solver(impl_->chain, weights, 1e-7, options.max_iterations);
+  const KDL::Frame goal = ToKdl(base_from_hand);
+  KDL::JntArray init(n), out(n);
+  for (int attempt = 0; attempt <= options.restarts + 1; ++attempt) {
+    std::vector<double> start;
+    if (attempt == 0) {
+      if (!seed || static_cast<int>(seed->size()) != n) continue;
+      start = *seed;
+    } else {
+      start = RandomJoints(rng);
+    }
+    for (int i = 0; i < n; ++i) init(i) = start[i];
+    solver.CartToJnt(init, goal, out);
+    std::vector<double> q(n);
+    bool ok = true;
+    for (int i = 0; i < n && ok; ++i) {
+      double v = out(i);
+      if (!std::isfinite(v)) { ok = false; break; }
+      // Bring the angle into the limits by whole turns (nearest to zero first).
+      v = std::remainder(v, 2 * kPi);
+      if (v < impl_->lower[i]) v += 2 * kPi;
+      if (v > impl_->upper[i]) v -= 2 * kPi;
+      ok = v >= impl_->lower[i] && v <= impl_->upper[i];
+      q[i] = v;
+    }
+    if (!ok) continue;
+    const Pose reached = Forward(q);
+    const double dp = (reached.translation() - base_from_hand.translation()).norm();
+    const double dr = RotationAngle(reached.linear(), base_from_hand.linear());
+    if (dp <= options.position_tolerance && dr <= options.rotation_tolerance) return q;
+  }
+  return std::nullopt;
+}
+
+Pose LookAt(const Vec3d& eye, const Vec3d& target, const Vec3d& down_hint) {
+  Require(eye.allFinite() && target.allFinite(), "LookAt: non-finite eye or target");
+  Vec3d z = target - eye;
+  Require(z.norm() > 1e-9, "LookAt: eye and target coincide");
+  z.normalize();
+  Vec3d y = down_hint - down_hint.dot(z) * z;
+  if (y.norm() < 1e-6) {
+    const Vec3d alt = std::abs(z.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY();
+    y = alt - alt.dot(z) * z;
+  }
+  y.normalize();
+  const Vec3d x = y.cross(z);
+  Mat3d r;
+  r.col(0) = x;
+  r.col(1) = y;
+  r.col(2) = z;
+  return MakePose(r, eye);
+}
+
+std::vector<ArmView> LookAtViews(const Arm& arm, const Pose& hand_from_camera, const Vec3d& target_in_base,
+                                 const ViewpointOptions& options, Rng& rng) {
+  RequireValid(options, "ViewpointOptions");
+  // Image "down" points away from the robot base (horizontal direction base -> target).
+  Vec3d away(target_in_base.x(), target_in_base.y(), 0);
+  if (away.norm() < 1e-6) away = Vec3d::UnitX();
+  away.normalize();
+  std::vector<ArmView> views;
+  std::vector<double> previous;
+  const Pose camera_from_hand = hand_from_camera.inverse();
+  IkOptions ik;
+  for (int attempt = 0; attempt < options.max_attempts && static_cast<int>(views.size()) < options.views;
+       ++attempt) {
+    const double tilt = (views.empty() && attempt < 5) ? 0.0 : Deg(options.max_tilt_deg) * rng.Uniform(0.3, 1.0);
+    const double azimuth = rng.Uniform(0, 2 * kPi);
+    const double dist = options.distance + rng.Uniform(-options.distance_jitter, options.distance_jitter);
+    const Vec3d dir(std::sin(tilt) * std::cos(azimuth), std::sin(tilt) * std::sin(azimuth), std::cos(tilt));
+    const Pose base_from_camera = LookAt(target_in_base + dist * dir, target_in_base, away);
+    const Pose base_from_hand = base_from_camera * camera_from_hand;
+    auto q = arm.Inverse(base_from_hand, rng, ik, previous.empty() ? nullptr : &previous);
+    if (!q) continue;
+    ArmView v;
+    v.joints = *q;
+    v.base_from_hand = arm.Forward(*q);
+    v.base_from_camera = v.base_from_hand * hand_from_camera;
+    views.push_back(v);
+    previous = *q;
+  }
+  Require(static_cast<int>(views.size()) == options.views, "arm '", arm.name(), "': only ", views.size(), " of ",
+          options.views, " viewpoints at ", options.distance, " m from (", target_in_base.transpose(),
+          ") are reachable");
+  return views;
+}
+
+}  // namespace pickpose

@@ -1,0 +1,115 @@
+// pickpose/sim/arm.h: robot arms with an eye-in-hand camera (forward and inverse kinematics).
+//
+// Arms are described by URDF strings generated from the vendors' published Denavit-Hartenberg
+// tables (see arm.cpp for the tables and citations), parsed with urdfdom and turned into a KDL
+// chain by a small builder of our own (no kdl_parser / ROS). FK: KDL::ChainFkSolverPos_recursive;
+// IK: KDL::ChainIkSolverPos_LMA (Levenberg-Marquardt) with random restarts drawn from Rng.
+// Frames: base = robot base (the simulator's world), hand = the arm's tool flange.
+// The eye-in-hand camera is fixed on the hand: base_from_camera = base_from_hand * hand_from_camera
+// (plank paper Eq. 10 with the camera in place of the object).
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pickpose/core/random.h"
+#include "pickpose/core/types.h"
+
+namespace pickpose {
+
+// A URDF description plus the links that bound the kinematic chain.
+struct ArmDescription {
+  std::string name;       // "gen3" or "ur5"
+  std::string urdf;       // URDF XML
+  std::string base_link;  // chain root
+  std::string tip_link;   // tool flange (the "hand")
+};
+
+// Kinova Gen3 7-DoF (Gen3 user guide, classical DH table), tip at the tool interface.
+ArmDescription KinovaGen3Description();
+// Universal Robots UR5 (UR's published DH parameters), tip at the tool flange.
+ArmDescription Ur5Description();
+// "gen3" or "ur5"; throws Error naming the arm otherwise.
+ArmDescription ArmDescriptionByName(const std::string& name);
+
+struct IkOptions {
+  int restarts = 30;              // random restarts (uniform joints within limits) after the seed
+  int max_iterations = 500;       // LMA iterations per attempt
+  double position_tolerance = 1e-4;   // m: accepted position error
+  double rotation_tolerance = 1e-3;   // rad: accepted rotation error
+  template <class V> void Visit(V& v) {
+    v("restarts", restarts, "-", "random restarts after the seed configuration");
+    v("max_iterations", max_iterations, "-", "Levenberg-Marquardt iterations per attempt");
+    v("position_tolerance", position_tolerance, "m", "accepted position error");
+    v("rotation_tolerance", rotation_tolerance, "rad", "accepted rotation error");
+  }
+  std::string Check() const;
+};
+
+// A serial arm; copyable handle (shares the immutable KDL chain).
+class Arm {
+ public:
+  // Parses the URDF (urdfdom) and builds the chain from base_link to tip_link. Throws Error for
+  // malformed URDF, unknown links or unsupported joints (only revolute, continuous and fixed).
+  static Arm FromDescription(const ArmDescription& description);
+
+  const std::string& name() const;
+  int dof() const;
+  // Joint limits in radians (continuous joints: [-2 pi, 2 pi]).
+  const std::vector<double>& lower() const;
+  const std::vector<double>& upper() const;
+  bool WithinLimits(const std::vector<double>& q) const;
+
+  // base_from_hand for joint angles q (radians, dof() values). Throws Error for a wrong size.
+  Pose Forward(const std::vector<double>& q) const;
+  // Joint angles within the limits with Forward(q) = base_from_hand (within the tolerances),
+  // starting from `seed` (if given and of the right size) and then from random restarts;
+  // std::nullopt when no attempt converged (unreachable or unlucky).
+  std::optional<std::vector<double>> Inverse(const Pose& base_from_hand, Rng& rng,
+                                             const IkOptions& options = {},
+                                             const std::vector<double>* seed = nullptr) const;
+  // Uniform joint angles within limits (continuous joints in [-pi, pi]).
+  std::vector<double> RandomJoints(Rng& rng) const;
+
+ private:
+  struct Impl;
+  std::shared_ptr<const Impl> impl_;
+};
+
+// A camera pose that looks from `eye` at `target` (both in the base frame): camera z towards the
+// target, camera y (image down) as close as possible to `down_hint` projected on the image plane.
+Pose LookAt(const Vec3d& eye, const Vec3d& target, const Vec3d& down_hint = Vec3d(1, 0, 0));
+
+// Several viewpoints on a target (multi-view captures, plank paper section 5.1).
+struct ViewpointOptions {
+  int views = 3;                  // number of arm poses wanted
+  double distance = 0.8;          // m: camera to target
+  double distance_jitter = 0.05;  // m: uniform +- on the distance
+  double max_tilt_deg = 25.0;     // deg: angle between the optical axis and straight down
+  int max_attempts = 200;         // candidate viewpoints tried before giving up
+  template <class V> void Visit(V& v) {
+    v("views", views, "-", "arm poses per scene");
+    v("distance", distance, "m", "camera to target distance");
+    v("distance_jitter", distance_jitter, "m", "uniform +- jitter on the distance");
+    v("max_tilt_deg", max_tilt_deg, "deg", "largest angle of the optical axis from straight down");
+    v("max_attempts", max_attempts, "-", "candidate viewpoints tried before giving up");
+  }
+  std::string Check() const;
+};
+
+struct ArmView {
+  std::vector<double> joints;  // radians
+  Pose base_from_hand = Pose::Identity();
+  Pose base_from_camera = Pose::Identity();  // = base_from_hand * hand_from_camera, exactly
+};
+
+// Views of `target_in_base`: the first looks straight down, the others are tilted by up to
+// max_tilt_deg at random azimuths; each is reached by IK and kept only when reachable, and its
+// base_from_camera is recomputed by FK so it is exact for the returned joints. Throws Error when
+// fewer than options.views viewpoints are reachable within max_attempts.
+std::vector<ArmView> LookAtViews(const Arm& arm, const Pose& hand_from_camera, const Vec3d& target_in_base,
+                                 const ViewpointOptions& options, Rng& rng);
+
+}  // namespace pickpose

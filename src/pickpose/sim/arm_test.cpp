@@ -1,0 +1,133 @@
+#include "pickpose/sim/arm.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+
+namespace pickpose {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Independent forward kinematics straight from the classical DH tables (not through URDF/KDL).
+Pose Dh(double theta, double d, double a, double alpha) {
+  Pose p = Pose::Identity();
+  p.rotate(Eigen::AngleAxisd(theta, Vec3d::UnitZ()));
+  p.translate(Vec3d(0, 0, d));
+  p.translate(Vec3d(a, 0, 0));
+  p.rotate(Eigen::AngleAxisd(alpha, Vec3d::UnitX()));
+  return p;
+}
+
+Pose Gen3Dh(const std::vector<double>& q) {
+  Pose p = Dh(0, 0, 0, kPi);
+  const double d[7] = {-0.2848, -0.0118, -0.4208, -0.0128, -0.3143, 0, -0.1674};
+  const double alpha[7] = {kPi / 2, kPi / 2, kPi / 2, kPi / 2, kPi / 2, kPi / 2, kPi};
+  for (int i = 0; i < 7; ++i) p = p * Dh(q[i] + (i == 0 ? 0 : kPi), d[i], 0, alpha[i]);
+  return p;
+}
+
+Pose Ur5Dh(const std::vector<double>& q) {
+  const double d[6] = {0.089159, 0, 0, 0.10915, 0.09465, 0.0823};
+  const double a[6] = {0, -0.425, -0.39225, 0, 0, 0};
+  const double alpha[6] = {kPi / 2, 0, 0, kPi / 2, -kPi / 2, 0};
+  Pose p = Pose::Identity();
+  for (int i = 0; i < 6; ++i) p = p * Dh(q[i], d[i], a[i], alpha[i]);
+  return p;
+}
+
+TEST(Arm, ForwardMatchesDhTables) {
+  Rng rng(7);
+  const Arm gen3 = Arm::FromDescription(KinovaGen3Description());
+  const Arm ur5 = Arm::FromDescription(Ur5Description());
+  ASSERT_EQ(gen3.dof(), 7);
+  ASSERT_EQ(ur5.dof(), 6);
+  for (int k = 0; k < 50; ++k) {
+    const auto q7 = gen3.RandomJoints(rng);
+    EXPECT_LT((gen3.Forward(q7).matrix() - Gen3Dh(q7).matrix()).norm(), 1e-9);
+    const auto q6 = ur5.RandomJoints(rng);
+    EXPECT_LT((ur5.Forward(q6).matrix() - Ur5Dh(q6).matrix()).norm(), 1e-9);
+  }
+  // Gen3 at zero stands straight up: the axial link lengths add up in z, the two small
+  // offsets of actuators 2 and 4 (0.0118 + 0.0128 m) are sideways; the tool z points up.
+  const Pose zero = gen3.Forward(std::vector<double>(7, 0.0));
+  EXPECT_NEAR(zero.translation().z(), 0.2848 + 0.4208 + 0.3143 + 0.1674, 1e-9);
+  EXPECT_NEAR(zero.translation().head<2>().norm(), 0.0118 + 0.0128, 1e-9);
+  EXPECT_NEAR(zero.linear().col(2).z(), 1.0, 1e-9);
+}
+
+TEST(Arm, JointLimitsFromTheUserGuide) {
+  const Arm gen3 = Arm::FromDescription(KinovaGen3Description());
+  EXPECT_NEAR(gen3.upper()[1], 128.9 * kPi / 180, 1e-9);
+  EXPECT_NEAR(gen3.upper()[3], 147.8 * kPi / 180, 1e-9);
+  EXPECT_NEAR(gen3.upper()[5], 120.3 * kPi / 180, 1e-9);
+  EXPECT_NEAR(gen3.upper()[0], 2 * kPi, 1e-12);  // continuous
+}
+
+void CheckIkRoundTrip(const Arm& arm, int targets, std::uint64_t seed) {
+  Rng rng(seed);
+  int solved = 0;
+  for (int k = 0; k < targets; ++k) {
+    const Pose target = arm.Forward(arm.RandomJoints(rng));
+    const auto q = arm.Inverse(target, rng);
+    if (!q) continue;
+    ASSERT_TRUE(arm.WithinLimits(*q));
+    const Pose reached = arm.Forward(*q);
+    const double dp = (reached.translation() - target.translation()).norm();
+    const double dr = RotationAngle(reached.linear(), target.linear());
+    if (dp < 1e-3 && dr < 0.1 * kPi / 180) ++solved;
+  }
+  EXPECT_GE(solved, static_cast<int>(std::ceil(0.99 * targets))) << arm.name() << ": " << solved << "/" << targets;
+}
+
+TEST(Arm, InverseThenForwardGen3) { CheckIkRoundTrip(Arm::FromDescription(KinovaGen3Description()), 100, 11); }
+TEST(Arm, InverseThenForwardUr5) { CheckIkRoundTrip(Arm::FromDescription(Ur5Description()), 100, 12); }
+
+TEST(Arm, UnreachableGivesNoSolution) {
+  const Arm ur5 = Arm::FromDescription(Ur5Description());
+  Rng rng(3);
+  IkOptions o;
+  o.restarts = 3;
+  EXPECT_FALSE(ur5.Inverse(MakePose(Mat3d::Identity(), Vec3d(3, 0, 0)), rng, o).has_value());
+}
+
+TEST(Arm, LookAtViewsSeeTheTarget) {
+  const Arm arm = Arm::FromDescription(Ur5Description());
+  Rng rng(5);
+  const Pose hand_from_camera = MakePose(Mat3d::Identity(), Vec3d(0, 0.05, 0.02));
+  ViewpointOptions o;
+  o.views = 4;
+  o.distance = 0.6;
+  const Vec3d target(0.5, 0.1, 0.0);
+  const auto views = LookAtViews(arm, hand_from_camera, target, o, rng);
+  ASSERT_EQ(views.size(), 4u);
+  for (const auto& v : views) {
+    const Pose expected = arm.Forward(v.joints) * hand_from_camera;
+    EXPECT_LT((expected.matrix() - v.base_from_camera.matrix()).norm(), 1e-12);
+    // The target lies on the optical axis (within the IK tolerance), about `distance` away.
+    const Vec3d in_camera = v.base_from_camera.inverse() * target;
+    EXPECT_NEAR(in_camera.x(), 0, 2e-3);
+    EXPECT_NEAR(in_camera.y(), 0, 2e-3);
+    EXPECT_NEAR(in_camera.z(), 0.6, o.distance_jitter + 2e-3);
+    // Looking down: the optical axis has a negative z component in the base frame.
+    EXPECT_LT(v.base_from_camera.linear().col(2).z(), -0.8);
+  }
+}
+
+TEST(Arm, BadInputsThrow) {
+  EXPECT_THROW(ArmDescriptionByName("ur99"), Error);
+  ArmDescription broken = Ur5Description();
+  broken.urdf = "<robot name='x'><link name='a'/>";
+  EXPECT_THROW(Arm::FromDescription(broken), Error);
+  ArmDescription wrong_tip = Ur5Description();
+  wrong_tip.tip_link = "nope";
+  EXPECT_THROW(Arm::FromDescription(wrong_tip), Error);
+  const Arm arm = Arm::FromDescription(Ur5Description());
+  EXPECT_THROW(arm.Forward({0, 0}), Error);
+}
+
+}  // namespace
+}  // namespace pickpose
