@@ -233,6 +233,34 @@ ImageU8 ReadJpeg(const std::string& path, bool keep_channels) {
   return image;
 }
 
+bool EncodeJpeg(std::FILE* file, const ImageU8& image, int quality, JpegError* err) {
+  jpeg_compress_struct cinfo;
+  cinfo.err = jpeg_std_error(&err->mgr);
+  err->mgr.error_exit = JpegExit;
+  err->mgr.emit_message = JpegMessage;
+  if (setjmp(err->jump)) {
+    jpeg_destroy_compress(&cinfo);
+    return false;
+  }
+  jpeg_create_compress(&cinfo);
+  jpeg_stdio_dest(&cinfo, file);
+  cinfo.image_width = static_cast<JDIMENSION>(image.width);
+  cinfo.image_height = static_cast<JDIMENSION>(image.height);
+  cinfo.input_components = image.channels;
+  cinfo.in_color_space = image.channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
+  jpeg_set_defaults(&cinfo);
+  jpeg_set_quality(&cinfo, quality, TRUE);
+  jpeg_start_compress(&cinfo, TRUE);
+  while (cinfo.next_scanline < cinfo.image_height) {
+    JSAMPROW row = const_cast<JSAMPLE*>(image.data.data()) +
+                   static_cast<std::size_t>(cinfo.next_scanline) * image.width * image.channels;
+    jpeg_write_scanlines(&cinfo, &row, 1);
+  }
+  jpeg_finish_compress(&cinfo);
+  jpeg_destroy_compress(&cinfo);
+  return true;
+}
+
 bool IsJpeg(const std::string& path) {
   FilePtr f(std::fopen(path.c_str(), "rb"));
   unsigned char sig[3] = {0};
@@ -289,6 +317,19 @@ void WritePng(const std::string& path, const ImageU8& image) {
 void WritePng(const std::string& path, const ImageU16& image) {
   Require(image.channels == 1, path, ": 16-bit PNGs are written with 1 channel, got ", image.channels);
   WritePngImpl(path, image, 16);
+}
+
+void WriteJpeg(const std::string& path, const ImageU8& image, int quality) {
+  Require(!image.Empty(), path, ": cannot write an empty image");
+  Require(image.channels == 1 || image.channels == 3, path, ": JPEG needs 1 or 3 channels, got ", image.channels);
+  Require(image.data.size() == static_cast<std::size_t>(image.width) * image.height * image.channels, path,
+          ": image data size does not match its size");
+  Require(quality >= 1 && quality <= 100, path, ": JPEG quality must be in [1, 100], got ", quality);
+  FilePtr f = OpenOrFail(path, "wb");
+  auto err = std::make_unique<JpegError>();
+  if (!EncodeJpeg(f.get(), image, quality, err.get())) Fail(path, ": cannot write JPEG: ", err->message);
+  std::FILE* raw = f.release();
+  Require(std::fclose(raw) == 0, path, ": write failed on close");
 }
 
 ImageF DepthFromRaw(const ImageU16& raw, double depth_scale) {

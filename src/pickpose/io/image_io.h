@@ -10,13 +10,15 @@
 
 namespace pickpose {
 
-// 8-bit image: colour files come back as 3-channel RGB (alpha dropped, grey expanded) unless
+// 8-bit image from a PNG or JPEG (detected by content, not extension): colour files come back as 3-channel RGB (alpha dropped, grey expanded) unless
 // keep_channels is true; masks are read with keep_channels = true (1 channel).
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels = false);
 // 16-bit single-channel PNG (8-bit files are widened). Throws for multi-channel files.
 ImageU16 ReadImageU16(const std::string& path);
 void WritePng(const std::string& path, const ImageU8& image);   // 1, 3 or 4 channels
 void WritePng(const std::string& path, const ImageU16& image);  // 1 channel
+// Baseline JPEG (1 or 3 channels), quality 1-100; deterministic for the same input.
+void WriteJpeg(const std::string& path, const ImageU8& image, int quality = 95);
 
 // Metric depth (metres) from a raw 16-bit depth image: z = value * depth_scale / 1000.
 ImageF DepthFromRaw(const ImageU16& raw, double depth_scale = 1.0);

@@ -84,6 +84,32 @@ TEST(Png, BadFiles) {
   EXPECT_ERROR_WITH(WritePng(dir.File("nodir/e.png"), Pattern(2, 2, 1)), "nodir");
 }
 
+TEST(Jpeg, WriteAndReadBack) {
+  TempDir dir;
+  ImageU8 im(32, 16, 3);
+  for (int v = 0; v < 16; ++v)
+    for (int u = 0; u < 32; ++u) {
+      im.At(u, v, 0) = static_cast<std::uint8_t>(u * 8);
+      im.At(u, v, 1) = static_cast<std::uint8_t>(v * 16);
+      im.At(u, v, 2) = 100;
+    }
+  WriteJpeg(dir.File("a.jpg"), im, 95);
+  const ImageU8 back = ReadImageU8(dir.File("a.jpg"));
+  ASSERT_EQ(back.width, 32);
+  ASSERT_EQ(back.height, 16);
+  ASSERT_EQ(back.channels, 3);
+  double err = 0;
+  for (std::size_t i = 0; i < im.data.size(); ++i) err += std::abs(int(im.data[i]) - int(back.data[i]));
+  EXPECT_LT(err / im.data.size(), 4.0);  // lossy but close
+  WriteJpeg(dir.File("g.jpg"), Pattern(8, 8, 1), 90);
+  EXPECT_EQ(ReadImageU8(dir.File("g.jpg"), true).channels, 1);
+  EXPECT_EQ(ReadImageU8(dir.File("g.jpg")).channels, 3);
+  const std::string full = testing::ReadText(dir.File("a.jpg"));
+  WriteText(dir.File("cut.jpg"), full.substr(0, full.size() / 2));
+  EXPECT_ERROR_WITH(ReadImageU8(dir.File("cut.jpg")), "cut.jpg");
+  EXPECT_ERROR_WITH(ReadImageU16(dir.File("a.jpg")), "16-bit");
+}
+
 TEST(Depth, RawConversionsRoundTrip) {
   ImageU16 raw(3, 1, 1);
   raw.data = {0, 1000, 65535};

@@ -1,0 +1,606 @@
+// BOP datasets (bop_toolkit docs/bop_datasets_format.md) and BOP result CSVs
+// (bop_toolkit docs/bop_challenge: scene_id,im_id,obj_id,score,R,t,time).
+#include "pickpose/io/bop.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/io/file_util.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/io/mesh_io.h"
+
+namespace pickpose {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using nlohmann::ordered_json;
+using io_detail::FormatDouble;
+using io_detail::IsFile;
+using io_detail::JoinPath;
+
+// A rotation read from a file must be one: R^T R = I within this and det R > 0.
+constexpr double kRotationTolerance = 1e-3;
+
+json ReadJson(const std::string& path) {
+  const std::string text = io_detail::ReadFileBytes(path);
+  try {
+    return json::parse(text);
+  } catch (const json::exception& e) {
+    Fail(path, ": malformed JSON: ", e.what());
+  }
+}
+
+std::string Id6(int id) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%06d", id);
+  return buf;
+}
+
+int ParseId(const std::string& key, const std::string& path) {
+  std::int64_t v = 0;
+  Require(io_detail::ParseInt64(key, &v) && v >= 0 && v <= 99999999, path, ": key '", key,
+          "' is not a non-negative integer id");
+  return static_cast<int>(v);
+}
+
+std::vector<double> Numbers(const json& j, std::size_t n, const std::string& context) {
+  Require(j.is_array() && j.size() == n, context, ": expected an array of ", n, " numbers, got ", j.dump());
+  std::vector<double> out;
+  for (const auto& v : j) {
+    Require(v.is_number() && std::isfinite(v.get<double>()), context, ": expected finite numbers, got ", j.dump());
+    out.push_back(v.get<double>());
+  }
+  return out;
+}
+
+double Number(const json& obj, const char* key, const std::string& context) {
+  auto it = obj.find(key);
+  Require(it != obj.end(), context, ": missing key '", key, "'");
+  Require(it->is_number() && std::isfinite(it->get<double>()), context, ": '", key, "' must be a finite number, got ",
+          it->dump());
+  return it->get<double>();
+}
+
+// Rotation from 9 row-major numbers, checked (not just projected) and then re-orthonormalised.
+Mat3d CheckedRotation(const std::vector<double>& r, const std::string& context) {
+  Mat3d m;
+  m << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
+  const double err = (m.transpose() * m - Mat3d::Identity()).cwiseAbs().maxCoeff();
+  Require(err < kRotationTolerance && m.determinant() > 0, context,
+          ": R is not a rotation matrix (|R^T R - I| = ", err, ", det = ", m.determinant(), ")");
+  return Orthonormalize(m);
+}
+
+Pose PoseFromBop(const json& entry, const char* r_key, const char* t_key, const std::string& context) {
+  Require(entry.contains(r_key) && entry.contains(t_key), context, ": missing ", r_key, " or ", t_key);
+  const Mat3d r = CheckedRotation(Numbers(entry[r_key], 9, context + "." + r_key), context);
+  const std::vector<double> t = Numbers(entry[t_key], 3, context + "." + t_key);
+  return MakePose(r, Vec3d(t[0], t[1], t[2]) / 1000.0);  // mm -> m
+}
+
+std::vector<BopInstance> ReadInstances(const json& list, const std::string& context) {
+  Require(list.is_array(), context, ": expected a list of instances");
+  std::vector<BopInstance> out;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string c = context + "[" + std::to_string(i) + "]";
+    BopInstance inst;
+    Require(list[i].is_object() && list[i].contains("obj_id") && list[i]["obj_id"].is_number_integer(), c,
+            ": missing integer obj_id");
+    inst.obj_id = list[i]["obj_id"].get<int>();
+    inst.camera_from_object = PoseFromBop(list[i], "cam_R_m2c", "cam_t_m2c", c);
+    out.push_back(inst);
+  }
+  return out;
+}
+
+Intrinsics IntrinsicsFromK(const std::vector<double>& k, int width, int height) {
+  Intrinsics in;
+  in.width = width;
+  in.height = height;
+  in.fx = k[0];
+  in.cx = k[2];
+  in.fy = k[4];
+  in.cy = k[5];
+  return in;
+}
+
+// The optional image file of an image id in `folder`, trying the given extensions.
+std::string FindImageFile(const std::string& scene_dir, const char* folder, int im_id,
+                      std::initializer_list<const char*> exts) {
+  for (const char* ext : exts) {
+    const std::string p = JoinPath(JoinPath(scene_dir, folder), Id6(im_id) + ext);
+    if (IsFile(p)) return p;
+  }
+  return "";
+}
+
+BopObjectInfo ParseObjectInfo(int obj_id, const json& j, const std::string& context) {
+  Require(j.is_object(), context, ": expected an object");
+  BopObjectInfo o;
+  o.obj_id = obj_id;
+  o.diameter = Number(j, "diameter", context) / 1000.0;
+  Require(o.diameter > 0, context, ": diameter must be positive");
+  if (j.contains("min_x")) {
+    const Vec3d mn(Number(j, "min_x", context), Number(j, "min_y", context), Number(j, "min_z", context));
+    const Vec3d sz(Number(j, "size_x", context), Number(j, "size_y", context), Number(j, "size_z", context));
+    Require((sz.array() >= 0).all(), context, ": negative size");
+    o.bounds.min = (mn / 1000.0).cast<float>();
+    o.bounds.max = ((mn + sz) / 1000.0).cast<float>();
+  }
+  if (j.contains("symmetries_discrete")) {
+    const json& list = j["symmetries_discrete"];
+    Require(list.is_array(), context, ": symmetries_discrete must be a list");
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const std::string c = context + ".symmetries_discrete[" + std::to_string(i) + "]";
+      Require(list[i].is_array() && (list[i].size() == 16 || list[i].size() == 12), c, ": expected 16 numbers");
+      const std::vector<double> m = Numbers(list[i], list[i].size(), c);
+      CheckedRotation({m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]}, c);
+      o.symmetries_discrete.push_back(PoseFromRowMajor(m, 0.001));  // mm -> m
+    }
+  }
+  if (j.contains("symmetries_continuous")) {
+    const json& list = j["symmetries_continuous"];
+    Require(list.is_array(), context, ": symmetries_continuous must be a list");
+    for (std::size_t i = 0; i < list.size(); ++i) {
+      const std::string c = context + ".symmetries_continuous[" + std::to_string(i) + "]";
+      Require(list[i].is_object() && list[i].contains("axis"), c, ": expected {\"axis\": [...], \"offset\": [...]}");
+      const std::vector<double> a = Numbers(list[i]["axis"], 3, c + ".axis");
+      std::vector<double> off{0, 0, 0};
+      if (list[i].contains("offset")) off = Numbers(list[i]["offset"], 3, c + ".offset");
+      Vec3d axis(a[0], a[1], a[2]);
+      Require(axis.norm() > 0, c, ": zero axis");
+      o.symmetries_continuous.push_back({axis.normalized(), Vec3d(off[0], off[1], off[2]) / 1000.0});
+    }
+  }
+  return o;
+}
+
+std::array<int, 4> Bbox(const json& e, const char* key, const std::string& context) {
+  std::array<int, 4> b{{-1, -1, -1, -1}};
+  if (!e.contains(key)) return b;
+  const std::vector<double> v = Numbers(e[key], 4, context + "." + key);
+  for (int k = 0; k < 4; ++k) b[k] = static_cast<int>(std::lround(v[k]));
+  return b;
+}
+
+}  // namespace
+
+std::string BopImage::MaskPath(int gt_index, bool visible) const {
+  if (scene_dir.empty() || gt_index < 0) return "";
+  const std::string p = JoinPath(JoinPath(scene_dir, visible ? "mask_visib" : "mask"),
+                                 Id6(im_id) + "_" + Id6(gt_index) + ".png");
+  return IsFile(p) ? p : "";
+}
+
+BopDataset BopDataset::Open(const std::string& dir, const std::string& split) {
+  Require(io_detail::IsDirectory(dir), dir, ": not a folder (a BOP dataset folder expected)");
+  BopDataset ds;
+  ds.dir_ = dir;
+  ds.split_ = split;
+  const std::string info_path = JoinPath(dir, "models/models_info.json");
+  Require(IsFile(info_path), info_path, ": missing (every BOP dataset has models/models_info.json)");
+  const json info = ReadJson(info_path);
+  Require(info.is_object(), info_path, ": expected an object keyed by object id");
+  for (auto it = info.begin(); it != info.end(); ++it) {
+    const int id = ParseId(it.key(), info_path);
+    ds.objects_[id] = ParseObjectInfo(id, it.value(), info_path + ": object " + it.key());
+  }
+
+  const std::string cam_path = JoinPath(dir, "camera.json");
+  double default_depth_scale = 1.0;
+  if (IsFile(cam_path)) {
+    const json cam = ReadJson(cam_path);
+    Require(cam.is_object(), cam_path, ": expected an object");
+    Intrinsics k;
+    k.fx = Number(cam, "fx", cam_path);
+    k.fy = Number(cam, "fy", cam_path);
+    k.cx = Number(cam, "cx", cam_path);
+    k.cy = Number(cam, "cy", cam_path);
+    k.width = static_cast<int>(Number(cam, "width", cam_path));
+    k.height = static_cast<int>(Number(cam, "height", cam_path));
+    const std::string why = k.Check();
+    Require(why.empty(), cam_path, ": ", why);
+    if (cam.contains("depth_scale")) default_depth_scale = Number(cam, "depth_scale", cam_path);
+    ds.camera_ = k;
+  }
+
+  // Scenes: every folder of the split whose name is a number. A dataset without the split
+  // folder (models only, like ../shared/data/lmo) has no images.
+  const std::string split_dir = JoinPath(dir, split);
+  if (!io_detail::IsDirectory(split_dir)) return ds;
+  std::vector<std::pair<int, std::string>> scenes;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(split_dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    std::int64_t id = 0;
+    if (entry.is_directory() && io_detail::ParseInt64(name, &id) && id >= 0 && id <= 99999999)
+      scenes.emplace_back(static_cast<int>(id), entry.path().string());
+  }
+  Require(!ec, split_dir, ": cannot list folder (", ec.message(), ")");
+  std::sort(scenes.begin(), scenes.end());
+  const int width = ds.camera_ ? ds.camera_->width : 0, height = ds.camera_ ? ds.camera_->height : 0;
+  for (const auto& [scene_id, scene_dir] : scenes) {
+    const std::string cam_file = JoinPath(scene_dir, "scene_camera.json");
+    Require(IsFile(cam_file), cam_file, ": missing (every scene folder needs scene_camera.json)");
+    const json scene_cam = ReadJson(cam_file);
+    Require(scene_cam.is_object(), cam_file, ": expected an object keyed by image id");
+    auto optional = [&](const char* name) {
+      const std::string p = JoinPath(scene_dir, name);
+      return IsFile(p) ? std::make_pair(p, ReadJson(p)) : std::make_pair(std::string(), json());
+    };
+    const auto [gt_file, scene_gt] = optional("scene_gt.json");
+    const auto [info_file, gt_info] = optional("scene_gt_info.json");
+    const auto [photo_file, photos] = optional("scene_photos.json");
+    std::vector<BopImage> images;
+    for (auto it = scene_cam.begin(); it != scene_cam.end(); ++it) {
+      BopImage im;
+      im.scene_id = scene_id;
+      im.im_id = ParseId(it.key(), cam_file);
+      im.scene_dir = scene_dir;
+      const std::string c = cam_file + ": image " + it.key();
+      const json& e = it.value();
+      Require(e.is_object() && e.contains("cam_K"), c, ": missing cam_K");
+      im.intrinsics = IntrinsicsFromK(Numbers(e["cam_K"], 9, c + ".cam_K"), width, height);
+      Require(im.intrinsics.fx > 0 && im.intrinsics.fy > 0, c, ": cam_K has non-positive focal lengths");
+      im.depth_scale = e.contains("depth_scale") ? Number(e, "depth_scale", c) : default_depth_scale;
+      Require(im.depth_scale > 0, c, ": depth_scale must be positive");
+      if (e.contains("cam_R_w2c")) im.camera_from_world = PoseFromBop(e, "cam_R_w2c", "cam_t_w2c", c);
+      if (!gt_file.empty() && scene_gt.contains(it.key()))
+        im.gt = ReadInstances(scene_gt[it.key()], gt_file + ": image " + it.key());
+      if (!info_file.empty() && gt_info.contains(it.key())) {
+        const json& list = gt_info[it.key()];
+        const std::string ci = info_file + ": image " + it.key();
+        Require(list.is_array() && list.size() == im.gt.size(), ci, ": expected ", im.gt.size(),
+                " entries (one per ground-truth instance)");
+        for (std::size_t g = 0; g < list.size(); ++g) {
+          const std::string cg = ci + "[" + std::to_string(g) + "]";
+          Require(list[g].is_object(), cg, ": expected an object");
+          BopInstanceInfo gi;
+          gi.bbox_obj = Bbox(list[g], "bbox_obj", cg);
+          gi.bbox_visib = Bbox(list[g], "bbox_visib", cg);
+          if (list[g].contains("px_count_all")) gi.px_count_all = static_cast<int>(Number(list[g], "px_count_all", cg));
+          if (list[g].contains("px_count_valid")) gi.px_count_valid = static_cast<int>(Number(list[g], "px_count_valid", cg));
+          if (list[g].contains("px_count_visib")) gi.px_count_visib = static_cast<int>(Number(list[g], "px_count_visib", cg));
+          if (list[g].contains("visib_fract")) gi.visib_fract = Number(list[g], "visib_fract", cg);
+          im.gt_info.push_back(gi);
+        }
+      }
+      if (!photo_file.empty() && photos.contains(it.key()))
+        im.photos = ReadInstances(photos[it.key()], photo_file + ": image " + it.key());
+      im.rgb_path = FindImageFile(scene_dir, "rgb", im.im_id, {".png", ".jpg", ".jpeg"});
+      im.depth_path = FindImageFile(scene_dir, "depth", im.im_id, {".png"});
+      images.push_back(std::move(im));
+    }
+    std::sort(images.begin(), images.end(), [](const BopImage& a, const BopImage& b) { return a.im_id < b.im_id; });
+    for (auto& im : images) ds.images_.push_back(std::move(im));
+  }
+  return ds;
+}
+
+const BopObjectInfo& BopDataset::object(int obj_id) const {
+  auto it = objects_.find(obj_id);
+  if (it == objects_.end()) Fail(dir_, ": object ", obj_id, " is not in models/models_info.json");
+  return it->second;
+}
+
+const BopImage* BopDataset::FindImage(int scene_id, int im_id) const {
+  for (const BopImage& im : images_)
+    if (im.scene_id == scene_id && im.im_id == im_id) return &im;
+  return nullptr;
+}
+
+std::string BopDataset::ModelPath(int obj_id, bool eval) const {
+  object(obj_id);  // throws for unknown ids
+  const std::string name = "obj_" + Id6(obj_id) + ".ply";
+  if (eval) {
+    const std::string p = JoinPath(JoinPath(dir_, "models_eval"), name);
+    if (IsFile(p)) return p;
+  }
+  return JoinPath(JoinPath(dir_, "models"), name);
+}
+
+Mesh BopDataset::LoadModel(int obj_id, bool eval) const { return ReadPly(ModelPath(obj_id, eval), 0.001); }
+
+RgbdFrame BopDataset::LoadFrame(const BopImage& image) const {
+  const std::string what = image.scene_dir + ": image " + std::to_string(image.im_id);
+  Require(!image.rgb_path.empty() || !image.depth_path.empty(), what, ": has neither rgb/ nor depth/ image");
+  Intrinsics k = image.intrinsics;
+  if (k.width <= 0 || k.height <= 0) {  // no camera.json: the size comes from the image
+    const std::string any = image.depth_path.empty() ? image.rgb_path : image.depth_path;
+    if (image.depth_path.empty()) {
+      const ImageU8 c = ReadImageU8(any);
+      k.width = c.width;
+      k.height = c.height;
+    } else {
+      const ImageU16 d = ReadImageU16(any);
+      k.width = d.width;
+      k.height = d.height;
+    }
+  }
+  if (!image.depth_path.empty()) return ReadRgbdFrame(image.rgb_path, image.depth_path, k, image.depth_scale);
+  RgbdFrame frame;
+  frame.intrinsics = k;
+  const std::string why = k.Check();
+  Require(why.empty(), what, ": camera: ", why);
+  frame.color = ReadImageU8(image.rgb_path);
+  Require(frame.color.width == k.width && frame.color.height == k.height, image.rgb_path, ": image is ",
+          frame.color.width, "x", frame.color.height, " but the camera is ", k.width, "x", k.height);
+  return frame;
+}
+
+ImageU8 BopDataset::LoadMask(const BopImage& image, int gt_index, bool visible) const {
+  Require(gt_index >= 0 && gt_index < static_cast<int>(image.gt.size()), image.scene_dir, ": image ", image.im_id,
+          " has no ground-truth instance ", gt_index);
+  const std::string p = image.MaskPath(gt_index, visible);
+  Require(!p.empty(), image.scene_dir, ": no ", visible ? "mask_visib" : "mask", " file for image ", image.im_id,
+          " instance ", gt_index);
+  ImageU8 m = ReadImageU8(p, true);
+  if (m.channels > 1) {  // keep the first channel
+    ImageU8 one(m.width, m.height, 1);
+    for (std::size_t i = 0; i < one.data.size(); ++i) one.data[i] = m.data[i * m.channels];
+    m = std::move(one);
+  }
+  return m;
+}
+
+// --------------------------------------------------------------------------------- writers
+
+namespace {
+
+// Writes {"k": v, ...} with one key per line (as bop_toolkit's save_json), keys in the given
+// order, values compact. nlohmann prints doubles as the shortest round-trip text, so the same
+// input always gives the same bytes.
+void WriteKeyedJson(const std::string& path, const std::vector<std::pair<std::string, ordered_json>>& entries) {
+  std::string out = "{\n";
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    out += "  " + json(entries[i].first).dump() + ": " + entries[i].second.dump();
+    out += i + 1 < entries.size() ? ",\n" : "\n";
+  }
+  out += "}\n";
+  io_detail::WriteFileBytes(path, out);
+}
+
+ordered_json MmVector(const Vec3d& v_in_m) {
+  return ordered_json::array({v_in_m.x() * 1000.0, v_in_m.y() * 1000.0, v_in_m.z() * 1000.0});
+}
+
+ordered_json RowMajor9(const Mat3d& r) {
+  return ordered_json::array({r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2)});
+}
+
+ordered_json InstancesJson(const std::vector<BopInstance>& list) {
+  ordered_json a = ordered_json::array();
+  for (const BopInstance& inst : list) {
+    ordered_json e;
+    e["cam_R_m2c"] = RowMajor9(inst.camera_from_object.linear());
+    e["cam_t_m2c"] = MmVector(inst.camera_from_object.translation());
+    e["obj_id"] = inst.obj_id;
+    a.push_back(e);
+  }
+  return a;
+}
+
+void RequireFinitePose(const Pose& p, const std::string& context) {
+  Require(p.matrix().allFinite(), context, ": pose has non-finite values");
+}
+
+}  // namespace
+
+void WriteModelsInfo(const std::string& path, const std::vector<BopObjectInfo>& objects) {
+  std::vector<BopObjectInfo> sorted = objects;
+  std::sort(sorted.begin(), sorted.end(), [](const BopObjectInfo& a, const BopObjectInfo& b) { return a.obj_id < b.obj_id; });
+  std::vector<std::pair<std::string, ordered_json>> entries;
+  for (std::size_t i = 0; i < sorted.size(); ++i) {
+    const BopObjectInfo& o = sorted[i];
+    Require(i == 0 || sorted[i - 1].obj_id != o.obj_id, path, ": object ", o.obj_id, " listed twice");
+    Require(std::isfinite(o.diameter) && o.diameter > 0, path, ": object ", o.obj_id, " has diameter ", o.diameter);
+    Require(o.bounds.Valid(), path, ": object ", o.obj_id, " has empty bounds");
+    ordered_json e;
+    e["diameter"] = o.diameter * 1000.0;
+    const Vec3d mn = o.bounds.min.cast<double>() * 1000.0, size = (o.bounds.max - o.bounds.min).cast<double>() * 1000.0;
+    e["min_x"] = mn.x();
+    e["min_y"] = mn.y();
+    e["min_z"] = mn.z();
+    e["size_x"] = size.x();
+    e["size_y"] = size.y();
+    e["size_z"] = size.z();
+    if (!o.symmetries_discrete.empty()) {
+      ordered_json list = ordered_json::array();
+      for (const Pose& s : o.symmetries_discrete) {
+        RequireFinitePose(s, path + ": object " + std::to_string(o.obj_id));
+        list.push_back(RowMajor(s, 1000.0));  // m -> mm
+      }
+      e["symmetries_discrete"] = list;
+    }
+    if (!o.symmetries_continuous.empty()) {
+      ordered_json list = ordered_json::array();
+      for (const auto& s : o.symmetries_continuous) {
+        ordered_json c;
+        c["axis"] = ordered_json::array({s.axis.x(), s.axis.y(), s.axis.z()});
+        c["offset"] = MmVector(s.offset);
+        list.push_back(c);
+      }
+      e["symmetries_continuous"] = list;
+    }
+    entries.emplace_back(std::to_string(o.obj_id), e);
+  }
+  WriteKeyedJson(path, entries);
+}
+
+void WriteCameraJson(const std::string& path, const Intrinsics& intrinsics, double depth_scale) {
+  const std::string why = intrinsics.Check();
+  Require(why.empty(), path, ": ", why);
+  Require(std::isfinite(depth_scale) && depth_scale > 0, path, ": depth_scale must be positive");
+  ordered_json j;
+  j["cx"] = intrinsics.cx;
+  j["cy"] = intrinsics.cy;
+  j["depth_scale"] = depth_scale;
+  j["fx"] = intrinsics.fx;
+  j["fy"] = intrinsics.fy;
+  j["height"] = intrinsics.height;
+  j["width"] = intrinsics.width;
+  io_detail::WriteFileBytes(path, j.dump(2) + "\n");
+}
+
+void WriteSceneJson(const std::string& scene_dir, const std::vector<BopImage>& images) {
+  std::error_code ec;
+  fs::create_directories(scene_dir, ec);
+  Require(!ec && io_detail::IsDirectory(scene_dir), scene_dir, ": cannot create folder (", ec.message(), ")");
+  std::vector<BopImage> sorted = images;
+  std::stable_sort(sorted.begin(), sorted.end(), [](const BopImage& a, const BopImage& b) { return a.im_id < b.im_id; });
+  bool any_info = false, any_photos = false;
+  for (std::size_t i = 0; i < sorted.size(); ++i) {
+    Require(i == 0 || sorted[i - 1].im_id != sorted[i].im_id, scene_dir, ": image ", sorted[i].im_id, " listed twice");
+    any_info |= !sorted[i].gt_info.empty();
+    any_photos |= !sorted[i].photos.empty();
+  }
+  std::vector<std::pair<std::string, ordered_json>> cam, gt, info, photos;
+  for (const BopImage& im : sorted) {
+    const std::string key = std::to_string(im.im_id);
+    const std::string c = scene_dir + ": image " + key;
+    const Intrinsics& k = im.intrinsics;
+    Require(std::isfinite(k.fx) && std::isfinite(k.fy) && k.fx > 0 && k.fy > 0 && std::isfinite(k.cx) &&
+                std::isfinite(k.cy), c, ": invalid intrinsics");
+    Require(std::isfinite(im.depth_scale) && im.depth_scale > 0, c, ": depth_scale must be positive");
+    ordered_json e;
+    e["cam_K"] = ordered_json::array({k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0});
+    if (im.camera_from_world) {
+      RequireFinitePose(*im.camera_from_world, c);
+      e["cam_R_w2c"] = RowMajor9(im.camera_from_world->linear());
+      e["cam_t_w2c"] = MmVector(im.camera_from_world->translation());
+    }
+    e["depth_scale"] = im.depth_scale;
+    cam.emplace_back(key, e);
+    for (const auto& inst : im.gt) RequireFinitePose(inst.camera_from_object, c);
+    for (const auto& inst : im.photos) RequireFinitePose(inst.camera_from_object, c);
+    gt.emplace_back(key, InstancesJson(im.gt));
+    if (any_info) {
+      Require(im.gt_info.size() == im.gt.size(), c, ": ", im.gt_info.size(), " gt_info entries for ", im.gt.size(),
+              " ground-truth instances");
+      ordered_json list = ordered_json::array();
+      for (const BopInstanceInfo& gi : im.gt_info) {
+        ordered_json g;
+        g["bbox_obj"] = gi.bbox_obj;
+        g["bbox_visib"] = gi.bbox_visib;
+        g["px_count_all"] = gi.px_count_all;
+        g["px_count_valid"] = gi.px_count_valid;
+        g["px_count_visib"] = gi.px_count_visib;
+        g["visib_fract"] = gi.visib_fract;
+        list.push_back(g);
+      }
+      info.emplace_back(key, list);
+    }
+    if (any_photos) photos.emplace_back(key, InstancesJson(im.photos));
+  }
+  WriteKeyedJson(JoinPath(scene_dir, "scene_camera.json"), cam);
+  WriteKeyedJson(JoinPath(scene_dir, "scene_gt.json"), gt);
+  if (any_info) WriteKeyedJson(JoinPath(scene_dir, "scene_gt_info.json"), info);
+  if (any_photos) WriteKeyedJson(JoinPath(scene_dir, "scene_photos.json"), photos);
+}
+
+// ------------------------------------------------------------------------------ result CSV
+
+namespace {
+
+const char* const kCsvColumns[] = {"scene_id", "im_id", "obj_id", "score", "R", "t", "time"};
+
+std::vector<std::string> SplitComma(const std::string& line) {
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = line.find(',', start);
+    std::string cell = line.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    cell.erase(0, cell.find_first_not_of(" \t"));
+    cell.erase(cell.find_last_not_of(" \t\r") + 1);
+    out.push_back(cell);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<PoseEstimate> ReadResultsCsv(const std::string& path) {
+  const std::string text = io_detail::ReadFileBytes(path);
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  std::vector<int> column(7, -1);  // position of each expected column in the header
+  bool header = false;
+  std::vector<PoseEstimate> out;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.find_first_not_of(" \t") == std::string::npos) continue;
+    const std::vector<std::string> cells = SplitComma(line);
+    if (!header) {
+      for (std::size_t i = 0; i < cells.size(); ++i)
+        for (int k = 0; k < 7; ++k)
+          if (cells[i] == kCsvColumns[k]) column[k] = static_cast<int>(i);
+      for (int k = 0; k < 7; ++k)
+        Require(column[k] >= 0, path, ": line ", line_no, ": header lacks column '", kCsvColumns[k],
+                "' (expected scene_id,im_id,obj_id,score,R,t,time)");
+      Require(cells.size() == 7, path, ": line ", line_no, ": header has ", cells.size(), " columns, expected 7");
+      header = true;
+      continue;
+    }
+    const std::string where = path + ": line " + std::to_string(line_no);
+    Require(cells.size() == 7, where, ": ", cells.size(), " columns, expected 7 (scene_id,im_id,obj_id,score,R,t,time)");
+    auto cell = [&](int k) -> const std::string& { return cells[column[k]]; };
+    auto integer = [&](int k) {
+      std::int64_t v = 0;
+      Require(io_detail::ParseInt64(cell(k), &v) && v >= 0 && v <= 99999999, where, ": ", kCsvColumns[k], " '",
+              cell(k), "' is not a non-negative integer");
+      return static_cast<int>(v);
+    };
+    auto numbers = [&](int k, std::size_t n) {
+      const auto tok = io_detail::SplitWhitespace(cell(k));
+      Require(tok.size() == n, where, ": ", kCsvColumns[k], " has ", tok.size(), " numbers, expected ", n);
+      std::vector<double> v(n);
+      for (std::size_t i = 0; i < n; ++i)
+        Require(io_detail::ParseDouble(tok[i], &v[i]) && std::isfinite(v[i]), where, ": ", kCsvColumns[k], " value '",
+                std::string(tok[i]), "' is not a finite number");
+      return v;
+    };
+    PoseEstimate e;
+    e.scene_id = integer(0);
+    e.im_id = integer(1);
+    e.obj_id = integer(2);
+    e.score = numbers(3, 1)[0];
+    const Mat3d r = CheckedRotation(numbers(4, 9), where);
+    const std::vector<double> t = numbers(5, 3);
+    e.camera_from_object = MakePose(r, Vec3d(t[0], t[1], t[2]) / 1000.0);  // mm -> m
+    e.time = numbers(6, 1)[0];
+    out.push_back(e);
+  }
+  Require(header, path, ": empty file (expected the header scene_id,im_id,obj_id,score,R,t,time)");
+  return out;
+}
+
+void WriteResultsCsv(const std::string& path, const std::vector<PoseEstimate>& estimates) {
+  std::string out = "scene_id,im_id,obj_id,score,R,t,time\n";
+  for (const PoseEstimate& e : estimates) {
+    Require(std::isfinite(e.score) && std::isfinite(e.time), path, ": estimate for scene ", e.scene_id, " image ",
+            e.im_id, " has a non-finite score or time");
+    RequireFinitePose(e.camera_from_object, path);
+    const Mat3d& r = e.camera_from_object.linear();
+    const Vec3d t = e.camera_from_object.translation() * 1000.0;
+    out += std::to_string(e.scene_id) + "," + std::to_string(e.im_id) + "," + std::to_string(e.obj_id) + "," +
+           FormatDouble(e.score) + ",";
+    for (int i = 0; i < 9; ++i) out += (i ? " " : "") + FormatDouble(r(i / 3, i % 3));
+    out += ",";
+    for (int i = 0; i < 3; ++i) out += (i ? " " : "") + FormatDouble(t[i]);
+    out += "," + FormatDouble(e.time) + "\n";
+  }
+  io_detail::WriteFileBytes(path, out);
+}
+
+}  // namespace pickpose
