@@ -14,9 +14,11 @@ endif()
 
 pickpose_library(io
   SOURCES file_util.cpp mesh_util.cpp ply_io.cpp pcd_io.cpp mesh_io.cpp image_io.cpp bop.cpp
+    config.cpp
   DEPS pickpose::core nlohmann_json::nlohmann_json
   PRIVATE_DEPS PNG::PNG JPEG::JPEG pickpose_lzf tinyobjloader::tinyobjloader yaml-cpp)
 
 pickpose_test(io_mesh_io_test SOURCES mesh_io_test.cpp DEPS pickpose::io)
 pickpose_test(io_image_io_test SOURCES image_io_test.cpp DEPS pickpose::io)
 pickpose_test(io_bop_test SOURCES bop_test.cpp DEPS pickpose::io)
+pickpose_test(io_config_test SOURCES config_test.cpp DEPS pickpose::io)

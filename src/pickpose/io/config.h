@@ -12,7 +12,8 @@
 
 namespace pickpose {
 
-// Reads a .json, .yaml or .yml file into JSON. Throws Error naming the file.
+// Reads a .json, .yaml or .yml file into JSON (YAML plain scalars become numbers, booleans or
+// null by YAML 1.2's core schema; quoted ones stay strings). Throws Error naming the file.
 nlohmann::json ReadConfigFile(const std::string& path);
 
 namespace detail {
@@ -58,6 +59,13 @@ nlohmann::json DescribeOptions(Options options) {
 // (e.g. "cell.yaml: icp") for unknown keys or wrong types.
 template <class Options>
 void ApplyOptions(const nlohmann::json& section, Options& options, const std::string& context);
+// Values must have the field's type: booleans for bool, integers (or 3.0) for int, numbers for
+// double, strings for std::string, arrays of numbers for std::vector<double>.
+
+// Applies config[section] when the config file has that section (context "<file>: <section>").
+template <class Options>
+void ApplyConfigSection(const nlohmann::json& config, const std::string& section, Options& options,
+                        const std::string& file);
 
 }  // namespace pickpose
 

@@ -1,25 +1,66 @@
 // Template definitions for pickpose/io/config.h.
 #pragma once
 
+#include <cmath>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "pickpose/core/error.h"
 
 namespace pickpose {
 namespace detail {
 
+// Strict conversions: nlohmann's get<T>() would turn true into 1 or 2.5 into 2 silently.
+inline bool StrictGet(const nlohmann::json& j, bool& out) {
+  if (!j.is_boolean()) return false;
+  out = j.get<bool>();
+  return true;
+}
+inline bool StrictGet(const nlohmann::json& j, int& out) {
+  double v = 0;
+  if (j.is_number_integer()) {
+    v = static_cast<double>(j.get<long long>());
+  } else if (j.is_number_float() && std::floor(j.get<double>()) == j.get<double>()) {
+    v = j.get<double>();  // 3.0 is an integer
+  } else {
+    return false;
+  }
+  if (v < -2147483648.0 || v > 2147483647.0) return false;
+  out = static_cast<int>(v);
+  return true;
+}
+inline bool StrictGet(const nlohmann::json& j, double& out) {
+  if (!j.is_number()) return false;
+  out = j.get<double>();
+  return true;
+}
+inline bool StrictGet(const nlohmann::json& j, std::string& out) {
+  if (!j.is_string()) return false;
+  out = j.get<std::string>();
+  return true;
+}
+inline bool StrictGet(const nlohmann::json& j, std::vector<double>& out) {
+  if (!j.is_array()) return false;
+  std::vector<double> v;
+  for (const auto& x : j) {
+    if (!x.is_number()) return false;
+    v.push_back(x.get<double>());
+  }
+  out = std::move(v);
+  return true;
+}
+
 template <class T>
 void FromJsonVisitor::operator()(const char* name, T& value, const char*, const char*) {
   auto it = in->find(name);
   if (it == in->end()) return;
   ++used;
-  try {
-    T parsed = it->template get<T>();
-    value = parsed;
-  } catch (const nlohmann::json::exception&) {
-    Fail(context, ".", name, ": expected a value like ", nlohmann::json(value).dump(), ", got ",
-         it->dump());
+  T parsed = value;
+  if (!StrictGet(*it, parsed)) {
+    Fail(context, ".", name, ": expected a value like ", nlohmann::json(value).dump(), ", got ", it->dump());
   }
+  value = parsed;
 }
 
 struct NameVisitor {
@@ -45,6 +86,15 @@ void ApplyOptions(const nlohmann::json& section, Options& options, const std::st
   }
   detail::FromJsonVisitor v{&section, context};
   options.Visit(v);
+}
+
+template <class Options>
+void ApplyConfigSection(const nlohmann::json& config, const std::string& section, Options& options,
+                        const std::string& file) {
+  Require(config.is_object(), file, ": expected an object of sections, got ", config.dump());
+  auto it = config.find(section);
+  if (it == config.end()) return;
+  ApplyOptions(*it, options, file + ": " + section);
 }
 
 }  // namespace pickpose
