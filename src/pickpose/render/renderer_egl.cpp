@@ -575,7 +575,18 @@ class EglRenderer final : public Renderer {
     glUniform3f(u_light_, float(light.ambient), float(light.diffuse), float(light.specular));
     glUniform1i(u_texture_, 0);
     glActiveTexture(GL_TEXTURE0);
-    for (const RenderInstance& r : instances) {
+    // Front to back (by the camera z of each mesh's bounding-box centre) so that the early depth
+    // test skips shading of hidden fragments; stable, so the result stays deterministic.
+    std::vector<std::pair<double, std::size_t>> order(instances.size());
+    for (std::size_t i = 0; i < instances.size(); ++i) {
+      const GpuMesh& mesh = meshes_[instances[i].mesh];
+      const Vec3d centre = (0.5f * (mesh.bounds.min + mesh.bounds.max)).cast<double>();
+      order[i] = {(camera_from_world * instances[i].world_from_object * centre).z(), i};
+    }
+    std::stable_sort(order.begin(), order.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& entry : order) {
+      const RenderInstance& r = instances[entry.second];
       const GpuMesh& mesh = meshes_[r.mesh];
       const Mat4f camera_from_object = (camera_from_world * r.world_from_object).matrix().cast<float>();
       glUniformMatrix4fv(u_camera_from_object_, 1, GL_FALSE, camera_from_object.data());
@@ -594,12 +605,23 @@ class EglRenderer final : public Renderer {
     RenderOutput out;
     const int w = intrinsics.width, h = intrinsics.height;
     glPixelStorei(GL_PACK_ALIGNMENT, 1);
+    // Formats that match the attachments (RGBA8 read as RGBA bytes, R32F as floats, R16UI as
+    // unsigned shorts) take the drivers' copy paths; RGBA -> RGB and the row flip are done here.
     if (with_color) {
-      out.color = ImageU8(w, h, 3);
+      rgba_.resize(static_cast<std::size_t>(w) * h * 4);
       glReadBuffer(GL_COLOR_ATTACHMENT0);
-      glReadPixels(0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, out.color.data.data());
+      glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba_.data());
       CheckGl("glReadPixels (colour)");
-      FlipRows(out.color);
+      out.color = ImageU8(w, h, 3);
+      for (int v = 0; v < h; ++v) {
+        const std::uint8_t* src = rgba_.data() + static_cast<std::size_t>(h - 1 - v) * w * 4;
+        std::uint8_t* dst = out.color.data.data() + static_cast<std::size_t>(v) * w * 3;
+        for (int u = 0; u < w; ++u) {
+          dst[3 * u] = src[4 * u];
+          dst[3 * u + 1] = src[4 * u + 1];
+          dst[3 * u + 2] = src[4 * u + 2];
+        }
+      }
     }
     out.depth = ImageF(w, h, 1);
     glReadBuffer(GL_COLOR_ATTACHMENT1);
@@ -671,6 +693,7 @@ class EglRenderer final : public Renderer {
   GLuint renderbuffers_[4] = {0, 0, 0, 0};
   int fbo_width_ = 0, fbo_height_ = 0;
   std::vector<GpuMesh> meshes_;
+  std::vector<std::uint8_t> rgba_;  // read-back buffer, reused between frames
 };
 
 }  // namespace

@@ -70,6 +70,32 @@ double ViewCosine(const ImageF& depth, const Intrinsics& k, const std::vector<st
   return std::abs(n.dot(p)) / (nn * pn);
 }
 
+// Standard normal values from Rng, two per Box-Muller transform (cos and sin of the same pair of
+// uniforms drawn with 24 bits each), about a quarter of the cost of Rng::Normal() for per-pixel
+// noise. Deterministic.
+class NormalStream {
+ public:
+  explicit NormalStream(Rng& rng) : rng_(rng) {}
+  double Next() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    // 24-bit uniforms in (0, 1) from one 32-bit draw each: plenty for sensor noise.
+    const double u1 = ((rng_.Next() >> 8) + 0.5) * (1.0 / 16777216.0);
+    const double u2 = ((rng_.Next() >> 8) + 0.5) * (1.0 / 16777216.0);
+    const double r = std::sqrt(-2.0 * std::log(u1)), a = 6.283185307179586 * u2;
+    spare_ = r * std::sin(a);
+    has_spare_ = true;
+    return r * std::cos(a);
+  }
+
+ private:
+  Rng& rng_;
+  bool has_spare_ = false;
+  double spare_ = 0.0;
+};
+
 // 1-D Gaussian kernel of standard deviation sigma (pixels), radius ceil(3 sigma), sum 1.
 std::vector<double> GaussianKernel(double sigma) {
   const int radius = std::max(1, static_cast<int>(std::ceil(3.0 * sigma)));
@@ -202,6 +228,7 @@ void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoi
     }
   }
 
+  NormalStream normal(rng);
   // Nguyen et al. 2012: grazing surfaces return no depth. cos(angle) from the depth gradient.
   const double cos_limit = std::cos(options.grazing_dropout_deg * M_PI / 180.0);
   for (int v = 0; v < h; ++v) {
@@ -209,8 +236,8 @@ void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoi
       // Lateral jitter: each pixel samples the ideal image at a jittered position (nearest).
       int su = u, sv = v;
       if (options.lateral_sigma_px > 0.0) {
-        su = static_cast<int>(std::lround(u + rng.Normal(0.0, options.lateral_sigma_px)));
-        sv = static_cast<int>(std::lround(v + rng.Normal(0.0, options.lateral_sigma_px)));
+        su = static_cast<int>(std::lround(u + options.lateral_sigma_px * normal.Next()));
+        sv = static_cast<int>(std::lround(v + options.lateral_sigma_px * normal.Next()));
         su = std::clamp(su, 0, w - 1);
         sv = std::clamp(sv, 0, h - 1);
       }
@@ -240,7 +267,7 @@ void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoi
       // Axial noise grows with z^2 (Khoshelham & Elberink 2012, Eq. 9), drawn before the
       // disparity quantisation, as in the sensor.
       const double sigma = options.axial_sigma_offset + options.axial_sigma_coeff * z * z;
-      if (sigma > 0.0) z += rng.Normal(0.0, sigma);
+      if (sigma > 0.0) z += sigma * normal.Next();
       z = QuantizeDepth(z, options.quantization_coeff);
       if (options.depth_unit > 0.0) z = std::round(z / options.depth_unit) * options.depth_unit;
       out = (z >= options.min_range && z <= options.max_range) ? static_cast<float>(z) : 0.0f;
@@ -270,40 +297,44 @@ void ApplyColorNoise(ImageU8& color, const ColorNoiseOptions& options, Rng& rng)
   Require(color.data.size() == static_cast<std::size_t>(color.width) * color.height * color.channels,
           "ApplyColorNoise: image data size does not match its width, height and channels");
   const int w = color.width, h = color.height, c = color.channels;
-  std::vector<double> value(color.data.begin(), color.data.end());
-  // Optical blur: separable Gaussian with clamped borders.
+  const int row = w * c;
+  std::vector<float> value(color.data.begin(), color.data.end());
+  // Optical blur: separable Gaussian, borders clamped.
   if (options.blur_sigma_px > 0.0) {
-    const std::vector<double> kernel = GaussianKernel(options.blur_sigma_px);
+    const std::vector<double> kd = GaussianKernel(options.blur_sigma_px);
+    const std::vector<float> kernel(kd.begin(), kd.end());
     const int radius = static_cast<int>(kernel.size() / 2);
-    std::vector<double> tmp(value.size());
-    for (int v = 0; v < h; ++v) {
-      for (int u = 0; u < w; ++u) {
-        for (int ch = 0; ch < c; ++ch) {
-          double sum = 0.0;
-          for (int i = -radius; i <= radius; ++i) {
-            sum += kernel[i + radius] * value[color.Index(std::clamp(u + i, 0, w - 1), v, ch)];
-          }
-          tmp[color.Index(u, v, ch)] = sum;
-        }
+    std::vector<float> tmp(value.size());
+    std::vector<float> line(static_cast<std::size_t>(std::max(w, h) + 2 * radius) * c);
+    for (int v = 0; v < h; ++v) {  // horizontal: a padded copy of the row
+      const float* src = value.data() + static_cast<std::size_t>(v) * row;
+      for (int u = -radius; u < w + radius; ++u) {
+        const int uc = std::clamp(u, 0, w - 1);
+        for (int ch = 0; ch < c; ++ch) line[(u + radius) * c + ch] = src[uc * c + ch];
+      }
+      float* dst = tmp.data() + static_cast<std::size_t>(v) * row;
+      for (int i = 0; i < row; ++i) {
+        float sum = 0.0f;
+        for (int t = 0; t <= 2 * radius; ++t) sum += kernel[t] * line[i + t * c];
+        dst[i] = sum;
       }
     }
-    for (int v = 0; v < h; ++v) {
-      for (int u = 0; u < w; ++u) {
-        for (int ch = 0; ch < c; ++ch) {
-          double sum = 0.0;
-          for (int i = -radius; i <= radius; ++i) {
-            sum += kernel[i + radius] * tmp[color.Index(u, std::clamp(v + i, 0, h - 1), ch)];
-          }
-          value[color.Index(u, v, ch)] = sum;
-        }
+    for (int v = 0; v < h; ++v) {  // vertical: rows combined whole
+      float* dst = value.data() + static_cast<std::size_t>(v) * row;
+      std::fill(dst, dst + row, 0.0f);
+      for (int t = -radius; t <= radius; ++t) {
+        const float* src = tmp.data() + static_cast<std::size_t>(std::clamp(v + t, 0, h - 1)) * row;
+        const float k = kernel[t + radius];
+        for (int i = 0; i < row; ++i) dst[i] += k * src[i];
       }
     }
   }
   // Exposure: one gain per frame; then per-pixel sensor noise.
   const double gain = std::max(0.0, 1.0 + (options.gain_jitter > 0.0 ? rng.Normal(0.0, options.gain_jitter) : 0.0));
+  NormalStream normal(rng);
   for (std::size_t i = 0; i < value.size(); ++i) {
     double x = value[i] * gain;
-    if (options.gaussian_sigma > 0.0) x += rng.Normal(0.0, options.gaussian_sigma);
+    if (options.gaussian_sigma > 0.0) x += options.gaussian_sigma * normal.Next();
     color.data[i] = static_cast<std::uint8_t>(std::clamp(std::lround(x), 0L, 255L));
   }
 }
