@@ -180,6 +180,16 @@ TEST_F(TinyDataset, FiveMillimetreShiftFailsPickingOnly) {
   EXPECT_NEAR(r.overall.add_recall, 1, 1e-12);  // 5 mm < 0.1 d (d >= 99 mm)
   EXPECT_GT(r.overall.mssd_recall, 0.5);
   EXPECT_LT(r.overall.mssd_recall, 1.0);  // 5 mm fails the 0.05 d threshold (d ~ 99..124 mm)
+  // Per-instance errors: a pure 5 mm shift moves every point by 5 mm.
+  ASSERT_EQ(r.instances.size(), 5u);
+  for (const auto& ie : r.instances) {
+    EXPECT_NEAR(ie.add, 0.005, 1e-9);
+    EXPECT_NEAR(ie.mssd, 0.005, 1e-9);
+    EXPECT_LE(ie.adds, 0.005 + 1e-7);
+    EXPECT_NEAR(ie.picking.translation, 0.005, 1e-9);
+    EXPECT_GT(ie.mspd, 1.0);  // ~ 5 mm * 573 px / 0.8 m
+    EXPECT_LT(ie.mspd, 6.0);
+  }
 }
 
 TEST_F(TinyDataset, SymmetricEquivalentCountsForAddSAndPicking) {
