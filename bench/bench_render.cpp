@@ -40,8 +40,13 @@ Mesh TexturedBox(const Vec3f& h, Rng& rng) {
         m.normals.push_back(n);
         m.uvs.emplace_back((c[0] + 1) / 2, (c[1] + 1) / 2);
       }
-      m.faces.emplace_back(base, base + 1, base + 2);
-      m.faces.emplace_back(base, base + 2, base + 3);
+      if (sign > 0) {  // counter-clockwise seen from outside
+        m.faces.emplace_back(base, base + 1, base + 2);
+        m.faces.emplace_back(base, base + 2, base + 3);
+      } else {
+        m.faces.emplace_back(base, base + 2, base + 1);
+        m.faces.emplace_back(base, base + 3, base + 2);
+      }
     }
   }
   // Wood-like grain: 512 x 128 texels, stripes along u with random phase and knots.
@@ -67,10 +72,16 @@ struct Scene {
   Pose camera_from_world = Pose::Identity();
 };
 
+RendererOptions Culling(bool cull) {
+  RendererOptions o;
+  o.cull_back_faces = cull;
+  return o;
+}
+
 // 20 planks in a loose pile 1.2 to 1.5 m in front of the camera, each its own texture.
-Scene PlankPile() {
+Scene PlankPile(bool cull = false) {
   Scene s;
-  s.renderer = CreateRenderer();
+  s.renderer = CreateRenderer(Culling(cull));
   Rng rng(2026);
   for (int i = 0; i < 20; ++i) {
     RenderInstance r;
@@ -84,8 +95,9 @@ Scene PlankPile() {
   return s;
 }
 
+// First argument: back-face culling off (0) or on (1).
 void BM_RenderPlankPile(benchmark::State& state) {
-  Scene s = PlankPile();
+  Scene s = PlankPile(state.range(0) != 0);
   const Intrinsics k = Vga();
   s.renderer->Render(s.instances, s.camera_from_world, k);  // warm-up: shader variants are compiled lazily
   for (auto _ : state) {
@@ -95,7 +107,7 @@ void BM_RenderPlankPile(benchmark::State& state) {
   state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
   state.SetLabel(s.renderer->Description());
 }
-BENCHMARK(BM_RenderPlankPile)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+BENCHMARK(BM_RenderPlankPile)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 // Fixed cost per frame: clear and read back colour, depth and ids of an empty 640x480 scene.
 void BM_RenderEmpty(benchmark::State& state) {
@@ -125,15 +137,17 @@ void BM_RenderAloneEachPlank(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderAloneEachPlank)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
+// First argument: back-face culling off (0) or on (1).
 void BM_RenderLmoModels(benchmark::State& state) {
 #ifndef PICKPOSE_BENCH_RENDER_HAS_IO
   state.SkipWithError("io module (ReadPly) not built: LM-O models cannot be read");
   return;
 #else
-  const std::string dir = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models/";
+  // Second argument: the full models (0) or BOP's reduced models_eval (1, about half the faces).
+  const std::string dir = std::string(PICKPOSE_SHARED_DATA) + (state.range(1) ? "/lmo/models_eval/" : "/lmo/models/");
   const int ids[8] = {1, 5, 6, 8, 9, 10, 11, 12};
   Scene s;
-  s.renderer = CreateRenderer();
+  s.renderer = CreateRenderer(Culling(state.range(0) != 0));
   Rng rng(7);
   std::size_t faces = 0;
   for (int i = 0; i < 8; ++i) {
@@ -163,7 +177,7 @@ void BM_RenderLmoModels(benchmark::State& state) {
   state.counters["faces"] = static_cast<double>(faces);
 #endif
 }
-BENCHMARK(BM_RenderLmoModels)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+BENCHMARK(BM_RenderLmoModels)->Args({0, 0})->Args({1, 0})->Args({1, 1})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 void BM_DepthNoiseXtion(benchmark::State& state) {
   Scene s = PlankPile();

@@ -38,6 +38,8 @@ struct RenderOutput {
   ImageU16 instance;     // instance_id of the visible surface per pixel, 0 = background
 };
 
+// Not thread-safe: one thread at a time per renderer (the EGL context is made current for each
+// call and released afterwards, so consecutive calls may come from different threads).
 class Renderer {
  public:
   virtual ~Renderer() = default;
@@ -58,10 +60,15 @@ struct RendererOptions {
   std::string platform = "auto";  // "auto", "device" (EGL_EXT_platform_device) or "surfaceless"
   double z_near = 0.05;           // metres
   double z_far = 10.0;            // metres
+  // Skip triangles seen from behind (faces counter-clockwise seen from outside, as in Mesh).
+  // Faster on llvmpipe (fewer triangles set up) but open meshes (a bin, a quad) vanish from
+  // behind, so off by default.
+  bool cull_back_faces = false;
   template <class V> void Visit(V& v) {
     v("platform", platform, "-", "EGL platform: auto, device or surfaceless");
     v("z_near", z_near, "m", "near clipping distance");
     v("z_far", z_far, "m", "far clipping distance");
+    v("cull_back_faces", cull_back_faces, "-", "skip back-facing triangles (closed, outward-wound meshes only)");
   }
   std::string Check() const;
 };

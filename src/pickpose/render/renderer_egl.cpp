@@ -553,7 +553,16 @@ class EglRenderer final : public Renderer {
     const GLenum draw_buffers[3] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
     glDrawBuffers(3, draw_buffers);
     glViewport(0, 0, intrinsics.width, intrinsics.height);
-    glDisable(GL_CULL_FACE);
+    // Window coordinates keep the visual orientation of the OpenCV image (the y flip of the
+    // projection is undone by the row flip on read back), so a face counter-clockwise seen from
+    // outside is counter-clockwise in GL: GL_CCW front faces, the default.
+    if (options_.cull_back_faces) {
+      glEnable(GL_CULL_FACE);
+      glFrontFace(GL_CCW);
+      glCullFace(GL_BACK);
+    } else {
+      glDisable(GL_CULL_FACE);
+    }
     glDisable(GL_BLEND);
     glDisable(GL_MULTISAMPLE);
     glEnable(GL_DEPTH_TEST);

@@ -23,7 +23,8 @@ Mesh MakeQuad(float hx, float hy) {
   return m;
 }
 
-// An axis-aligned box with half extents h, per-face vertices (flat normals), centred at the origin.
+// An axis-aligned box with half extents h, per-face vertices (flat normals), centred at the origin,
+// faces counter-clockwise seen from outside.
 Mesh MakeBox(const Vec3f& h) {
   Mesh m;
   for (int axis = 0; axis < 3; ++axis) {
@@ -42,8 +43,13 @@ Mesh MakeBox(const Vec3f& h) {
         m.normals.push_back(n);
         m.uvs.emplace_back((c[0] + 1) / 2, (c[1] + 1) / 2);
       }
-      m.faces.emplace_back(base, base + 1, base + 2);
-      m.faces.emplace_back(base, base + 2, base + 3);
+      if (sign > 0) {  // counter-clockwise seen from outside
+        m.faces.emplace_back(base, base + 1, base + 2);
+        m.faces.emplace_back(base, base + 2, base + 3);
+      } else {
+        m.faces.emplace_back(base, base + 2, base + 1);
+        m.faces.emplace_back(base, base + 3, base + 2);
+      }
     }
   }
   return m;
@@ -409,6 +415,60 @@ TEST_F(RendererTest, BadInputThrowsError) {
   r.world_from_object = MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.5));
   const RenderOutput out = renderer_->Render({r}, Pose::Identity(), OffCentre());
   EXPECT_EQ(out.instance.At(301, 260), 1);
+}
+
+// Back-face culling keeps closed, outward-wound meshes identical (checks the winding convention
+// through the y flip) and removes a quad seen from behind.
+TEST(RendererCullingTest, ClosedMeshesUnchangedBackFacesRemoved) {
+  std::unique_ptr<Renderer> plain, culled;
+  try {
+    plain = CreateRenderer();
+    RendererOptions o;
+    o.cull_back_faces = true;
+    culled = CreateRenderer(o);
+  } catch (const Error& e) {
+    FAIL() << "EGL renderer could not be created: " << e.what();
+  }
+  const Mesh box = MakeBox(Vec3f(0.05f, 0.03f, 0.02f));
+  RenderInstance r;
+  r.instance_id = 1;
+  r.world_from_object = MakePose(AxisAngle(Vec3d(1, 2, 0.5).normalized(), 2.0), Vec3d(0.02, 0, 0.4));
+  r.mesh = plain->AddMesh(box);
+  const RenderOutput a = plain->Render({r}, Pose::Identity(), OffCentre());
+  r.mesh = culled->AddMesh(box);
+  const RenderOutput b = culled->Render({r}, Pose::Identity(), OffCentre());
+  EXPECT_EQ(a.depth.data, b.depth.data);
+  EXPECT_EQ(a.instance.data, b.instance.data);
+  int pixels = 0;
+  for (auto id : a.instance.data) pixels += id;
+  EXPECT_GT(pixels, 1000);
+  // A quad with normal +z faces away from the camera (the camera looks along +z).
+  RenderInstance q;
+  q.instance_id = 2;
+  q.world_from_object = MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.5));
+  q.mesh = culled->AddMesh(MakeQuad(0.1f, 0.1f));
+  const RenderOutput back = culled->Render({q}, Pose::Identity(), OffCentre());
+  for (auto id : back.instance.data) ASSERT_EQ(id, 0);
+  q.world_from_object = MakePose(AxisAngle(Vec3d(1, 0, 0), M_PI), Vec3d(0, 0, 0.5));  // now facing the camera
+  const RenderOutput front = culled->Render({q}, Pose::Identity(), OffCentre());
+  EXPECT_EQ(front.instance.At(301, 260), 2);
+}
+
+// Explicit platforms: surfaceless works on Mesa; any platform either works or throws Error.
+TEST(RendererPlatformTest, ExplicitPlatforms) {
+  for (const std::string platform : {"surfaceless", "device"}) {
+    RendererOptions o;
+    o.platform = platform;
+    try {
+      std::unique_ptr<Renderer> r = CreateRenderer(o);
+      std::cout << platform << ": " << r->Description() << "\n";
+      const RenderOutput out = r->Render({}, Pose::Identity(), Intrinsics{32, 24, 30, 30, 15.5, 11.5});
+      EXPECT_EQ(out.depth.width, 32);
+    } catch (const Error& e) {
+      std::cout << platform << ": " << e.what() << "\n";
+      EXPECT_NE(std::string(e.what()).find("EGL"), std::string::npos);
+    }
+  }
 }
 
 TEST(RendererOptionsTest, CheckExplains) {
