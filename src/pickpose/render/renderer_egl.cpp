@@ -287,6 +287,7 @@ GLuint CompileShader(GLenum type, const char* source, const char* name) {
 struct GpuMesh {
   GLuint vao = 0, vbo = 0, ebo = 0, texture = 0;
   GLsizei index_count = 0;
+  GLenum index_type = GL_UNSIGNED_INT;
   bool has_normals = false;
   Bounds bounds;
 };
@@ -380,8 +381,15 @@ class EglRenderer final : public Renderer {
                  GL_STATIC_DRAW);
     glGenBuffers(1, &gpu.ebo);
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, gpu.ebo);
-    glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indices.size() * sizeof(std::uint32_t)),
-                 indices.data(), GL_STATIC_DRAW);
+    if (nv <= 65536) {  // 16-bit indices: half the index traffic for the common small meshes
+      std::vector<std::uint16_t> short_indices(indices.begin(), indices.end());
+      glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(short_indices.size() * sizeof(std::uint16_t)),
+                   short_indices.data(), GL_STATIC_DRAW);
+      gpu.index_type = GL_UNSIGNED_SHORT;
+    } else {
+      glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(indices.size() * sizeof(std::uint32_t)),
+                   indices.data(), GL_STATIC_DRAW);
+    }
     CheckGl("glBufferData (mesh upload)");
     const auto attribute = [](GLuint location, GLint size, std::size_t offset) {
       glEnableVertexAttribArray(location);
@@ -605,7 +613,7 @@ class EglRenderer final : public Renderer {
       glUniform1ui(u_instance_id_, static_cast<GLuint>(r.instance_id));
       glBindTexture(GL_TEXTURE_2D, mesh.texture);
       glBindVertexArray(mesh.vao);
-      glDrawElements(GL_TRIANGLES, mesh.index_count, GL_UNSIGNED_INT, nullptr);
+      glDrawElements(GL_TRIANGLES, mesh.index_count, mesh.index_type, nullptr);
     }
     glBindVertexArray(0);
     glBindTexture(GL_TEXTURE_2D, 0);
