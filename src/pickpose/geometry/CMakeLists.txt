@@ -9,7 +9,7 @@ if(OpenMP_CXX_FOUND)
 endif()
 
 pickpose_library(geometry
-  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp segmentation.cpp
+  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp segmentation.cpp icp.cpp
   DEPS pickpose::core
   PRIVATE_DEPS ${PICKPOSE_GEOMETRY_PRIVATE_DEPS})
 
@@ -21,4 +21,9 @@ pickpose_test(geometry_segmentation_test SOURCES segmentation_test.cpp DEPS pick
 if(TARGET pickpose::io AND TARGET geometry_segmentation_test)
   target_link_libraries(geometry_segmentation_test PRIVATE pickpose::io)
   target_compile_definitions(geometry_segmentation_test PRIVATE PICKPOSE_TEST_WITH_IO=1)
+endif()
+pickpose_test(geometry_icp_test SOURCES icp_test.cpp DEPS pickpose::geometry)
+if(TARGET pickpose::io AND TARGET geometry_icp_test)
+  target_link_libraries(geometry_icp_test PRIVATE pickpose::io)
+  target_compile_definitions(geometry_icp_test PRIVATE PICKPOSE_TEST_WITH_IO=1)
 endif()
