@@ -554,13 +554,15 @@ class EglRenderer final : public Renderer {
     light_to.normalize();
 
     Current current(*this);
-    Require(intrinsics.width <= max_size_ && intrinsics.height <= max_size_, "renderer: image ",
-            intrinsics.width, "x", intrinsics.height, " exceeds the OpenGL limit of ", max_size_, " pixels");
+    const int limit = std::min<int>(max_size_, 16384);  // 16384^2 already needs 3.7 GB of attachments
+    Require(intrinsics.width <= limit && intrinsics.height <= limit, "renderer: image ", intrinsics.width, "x",
+            intrinsics.height, " exceeds the limit of ", limit, " pixels per side");
     EnsureFramebuffer(intrinsics.width, intrinsics.height);
     glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
     const GLenum draw_buffers[3] = {GL_COLOR_ATTACHMENT0, GL_COLOR_ATTACHMENT1, GL_COLOR_ATTACHMENT2};
     glDrawBuffers(3, draw_buffers);
     glViewport(0, 0, intrinsics.width, intrinsics.height);
+    CheckGl("glDrawBuffers / glViewport");
     // Window coordinates keep the visual orientation of the OpenCV image (the y flip of the
     // projection is undone by the row flip on read back), so a face counter-clockwise seen from
     // outside is counter-clockwise in GL: GL_CCW front faces, the default.
@@ -576,6 +578,7 @@ class EglRenderer final : public Renderer {
     glEnable(GL_DEPTH_TEST);
     glDepthFunc(GL_LESS);
     glDepthMask(GL_TRUE);
+    CheckGl("glEnable / glDepthFunc (render state)");
     const GLfloat black[4] = {0, 0, 0, 1};
     const GLfloat zero_depth[4] = {0, 0, 0, 0};
     const GLuint zero_id[4] = {0, 0, 0, 0};
@@ -592,6 +595,7 @@ class EglRenderer final : public Renderer {
     glUniform3f(u_light_, float(light.ambient), float(light.diffuse), float(light.specular));
     glUniform1i(u_texture_, 0);
     glActiveTexture(GL_TEXTURE0);
+    CheckGl("glUseProgram / glUniform (frame uniforms)");
     // Front to back (by the camera z of each mesh's bounding-box centre) so that the early depth
     // test skips shading of hidden fragments; stable, so the result stays deterministic.
     std::vector<std::pair<double, std::size_t>> order(instances.size());

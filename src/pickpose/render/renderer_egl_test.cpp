@@ -138,6 +138,7 @@ TEST_F(RendererTest, TiltedPlaneDepthEqualsRayPlaneIntersection) {
   }
   EXPECT_EQ(covered, k.width * k.height) << "the plane should cover the whole image";
   EXPECT_LT(worst, 0.5e-3) << "worst depth error " << worst * 1e3 << " mm";
+  std::cout << "tilted plane: worst depth error " << worst * 1e3 << " mm over " << covered << " pixels\n";
   for (const auto& c : {std::pair<int, int>{0, 0}, {k.width - 1, 0}, {0, k.height - 1}, {k.width - 1, k.height - 1}}) {
     const double expected = analytic(c.first, c.second);
     EXPECT_GT(expected, 0.5);
@@ -179,30 +180,40 @@ TEST_F(RendererTest, BoxPixelsBackprojectOntoTheBoxSurface) {
   }
   EXPECT_GT(total, 5000);
   EXPECT_GE(good, 0.99 * total) << good << " of " << total << " pixels within 1 mm";
+  std::cout << "box: " << good << " of " << total << " pixels within 1 mm of the surface\n";
 }
 
+// Two tessellations: 18k vertices (16-bit index buffer) and 68k vertices (32-bit indices).
 TEST_F(RendererTest, SpherePixelsBackprojectOntoTheSphere) {
   const Intrinsics k = OffCentre();
   const double r = 0.1;
-  RenderInstance sphere;
-  sphere.mesh = renderer_->AddMesh(MakeSphere(static_cast<float>(r), 96, 192));
-  sphere.instance_id = 5;
-  sphere.world_from_object = MakePose(AxisAngle(Vec3d(0, 0, 1), 0.3), Vec3d(0.03, -0.04, 0.7));
-  const RenderOutput out = renderer_->Render({sphere}, Pose::Identity(), k);
-  const Vec3d centre = sphere.world_from_object.translation();
-  int total = 0, good = 0;
-  for (int v = 0; v < k.height; ++v) {
-    for (int u = 0; u < k.width; ++u) {
-      if (out.instance.At(u, v) != 5) continue;
-      ++total;
-      const double d = (k.Backproject(u, v, out.depth.At(u, v)) - centre).norm();
-      if (std::abs(d - r) < 1e-3) ++good;
+  for (const auto& [stacks, slices] : {std::pair<int, int>{96, 192}, std::pair<int, int>{260, 260}}) {
+    const Mesh mesh = MakeSphere(static_cast<float>(r), stacks, slices);
+    RenderInstance sphere;
+    sphere.mesh = renderer_->AddMesh(mesh);
+    sphere.instance_id = 5;
+    sphere.world_from_object = MakePose(AxisAngle(Vec3d(0, 0, 1), 0.3), Vec3d(0.03, -0.04, 0.7));
+    const RenderOutput out = renderer_->Render({sphere}, Pose::Identity(), k);
+    const Vec3d centre = sphere.world_from_object.translation();
+    int total = 0, good = 0;
+    double worst = 0.0;
+    for (int v = 0; v < k.height; ++v) {
+      for (int u = 0; u < k.width; ++u) {
+        if (out.instance.At(u, v) != 5) continue;
+        ++total;
+        const double d = std::abs((k.Backproject(u, v, out.depth.At(u, v)) - centre).norm() - r);
+        worst = std::max(worst, d);
+        if (d < 1e-3) ++good;
+      }
     }
+    // Disc area of a sphere of radius 0.1 m at 0.7 m: about pi (0.1 * 548 / 0.7)^2 = 19000 pixels.
+    EXPECT_GT(total, 17000) << mesh.vertices.size() << " vertices";
+    EXPECT_LT(total, 21000) << mesh.vertices.size() << " vertices";
+    EXPECT_GE(good, 0.99 * total) << good << " of " << total << " pixels within 1 mm (" << mesh.vertices.size()
+                                  << " vertices)";
+    std::cout << mesh.vertices.size() << " vertices: " << good << " of " << total
+              << " pixels within 1 mm of the sphere, worst " << worst * 1e3 << " mm\n";
   }
-  // Disc area of a sphere of radius 0.1 m at 0.7 m: about pi (0.1 * 548 / 0.7)^2 = 19000 pixels.
-  EXPECT_GT(total, 17000);
-  EXPECT_LT(total, 21000);
-  EXPECT_GE(good, 0.99 * total) << good << " of " << total << " pixels within 1 mm";
 }
 
 // Pixel-centre convention: a tiny square (0.6 px wide) centred on the ray through pixel centre
@@ -401,6 +412,7 @@ TEST_F(RendererTest, BadInputThrowsError) {
   bad = r;
   bad.world_from_object.translation().x() = std::nan("");
   EXPECT_THROW(renderer_->RenderAlone(bad, Pose::Identity(), OffCentre()), Error);
+  EXPECT_THROW(renderer_->Render({r}, Pose::Identity(), Intrinsics{20000, 100, 500, 500, 9999.5, 49.5}), Error);
   Mesh m = MakeQuad(1, 1);
   m.faces.push_back(Vec3i(0, 1, 4));
   EXPECT_THROW(renderer_->AddMesh(m), Error);
