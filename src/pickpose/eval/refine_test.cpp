@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <unistd.h>
 #include <limits>
 
 #include "pickpose/core/error.h"
@@ -15,6 +16,7 @@
 #include "pickpose/core/transform.h"
 #include "pickpose/eval/pose_error.h"
 #include "pickpose/geometry/sampling.h"
+#include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
 
 namespace pickpose {
@@ -116,40 +118,61 @@ class RefineScenes : public ::testing::Test {
 };
 std::vector<Model>* RefineScenes::models_ = nullptr;
 
+struct Scene {
+  std::vector<const Model*> placed;
+  std::vector<Pose> truth, initial;
+  std::vector<double> visible;  // fraction of each object's pixels not hidden by the others
+  RgbdFrame frame;
+};
+
+// Six objects on a jittered 3 x 2 grid (9 cm spacing, so neighbours overlap in the image) around
+// a centre at 0.7-1.1 m, each within +-0.1 m of it in depth; initial poses perturbed by exactly
+// 20 mm and 8 degrees in random directions.
+Scene MakeScene(const std::vector<Model>& models, Rng& rng) {
+  Scene s;
+  const double zc = rng.Uniform(0.7, 1.1);
+  for (std::size_t i = 0; i < models.size(); ++i) {
+    const double x = (static_cast<int>(i % 3) - 1) * 0.09 + rng.Uniform(-0.015, 0.015);
+    const double y = (static_cast<int>(i / 3) - 0.5) * 0.09 + rng.Uniform(-0.015, 0.015);
+    const double z = zc + rng.Uniform(-0.1, 0.1);
+    s.placed.push_back(&models[i]);
+    s.truth.push_back(MakePose(AxisAngle(RandomUnit(rng), rng.Uniform(0, M_PI)), Vec3d(x, y, z)));
+  }
+  s.frame.intrinsics = Kinect();
+  s.frame.depth = RenderDepth(s.placed, s.truth, s.frame.intrinsics);
+  for (std::size_t i = 0; i < s.placed.size(); ++i) {
+    const ImageF alone = RenderDepth({s.placed[i]}, {s.truth[i]}, s.frame.intrinsics);
+    int all = 0, seen = 0;
+    for (std::size_t p = 0; p < alone.data.size(); ++p) {
+      if (alone.data[p] >= 1.3f) continue;
+      ++all;
+      seen += s.frame.depth.data[p] == alone.data[p];
+    }
+    s.visible.push_back(all > 0 ? static_cast<double>(seen) / all : 0.0);
+  }
+  AddKinectNoise(s.frame.depth, rng);
+  for (std::size_t i = 0; i < s.placed.size(); ++i) {
+    Pose p = s.truth[i];
+    p.linear() = AxisAngle(RandomUnit(rng), 8.0 * M_PI / 180.0) * s.truth[i].linear();  // 8 degrees
+    p.translation() += 0.020 * RandomUnit(rng);                                         // 20 mm
+    s.initial.push_back(p);
+  }
+  return s;
+}
+
 TEST_F(RefineScenes, PerturbedPosesComeBack) {
   if (models_->empty()) GTEST_SKIP() << "LM-O models absent (" << PICKPOSE_SHARED_DATA << "/lmo/models)";
-  const Intrinsics k = Kinect();
   Rng rng(2024);
   int total = 0, recovered = 0, initially_wrong = 0;
   double worst_ratio = 0;
   for (int scene = 0; scene < 3; ++scene) {
-    // Six objects on a jittered 3 x 2 grid (9 cm spacing, so neighbours overlap in the image)
-    // around a centre at 0.7-1.1 m, each within +-0.1 m of it in depth.
-    const double zc = rng.Uniform(0.7, 1.1);
-    std::vector<const Model*> placed;
-    std::vector<Pose> truth;
-    for (std::size_t i = 0; i < models_->size(); ++i) {
-      const double x = (static_cast<int>(i % 3) - 1) * 0.09 + rng.Uniform(-0.015, 0.015);
-      const double y = (static_cast<int>(i / 3) - 0.5) * 0.09 + rng.Uniform(-0.015, 0.015);
-      const double z = zc + rng.Uniform(-0.1, 0.1);
-      placed.push_back(&(*models_)[i]);
-      truth.push_back(MakePose(AxisAngle(RandomUnit(rng), rng.Uniform(0, M_PI)), Vec3d(x, y, z)));
-    }
-    RgbdFrame frame;
-    frame.intrinsics = k;
-    frame.depth = RenderDepth(placed, truth, k);
-    AddKinectNoise(frame.depth, rng);
-
+    const Scene sc = MakeScene(*models_, rng);
+    const auto& placed = sc.placed;
+    const auto& truth = sc.truth;
+    const auto& initial = sc.initial;
     std::vector<const PointCloud*> clouds;
-    std::vector<Pose> initial;
-    for (std::size_t i = 0; i < placed.size(); ++i) {
-      Pose p = truth[i];
-      p.linear() = AxisAngle(RandomUnit(rng), 8.0 * M_PI / 180.0) * truth[i].linear();  // 8 degrees
-      p.translation() += 0.020 * RandomUnit(rng);                                       // 20 mm
-      clouds.push_back(&placed[i]->icp);
-      initial.push_back(p);
-    }
-    const std::vector<IcpResult> results = RefineInFrame(frame, clouds, initial);
+    for (const Model* m : placed) clouds.push_back(&m->icp);
+    const std::vector<IcpResult> results = RefineInFrame(sc.frame, clouds, initial);
     ASSERT_EQ(results.size(), placed.size());
     for (std::size_t i = 0; i < placed.size(); ++i) {
       const double d = placed[i]->diameter;
@@ -159,7 +182,8 @@ TEST_F(RefineScenes, PerturbedPosesComeBack) {
       initially_wrong += before >= 0.05 * d;
       recovered += after < 0.05 * d;
       worst_ratio = std::max(worst_ratio, after / d);
-      std::cout << "scene " << scene << " obj " << placed[i]->obj_id << " z " << truth[i].translation().z()
+      std::cout << "scene " << scene << " obj " << placed[i]->obj_id << " visible " << sc.visible[i]
+                << " z " << truth[i].translation().z()
                 << " m: ADD " << before * 1000 << " mm -> " << after * 1000 << " mm (0.05 d = " << 50 * d
                 << " mm), inliers " << results[i].inliers << "\n";
     }
@@ -170,6 +194,93 @@ TEST_F(RefineScenes, PerturbedPosesComeBack) {
   RecordProperty("recovered_fraction", std::to_string(fraction));
   EXPECT_EQ(initially_wrong, total);  // the perturbation alone fails ADD < 0.05 d everywhere
   EXPECT_GE(fraction, 0.9);
+}
+
+// The whole path of `pickpose refine`: a BOP dataset on disk (models, JSON, 16-bit depth PNG),
+// a result list, RefineEstimates; rows keep their order, times grow by the refinement time.
+TEST_F(RefineScenes, RefineEstimatesOnADatasetOnDisk) {
+  if (models_->empty()) GTEST_SKIP() << "LM-O models absent (" << PICKPOSE_SHARED_DATA << "/lmo/models)";
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("pickpose_refine_test_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "models");
+  const fs::path scene_dir = dir / "test" / "000003";
+  fs::create_directories(scene_dir / "depth");
+  Rng rng(77);
+  const Scene sc = MakeScene(*models_, rng);
+  std::vector<BopObjectInfo> infos;
+  for (const Model& m : *models_) {
+    char name[32];
+    std::snprintf(name, sizeof name, "obj_%06d.ply", m.obj_id);
+    fs::copy_file(fs::path(PICKPOSE_SHARED_DATA) / "lmo" / "models" / name, dir / "models" / name);
+    BopObjectInfo info;
+    info.obj_id = m.obj_id;
+    info.diameter = m.diameter;
+    info.bounds = ComputeBounds(m.vertices);
+    infos.push_back(info);
+  }
+  WriteModelsInfo((dir / "models" / "models_info.json").string(), infos);
+  const double depth_scale = 0.1;  // raw units of 0.1 mm
+  WriteCameraJson((dir / "camera.json").string(), sc.frame.intrinsics, depth_scale);
+  BopImage image;
+  image.scene_id = 3;
+  image.im_id = 5;
+  image.intrinsics = sc.frame.intrinsics;
+  image.depth_scale = depth_scale;
+  for (std::size_t i = 0; i < sc.placed.size(); ++i) image.gt.push_back({sc.placed[i]->obj_id, sc.truth[i]});
+  WriteSceneJson(scene_dir.string(), {image});
+  WritePng((scene_dir / "depth" / "000005.png").string(), DepthToRaw(sc.frame.depth, depth_scale));
+
+  const BopDataset dataset = BopDataset::Open(dir.string());
+  std::vector<PoseEstimate> estimates;
+  for (std::size_t i = 0; i < sc.placed.size(); ++i) {
+    PoseEstimate e;
+    e.scene_id = 3;
+    e.im_id = 5;
+    e.obj_id = sc.placed[i]->obj_id;
+    e.score = 1.0 - 0.1 * i;
+    e.camera_from_object = sc.initial[i];
+    e.time = 0.25;
+    estimates.push_back(e);
+  }
+  const std::vector<PoseEstimate> refined = RefineEstimates(dataset, estimates);
+  ASSERT_EQ(refined.size(), estimates.size());
+  // Oracle: the same frame and model points through RefineInFrame give the same poses.
+  RefineModels models(dataset, RefineOptions{});
+  std::vector<const PointCloud*> clouds;
+  for (const auto& e : estimates) clouds.push_back(&models.Get(e.obj_id));
+  const RgbdFrame frame = dataset.LoadFrame(*dataset.FindImage(3, 5));
+  std::vector<Pose> initial;
+  for (const auto& e : estimates) initial.push_back(e.camera_from_object);
+  const std::vector<IcpResult> direct = RefineInFrame(frame, clouds, initial);
+  int recovered = 0;
+  double before_sum = 0, after_sum = 0;
+  for (std::size_t i = 0; i < refined.size(); ++i) {
+    EXPECT_EQ(refined[i].obj_id, estimates[i].obj_id);
+    EXPECT_EQ(refined[i].score, estimates[i].score);
+    EXPECT_GT(refined[i].time, 0.25);
+    EXPECT_EQ(refined[i].time, refined[0].time);  // one time per image
+    EXPECT_TRUE(refined[i].camera_from_object.isApprox(direct[i].camera_from_model, 1e-12)) << i;
+    const double d = sc.placed[i]->diameter;
+    const double before = Add(sc.placed[i]->vertices, estimates[i].camera_from_object, sc.truth[i]) / d;
+    const double after = Add(sc.placed[i]->vertices, refined[i].camera_from_object, sc.truth[i]) / d;
+    before_sum += before;
+    after_sum += after;
+    recovered += after < 0.05;
+    std::cout << "on disk obj " << estimates[i].obj_id << " visible " << sc.visible[i] << ": ADD / d "
+              << before << " -> " << after
+              << ", inliers " << direct[i].inliers << ", fitness " << direct[i].fitness << "\n";
+  }
+  std::cout << "on disk: recovered " << recovered << " / " << refined.size() << ", mean ADD / d "
+            << before_sum / refined.size() << " -> " << after_sum / refined.size() << ", image time "
+            << refined[0].time - 0.25 << " s\n";
+  // Accuracy is measured on three scenes above; here the wiring matters (oracle), plus a sanity
+  // bound: at least half of the poses come back.
+  EXPECT_GE(recovered, static_cast<int>(refined.size()) / 2);
+  // A row naming an image that is not in the dataset is an error.
+  estimates[0].im_id = 99;
+  EXPECT_THROW(RefineEstimates(dataset, estimates), Error);
+  fs::remove_all(dir);
 }
 
 TEST(RefineInFrame, BadInputIsAnError) {
