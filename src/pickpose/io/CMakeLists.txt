@@ -19,6 +19,6 @@ pickpose_library(io
   PRIVATE_DEPS PNG::PNG JPEG::JPEG pickpose_lzf tinyobjloader::tinyobjloader yaml-cpp)
 
 pickpose_test(io_mesh_io_test SOURCES mesh_io_test.cpp DEPS pickpose::io)
-pickpose_test(io_image_io_test SOURCES image_io_test.cpp DEPS pickpose::io)
+pickpose_test(io_image_io_test SOURCES image_io_test.cpp DEPS pickpose::io PNG::PNG)
 pickpose_test(io_bop_test SOURCES bop_test.cpp DEPS pickpose::io)
 pickpose_test(io_config_test SOURCES config_test.cpp DEPS pickpose::io)

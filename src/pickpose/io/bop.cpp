@@ -367,8 +367,19 @@ void WriteKeyedJson(const std::string& path, const std::vector<std::pair<std::st
   io_detail::WriteFileBytes(path, out);
 }
 
+// Millimetres rounded to 1e-6 mm (a nanometre): 0.1234 m is written 123.4, not
+// 123.39999999999999, and the text stays deterministic.
+double Mm(double metres) { return std::round(metres * 1e9) / 1e6; }
+// A float in metres through its shortest decimal text first: -0.01f is written -10, not
+// -9.999999776482582.
+double MmFromFloat(float metres) {
+  double v = 0;
+  io_detail::ParseDouble(io_detail::FormatFloat(metres), &v);
+  return Mm(v);
+}
+
 ordered_json MmVector(const Vec3d& v_in_m) {
-  return ordered_json::array({v_in_m.x() * 1000.0, v_in_m.y() * 1000.0, v_in_m.z() * 1000.0});
+  return ordered_json::array({Mm(v_in_m.x()), Mm(v_in_m.y()), Mm(v_in_m.z())});
 }
 
 ordered_json RowMajor9(const Mat3d& r) {
@@ -403,19 +414,18 @@ void WriteModelsInfo(const std::string& path, const std::vector<BopObjectInfo>& 
     Require(std::isfinite(o.diameter) && o.diameter > 0, path, ": object ", o.obj_id, " has diameter ", o.diameter);
     Require(o.bounds.Valid(), path, ": object ", o.obj_id, " has empty bounds");
     ordered_json e;
-    e["diameter"] = o.diameter * 1000.0;
-    const Vec3d mn = o.bounds.min.cast<double>() * 1000.0, size = (o.bounds.max - o.bounds.min).cast<double>() * 1000.0;
-    e["min_x"] = mn.x();
-    e["min_y"] = mn.y();
-    e["min_z"] = mn.z();
-    e["size_x"] = size.x();
-    e["size_y"] = size.y();
-    e["size_z"] = size.z();
+    e["diameter"] = Mm(o.diameter);
+    const char* axes[3] = {"x", "y", "z"};
+    for (int k = 0; k < 3; ++k) e[std::string("min_") + axes[k]] = MmFromFloat(o.bounds.min[k]);
+    for (int k = 0; k < 3; ++k)
+      e[std::string("size_") + axes[k]] = std::round((MmFromFloat(o.bounds.max[k]) - MmFromFloat(o.bounds.min[k])) * 1e6) / 1e6;
     if (!o.symmetries_discrete.empty()) {
       ordered_json list = ordered_json::array();
       for (const Pose& s : o.symmetries_discrete) {
         RequireFinitePose(s, path + ": object " + std::to_string(o.obj_id));
-        list.push_back(RowMajor(s, 1000.0));  // m -> mm
+        std::vector<double> m = RowMajor(s, 1.0);
+        for (int k : {3, 7, 11}) m[k] = Mm(m[k]);  // m -> mm
+        list.push_back(m);
       }
       e["symmetries_discrete"] = list;
     }

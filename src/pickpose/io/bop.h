@@ -70,7 +70,7 @@ class BopDataset {
   const BopObjectInfo& object(int obj_id) const;  // throws for unknown ids
   const std::vector<BopImage>& images() const { return images_; }
   const BopImage* FindImage(int scene_id, int im_id) const;
-  std::optional<Intrinsics> camera() const { return camera_; }  // camera.json
+  const std::optional<Intrinsics>& camera() const { return camera_; }  // camera.json
 
   // Path of the model mesh; eval = true prefers models_eval/.
   std::string ModelPath(int obj_id, bool eval = false) const;

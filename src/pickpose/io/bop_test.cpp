@@ -99,7 +99,7 @@ void WriteDataset(const std::string& dir, bool with_images) {
 
 void ExpectSamePose(const Pose& a, const Pose& b) {
   EXPECT_LT(RotationAngle(a.linear(), b.linear()), 1e-9);
-  EXPECT_LT((a.translation() - b.translation()).norm(), 1e-12);
+  EXPECT_LT((a.translation() - b.translation()).norm(), 1e-9);  // files hold mm to 1e-6 mm
 }
 
 TEST(Bop, WrittenDatasetReadsBack) {
@@ -184,7 +184,8 @@ TEST(Bop, WritersAreDeterministicAndUseStringKeysAndMillimetres) {
   EXPECT_FALSE(Exists(tmp.File("a") + "/test/000003/scene_gt_info.json"));
   const std::string info = ReadText(tmp.File("a") + "/models/models_info.json");
   EXPECT_LT(info.find("\"1\": {"), info.find("\"12\": {"));  // numeric order
-  EXPECT_NE(info.find("\"diameter\":1200"), std::string::npos) << info;
+  EXPECT_NE(info.find("\"diameter\":1200.0,\"min_x\":-10.0,\"min_y\":-20.0"), std::string::npos) << info;
+  EXPECT_NE(info.find("\"size_z\":60.0}"), std::string::npos) << info;
   const std::string gt = ReadText(tmp.File("a") + "/test/000001/scene_gt.json");
   EXPECT_NE(gt.find("\"5\": ["), std::string::npos);
   EXPECT_NE(gt.find("700"), std::string::npos);  // cam_t_m2c z in mm

@@ -22,8 +22,9 @@ struct ToJsonVisitor {
   template <class T>
   void operator()(const char* name, T& value, const char*, const char*) { (*out)[name] = value; }
 };
+template <class Json = nlohmann::json>
 struct DescribeVisitor {
-  nlohmann::json* out;
+  Json* out;
   template <class T>
   void operator()(const char* name, T& value, const char* unit, const char* doc) {
     (*out)[name] = {{"default", value}, {"unit", unit}, {"doc", doc}};
@@ -50,7 +51,16 @@ nlohmann::json OptionsToJson(Options options) {
 template <class Options>
 nlohmann::json DescribeOptions(Options options) {
   nlohmann::json j = nlohmann::json::object();
-  detail::DescribeVisitor v{&j};
+  detail::DescribeVisitor<nlohmann::json> v{&j};
+  options.Visit(v);
+  return j;
+}
+
+// The same, with the fields in the order Visit lists them (for printing).
+template <class Options>
+nlohmann::ordered_json DescribeOptionsOrdered(Options options) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::object();
+  detail::DescribeVisitor<nlohmann::ordered_json> v{&j};
   options.Visit(v);
   return j;
 }

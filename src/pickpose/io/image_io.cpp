@@ -267,7 +267,70 @@ bool IsJpeg(const std::string& path) {
   return f && std::fread(sig, 1, 3, f.get()) == 3 && sig[0] == 0xFF && sig[1] == 0xD8 && sig[2] == 0xFF;
 }
 
+bool DecodePngInfo(std::FILE* file, ImageInfo* out, PngErrorState* state) {
+  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, state, PngError, PngWarning);
+  if (!png) return false;
+  png_infop info = png_create_info_struct(png);
+  if (!info || setjmp(state->jump)) {
+    png_destroy_read_struct(&png, info ? &info : nullptr, nullptr);
+    return false;
+  }
+  png_set_user_limits(png, kMaxSide, kMaxSide);
+  png_init_io(png, file);
+  png_read_info(png, info);
+  out->format = "png";
+  out->width = static_cast<int>(png_get_image_width(png, info));
+  out->height = static_cast<int>(png_get_image_height(png, info));
+  out->bit_depth = png_get_bit_depth(png, info);
+  const int type = png_get_color_type(png, info);
+  out->palette = type == PNG_COLOR_TYPE_PALETTE;
+  const bool trns = png_get_valid(png, info, PNG_INFO_tRNS) != 0;
+  out->channels = out->palette ? (trns ? 4 : 3) : png_get_channels(png, info);
+  png_destroy_read_struct(&png, &info, nullptr);
+  return true;
+}
+
+bool DecodeJpegInfo(std::FILE* file, ImageInfo* out, JpegError* err) {
+  jpeg_decompress_struct cinfo;
+  cinfo.err = jpeg_std_error(&err->mgr);
+  err->mgr.error_exit = JpegExit;
+  err->mgr.emit_message = JpegMessage;
+  if (setjmp(err->jump)) {
+    jpeg_destroy_decompress(&cinfo);
+    return false;
+  }
+  jpeg_create_decompress(&cinfo);
+  jpeg_stdio_src(&cinfo, file);
+  jpeg_read_header(&cinfo, TRUE);
+  out->format = "jpeg";
+  out->width = static_cast<int>(cinfo.image_width);
+  out->height = static_cast<int>(cinfo.image_height);
+  out->channels = cinfo.num_components;
+  out->bit_depth = cinfo.data_precision;
+  jpeg_destroy_decompress(&cinfo);
+  return true;
+}
+
 }  // namespace
+
+ImageInfo ReadImageInfo(const std::string& path) {
+  Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
+  ImageInfo info;
+  if (IsJpeg(path)) {
+    FilePtr f = OpenOrFail(path, "rb");
+    auto err = std::make_unique<JpegError>();
+    if (!DecodeJpegInfo(f.get(), &info, err.get())) Fail(path, ": cannot read JPEG header: ", err->message);
+    return info;
+  }
+  FilePtr f = OpenOrFail(path, "rb");
+  unsigned char sig[8] = {0};
+  Require(std::fread(sig, 1, 8, f.get()) == 8 && png_sig_cmp(sig, 0, 8) == 0, path,
+          ": neither a PNG nor a JPEG file (bad signature)");
+  std::rewind(f.get());
+  auto state = std::make_unique<PngErrorState>();
+  if (!DecodePngInfo(f.get(), &info, state.get())) Fail(path, ": cannot read PNG header: ", state->message);
+  return info;
+}
 
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels) {
   Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");

@@ -10,6 +10,16 @@
 
 namespace pickpose {
 
+// What an image file holds, from its header only (for `pickpose info`).
+struct ImageInfo {
+  std::string format;  // "png" or "jpeg"
+  int width = 0, height = 0;
+  int channels = 0;    // as stored: 1 grey, 2 grey+alpha, 3 RGB, 4 RGBA (palette PNGs: 3 or 4)
+  int bit_depth = 0;   // bits per channel as stored (1, 2, 4, 8 or 16)
+  bool palette = false;
+};
+ImageInfo ReadImageInfo(const std::string& path);
+
 // 8-bit image from a PNG or JPEG (detected by content, not extension): colour files come back as 3-channel RGB (alpha dropped, grey expanded) unless
 // keep_channels is true; masks are read with keep_channels = true (1 channel).
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels = false);

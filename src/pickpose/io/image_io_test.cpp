@@ -1,6 +1,7 @@
 #include "pickpose/io/image_io.h"
 
 #include <gtest/gtest.h>
+#include <png.h>
 
 #include <cmath>
 
@@ -57,6 +58,78 @@ TEST(Png, SixteenBitRoundTripIsExact) {
   EXPECT_EQ(wide.data[5], Pattern(4, 4, 1).data[5]);
   WritePng(dir.File("rgb.png"), Pattern(4, 4, 3));
   EXPECT_ERROR_WITH(ReadImageU16(dir.File("rgb.png")), "single-channel");
+}
+
+// A PNG written with libpng directly (palette or low bit depth grey) to test expansion.
+void WriteRawPng(const std::string& path, int w, int h, int bit_depth, int color_type,
+                 const std::vector<png_color>& palette, const std::vector<unsigned char>& trns,
+                 const std::vector<std::vector<unsigned char>>& rows) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr);
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png_create_info_struct(png);
+  png_init_io(png, f);
+  png_set_IHDR(png, info, w, h, bit_depth, color_type, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+               PNG_FILTER_TYPE_DEFAULT);
+  if (!palette.empty()) png_set_PLTE(png, info, palette.data(), static_cast<int>(palette.size()));
+  if (!trns.empty()) png_set_tRNS(png, info, trns.data(), static_cast<int>(trns.size()), nullptr);
+  png_write_info(png, info);
+  for (const auto& r : rows) png_write_row(png, r.data());
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  std::fclose(f);
+}
+
+TEST(Png, PaletteAndLowBitDepthAreExpanded) {
+  TempDir dir;
+  // 4 x 1 palette image, 2 bits per index: indices 0 1 2 3 packed in one byte.
+  const std::vector<png_color> pal = {{10, 20, 30}, {40, 50, 60}, {70, 80, 90}, {200, 210, 220}};
+  WriteRawPng(dir.File("pal.png"), 4, 1, 2, PNG_COLOR_TYPE_PALETTE, pal, {}, {{0x1B}});
+  const ImageU8 rgb = ReadImageU8(dir.File("pal.png"));
+  ASSERT_EQ(rgb.channels, 3);
+  EXPECT_EQ(rgb.At(1, 0, 1), 50);
+  EXPECT_EQ(rgb.At(3, 0, 2), 220);
+  const ImageInfo info = ReadImageInfo(dir.File("pal.png"));
+  EXPECT_TRUE(info.palette);
+  EXPECT_EQ(info.bit_depth, 2);
+  // With tRNS the palette gains alpha: keep_channels gives RGBA, colour reading drops it.
+  WriteRawPng(dir.File("palt.png"), 4, 1, 2, PNG_COLOR_TYPE_PALETTE, pal, {255, 0, 128, 255}, {{0x1B}});
+  const ImageU8 rgba = ReadImageU8(dir.File("palt.png"), true);
+  ASSERT_EQ(rgba.channels, 4);
+  EXPECT_EQ(rgba.At(1, 0, 3), 0);
+  EXPECT_EQ(ReadImageU8(dir.File("palt.png")).At(2, 0, 0), 70);
+  // 1-bit grey mask: 8 pixels 10110000 -> 255 0 255 255 0 0 0 0.
+  WriteRawPng(dir.File("bits.png"), 8, 1, 1, PNG_COLOR_TYPE_GRAY, {}, {}, {{0xB0}});
+  const ImageU8 mask = ReadImageU8(dir.File("bits.png"), true);
+  ASSERT_EQ(mask.channels, 1);
+  EXPECT_EQ(mask.data, (std::vector<std::uint8_t>{255, 0, 255, 255, 0, 0, 0, 0}));
+  // A 16-bit RGB file read as 8-bit keeps the high byte.
+  std::vector<unsigned char> row16 = {0x12, 0x34, 0xAB, 0xCD, 0xFF, 0xFF};
+  WriteRawPng(dir.File("rgb16.png"), 1, 1, 16, PNG_COLOR_TYPE_RGB, {}, {}, {row16});
+  const ImageU8 c8 = ReadImageU8(dir.File("rgb16.png"));
+  EXPECT_NEAR(c8.At(0, 0, 0), 0x12, 1);
+  EXPECT_NEAR(c8.At(0, 0, 1), 0xAB, 1);
+  EXPECT_EQ(c8.At(0, 0, 2), 0xFF);
+}
+
+TEST(Png, InfoFromHeader) {
+  TempDir dir;
+  WritePng(dir.File("rgba.png"), Pattern(5, 3, 4));
+  const ImageInfo a = ReadImageInfo(dir.File("rgba.png"));
+  EXPECT_EQ(a.format, "png");
+  EXPECT_EQ(a.width, 5);
+  EXPECT_EQ(a.height, 3);
+  EXPECT_EQ(a.channels, 4);
+  EXPECT_EQ(a.bit_depth, 8);
+  WritePng(dir.File("d.png"), ImageU16(2, 2, 1, 5));
+  EXPECT_EQ(ReadImageInfo(dir.File("d.png")).bit_depth, 16);
+  WriteJpeg(dir.File("c.jpg"), Pattern(6, 4, 3));
+  const ImageInfo j = ReadImageInfo(dir.File("c.jpg"));
+  EXPECT_EQ(j.format, "jpeg");
+  EXPECT_EQ(j.channels, 3);
+  EXPECT_EQ(j.width, 6);
+  WriteText(dir.File("x.png"), "garbage!");
+  EXPECT_ERROR_WITH(ReadImageInfo(dir.File("x.png")), "x.png");
 }
 
 TEST(Png, BadFiles) {

@@ -280,6 +280,24 @@ TEST(Obj, ReadsPositionsNormalsUvs) {
   EXPECT_FLOAT_EQ(m.uvs[0].y(), 1.0f);  // vt v=0 (bottom) -> mesh v 1
   EXPECT_EQ(ReadMesh(dir.File("q.obj")).faces.size(), 2u);
   EXPECT_ERROR_WITH(ReadMesh(dir.File("q.stl")), "unknown mesh file extension");
+  // A material with a diffuse texture next to the file.
+  WritePng(dir.File("wood.png"), ImageU8(2, 2, 3, 77));
+  WriteText(dir.File("t.mtl"), "newmtl w\nmap_Kd wood.png\n");
+  WriteText(dir.File("t.obj"), "mtllib t.mtl\nusemtl w\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n");
+  const Mesh t = ReadObj(dir.File("t.obj"));
+  ASSERT_TRUE(t.HasTexture());
+  EXPECT_EQ(t.texture.At(1, 1, 2), 77);
+  EXPECT_TRUE(t.normals.empty());
+  WriteText(dir.File("bad.obj"), "v 0 0 0\nf 1 2 3\n");
+  EXPECT_THROW(ReadObj(dir.File("bad.obj")), Error);
+  EXPECT_ERROR_WITH(ReadObj(dir.File("none.obj")), "none.obj");
+}
+
+TEST(Ply, MissingTextureFileIsAnError) {
+  TempDir dir;
+  WriteText(dir.File("t.ply"), "ply\nformat ascii 1.0\ncomment TextureFile gone.png\nelement vertex 1\n"
+                               "property float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n");
+  EXPECT_ERROR_WITH(ReadPly(dir.File("t.ply")), "gone.png");
 }
 
 // ------------------------------------------------------------------------------------- PCD
