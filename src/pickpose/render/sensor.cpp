@@ -122,6 +122,7 @@ std::string DepthNoiseOptions::Check() const {
   if (!Probability(edge_dropout)) return "edge_dropout must be a probability in [0, 1]";
   if (!Probability(flying_pixel_prob)) return "flying_pixel_prob must be a probability in [0, 1]";
   if (!(Finite(edge_jump_rel) && edge_jump_rel > 0)) return "edge_jump_rel must be positive";
+  if (!(Finite(shadow_baseline) && std::abs(shadow_baseline) <= 1.0)) return "shadow_baseline must be finite, |b| <= 1 m";
   if (!(Finite(hole_fraction) && hole_fraction >= 0 && hole_fraction <= 0.1)) return "hole_fraction must be in [0, 0.1]";
   if (!(Finite(hole_radius_px) && hole_radius_px >= 0 && hole_radius_px <= 50)) return "hole_radius_px must be in [0, 50]";
   if (!(Finite(depth_unit) && depth_unit >= 0)) return "depth_unit must be finite and >= 0 (m)";
@@ -153,6 +154,9 @@ CameraModel CameraPreset(const std::string& name) {
     // OpenNI reports whole millimetres.
     camera.depth_noise = DepthNoiseOptions{};
     camera.depth_noise.depth_unit = 0.001;
+    // Projector 75 mm beside the IR camera (Khoshelham & Elberink 2012); the side (+x) is an
+    // assumption: it puts the shadows to the left of objects.
+    camera.depth_noise.shadow_baseline = 0.075;
     camera.depth_noise.min_range = 0.5;
     camera.depth_noise.max_range = 3.5;
     camera.color_noise = ColorNoiseOptions{};
@@ -184,6 +188,9 @@ CameraModel CameraPreset(const std::string& name) {
     camera.depth_noise.flying_pixel_prob = 0.1;
     camera.depth_noise.hole_fraction = 0.003;
     camera.depth_noise.depth_unit = 0.001;
+    // Depth is referenced to the left imager; the right imager 55 mm to its right (+x) cannot
+    // see the strip left of foreground objects (Intel D4xx: the left invalid band and shadows).
+    camera.depth_noise.shadow_baseline = 0.055;
     camera.depth_noise.min_range = 0.18;
     camera.depth_noise.max_range = 3.0;
     camera.color_noise = ColorNoiseOptions{};
@@ -228,6 +235,29 @@ void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoi
     }
   }
 
+  // Occlusion shadow (structured light: Khoshelham & Elberink 2012, Sec. 2; stereo alike). With
+  // the projector at (b, 0, 0) in the rectified depth camera, a pixel (u, v) at depth z is lit
+  // from projector column u_p = u - fx b / z. An occluder of the projector's ray to it lies on
+  // the same row towards the projector with the same u_p and a smaller z, so (for b > 0) pixel u
+  // is in shadow when some pixel to its right has u_p(j) < u_p(u) - 0.5 px: scan each row from
+  // the projector's side keeping the smallest u_p seen (mirrored for b < 0).
+  std::vector<std::uint8_t> shadow(ideal.data.size(), 0);
+  if (options.shadow_baseline != 0.0) {
+    const double fb = intrinsics.fx * options.shadow_baseline;
+    const bool right = fb > 0;
+    for (int v = 0; v < h; ++v) {
+      double extreme = right ? 1e300 : -1e300;
+      for (int i = 0; i < w; ++i) {
+        const int u = right ? w - 1 - i : i;
+        const float z = ideal.At(u, v);
+        if (z <= 0.0f) continue;
+        const double up = u - fb / z;
+        if (right ? up > extreme + 0.5 : up < extreme - 0.5) shadow[ideal.Index(u, v)] = 1;
+        extreme = right ? std::min(extreme, up) : std::max(extreme, up);
+      }
+    }
+  }
+
   NormalStream normal(rng);
   // Nguyen et al. 2012: grazing surfaces return no depth. cos(angle) from the depth gradient.
   const double cos_limit = std::cos(options.grazing_dropout_deg * M_PI / 180.0);
@@ -248,6 +278,10 @@ void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoi
         continue;
       }
       const std::size_t s = ideal.Index(su, sv);
+      if (shadow[s]) {
+        out = 0.0f;
+        continue;
+      }
       if (edge[s]) {
         if (rng.Uniform() < options.edge_dropout) {
           out = 0.0f;

@@ -19,6 +19,10 @@ struct DepthNoiseOptions {
   double edge_dropout = 0.5;             // probability of losing a pixel at a depth discontinuity
   double flying_pixel_prob = 0.3;        // probability that an edge pixel takes an interpolated depth
   double edge_jump_rel = 0.04;           // 1: a neighbour differing by more than this * z is a discontinuity
+  // m: x of the projector (structured light) or second camera (stereo) in the depth camera's
+  // frame. Points it cannot see (occluded by nearer surfaces) get no depth: with a positive
+  // baseline the shadow lies to the left of foreground objects. 0 = no occlusion shadows.
+  double shadow_baseline = 0.0;
   double hole_fraction = 0.002;          // fraction of pixels seeding small random holes
   double hole_radius_px = 2.0;           // pixels: largest radius of a random hole
   double depth_unit = 0.0;               // m: output rounded to this (0.001 = whole mm as OpenNI); 0 = none
@@ -32,6 +36,7 @@ struct DepthNoiseOptions {
     v("edge_dropout", edge_dropout, "1", "probability of dropping an edge pixel");
     v("flying_pixel_prob", flying_pixel_prob, "1", "probability of a flying pixel at an edge");
     v("edge_jump_rel", edge_jump_rel, "1", "relative depth jump that marks a discontinuity");
+    v("shadow_baseline", shadow_baseline, "m", "x of the projector / second camera (0 = no occlusion shadows)");
     v("hole_fraction", hole_fraction, "1", "fraction of pixels seeding holes");
     v("hole_radius_px", hole_radius_px, "px", "largest radius of a random hole");
     v("depth_unit", depth_unit, "m", "output rounded to this unit (0 = none)");
@@ -69,7 +74,7 @@ struct CameraModel {
 CameraModel CameraPreset(const std::string& name);
 
 // Applies the depth model to an ideal depth image (metres, 0 = none) in place. Order per pixel:
-// lateral jitter (sample position), edge dropout / flying pixels at discontinuities, grazing-angle
+// lateral jitter (sample position), occlusion shadow of the projector / second camera, edge dropout / flying pixels at discontinuities, grazing-angle
 // dropout (normal from the depth gradient), axial noise, disparity quantisation (1/z in steps of
 // quantization_coeff, so depth steps = coeff * z^2), rounding to depth_unit, range limits; then
 // random holes. Throws Error for a size mismatch with the intrinsics, NaN or negative depth.

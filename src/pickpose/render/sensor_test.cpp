@@ -28,6 +28,7 @@ DepthNoiseOptions Quiet() {
   o.edge_dropout = 0;
   o.flying_pixel_prob = 0;
   o.hole_fraction = 0;
+  o.shadow_baseline = 0;
   o.depth_unit = 0;
   o.min_range = 0;
   o.max_range = 100;
@@ -110,6 +111,7 @@ TEST(DepthNoiseTest, XtionStepsMatchTheRealKinectScene) {
   o.lateral_sigma_px = 0;
   o.edge_dropout = 0;
   o.hole_fraction = 0;
+  o.shadow_baseline = 0;
   o.grazing_dropout_deg = 90;
   Rng rng(3);
   ApplyDepthNoise(d, k, o, rng);
@@ -183,6 +185,44 @@ TEST(DepthNoiseTest, EdgesDropOrFly) {
     }
   }
   EXPECT_GT(between, 800);  // nearly all 960 edge pixels lie between the surfaces
+}
+
+// A box face at 1.0 m in front of a wall at 1.5 m: with the projector 75 mm to the right, the
+// wall is in shadow over fx b (1/1.0 - 1/1.5) = 14.3 px to the left of the box, nowhere else.
+TEST(DepthNoiseTest, OcclusionShadowLeftOfForeground) {
+  const Intrinsics k = Vga();
+  ImageF scene(k.width, k.height, 1, 1.5f);
+  for (int v = 200; v < 280; ++v)
+    for (int u = 300; u < 400; ++u) scene.At(u, v) = 1.0f;
+  DepthNoiseOptions o = Quiet();
+  o.shadow_baseline = 0.075;
+  const double width = k.fx * 0.075 * (1.0 / 1.0 - 1.0 / 1.5);
+  ImageF d = scene;
+  Rng rng(10);
+  ApplyDepthNoise(d, k, o, rng);
+  for (int v = 0; v < k.height; ++v) {
+    for (int u = 0; u < k.width; ++u) {
+      const bool box_row = v >= 200 && v < 280;
+      // Wall pixel u is lit from u - fx b / 1.5; the box's left edge (u = 300, z = 1) from
+      // 300 - fx b: the wall is shadowed when its projector column lies inside the box's.
+      const double up = u - k.fx * 0.075 / 1.5;
+      const bool expected_shadow = box_row && u < 300 && up > 300 - k.fx * 0.075 + 0.5;
+      if (expected_shadow) {
+        EXPECT_EQ(d.At(u, v), 0.0f) << u << "," << v;
+      } else {
+        EXPECT_EQ(d.At(u, v), scene.At(u, v)) << u << "," << v;
+      }
+    }
+  }
+  int shadow = 0;
+  for (int u = 0; u < k.width; ++u) shadow += d.At(u, 240) == 0.0f;
+  EXPECT_NEAR(shadow, width - 0.5, 1.0);  // 0.5 px tolerance of the scan
+  // Mirrored baseline: the shadow moves to the right of the box.
+  o.shadow_baseline = -0.075;
+  d = scene;
+  ApplyDepthNoise(d, k, o, rng);
+  EXPECT_EQ(d.At(295, 240), 1.5f);
+  EXPECT_EQ(d.At(405, 240), 0.0f);
 }
 
 // A plane seen at 85 degrees gives no depth; at 45 degrees it is kept.
