@@ -171,19 +171,14 @@ Display OpenSurfacelessDisplay(const char* client_extensions, std::string& why) 
   return {display, "EGL surfaceless (Mesa)"};
 }
 
-Display OpenDisplay(const std::string& platform) {
+// Opens the display of one platform ("device" or "surfaceless"); appends to `why` on failure.
+Display OpenDisplay(const std::string& platform, std::string& why) {
   const char* client_extensions = eglQueryString(EGL_NO_DISPLAY, EGL_EXTENSIONS);
   Require(client_extensions != nullptr, "renderer: EGL has no client extensions (EGL 1.5 / EGL_EXT_client_extensions needed)");
   Require(HasExtension(client_extensions, "EGL_EXT_platform_base"),
           "renderer: EGL_EXT_platform_base is not offered, cannot open a headless display");
-  std::string why;
-  Display display;
-  if (platform == "auto" || platform == "device") display = OpenDeviceDisplay(client_extensions, why);
-  if (display.display == EGL_NO_DISPLAY && (platform == "auto" || platform == "surfaceless")) {
-    display = OpenSurfacelessDisplay(client_extensions, why);
-  }
-  if (display.display == EGL_NO_DISPLAY) Fail("renderer: no EGL display for platform '", platform, "':", why);
-  return display;
+  return platform == "device" ? OpenDeviceDisplay(client_extensions, why)
+                              : OpenSurfacelessDisplay(client_extensions, why);
 }
 
 // Column-major 4x4 for glUniformMatrix4fv.
@@ -302,22 +297,33 @@ struct Vertex {
 
 class EglRenderer final : public Renderer {
  public:
+  // "auto" tries the device platform, then surfaceless; a platform whose display opens but whose
+  // context or shaders fail is given back and the next one tried.
   explicit EglRenderer(const RendererOptions& options) : options_(options) {
     RequireValid(options, "RendererOptions");
-    Display display = OpenDisplay(options.platform);
-    display_ = display.display;
-    try {
-      CreateContext();
-      description_ = display.description;
-      Current current(*this);
-      const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
-      const char* version = reinterpret_cast<const char*>(glGetString(GL_VERSION));
-      description_ += std::string(", ") + (renderer ? renderer : "?") + ", OpenGL " + (version ? version : "?");
-      CreateProgram();
-    } catch (...) {
-      Destroy();
-      throw;
+    const std::vector<std::string> platforms =
+        options.platform == "auto" ? std::vector<std::string>{"device", "surfaceless"}
+                                   : std::vector<std::string>{options.platform};
+    std::string why;
+    for (const std::string& platform : platforms) {
+      const Display display = OpenDisplay(platform, why);
+      if (display.display == EGL_NO_DISPLAY) continue;
+      display_ = display.display;
+      try {
+        CreateContext();
+        description_ = display.description;
+        Current current(*this);
+        const char* renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+        const char* version = reinterpret_cast<const char*>(glGetString(GL_VERSION));
+        description_ += std::string(", ") + (renderer ? renderer : "?") + ", OpenGL " + (version ? version : "?");
+        CreateProgram();
+        return;
+      } catch (const Error& e) {
+        why += std::string(" ") + platform + ": " + e.what() + ";";
+        Destroy();
+      }
     }
+    Fail("renderer: no usable EGL display for platform '", options.platform, "':", why);
   }
 
   ~EglRenderer() override { Destroy(); }
@@ -693,6 +699,8 @@ class EglRenderer final : public Renderer {
         }
         DeleteFramebuffer();
         if (program_ != 0) glDeleteProgram(program_);
+        program_ = 0;
+        meshes_.clear();
         eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
       }
       eglDestroyContext(display_, context_);
