@@ -407,7 +407,9 @@ ImageF RegisterDepth(const ImageF& depth, const Intrinsics& depth_intrinsics, co
         vmin = std::min(vmin, uv.y());
         vmax = std::max(vmax, uv.y());
       }
-      if (behind) continue;
+      // A footprint this large only comes from points grazing the colour camera's plane: skip
+      // it rather than flood the image (and bound the work per pixel).
+      if (behind || umax - umin > 64.0 || vmax - vmin > 64.0) continue;
       const int u0 = std::max(0, static_cast<int>(std::ceil(umin)));
       const int u1 = std::min(kc.width - 1, static_cast<int>(std::ceil(umax)) - 1);
       const int v0 = std::max(0, static_cast<int>(std::ceil(vmin)));
