@@ -379,6 +379,33 @@ class EglRenderer final : public Renderer {
     Require(indices.size() < (1u << 31), "renderer: AddMesh: too many faces");
 
     Current current(*this);
+    try {
+      Upload(vertices, indices, textured ? &mesh.texture : nullptr, gpu);
+    } catch (...) {
+      Release(gpu);  // nothing half-uploaded stays behind
+      throw;
+    }
+    meshes_.push_back(gpu);
+    return static_cast<int>(meshes_.size()) - 1;
+  }
+
+  RenderOutput Render(const std::vector<RenderInstance>& instances, const Pose& camera_from_world,
+                      const Intrinsics& intrinsics, const Light& light) override {
+    return Draw(instances, camera_from_world, intrinsics, light, /*with_color=*/true);
+  }
+
+  RenderOutput RenderAlone(const RenderInstance& instance, const Pose& camera_from_world,
+                           const Intrinsics& intrinsics) override {
+    return Draw({instance}, camera_from_world, intrinsics, Light{}, /*with_color=*/false);
+  }
+
+  std::string Description() const override { return description_; }
+
+ private:
+  // Vertex buffer, index buffer (16-bit when the vertices allow), VAO and optional texture.
+  static void Upload(const std::vector<Vertex>& vertices, const std::vector<std::uint32_t>& indices,
+                     const ImageU8* texture, GpuMesh& gpu) {
+    const std::size_t nv = vertices.size();
     glGenVertexArrays(1, &gpu.vao);
     glBindVertexArray(gpu.vao);
     glGenBuffers(1, &gpu.vbo);
@@ -408,8 +435,8 @@ class EglRenderer final : public Renderer {
     glBindVertexArray(0);
     CheckGl("glVertexAttribPointer");
     gpu.index_count = static_cast<GLsizei>(indices.size());
-    if (textured) {
-      const ImageU8& t = mesh.texture;
+    if (texture != nullptr) {
+      const ImageU8& t = *texture;
       glGenTextures(1, &gpu.texture);
       glBindTexture(GL_TEXTURE_2D, gpu.texture);
       glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
@@ -429,23 +456,16 @@ class EglRenderer final : public Renderer {
       glBindTexture(GL_TEXTURE_2D, 0);
       CheckGl("glGenerateMipmap (mesh texture)");
     }
-    meshes_.push_back(gpu);
-    return static_cast<int>(meshes_.size()) - 1;
   }
 
-  RenderOutput Render(const std::vector<RenderInstance>& instances, const Pose& camera_from_world,
-                      const Intrinsics& intrinsics, const Light& light) override {
-    return Draw(instances, camera_from_world, intrinsics, light, /*with_color=*/true);
+  static void Release(GpuMesh& m) {
+    if (m.vao != 0) glDeleteVertexArrays(1, &m.vao);
+    if (m.vbo != 0) glDeleteBuffers(1, &m.vbo);
+    if (m.ebo != 0) glDeleteBuffers(1, &m.ebo);
+    if (m.texture != 0) glDeleteTextures(1, &m.texture);
+    m.vao = m.vbo = m.ebo = m.texture = 0;
   }
 
-  RenderOutput RenderAlone(const RenderInstance& instance, const Pose& camera_from_world,
-                           const Intrinsics& intrinsics) override {
-    return Draw({instance}, camera_from_world, intrinsics, Light{}, /*with_color=*/false);
-  }
-
-  std::string Description() const override { return description_; }
-
- private:
   // Makes the context current on this thread for the scope and releases it afterwards, so a
   // renderer may be used from another thread later (never from two threads at once).
   class Current {
@@ -557,6 +577,8 @@ class EglRenderer final : public Renderer {
     }
     Vec3d light_to = -light.direction_in_camera;
     Require(light_to.allFinite() && light_to.norm() > 0, "renderer: light direction must be finite and non-zero");
+    Require(std::isfinite(light.ambient) && std::isfinite(light.diffuse) && std::isfinite(light.specular),
+            "renderer: light ambient, diffuse and specular must be finite");
     light_to.normalize();
 
     Current current(*this);
@@ -691,12 +713,7 @@ class EglRenderer final : public Renderer {
     if (display_ == EGL_NO_DISPLAY) return;
     if (context_ != EGL_NO_CONTEXT) {
       if (eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, context_) == EGL_TRUE) {
-        for (GpuMesh& m : meshes_) {
-          glDeleteVertexArrays(1, &m.vao);
-          glDeleteBuffers(1, &m.vbo);
-          glDeleteBuffers(1, &m.ebo);
-          if (m.texture != 0) glDeleteTextures(1, &m.texture);
-        }
+        for (GpuMesh& m : meshes_) Release(m);
         DeleteFramebuffer();
         if (program_ != 0) glDeleteProgram(program_);
         program_ = 0;
