@@ -150,9 +150,12 @@ CameraModel CameraPreset(const std::string& name) {
     camera.separate_depth = false;
     // Kinect v1 / PrimeSense noise: depth steps 2.85e-3 z^2 (1/8 px disparity, f b ~ 43.8 px m;
     // Khoshelham & Elberink 2012), matched to the real PCL Kinect scene (docs/rendering.md);
-    // axial sigma ~1.4e-3 z^2 (Khoshelham & Elberink 2012, Fig. 9: 1.5 mm at 1 m, 4 cm at 5 m);
     // OpenNI reports whole millimetres.
     camera.depth_noise = DepthNoiseOptions{};
+    // Axial sigma 2.3e-3 z^2: fitted so that the residual of local plane fits (15 x 15 px
+    // windows) matches the real PCL Kinect scene, 2.5e-3 z^2 at 0.6-1.6 m (docs/rendering.md);
+    // Khoshelham & Elberink's 1.4-1.6e-3 z^2 leaves the simulated residual 30 % below the real one.
+    camera.depth_noise.axial_sigma_coeff = 2.3e-3;
     camera.depth_noise.depth_unit = 0.001;
     // Projector 75 mm beside the IR camera (Khoshelham & Elberink 2012); the side (+x) is an
     // assumption: it puts the shadows to the left of objects.

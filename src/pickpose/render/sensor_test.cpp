@@ -2,6 +2,8 @@
 // scene), noise statistics, edge and grazing behaviour, registration, determinism, bad input.
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -129,6 +131,86 @@ TEST(DepthNoiseTest, XtionStepsMatchTheRealKinectScene) {
               << sim_coeff << " z^2 (model " << q << ")\n";
     EXPECT_NEAR(sim_coeff / real_coeff, 1.0, 0.2) << "at z in [" << lo << ", " << lo + 0.1 << ") m";
   }
+#endif
+}
+
+// Residual standard deviation / z^2 of least-squares planes z = a + b u + c v fitted to 15 x 15
+// pixel windows with at least 95 % valid pixels, as (mean z, value) pairs.
+[[maybe_unused]] std::vector<std::pair<double, double>> WindowResiduals(const ImageF& d, int n = 15) {
+  std::vector<std::pair<double, double>> out;
+  for (int v0 = 0; v0 + n <= d.height; v0 += n) {
+    for (int u0 = 0; u0 + n <= d.width; u0 += n) {
+      Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
+      Eigen::Vector3d b = Eigen::Vector3d::Zero();
+      double zz = 0, sz = 0;
+      int count = 0;
+      for (int v = v0; v < v0 + n; ++v)
+        for (int u = u0; u < u0 + n; ++u) {
+          const double z = d.At(u, v);
+          if (!(z > 0)) continue;
+          const Eigen::Vector3d x(1.0, u - u0, v - v0);
+          a += x * x.transpose();
+          b += z * x;
+          zz += z * z;
+          sz += z;
+          ++count;
+        }
+      if (count < 0.95 * n * n) continue;
+      const Eigen::Vector3d p = a.ldlt().solve(b);
+      const double sd = std::sqrt(std::max(0.0, (zz - p.dot(b)) / (count - 3)));
+      const double mean = sz / count;
+      out.emplace_back(mean, sd / (mean * mean));
+    }
+  }
+  return out;
+}
+
+// The Xtion preset's noise against the real Kinect scene: median plane-fit residual / z^2 over
+// 0.6-1.6 m (a table, boxes and a carton in the real scene; a tilted plane in simulation).
+TEST(DepthNoiseTest, XtionNoiseMatchesTheRealKinectScene) {
+  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/pcl/milk_cartoon_all_small_clorox.pcd";
+#ifndef PICKPOSE_RENDER_TEST_HAS_IO
+  GTEST_SKIP() << "the io module (ReadPcd) is not built, cannot read " << path;
+#else
+  if (!std::ifstream(path).good()) GTEST_SKIP() << "real scene absent: " << path;
+  const PointCloud scene = ReadPcd(path);
+  ASSERT_EQ(scene.width, 640);
+  ASSERT_EQ(scene.height, 480);
+  ImageF real(640, 480, 1);
+  for (std::size_t i = 0; i < scene.size(); ++i)
+    real.data[i] = scene.points[i].allFinite() ? scene.points[i].z() : 0.0f;
+  const CameraModel cam = CameraPreset("xtion");
+  const Intrinsics& k = cam.color;
+  ImageF sim(k.width, k.height, 1);
+  const Vec3d n(0, std::sin(0.5), -std::cos(0.5));  // a table seen obliquely, 0.8 to 1.6 m
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      const double z = n.dot(Vec3d(0, 0, 1.1)) / n.dot(Vec3d((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0));
+      sim.At(u, v) = static_cast<float>(z);
+    }
+  Rng rng(11);
+  ApplyDepthNoise(sim, k, cam.depth_noise, rng);
+  const auto median_in_range = [](const std::vector<std::pair<double, double>>& r) {
+    std::vector<double> x;
+    for (const auto& [z, value] : r)
+      if (z >= 0.6 && z < 1.6) x.push_back(value);
+    EXPECT_GE(x.size(), 50u);
+    return Median(x);
+  };
+  const auto real_windows = WindowResiduals(real), sim_windows = WindowResiduals(sim);
+  for (double lo = 0.6; lo < 1.55; lo += 0.2) {
+    std::vector<double> r, s;
+    for (const auto& [z, value] : real_windows)
+      if (z >= lo && z < lo + 0.2) r.push_back(value);
+    for (const auto& [z, value] : sim_windows)
+      if (z >= lo && z < lo + 0.2) s.push_back(value);
+    std::cout << "z in [" << lo << ", " << lo + 0.2 << "): real " << Median(r) << " z^2 (" << r.size()
+              << " windows), simulated " << Median(s) << " z^2 (" << s.size() << " windows)\n";
+  }
+  const double real_value = median_in_range(real_windows);
+  const double sim_value = median_in_range(sim_windows);
+  std::cout << "plane-fit residual / z^2: real " << real_value << ", simulated " << sim_value << "\n";
+  EXPECT_NEAR(sim_value / real_value, 1.0, 0.2);
 #endif
 }
 
