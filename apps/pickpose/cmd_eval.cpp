@@ -1,4 +1,5 @@
 // pickpose eval / pickpose refine: score a BOP result file, or refine its poses by ICP.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -10,6 +11,7 @@
 #if defined(PICKPOSE_HAS_EVAL)
 #include <nlohmann/json.hpp>
 
+#include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
 #include "pickpose/eval/evaluate.h"
 #include "pickpose/eval/refine.h"
@@ -46,7 +48,7 @@ nlohmann::json ScoresJson(const ObjectScores& s) {
 }
 
 struct EvalArgs {
-  std::string dataset, results, split = "test", config;
+  std::string dataset, results, split = "test", config, instances_out;
   std::vector<int> obj_ids;
 };
 
@@ -66,6 +68,17 @@ void RunEval(const EvalArgs& args) {
   std::cout << "object   instances  images  ADD(-S)  3mm/2deg      MSSD      MSPD  time [s]\n";
   for (const auto& [id, s] : report.per_object) PrintRow(std::to_string(id), s);
   PrintRow("all", report.overall);
+  if (!args.instances_out.empty()) {
+    std::FILE* out = std::fopen(args.instances_out.c_str(), "w");
+    Require(out != nullptr, args.instances_out, ": cannot open for writing");
+    std::fprintf(out, "scene_id,im_id,obj_id,gt_index,score,add_mm,adds_mm,mssd_mm,mspd_px,te_mm,re_deg\n");
+    for (const InstanceErrors& ie : report.instances)
+      std::fprintf(out, "%d,%d,%d,%d,%.6g,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f\n", ie.scene_id, ie.im_id, ie.obj_id,
+                   ie.gt_index, ie.score, ie.add * 1000, ie.adds * 1000, ie.mssd * 1000, ie.mspd,
+                   ie.picking.translation * 1000, ie.picking.rotation * 180 / M_PI);
+    const bool ok = std::fclose(out) == 0;
+    Require(ok, args.instances_out, ": write failed");
+  }
   nlohmann::json result = ScoresJson(report.overall);
   result["ignored_rows"] = report.ignored_estimates;
   nlohmann::json per_object = nlohmann::json::object();
@@ -107,6 +120,8 @@ const RegisterCommand kEval{{
       sub.add_option("--obj-ids", args->obj_ids, "objects to score (default: all in models_info.json)")
           ->delimiter(',');
       sub.add_option("--config", args->config, "JSON/YAML config file (section \"eval\")");
+      sub.add_option("--instances-out", args->instances_out,
+                     "also write per-instance errors (matched estimates; mm, px, deg) to this CSV");
       sub.callback([args] { RunEval(*args); });
     },
     60}};
