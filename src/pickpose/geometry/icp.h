@@ -33,7 +33,8 @@ struct IcpOptions {
   int min_correspondences = 6;
   double visibility_tolerance = 0.005;  // metres: z-buffer tolerance of the model visibility test
   double visibility_update = 0.001;     // metres: recompute visibility once the model moved this far
-  bool parallel = true;                 // OpenMP over fixed chunks; same result as serial
+  bool parallel = false;                // OpenMP over fixed chunks; same result as serial (5k points
+                                        // are too few to pay for threads on a busy machine)
   template <class V> void Visit(V& v) {
     v("distance_schedule", distance_schedule, "m", "correspondence distance of each stage, decreasing");
     v("max_iterations_per_stage", max_iterations_per_stage, "count", "iterations per stage at most");

@@ -27,53 +27,6 @@ Intrinsics Lmo() {
   return k;
 }
 
-// Depth image of a densely sampled surface (a point-splat z-buffer). Pass 1: the nearest sample
-// depth over each sample's 3x3 pixel neighbourhood (occlusion). Pass 2: per pixel, among the
-// samples on the front surface (within 2 mm of pass 1), the one projecting closest to the pixel
-// centre gives the depth, taken where the pixel's ray meets that sample's tangent plane — the
-// surface's depth along the ray, not the depth of a point beside it.
-ImageF RenderSamples(const PointCloud& dense, const Pose& camera_from_model, const Intrinsics& k) {
-  const std::size_t n = static_cast<std::size_t>(k.width) * k.height;
-  std::vector<float> front(n, std::numeric_limits<float>::max()), best(n, std::numeric_limits<float>::max());
-  ImageF depth(k.width, k.height, 1, 0.0f);
-  std::vector<Vec3d> p(dense.size()), nrm(dense.size());
-  std::vector<Vec2d> uv(dense.size());
-  std::vector<char> facing(dense.size(), 0);
-  for (std::size_t i = 0; i < dense.size(); ++i) {
-    p[i] = camera_from_model * dense.points[i].cast<double>();
-    nrm[i] = camera_from_model.linear() * dense.normals[i].cast<double>();
-    if (p[i].z() <= 0 || nrm[i].dot(p[i]) >= 0) continue;
-    facing[i] = 1;
-    uv[i] = k.Project(p[i]);
-    const int u = static_cast<int>(std::lround(uv[i].x())), v = static_cast<int>(std::lround(uv[i].y()));
-    for (int dv = -1; dv <= 1; ++dv)
-      for (int du = -1; du <= 1; ++du)
-        if (depth.Contains(u + du, v + dv)) {
-          float& f = front[static_cast<std::size_t>(v + dv) * k.width + u + du];
-          f = std::min(f, static_cast<float>(p[i].z()));
-        }
-  }
-  for (std::size_t i = 0; i < dense.size(); ++i) {
-    if (!facing[i]) continue;
-    const int uc = static_cast<int>(std::lround(uv[i].x())), vc = static_cast<int>(std::lround(uv[i].y()));
-    for (int dv = -1; dv <= 1; ++dv)
-      for (int du = -1; du <= 1; ++du) {
-        const int u = uc + du, v = vc + dv;
-        if (!depth.Contains(u, v)) continue;
-        const std::size_t j = static_cast<std::size_t>(v) * k.width + u;
-        if (p[i].z() > front[j] + 0.002) continue;  // hidden
-        const float image_distance = static_cast<float>((uv[i] - Vec2d(u, v)).squaredNorm());
-        if (image_distance >= best[j]) continue;
-        const Vec3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
-        const double den = nrm[i].dot(ray);
-        if (den >= -1e-3) continue;
-        best[j] = image_distance;
-        depth.At(u, v) = static_cast<float>(nrm[i].dot(p[i]) / den);
-      }
-  }
-  return depth;
-}
-
 #ifdef PICKPOSE_TEST_WITH_IO
 // Rotation error about axes other than `axis` (model frame): the angle of R_err with its
 // component about `axis` removed (swing-twist decomposition).
@@ -114,7 +67,7 @@ TEST_P(IcpLmo, RecoversPerturbedPoseFromRenderedView) {
   // Ground truth: in front of the camera, turned so that the object shows several sides.
   const Pose camera_from_model =
       MakePose(AxisAngle(Vec3d(1, 0.5, 0.2).normalized(), 2.2), Vec3d(0.03, -0.02, 0.7));
-  PointCloud scene = CloudFromDepth(RenderSamples(dense, camera_from_model, k), k);
+  PointCloud scene = CloudFromDepth(SplatDepth(dense, camera_from_model, k), k);
   EstimateNormalsOrganized(scene);
   const IcpScene icp_scene(scene, &k);
   // The glue (11) is nearly a body of revolution: the rotation about its long axis is barely
@@ -174,7 +127,7 @@ struct BoxScene {
     const Mesh box = Box(0.12f, 0.08f, 0.05f);
     Rng a(1), b(2);
     model = SampleSurface(box, 3000, a);
-    scene = CloudFromDepth(RenderSamples(SampleSurface(box, 200000, b), truth, k), k);
+    scene = CloudFromDepth(SplatDepth(SampleSurface(box, 200000, b), truth, k), k);
     EstimateNormalsOrganized(scene);
     init = truth;
     init.linear() = AxisAngle(Vec3d(1, -1, 0.5).normalized(), 5 * M_PI / 180) * truth.linear();

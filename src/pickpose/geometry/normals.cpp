@@ -25,35 +25,40 @@ struct Moments {
   }
 };
 
-// Unit eigenvector of the smallest eigenvalue of the symmetric covariance (a, b, c / d, e / f:
-// row-major upper triangle). The eigenvector of the smallest eigenvalue lambda3 is the dominant
-// eigenvector of the adjugate (eigenvalues lambda1 lambda2 > lambda1 lambda3 > lambda2 lambda3), so
-// power iteration on adj(C) from its largest column converges at the rate lambda3 / lambda2
-// (fast on surfaces). No trigonometry: the cost per pixel stays at a few dozen flops.
+// Largest column of the adjugate of the symmetric matrix (a b c / d e / f), normalised: for a
+// symmetric matrix with eigenvalues l1 >= l2 >= l3 the adjugate has eigenvalues l2 l3, l1 l3,
+// l1 l2, so for l3 near 0 it is nearly rank one along the l3 eigenvector.
+inline bool AdjugateColumn(double a, double b, double c, double d, double e, double f, Vec3d& out) {
+  const Vec3d c0(d * f - e * e, c * e - b * f, b * e - c * d);
+  const Vec3d c1(c0.y(), a * f - c * c, b * c - a * e);
+  const Vec3d c2(c0.z(), c1.z(), a * d - b * b);
+  const double n0 = c0.squaredNorm(), n1 = c1.squaredNorm(), n2 = c2.squaredNorm();
+  const Vec3d& best = n0 >= n1 && n0 >= n2 ? c0 : (n1 >= n2 ? c1 : c2);
+  const double n = std::max(n0, std::max(n1, n2));
+  if (!(n > 1e-60)) return false;
+  out = best * (1.0 / std::sqrt(n));
+  return true;
+}
+
+// Unit eigenvector of the smallest eigenvalue of the symmetric covariance (a b c / d e / f:
+// row-major upper triangle): Rayleigh quotient iteration done with adjugates. The first guess is
+// the adjugate's largest column; then mu = v' C v and v = the largest column of adj(C - mu I),
+// whose other eigenvalues shrink by (l3 - mu) / (l2 - mu): cubic convergence, two rounds reach
+// float precision on surfaces. No trigonometry and no loop to convergence: a few dozen flops.
 // Returns false for degenerate neighbourhoods (rank < 2: a line or a point).
 bool SmallestEigenvector(double a, double b, double c, double d, double e, double f, Vec3d& out) {
   const double scale = a + d + f;
   if (!(scale > 0)) return false;
   const double inv = 1.0 / scale;
   a *= inv, b *= inv, c *= inv, d *= inv, e *= inv, f *= inv;
-  // Adjugate (cofactor matrix, symmetric).
-  const double A = d * f - e * e, B = c * e - b * f, C = b * e - c * d;
-  const double D = a * f - c * c, E = b * c - a * e, F = a * d - b * b;
-  Eigen::Matrix3d adj;
-  adj << A, B, C, B, D, E, C, E, F;
-  const double n0 = A * A + B * B + C * C, n1 = B * B + D * D + E * E, n2 = C * C + E * E + F * F;
-  Vec3d v = n0 >= n1 && n0 >= n2 ? adj.col(0) : (n1 >= n2 ? adj.col(1) : adj.col(2));
-  double len = v.norm();
-  if (!(len > 1e-24)) return false;
-  v /= len;
-  for (int it = 0; it < 16; ++it) {
-    Vec3d w = adj * v;
-    len = w.norm();
-    if (!(len > 0)) return false;
-    w /= len;
-    const double change = (w - v).squaredNorm();
+  Vec3d v;
+  if (!AdjugateColumn(a, b, c, d, e, f, v)) return false;
+  for (int round = 0; round < 2; ++round) {
+    const double mu = v.x() * (a * v.x() + b * v.y() + c * v.z()) + v.y() * (b * v.x() + d * v.y() + e * v.z()) +
+                      v.z() * (c * v.x() + e * v.y() + f * v.z());
+    Vec3d w;
+    if (!AdjugateColumn(a - mu, b, c, d - mu, e, f - mu, w)) break;  // mu is exactly l3: v is exact
     v = w;
-    if (change < 1e-18) break;
   }
   out = v;
   return true;

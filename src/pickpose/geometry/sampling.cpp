@@ -193,15 +193,22 @@ double PointSpacing(const std::vector<Vec3f>& points, int samples) {
   const int n = static_cast<int>(finite.size());
   const int k = std::min(kNeighbours, n - 1);
   const int m = std::max(1, std::min(samples, n));
-  std::vector<float> radii, d2;
+  std::vector<float> radii;
   radii.reserve(m);
   for (int s = 0; s < m; ++s) {
     const int i = finite[static_cast<std::size_t>(static_cast<long long>(s) * n / m)];
-    d2.clear();
-    for (int j : finite)
-      if (j != i) d2.push_back((points[j] - points[i]).squaredNorm());
-    std::nth_element(d2.begin(), d2.begin() + (k - 1), d2.end());
-    radii.push_back(d2[k - 1]);
+    // The k smallest squared distances, kept sorted in a small array (k <= 8).
+    float best[kNeighbours];
+    std::fill(best, best + k, std::numeric_limits<float>::max());
+    const Vec3f q = points[i];
+    for (int j : finite) {
+      const float d2 = (points[j] - q).squaredNorm();
+      if (d2 >= best[k - 1] || j == i) continue;
+      int slot = k - 1;
+      while (slot > 0 && best[slot - 1] > d2) best[slot] = best[slot - 1], --slot;
+      best[slot] = d2;
+    }
+    radii.push_back(best[k - 1]);
   }
   std::nth_element(radii.begin(), radii.begin() + radii.size() / 2, radii.end());
   // k points in a disc of radius r on the surface: each covers pi r^2 / k.
@@ -252,44 +259,103 @@ std::vector<int> VisibleModelPoints(const PointCloud& model, const Pose& camera_
   if (front.empty()) return visible;
   // Point-splat z-buffer over the bounding box of the projections. Each point is a surfel: a disc
   // of radius 2 x spacing in its tangent plane (random samples leave gaps larger than the mean
-  // spacing), drawn into every pixel whose ray hits the disc at z = (n . p) / (n . ray); surfaces
-  // behind have no holes to show through and steep surfaces do not hide themselves. Points
-  // without normals are squares of constant depth.
-  const int bw = umax - umin + 1, bh = vmax - vmin + 1;
-  std::vector<float> zbuf(static_cast<std::size_t>(bw) * bh, std::numeric_limits<float>::max());
+  // spacing), drawn into every cell whose centre ray hits the disc, at z = (n . p) / (n . ray);
+  // surfaces behind have no holes to show through and steep surfaces do not hide themselves.
+  // Points without normals are squares of constant depth. The buffer's cells are square blocks of
+  // pixels about the projected spacing of the nearest points: visibility is decided at the
+  // sampling's resolution (no finer detail exists), at a cost independent of the camera's.
   const float rho = static_cast<float>(std::max(0.0, 2.0 * point_spacing));
   const float rho2 = rho * rho;
-  const float half = rho * std::max(fx, fy);
+  const float focal = std::max(fx, fy);
+  float zmin = std::numeric_limits<float>::max();
+  for (const Splat& s : front) zmin = std::min(zmin, s.z);
+  const int cell = std::clamp(static_cast<int>(0.5f * rho * focal / zmin), 1, 16);
+  const int bw = (umax - umin) / cell + 1, bh = (vmax - vmin) / cell + 1;
+  std::vector<float> zbuf(static_cast<std::size_t>(bw) * bh, std::numeric_limits<float>::max());
+  const float offset = 0.5f * (cell - 1);  // cell centre relative to its first pixel
   for (const Splat& s : front) {
-    const int radius = std::min(8, static_cast<int>(std::ceil(half / s.z)));
-    const int u0 = std::max(umin, s.u - radius), u1 = std::min(umax, s.u + radius);
-    const int v0 = std::max(vmin, s.v - radius), v1 = std::min(vmax, s.v + radius);
+    const int cu = (s.u - umin) / cell, cv = (s.v - vmin) / cell;
+    const int radius = std::min(8, static_cast<int>(std::ceil(rho * focal / s.z / cell)));
+    const int u0 = std::max(0, cu - radius), u1 = std::min(bw - 1, cu + radius);
+    const int v0 = std::max(0, cv - radius), v1 = std::min(bh - 1, cv + radius);
     for (int v = v0; v <= v1; ++v) {
-      float* row = zbuf.data() + static_cast<std::ptrdiff_t>(v - vmin) * bw - umin;
-      const float ry = (v - cy) / fy;
+      float* row = zbuf.data() + static_cast<std::size_t>(v) * bw;
+      const float ry = (vmin + v * cell + offset - cy) / fy;
       for (int u = u0; u <= u1; ++u) {
+        const bool own = u == cu && v == cv;
         if (!normals) {
           row[u] = std::min(row[u], s.z);
           continue;
         }
-        const float rx = (u - cx) / fx;
+        const float rx = (umin + u * cell + offset - cx) / fx;
         const float denominator = s.n.x() * rx + s.n.y() * ry + s.n.z();
-        if (!(denominator < 0)) continue;
-        const float z = s.nd / denominator;
-        const Vec3f hit(rx * z, ry * z, z);
-        if ((hit - s.p).squaredNorm() > rho2 && !(u == s.u && v == s.v)) continue;
-        row[u] = std::min(row[u], u == s.u && v == s.v ? std::min(z, s.z) : z);
+        float z = s.z;
+        if (denominator < 0) {
+          z = s.nd / denominator;
+          const Vec3f hit(rx * z, ry * z, z);
+          if ((hit - s.p).squaredNorm() > rho2) {
+            if (!own) continue;
+            z = s.z;
+          }
+        } else if (!own) {
+          continue;
+        }
+        row[u] = std::min(row[u], own ? std::min(z, s.z) : z);
       }
     }
   }
   const float tolerance = static_cast<float>(depth_tolerance);
   visible.reserve(front.size());
   for (const Splat& s : front) {
-    if (s.z <= zbuf[static_cast<std::size_t>(s.v - vmin) * bw + (s.u - umin)] + tolerance) {
-      visible.push_back(s.index);
-    }
+    const std::size_t c = static_cast<std::size_t>((s.v - vmin) / cell) * bw + (s.u - umin) / cell;
+    if (s.z <= zbuf[c] + tolerance) visible.push_back(s.index);
   }
   return visible;
+}
+
+ImageF SplatDepth(const PointCloud& dense, const Pose& camera_from_model, const Intrinsics& k) {
+  const std::string why = k.Check();
+  Require(why.empty(), "SplatDepth: camera: ", why);
+  Require(dense.HasNormals(), "SplatDepth: the samples need normals");
+  const std::size_t n = static_cast<std::size_t>(k.width) * k.height;
+  std::vector<float> front(n, std::numeric_limits<float>::max()), best(n, std::numeric_limits<float>::max());
+  ImageF depth(k.width, k.height, 1, 0.0f);
+  std::vector<Vec3d> p(dense.size()), nrm(dense.size());
+  std::vector<Vec2d> uv(dense.size());
+  std::vector<char> facing(dense.size(), 0);
+  for (std::size_t i = 0; i < dense.size(); ++i) {
+    p[i] = camera_from_model * dense.points[i].cast<double>();
+    nrm[i] = camera_from_model.linear() * dense.normals[i].cast<double>();
+    if (p[i].z() <= 0 || nrm[i].dot(p[i]) >= 0) continue;
+    facing[i] = 1;
+    uv[i] = k.Project(p[i]);
+    const int u = static_cast<int>(std::lround(uv[i].x())), v = static_cast<int>(std::lround(uv[i].y()));
+    for (int dv = -1; dv <= 1; ++dv)
+      for (int du = -1; du <= 1; ++du)
+        if (depth.Contains(u + du, v + dv)) {
+          float& f = front[static_cast<std::size_t>(v + dv) * k.width + u + du];
+          f = std::min(f, static_cast<float>(p[i].z()));
+        }
+  }
+  for (std::size_t i = 0; i < dense.size(); ++i) {
+    if (!facing[i]) continue;
+    const int uc = static_cast<int>(std::lround(uv[i].x())), vc = static_cast<int>(std::lround(uv[i].y()));
+    for (int dv = -1; dv <= 1; ++dv)
+      for (int du = -1; du <= 1; ++du) {
+        const int u = uc + du, v = vc + dv;
+        if (!depth.Contains(u, v)) continue;
+        const std::size_t j = static_cast<std::size_t>(v) * k.width + u;
+        if (p[i].z() > front[j] + 0.002) continue;  // hidden
+        const float image_distance = static_cast<float>((uv[i] - Vec2d(u, v)).squaredNorm());
+        if (image_distance >= best[j]) continue;
+        const Vec3d ray((u - k.cx) / k.fx, (v - k.cy) / k.fy, 1.0);
+        const double den = nrm[i].dot(ray);
+        if (den >= -1e-3) continue;
+        best[j] = image_distance;
+        depth.At(u, v) = static_cast<float>(nrm[i].dot(p[i]) / den);
+      }
+  }
+  return depth;
 }
 
 }  // namespace pickpose

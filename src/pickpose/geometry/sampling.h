@@ -40,4 +40,12 @@ std::vector<int> VisibleModelPoints(const PointCloud& model, const Pose& camera_
                                     const Intrinsics& intrinsics, double depth_tolerance,
                                     double point_spacing);
 
+// Depth image (metres, 0 = no surface) of a dense surface sampling with normals seen at
+// camera_from_model: a point-splat z-buffer. Pass 1 keeps the nearest front-facing sample depth
+// over each sample's 3x3 pixels (occlusion); pass 2 gives each pixel the depth of the front-surface
+// sample (within 2 mm of pass 1) projecting closest to the pixel centre, taken where the pixel's
+// ray meets that sample's tangent plane: the surface's depth along the ray. Use samples several
+// times denser than the pixels (test scenes, benchmarks; the renderer module draws meshes).
+ImageF SplatDepth(const PointCloud& dense, const Pose& camera_from_model, const Intrinsics& intrinsics);
+
 }  // namespace pickpose
