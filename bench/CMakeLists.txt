@@ -12,3 +12,9 @@ if(TARGET pickpose::render)
     target_compile_definitions(bench_render PRIVATE PICKPOSE_BENCH_RENDER_HAS_IO=1)
   endif()
 endif()
+
+# bench_sim (sim module): pile settling time and dataset images per second.
+if(TARGET pickpose::sim)
+  add_executable(bench_sim bench_sim.cpp)
+  target_link_libraries(bench_sim PRIVATE pickpose::sim benchmark::benchmark)
+endif()

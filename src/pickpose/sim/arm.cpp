@@ -152,10 +152,23 @@ ArmDescription Ur5Description() {
   return {"ur5", UrdfFromDh("ur5", Pose::Identity(), rows), "base_link", "flange"};
 }
 
+// UR10 (same UR support article): d1 = 0.1273, a2 = -0.612, a3 = -0.5723, d4 = 0.163941,
+// d5 = 0.1157, d6 = 0.0922 m; alpha as for the UR5.
+ArmDescription Ur10Description() {
+  const double l = 2 * kPi;
+  const std::vector<DhRow> rows = {
+      {kPi / 2, 0, 0.1273, 0, -l, l, false},   {0, -0.612, 0, 0, -l, l, false},
+      {0, -0.5723, 0, 0, -l, l, false},        {kPi / 2, 0, 0.163941, 0, -l, l, false},
+      {-kPi / 2, 0, 0.1157, 0, -l, l, false},  {0, 0, 0.0922, 0, -l, l, false},
+  };
+  return {"ur10", UrdfFromDh("ur10", Pose::Identity(), rows), "base_link", "flange"};
+}
+
 ArmDescription ArmDescriptionByName(const std::string& name) {
   if (name == "gen3" || name == "kinova_gen3") return KinovaGen3Description();
   if (name == "ur5") return Ur5Description();
-  Fail("unknown arm '", name, "' (known: gen3, ur5)");
+  if (name == "ur10") return Ur10Description();
+  Fail("unknown arm '", name, "' (known: gen3, ur5, ur10)");
 }
 
 std::string IkOptions::Check() const {

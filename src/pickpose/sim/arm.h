@@ -21,7 +21,7 @@ namespace pickpose {
 
 // A URDF description plus the links that bound the kinematic chain.
 struct ArmDescription {
-  std::string name;       // "gen3" or "ur5"
+  std::string name;       // "gen3", "ur5" or "ur10"
   std::string urdf;       // URDF XML
   std::string base_link;  // chain root
   std::string tip_link;   // tool flange (the "hand")
@@ -31,7 +31,9 @@ struct ArmDescription {
 ArmDescription KinovaGen3Description();
 // Universal Robots UR5 (UR's published DH parameters), tip at the tool flange.
 ArmDescription Ur5Description();
-// "gen3" or "ur5"; throws Error naming the arm otherwise.
+// Universal Robots UR10 (same source), for the larger plank bins.
+ArmDescription Ur10Description();
+// "gen3", "ur5" or "ur10"; throws Error naming the arm otherwise.
 ArmDescription ArmDescriptionByName(const std::string& name);
 
 struct IkOptions {

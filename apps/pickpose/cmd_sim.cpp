@@ -1,0 +1,119 @@
+// `pickpose sim planks|objects`: simulated bin-picking scenes written as BOP datasets.
+#if defined(PICKPOSE_HAS_SIM) && defined(PICKPOSE_SIM_GENERATOR)
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "command.h"
+#include "pickpose/core/error.h"
+#include "pickpose/io/config.h"
+#include "pickpose/sim/generator.h"
+
+namespace pickpose::app {
+namespace {
+
+struct SimArgs {
+  DatasetOptions dataset;
+  PlankSceneOptions planks;
+  ObjectSceneOptions objects;
+  PhysicsOptions physics;
+  std::string config;
+  bool quiet = false;
+};
+
+// Progress bar on stderr (the library only reports counts).
+ProgressCallback Bar(bool quiet) {
+  if (quiet) return {};
+  return [](int done, int total) {
+    const int width = 30;
+    const int filled = total > 0 ? done * width / total : width;
+    std::fprintf(stderr, "\r[%s%s] %d/%d images", std::string(filled, '#').c_str(),
+                 std::string(width - filled, '.').c_str(), done, total);
+    if (done == total) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  };
+}
+
+void AddCommon(CLI::App& sub, SimArgs& a) {
+  sub.add_option("--out", a.dataset.out_dir, "output dataset folder")->required();
+  sub.add_option("--scenes", a.dataset.scenes, "number of scenes")->required();
+  sub.add_option("--seed", a.dataset.seed, "random seed (scene i uses Rng::ForItem(seed, i))")->capture_default_str();
+  sub.add_option("--views", a.dataset.views, "camera poses per scene")->capture_default_str();
+  sub.add_option("--camera", a.dataset.camera, "sensor preset: xtion or kg3")->capture_default_str();
+  sub.add_option("--arm", a.dataset.arm, "arm: gen3, ur5 or ur10 (default: ur10 planks, gen3 objects)");
+  sub.add_option("--container", a.dataset.container, "bin, table or pallet (default: bin planks, table objects)");
+  sub.add_option("--distractors", a.dataset.distractors, "distractor boxes per scene (default: 0 planks, 2 objects)");
+  sub.add_option("--split", a.dataset.split, "BOP split folder")->capture_default_str();
+  sub.add_flag("--no-noise", [&a](std::int64_t) { a.dataset.noise = false; }, "ideal renders (no sensor noise)");
+  sub.add_option("--config", a.config, "config file with sections sim, sim_physics, sim_planks/sim_objects");
+  sub.add_flag("--quiet", a.quiet, "no progress bar");
+}
+
+void PrintStats(const GenerationStats& s, const DatasetOptions& d) {
+  std::printf("wrote %d scenes, %d images to %s\n", s.scenes, s.images, d.out_dir.c_str());
+  std::printf("physics %.2f s wall (%.1f s simulated, %d piles not at rest), render+write %.2f s (%.2f images/s), "
+              "total %.2f s\nrenderer: %s\n",
+              s.physics_seconds, s.simulated_seconds, s.piles_not_at_rest, s.render_seconds,
+              s.render_seconds > 0 ? s.images / s.render_seconds : 0.0, s.total_seconds, s.renderer.c_str());
+}
+
+void ApplyConfig(SimArgs& a, const char* scene_section, bool planks) {
+  if (a.config.empty()) return;
+  const nlohmann::json cfg = ReadConfigFile(a.config);
+  ApplyConfigSection(cfg, "sim_physics", a.physics, a.config);
+  if (planks) {
+    ApplyConfigSection(cfg, scene_section, a.planks, a.config);
+    ApplyConfigSection(cfg, "plank", a.planks.plank, a.config);
+    ApplyConfigSection(cfg, "wood", a.planks.wood, a.config);
+  } else {
+    ApplyConfigSection(cfg, scene_section, a.objects, a.config);
+  }
+}
+
+const RegisterCommand kSim({
+    "sim",
+    "simulate bin-picking scenes (Bullet piles, arm viewpoints, EGL renders) into a BOP dataset",
+    [](CLI::App& sim) {
+      sim.require_subcommand(1);
+      sim.footer(
+          "Examples:\n"
+          "  pickpose sim planks --scenes 10 --seed 1 --planks 20 --out planks_ds\n"
+          "  pickpose sim planks --scenes 5 --textures ../shared/data/wood --camera xtion --views 3 --out ds\n"
+          "  pickpose sim objects --models ../shared/data/lmo/models --obj-ids 1,5,6 --photos 2 --scenes 5 "
+          "--camera kg3 --out objs");
+      {
+        auto a = std::make_shared<SimArgs>();
+        CLI::App* p = sim.add_subcommand("planks", "piles of wooden planks in a bin (LPPPF paper)");
+        AddCommon(*p, *a);
+        p->add_option("--planks", a->planks.planks, "planks per scene")->capture_default_str();
+        p->add_option("--textures", a->planks.textures_dir, "folder of board photos (default: procedural wood)");
+        p->callback([a]() {
+          ApplyConfig(*a, "sim_planks", true);
+          const auto stats = GeneratePlankDataset(a->dataset, a->planks, a->physics, Bar(a->quiet));
+          PrintStats(stats, a->dataset);
+        });
+      }
+      {
+        auto a = std::make_shared<SimArgs>();
+        CLI::App* o = sim.add_subcommand("objects", "object models (e.g. LM-O) on a table, with printed photos");
+        AddCommon(*o, *a);
+        o->add_option("--models", a->objects.models_dir, "BOP models folder (obj_%06d.ply in mm)")->required();
+        o->add_option("--obj-ids", a->objects.obj_ids, "comma-separated object ids (default: all)");
+        o->add_option("--photos", a->objects.photos, "printed photos per scene")->capture_default_str();
+        o->add_option("--instances", a->objects.instances, "instances of each object")->capture_default_str();
+        o->callback([a]() {
+          ApplyConfig(*a, "sim_objects", false);
+          const auto stats = GenerateObjectDataset(a->dataset, a->objects, a->physics, Bar(a->quiet));
+          PrintStats(stats, a->dataset);
+        });
+      }
+    },
+    60,
+});
+
+}  // namespace
+}  // namespace pickpose::app
+
+#endif

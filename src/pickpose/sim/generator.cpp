@@ -1,0 +1,609 @@
+#include "pickpose/sim/generator.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/io/bop.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/io/mesh_io.h"
+#include "pickpose/render/renderer.h"
+#include "pickpose/render/sensor.h"
+#include "pickpose/sim/arm.h"
+#include "pickpose/sim/textures.h"
+
+namespace pickpose {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPi = 3.14159265358979323846;
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point a) { return std::chrono::duration<double>(Clock::now() - a).count(); }
+
+std::string Id6(int id) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%06d", id);
+  return buf;
+}
+
+std::string Join(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }
+
+void MakeDirs(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  Require(!ec && fs::is_directory(dir), dir, ": cannot create folder (", ec.message(), ")");
+}
+
+// What the scene holds, for rendering and annotation.
+enum class Role { kObject, kPhoto, kStatic, kDistractor };
+struct Item {
+  int mesh = -1;          // index into SceneContent::meshes (= renderer handle order)
+  int obj_id = 0;         // object id (objects) or photographed object (photos)
+  Role role = Role::kStatic;
+  int body = -1;          // physics body index
+  Pose world_from_item = Pose::Identity();
+};
+
+struct SceneContent {
+  std::vector<Mesh> meshes;
+  std::vector<Item> items;
+  std::vector<PhysicsBody> bodies;
+  DropRegion region;
+  Vec3d target = Vec3d::Zero();  // what the cameras look at
+};
+
+void AddStatic(SceneContent& s, const std::vector<StaticBox>& boxes) {
+  for (const auto& b : boxes) {
+    Item it;
+    it.mesh = static_cast<int>(s.meshes.size());
+    s.meshes.push_back(MakeColoredBox(b.size, b.color));
+    it.role = Role::kStatic;
+    it.body = static_cast<int>(s.bodies.size());  // world_from_item = world_from_body after Settle
+    PhysicsBody pb;
+    pb.box_size = b.size;
+    pb.mass = 0;
+    pb.world_from_body = b.world_from_box;
+    s.bodies.push_back(pb);
+    s.items.push_back(it);
+  }
+}
+
+// Static geometry with its top surface at z = 0 around `centre` (x, y).
+void AddContainer(SceneContent& s, const std::string& kind, const Vec2d& centre, const Vec2d& inner, double wall) {
+  const Vec3d c(centre.x(), centre.y(), 0);
+  if (kind == "bin") {
+    BinOptions b;
+    b.inner_length = inner.x();
+    b.inner_width = inner.y();
+    b.wall_height = wall;
+    AddStatic(s, MakeBin(b, c));
+  } else if (kind == "table") {
+    AddStatic(s, MakeTable(Vec2d(std::max(1.0, inner.x() + 0.4), std::max(0.8, inner.y() + 0.4)), c));
+  } else if (kind == "pallet") {
+    AddStatic(s, MakePallet(c));
+  } else {
+    Fail("unknown container '", kind, "' (known: bin, table, pallet)");
+  }
+}
+
+void AddDistractors(SceneContent& s, int count, Rng& rng) {
+  for (int i = 0; i < count; ++i) {
+    Vec3d size;
+    Item it;
+    it.mesh = static_cast<int>(s.meshes.size());
+    s.meshes.push_back(MakeDistractorBox(rng, &size));
+    it.role = Role::kDistractor;
+    it.body = static_cast<int>(s.bodies.size());
+    PhysicsBody pb;
+    pb.box_size = size;
+    pb.mass = 0.05 + 400 * size.prod();
+    s.bodies.push_back(pb);
+    s.items.push_back(it);
+  }
+}
+
+std::vector<Vec3f> Subsample(const std::vector<Vec3f>& v, std::size_t max_count) {
+  if (v.size() <= max_count) return v;
+  std::vector<Vec3f> out;
+  const double step = static_cast<double>(v.size()) / max_count;
+  for (std::size_t i = 0; i < max_count; ++i) out.push_back(v[static_cast<std::size_t>(i * step)]);
+  return out;
+}
+
+ImageU8 MaskOf(const ImageU16& ids, int id) {
+  ImageU8 m(ids.width, ids.height, 1, 0);
+  for (std::size_t i = 0; i < ids.data.size(); ++i) m.data[i] = ids.data[i] == id ? 255 : 0;
+  return m;
+}
+
+std::array<int, 4> BboxOf(const ImageU8& mask, int* count) {
+  int x0 = mask.width, y0 = mask.height, x1 = -1, y1 = -1, n = 0;
+  for (int v = 0; v < mask.height; ++v)
+    for (int u = 0; u < mask.width; ++u)
+      if (mask.At(u, v)) {
+        ++n;
+        x0 = std::min(x0, u); y0 = std::min(y0, v); x1 = std::max(x1, u); y1 = std::max(y1, v);
+      }
+  *count = n;
+  if (n == 0) return {{-1, -1, -1, -1}};
+  return {{x0, y0, x1 - x0 + 1, y1 - y0 + 1}};
+}
+
+struct Defaults {
+  std::string arm, container;
+  double distance;
+  int distractors;
+};
+
+struct Rig {
+  CameraModel camera;
+  Arm arm;
+  Pose hand_from_camera = Pose::Identity();
+};
+
+Rig MakeRig(const DatasetOptions& d, const Defaults& def) {
+  Rig rig{CameraPreset(d.camera), Arm::FromDescription(ArmDescriptionByName(d.arm.empty() ? def.arm : d.arm)),
+          Pose::Identity()};
+  // The camera sits beside the flange, looking along the tool axis (approximate mounting of the
+  // Xtion bracket / Gen3 vision module: 55 mm off the tool axis).
+  rig.hand_from_camera.translation() = Vec3d(0, 0.055, 0.0);
+  return rig;
+}
+
+// Renders every view of a settled scene and writes its BOP folder.
+void RenderScene(const DatasetOptions& d, const Defaults& def, const Rig& rig, int scene_id, SceneContent& s,
+                 Rng& rng, GenerationStats& stats, int& done, int total, const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  RendererOptions ro;
+  std::unique_ptr<Renderer> renderer = CreateRenderer(ro);
+  stats.renderer = renderer->Description();
+  std::vector<int> handles;
+  for (const auto& m : s.meshes) handles.push_back(renderer->AddMesh(m));
+  std::vector<RenderInstance> instances;
+  for (std::size_t i = 0; i < s.items.size(); ++i) {
+    RenderInstance ri;
+    ri.mesh = handles[s.items[i].mesh];
+    ri.world_from_object = s.items[i].world_from_item;
+    ri.instance_id = static_cast<int>(i) + 1;
+    instances.push_back(ri);
+  }
+  ViewpointOptions vo;
+  vo.views = d.views;
+  vo.distance = d.view_distance > 0 ? d.view_distance : def.distance;
+  vo.max_tilt_deg = d.max_tilt_deg;
+  const auto views = LookAtViews(rig.arm, rig.hand_from_camera, s.target, vo, rng);
+
+  const std::string scene_dir = Join(Join(d.out_dir, d.split), Id6(scene_id));
+  for (const char* sub : {"rgb", "depth", "mask", "mask_visib"}) MakeDirs(Join(scene_dir, sub));
+  const CameraModel& cam = rig.camera;
+  std::vector<BopImage> images;
+  for (int v = 0; v < static_cast<int>(views.size()); ++v) {
+    const Pose camera_from_world = views[v].base_from_camera.inverse();
+    Light light;
+    light.direction_in_camera = Vec3d(rng.Uniform(-0.4, 0.4), rng.Uniform(-0.6, 0.2), 1.0).normalized();
+    RenderOutput out = renderer->Render(instances, camera_from_world, cam.color, light);
+    ImageF depth;
+    if (cam.separate_depth) {
+      const Pose depth_from_world = cam.color_from_depth.inverse() * camera_from_world;
+      RenderOutput dr = renderer->Render(instances, depth_from_world, cam.depth, light);
+      depth = std::move(dr.depth);
+      if (d.noise) ApplyDepthNoise(depth, cam.depth, cam.depth_noise, rng);
+      depth = RegisterDepth(depth, cam.depth, cam.color, cam.color_from_depth);
+    } else {
+      depth = std::move(out.depth);
+      if (d.noise) ApplyDepthNoise(depth, cam.color, cam.depth_noise, rng);
+    }
+    if (d.noise) ApplyColorNoise(out.color, cam.color_noise, rng);
+    BopImage im;
+    im.scene_id = scene_id;
+    im.im_id = v;
+    im.intrinsics = cam.color;
+    im.depth_scale = 1.0;
+    im.camera_from_world = camera_from_world;
+    const std::string name = Id6(v);
+    WritePng(Join(Join(scene_dir, "rgb"), name + ".png"), out.color);
+    WritePng(Join(Join(scene_dir, "depth"), name + ".png"), DepthToRaw(depth, 1.0));
+    for (std::size_t i = 0; i < s.items.size(); ++i) {
+      const Item& it = s.items[i];
+      if (it.role == Role::kPhoto) {
+        im.photos.push_back({it.obj_id, camera_from_world * it.world_from_item});
+        continue;
+      }
+      if (it.role != Role::kObject) continue;
+      const int gt_index = static_cast<int>(im.gt.size());
+      im.gt.push_back({it.obj_id, camera_from_world * it.world_from_item});
+      const ImageU8 visib = MaskOf(out.instance, instances[i].instance_id);
+      const RenderOutput alone = renderer->RenderAlone(instances[i], camera_from_world, cam.color);
+      const ImageU8 full = MaskOf(alone.instance, instances[i].instance_id);
+      BopInstanceInfo info;
+      info.bbox_obj = BboxOf(full, &info.px_count_all);
+      info.bbox_visib = BboxOf(visib, &info.px_count_visib);
+      for (std::size_t p = 0; p < visib.data.size(); ++p)
+        if (visib.data[p] && depth.data[p] > 0) ++info.px_count_valid;
+      info.visib_fract = info.px_count_all > 0 ? static_cast<double>(info.px_count_visib) / info.px_count_all : 0.0;
+      im.gt_info.push_back(info);
+      const std::string mask_name = name + "_" + Id6(gt_index) + ".png";
+      WritePng(Join(Join(scene_dir, "mask"), mask_name), full);
+      WritePng(Join(Join(scene_dir, "mask_visib"), mask_name), visib);
+    }
+    images.push_back(std::move(im));
+    ++stats.images;
+    ++done;
+    if (progress) progress(done, total);
+  }
+  WriteSceneJson(scene_dir, images);
+  stats.render_seconds += Seconds(t0);
+}
+
+// Drops the scene's dynamic bodies and copies the settled poses into the items; lost bodies
+// (fallen off) are removed from the scene.
+void Settle(SceneContent& s, const PhysicsOptions& physics, Rng& rng, GenerationStats& stats) {
+  const auto t0 = Clock::now();
+  const SettleResult r = DropPile(s.bodies, s.region, physics, rng);
+  stats.physics_seconds += Seconds(t0);
+  stats.simulated_seconds += r.simulated_time;
+  if (!r.at_rest) ++stats.piles_not_at_rest;
+  std::vector<Item> kept;
+  Vec3d sum = Vec3d::Zero();
+  int n = 0;
+  for (auto& it : s.items) {
+    if (it.body >= 0) {
+      if (r.lost[it.body]) continue;
+      it.world_from_item = r.world_from_body[it.body] * it.world_from_item;
+    }
+    if (it.role == Role::kObject) {
+      sum += it.world_from_item.translation();
+      ++n;
+    }
+    kept.push_back(it);
+  }
+  s.items = std::move(kept);
+  s.target = n > 0 ? Vec3d(sum / n) : s.region.center;
+}
+
+void PrepareOutput(const DatasetOptions& d) {
+  RequireValid(d, "sim");
+  MakeDirs(d.out_dir);
+  MakeDirs(Join(d.out_dir, "models"));
+  MakeDirs(Join(d.out_dir, d.split));
+}
+
+// An item whose mesh lives in its physics body's frame (world_from_item = world_from_body after
+// Settle; static bodies keep their world_from_body).
+Item DynamicItem(SceneContent& s, Mesh mesh, Role role, int obj_id, PhysicsBody body) {
+  Item it;
+  it.mesh = static_cast<int>(s.meshes.size());
+  s.meshes.push_back(std::move(mesh));
+  it.role = role;
+  it.obj_id = obj_id;
+  it.body = static_cast<int>(s.bodies.size());
+  s.bodies.push_back(std::move(body));
+  return it;
+}
+
+}  // namespace
+
+std::string DatasetOptions::Check() const {
+  if (out_dir.empty()) return "the output folder (--out) is empty";
+  if (split.empty() || split.find('/') != std::string::npos) return "split must be a plain folder name";
+  if (scenes < 1) return "scenes must be >= 1 (got " + std::to_string(scenes) + ")";
+  if (seed < 0) return "seed must be >= 0";
+  if (views < 1 || views > 100) return "views must be in [1, 100]";
+  if (camera != "xtion" && camera != "kg3") return "unknown camera '" + camera + "' (known: xtion, kg3)";
+  if (!arm.empty() && arm != "gen3" && arm != "ur5" && arm != "ur10")
+    return "unknown arm '" + arm + "' (known: gen3, ur5, ur10)";
+  if (!container.empty() && container != "bin" && container != "table" && container != "pallet")
+    return "unknown container '" + container + "' (known: bin, table, pallet)";
+  if (!(view_distance >= 0 && view_distance < 5)) return "view_distance must be in [0, 5) m";
+  if (!(max_tilt_deg >= 0 && max_tilt_deg < 80)) return "max_tilt_deg must be in [0, 80)";
+  if (distractors < -1 || distractors > 50) return "distractors must be in [-1, 50]";
+  return "";
+}
+
+std::string PlankSceneOptions::Check() const {
+  if (planks < 1 || planks > 200) return "planks must be in [1, 200] (got " + std::to_string(planks) + ")";
+  if (!textures_dir.empty()) {
+    std::error_code ec;
+    if (!fs::is_directory(textures_dir, ec)) return "texture folder '" + textures_dir + "' does not exist";
+  }
+  std::string why = plank.Check();
+  if (!why.empty()) return why;
+  return wood.Check();
+}
+
+std::string ObjectSceneOptions::Check() const {
+  if (models_dir.empty()) return "the models folder (--models) is empty";
+  std::error_code ec;
+  if (!fs::is_directory(models_dir, ec)) return "models folder '" + models_dir + "' does not exist";
+  if (instances < 1 || instances > 20) return "instances must be in [1, 20]";
+  if (photos < 0 || photos > 50) return "photos must be in [0, 50]";
+  if (!(photo_thickness > 0 && photo_thickness < 0.01)) return "photo_thickness must be in (0, 10) mm";
+  if (!(standing_photo_fraction >= 0 && standing_photo_fraction <= 1)) return "standing_photo_fraction must be in [0, 1]";
+  return "";
+}
+
+std::vector<int> ParseIdList(const std::string& text) {
+  std::vector<int> ids;
+  std::stringstream in(text);
+  std::string tok;
+  while (std::getline(in, tok, ',')) {
+    const auto b = tok.find_first_not_of(" \t"), e = tok.find_last_not_of(" \t");
+    Require(b != std::string::npos, "object id list '", text, "': empty entry");
+    tok = tok.substr(b, e - b + 1);
+    std::size_t used = 0;
+    int id = 0;
+    try {
+      id = std::stoi(tok, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    Require(used == tok.size() && id > 0, "object id list '", text, "': '", tok, "' is not a positive integer");
+    Require(std::find(ids.begin(), ids.end(), id) == ids.end(), "object id list '", text, "': ", id, " twice");
+    ids.push_back(id);
+  }
+  return ids;
+}
+
+GenerationStats GeneratePlankDataset(const DatasetOptions& d, const PlankSceneOptions& p, const PhysicsOptions& physics,
+                                     const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  RequireValid(p, "sim planks");
+  RequireValid(physics, "sim physics");
+  const Defaults def{"ur10", "bin", 0.95, 0};
+  const Rig rig = MakeRig(d, def);
+  PrepareOutput(d);
+  WoodPhotoLibrary photos;
+  if (!p.textures_dir.empty()) photos = LoadWoodPhotos(p.textures_dir);
+
+  // BOP model: one object for the nominal plank size (procedural texture from a fixed seed).
+  {
+    Rng model_rng(static_cast<std::uint64_t>(d.seed), 0xB0B0);
+    const Vec3d nominal(p.plank.length, p.plank.width, p.plank.thickness);
+    const PlankAtlas atlas = MakePlankAtlas(nominal, p.plank.pixels_per_metre);
+    Mesh model = MakeBoxMesh(nominal, atlas);
+    model.texture = photos.regions.empty() ? ProceduralWoodTexture(nominal, atlas, p.wood, model_rng)
+                                           : PhotoWoodTexture(nominal, atlas, photos, model_rng);
+    WritePly(Join(Join(d.out_dir, "models"), "obj_000001.ply"), model, true, 1000.0);
+    BopObjectInfo info;
+    info.obj_id = 1;
+    info.diameter = nominal.norm();
+    info.bounds = ComputeBounds(model.vertices);
+    info.symmetries_discrete = BoxSymmetries();
+    WriteModelsInfo(Join(Join(d.out_dir, "models"), "models_info.json"), {info});
+  }
+  const CameraModel cam = CameraPreset(d.camera);
+  WriteCameraJson(Join(d.out_dir, "camera.json"), cam.color, 1.0);
+
+  GenerationStats stats;
+  int done = 0;
+  const int total = d.scenes * d.views;
+  const std::string container = d.container.empty() ? def.container : d.container;
+  const Vec2d centre(0.65, 0.0);
+  for (int scene = 0; scene < d.scenes; ++scene) {
+    Rng rng = Rng::ForItem(static_cast<std::uint64_t>(d.seed), static_cast<std::uint64_t>(scene));
+    SceneContent s;
+    const Vec2d inner(0.90, 0.70);
+    AddContainer(s, container, centre, inner, 0.25);
+    WoodOptions wood = p.wood;
+    if (p.mix_palettes) wood.palette = scene % 2 == 0 ? "red pine" : "camphor pine";
+    for (int i = 0; i < p.planks; ++i) {
+      Plank plank = photos.regions.empty() ? MakeProceduralPlank(p.plank, wood, rng)
+                                           : MakePhotoPlank(p.plank, photos, rng);
+      PhysicsBody body;
+      body.box_size = plank.size;
+      body.mass = 500 * plank.size.prod();  // pine, about 500 kg/m^3
+      s.items.push_back(DynamicItem(s, std::move(plank.mesh), Role::kObject, 1, body));
+    }
+    AddDistractors(s, d.distractors < 0 ? def.distractors : d.distractors, rng);
+    // Planks fall yawed by at most +-20 degrees from the bin's long axis, inside the walls.
+    PhysicsOptions po = physics;
+    po.yaw_range_deg = std::min(po.yaw_range_deg, 20.0);
+    const double c = std::cos(20 * kPi / 180), sn = std::sin(20 * kPi / 180);
+    const double hx = 0.5 * (p.plank.length * c + p.plank.width * sn), hy = 0.5 * (p.plank.length * sn + p.plank.width * c);
+    s.region.center = Vec3d(centre.x(), centre.y(), 0.0);
+    s.region.half_extent = Vec2d(std::max(0.0, inner.x() / 2 - hx - 0.02), std::max(0.0, inner.y() / 2 - hy - 0.02));
+    Settle(s, po, rng, stats);
+    RenderScene(d, def, rig, scene, s, rng, stats, done, total, progress);
+    ++stats.scenes;
+  }
+  stats.total_seconds = Seconds(t0);
+  return stats;
+}
+
+namespace {
+
+struct SourceModel {
+  int obj_id = 0;
+  Mesh mesh;  // metres
+  BopObjectInfo info;
+};
+
+double BruteDiameter(const std::vector<Vec3f>& v) {
+  const auto pts = Subsample(v, 3000);
+  double best = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    for (std::size_t j = i + 1; j < pts.size(); ++j) best = std::max(best, static_cast<double>((pts[i] - pts[j]).squaredNorm()));
+  return std::sqrt(best);
+}
+
+std::vector<SourceModel> LoadModels(const ObjectSceneOptions& o) {
+  std::vector<int> ids = ParseIdList(o.obj_ids);
+  const std::string info_path = Join(o.models_dir, "models_info.json");
+  nlohmann::json info = nlohmann::json::object();
+  if (fs::is_regular_file(info_path)) {
+    std::ifstream in(info_path);
+    try {
+      in >> info;
+    } catch (const std::exception& e) {
+      Fail(info_path, ": malformed JSON (", e.what(), ")");
+    }
+    Require(info.is_object(), info_path, ": expected an object keyed by object id");
+  }
+  if (ids.empty()) {
+    for (auto it = info.begin(); it != info.end(); ++it) ids.push_back(ParseIdList(it.key()).at(0));
+    if (ids.empty()) {
+      for (const auto& e : fs::directory_iterator(o.models_dir)) {
+        const std::string n = e.path().filename().string();
+        if (n.size() == 14 && n.rfind("obj_", 0) == 0 && n.substr(10) == ".ply") ids.push_back(std::stoi(n.substr(4, 6)));
+      }
+    }
+    std::sort(ids.begin(), ids.end());
+  }
+  Require(!ids.empty(), o.models_dir, ": no models (no models_info.json entries and no obj_*.ply)");
+  std::vector<SourceModel> models;
+  for (int id : ids) {
+    SourceModel m;
+    m.obj_id = id;
+    const std::string path = Join(o.models_dir, "obj_" + Id6(id) + ".ply");
+    Require(fs::is_regular_file(path), path, ": model of object ", id, " does not exist");
+    m.mesh = ReadPly(path, 0.001);
+    Require(!m.mesh.vertices.empty() && !m.mesh.faces.empty(), path, ": the model has no faces");
+    m.info.obj_id = id;
+    m.info.bounds = ComputeBounds(m.mesh.vertices);
+    Require(m.info.bounds.Valid(), path, ": no finite vertices");
+    const std::string key = std::to_string(id);
+    if (info.contains(key) && info[key].contains("diameter") && info[key]["diameter"].is_number()) {
+      m.info.diameter = info[key]["diameter"].get<double>() / 1000.0;
+      if (info[key].contains("symmetries_discrete")) {
+        for (const auto& s : info[key]["symmetries_discrete"]) m.info.symmetries_discrete.push_back(
+            PoseFromRowMajor(s.get<std::vector<double>>(), 0.001));
+      }
+      if (info[key].contains("symmetries_continuous")) {
+        for (const auto& s : info[key]["symmetries_continuous"]) {
+          const auto a = s.at("axis").get<std::vector<double>>(), off = s.at("offset").get<std::vector<double>>();
+          Require(a.size() == 3 && off.size() == 3, info_path, ": object ", id, ": bad continuous symmetry");
+          m.info.symmetries_continuous.push_back({Vec3d(a[0], a[1], a[2]), Vec3d(off[0], off[1], off[2]) / 1000.0});
+        }
+      }
+    } else {
+      m.info.diameter = BruteDiameter(m.mesh.vertices);
+    }
+    models.push_back(std::move(m));
+  }
+  return models;
+}
+
+// A "printed photo" of a model: rendered alone from a random view, cropped to the object, on
+// white paper. Also returns the metres per pixel of the life-size print.
+ImageU8 RenderPhoto(Renderer& renderer, int handle, double diameter, Rng& rng, double* metres_per_px) {
+  const int size = 256;
+  const double dist = 3 * diameter;
+  const double f = 0.45 * size * dist / (0.5 * diameter);
+  const Intrinsics k{size, size, f, f, (size - 1) / 2.0, (size - 1) / 2.0};
+  const double u1 = rng.Uniform(), u2 = rng.Uniform(), u3 = rng.Uniform();
+  const double a = std::sqrt(1 - u1), b = std::sqrt(u1);
+  const Eigen::Quaterniond q(b * std::cos(2 * kPi * u3), a * std::sin(2 * kPi * u2), a * std::cos(2 * kPi * u2),
+                             b * std::sin(2 * kPi * u3));
+  RenderInstance ri;
+  ri.mesh = handle;
+  ri.instance_id = 1;
+  ri.world_from_object = MakePose(q.normalized().toRotationMatrix(), Vec3d(0, 0, dist));
+  const RenderOutput out = renderer.Render({ri}, Pose::Identity(), k);
+  int count = 0;
+  const ImageU8 mask = MaskOf(out.instance, 1);
+  auto box = BboxOf(mask, &count);
+  if (count == 0) box = {{0, 0, size, size}};
+  const int margin = 6;
+  const int x0 = std::max(0, box[0] - margin), y0 = std::max(0, box[1] - margin);
+  const int x1 = std::min(size, box[0] + box[2] + margin), y1 = std::min(size, box[1] + box[3] + margin);
+  ImageU8 photo(x1 - x0, y1 - y0, 3, 245);
+  for (int v = y0; v < y1; ++v)
+    for (int u = x0; u < x1; ++u)
+      if (mask.At(u, v))
+        for (int c = 0; c < 3; ++c) photo.At(u - x0, v - y0, c) = out.color.At(u, v, c);
+  *metres_per_px = dist / f;
+  return photo;
+}
+
+}  // namespace
+
+GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectSceneOptions& o,
+                                      const PhysicsOptions& physics, const ProgressCallback& progress) {
+  const auto t0 = Clock::now();
+  RequireValid(o, "sim objects");
+  RequireValid(physics, "sim physics");
+  const Defaults def{"gen3", "table", 0.7, 2};
+  const Rig rig = MakeRig(d, def);
+  const std::vector<SourceModel> models = LoadModels(o);
+  PrepareOutput(d);
+  std::vector<BopObjectInfo> infos;
+  for (const auto& m : models) {
+    WritePly(Join(Join(d.out_dir, "models"), "obj_" + Id6(m.obj_id) + ".ply"), m.mesh, true, 1000.0);
+    infos.push_back(m.info);
+  }
+  WriteModelsInfo(Join(Join(d.out_dir, "models"), "models_info.json"), infos);
+  const CameraModel cam = CameraPreset(d.camera);
+  WriteCameraJson(Join(d.out_dir, "camera.json"), cam.color, 1.0);
+
+  GenerationStats stats;
+  int done = 0;
+  const int total = d.scenes * d.views;
+  const std::string container = d.container.empty() ? def.container : d.container;
+  const Vec2d centre(0.5, 0.0);
+  std::unique_ptr<Renderer> photo_renderer;
+  std::vector<int> photo_handles;
+  if (o.photos > 0) {
+    photo_renderer = CreateRenderer(RendererOptions{});
+    for (const auto& m : models) photo_handles.push_back(photo_renderer->AddMesh(m.mesh));
+  }
+  for (int scene = 0; scene < d.scenes; ++scene) {
+    Rng rng = Rng::ForItem(static_cast<std::uint64_t>(d.seed), static_cast<std::uint64_t>(scene));
+    SceneContent s;
+    AddContainer(s, container, centre, Vec2d(0.5, 0.4), 0.15);
+    // Photos first, so that they lie under the objects; standing ones are static (on a stand).
+    for (int k = 0; k < o.photos; ++k) {
+      const std::size_t mi = rng.Below(static_cast<std::uint32_t>(models.size()));
+      double mpp = 0;
+      const ImageU8 photo = RenderPhoto(*photo_renderer, photo_handles[mi], models[mi].info.diameter, rng, &mpp);
+      const double w = photo.width * mpp, h = photo.height * mpp;
+      Mesh card = MakePhotoCard(photo, w, h, o.photo_thickness);
+      PhysicsBody body;
+      body.box_size = Vec3d(w, h, o.photo_thickness);
+      if (rng.Uniform() < o.standing_photo_fraction) {
+        // Upright card: its y axis (image down) points down, bottom edge on the surface.
+        const double yaw = rng.Uniform(0, 2 * kPi);
+        const Mat3d r = AxisAngle(Vec3d::UnitZ(), yaw) * AxisAngle(Vec3d::UnitX(), kPi / 2);
+        const Vec3d p(centre.x() + rng.Uniform(-0.15, 0.15), centre.y() + rng.Uniform(-0.12, 0.12), h / 2 + 1e-4);
+        body.mass = 0;  // static: DropPile leaves it at world_from_body
+        body.world_from_body = MakePose(r, p);
+        s.items.push_back(DynamicItem(s, std::move(card), Role::kPhoto, models[mi].obj_id, body));
+      } else {
+        body.mass = 0.005;
+        s.items.push_back(DynamicItem(s, std::move(card), Role::kPhoto, models[mi].obj_id, body));
+      }
+    }
+    for (int copy = 0; copy < o.instances; ++copy) {
+      for (const auto& m : models) {
+        PhysicsBody body;
+        body.hull = Subsample(m.mesh.vertices, 4000);
+        body.mass = 0.2;
+        s.items.push_back(DynamicItem(s, m.mesh, Role::kObject, m.obj_id, body));
+      }
+    }
+    AddDistractors(s, d.distractors < 0 ? def.distractors : d.distractors, rng);
+    PhysicsOptions po = physics;
+    po.random_orientation = true;
+    po.drop_clearance = std::min(po.drop_clearance, 0.05);
+    s.region.center = Vec3d(centre.x(), centre.y(), 0.0);
+    s.region.half_extent = Vec2d(0.12, 0.10);
+    Settle(s, po, rng, stats);
+    RenderScene(d, def, rig, scene, s, rng, stats, done, total, progress);
+    ++stats.scenes;
+  }
+  stats.total_seconds = Seconds(t0);
+  return stats;
+}
+
+}  // namespace pickpose

@@ -1,0 +1,218 @@
+#include "pickpose/sim/generator.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <map>
+#include <unistd.h>
+
+#include "pickpose/core/error.h"
+#include "pickpose/io/bop.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/render/renderer.h"
+
+namespace pickpose {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string TempDir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("pickpose_sim_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+bool RendererAvailable(std::string* why) {
+  try {
+    CreateRenderer();
+    return true;
+  } catch (const Error& e) {
+    *why = e.what();
+    return false;
+  }
+}
+
+std::map<std::string, std::string> ReadTree(const std::string& dir) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir)) {
+    if (!e.is_regular_file()) continue;
+    std::ifstream in(e.path(), std::ios::binary);
+    files[fs::relative(e.path(), dir).string()] =
+        std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  return files;
+}
+
+const std::string kBinary = PICKPOSE_BINARY_DIR "/bin/pickpose";
+
+int RunCli(const std::string& args) {
+  const std::string cmd = "\"" + kBinary + "\" " + args + " >/dev/null 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return rc;
+}
+
+TEST(Generator, PlankDatasetReadsBackWithConsistentAnnotations) {
+  std::string why;
+  if (!RendererAvailable(&why)) GTEST_SKIP() << "no EGL renderer: " << why;
+  DatasetOptions d;
+  d.out_dir = TempDir("planks");
+  d.scenes = 1;
+  d.views = 2;
+  d.seed = 3;
+  PlankSceneOptions p;
+  p.planks = 4;
+  int calls = 0;
+  const GenerationStats stats = GeneratePlankDataset(d, p, PhysicsOptions{}, [&](int done, int total) {
+    ++calls;
+    EXPECT_EQ(total, 2);
+    EXPECT_EQ(done, calls);
+  });
+  EXPECT_EQ(calls, 2);
+  EXPECT_EQ(stats.images, 2);
+  const BopDataset ds = BopDataset::Open(d.out_dir);
+  ASSERT_EQ(ds.images().size(), 2u);
+  ASSERT_EQ(ds.objects().size(), 1u);
+  const BopObjectInfo& info = ds.object(1);
+  EXPECT_NEAR(info.diameter, std::sqrt(0.6 * 0.6 + 0.1 * 0.1 + 0.02 * 0.02), 1e-6);
+  EXPECT_EQ(info.symmetries_discrete.size(), 3u);
+  int visible = 0;
+  for (const BopImage& im : ds.images()) {
+    EXPECT_EQ(im.gt.size(), 4u);
+    ASSERT_EQ(im.gt_info.size(), im.gt.size());
+    EXPECT_TRUE(im.photos.empty());
+    ASSERT_TRUE(im.camera_from_world.has_value());
+    const RgbdFrame frame = ds.LoadFrame(im);
+    EXPECT_TRUE(frame.Check().empty()) << frame.Check();
+    for (std::size_t g = 0; g < im.gt.size(); ++g) {
+      const auto& gi = im.gt_info[g];
+      EXPECT_GE(gi.visib_fract, 0.0);
+      EXPECT_LE(gi.visib_fract, 1.0);
+      EXPECT_LE(gi.px_count_visib, gi.px_count_all);
+      EXPECT_LE(gi.px_count_valid, gi.px_count_visib);
+      if (gi.px_count_visib < 200) continue;
+      ++visible;
+      // The plank centre projects inside its full-mask box, in front of the camera.
+      const Vec3d c = im.gt[g].camera_from_object.translation();
+      ASSERT_GT(c.z(), 0.3);
+      const Vec2d uv = im.intrinsics.Project(c);
+      EXPECT_GE(uv.x(), gi.bbox_obj[0] - 1);
+      EXPECT_LE(uv.x(), gi.bbox_obj[0] + gi.bbox_obj[2] + 1);
+      EXPECT_GE(uv.y(), gi.bbox_obj[1] - 1);
+      EXPECT_LE(uv.y(), gi.bbox_obj[1] + gi.bbox_obj[3] + 1);
+      // Visible mask pixels have depth close to the plank's surface (within its half diagonal).
+      const ImageU8 mask = ds.LoadMask(im, static_cast<int>(g), true);
+      int near = 0, valid = 0;
+      for (int v = 0; v < mask.height; ++v)
+        for (int u = 0; u < mask.width; ++u) {
+          if (!mask.At(u, v) || frame.depth.At(u, v) <= 0) continue;
+          ++valid;
+          const Vec3d p = im.intrinsics.Backproject(u, v, frame.depth.At(u, v));
+          const Vec3d in_obj = im.gt[g].camera_from_object.inverse() * p;
+          if (std::abs(in_obj.x()) < 0.31 && std::abs(in_obj.y()) < 0.06 && std::abs(in_obj.z()) < 0.02) ++near;
+        }
+      EXPECT_GT(near, 0.9 * valid) << "image " << im.im_id << " gt " << g;
+    }
+  }
+  EXPECT_GT(visible, 0);
+  fs::remove_all(d.out_dir);
+}
+
+TEST(Generator, TwoProcessesWriteByteIdenticalDatasets) {
+  std::string why;
+  if (!RendererAvailable(&why)) GTEST_SKIP() << "no EGL renderer: " << why;
+  if (!fs::exists(kBinary)) GTEST_SKIP() << kBinary << " not built";
+  const std::string a = TempDir("det_a"), b = TempDir("det_b");
+  const std::string args = "sim planks --scenes 2 --seed 7 --planks 3 --views 1 --quiet --out ";
+  ASSERT_EQ(RunCli(args + a), 0);
+  ASSERT_EQ(RunCli(args + b), 0);
+  const auto fa = ReadTree(a), fb = ReadTree(b);
+  EXPECT_GT(fa.size(), 10u);
+  ASSERT_EQ(fa.size(), fb.size());
+  for (const auto& [name, bytes] : fa) {
+    auto it = fb.find(name);
+    ASSERT_TRUE(it != fb.end()) << name;
+    EXPECT_TRUE(it->second == bytes) << name << " differs";
+  }
+  // A different seed gives a different dataset.
+  const std::string c = TempDir("det_c");
+  ASSERT_EQ(RunCli("sim planks --scenes 2 --seed 8 --planks 3 --views 1 --quiet --out " + c), 0);
+  EXPECT_NE(ReadTree(c).at("test/000000/scene_gt.json"), fa.at("test/000000/scene_gt.json"));
+  fs::remove_all(a);
+  fs::remove_all(b);
+  fs::remove_all(c);
+}
+
+TEST(Generator, PhotosGoToScenePhotosOnly) {
+  const std::string models = PICKPOSE_SHARED_DATA "/lmo/models";
+  if (!fs::exists(models + "/obj_000001.ply")) GTEST_SKIP() << models << " absent";
+  std::string why;
+  if (!RendererAvailable(&why)) GTEST_SKIP() << "no EGL renderer: " << why;
+  DatasetOptions d;
+  d.out_dir = TempDir("objects");
+  d.scenes = 1;
+  d.views = 1;
+  d.seed = 2;
+  d.camera = "kg3";
+  ObjectSceneOptions o;
+  o.models_dir = models;
+  o.obj_ids = "1,5";
+  o.photos = 3;
+  GenerateObjectDataset(d, o, PhysicsOptions{}, {});
+  const BopDataset ds = BopDataset::Open(d.out_dir);
+  ASSERT_EQ(ds.images().size(), 1u);
+  const BopImage& im = ds.images()[0];
+  ASSERT_EQ(im.gt.size(), 2u);
+  EXPECT_EQ(im.gt[0].obj_id, 1);
+  EXPECT_EQ(im.gt[1].obj_id, 5);
+  EXPECT_LE(im.photos.size(), 3u);  // a photo that slid off the table is dropped
+  EXPECT_GE(im.photos.size(), 1u);
+  for (const auto& p : im.photos) EXPECT_TRUE(p.obj_id == 1 || p.obj_id == 5);
+  EXPECT_TRUE(fs::exists(d.out_dir + "/test/000000/scene_photos.json"));
+  EXPECT_EQ(ds.objects().size(), 2u);
+  EXPECT_NEAR(ds.object(1).diameter, 0.10209, 0.001);  // LM-O ape: 102.09 mm
+  fs::remove_all(d.out_dir);
+}
+
+TEST(Generator, BadArgumentsFailClearly) {
+  if (!fs::exists(kBinary)) GTEST_SKIP() << kBinary << " not built";
+  const std::string out = TempDir("bad");
+  EXPECT_NE(RunCli("sim planks --scenes 1 --textures /nonexistent/folder --out " + out), 0);
+  EXPECT_NE(RunCli("sim planks --scenes 0 --out " + out), 0);
+  EXPECT_NE(RunCli("sim planks --scenes 1 --camera kinect9 --out " + out), 0);
+  EXPECT_NE(RunCli("sim objects --models /nonexistent --scenes 1 --out " + out), 0);
+  // An unreadable mesh.
+  const std::string models = TempDir("bad_models");
+  std::ofstream(models + "/obj_000001.ply") << "ply\nformat ascii 1.0\nelement vertex 1000000000\nend_header\n1 2 3\n";
+  EXPECT_NE(RunCli("sim objects --models " + models + " --obj-ids 1 --scenes 1 --out " + out), 0);
+  EXPECT_NE(RunCli("sim objects --models " + models + " --obj-ids 1,x --scenes 1 --out " + out), 0);
+  // The library says what is wrong.
+  DatasetOptions d;
+  d.out_dir = out;
+  d.scenes = 0;
+  PlankSceneOptions p;
+  try {
+    GeneratePlankDataset(d, p, PhysicsOptions{});
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("scenes"), std::string::npos) << e.what();
+  }
+  d.scenes = 1;
+  p.textures_dir = "/nonexistent/folder";
+  try {
+    GeneratePlankDataset(d, p, PhysicsOptions{});
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/folder"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ParseIdList("1,,2"), Error);
+  EXPECT_EQ(ParseIdList("1, 5,6"), (std::vector<int>{1, 5, 6}));
+  fs::remove_all(out);
+  fs::remove_all(models);
+}
+
+}  // namespace
+}  // namespace pickpose
