@@ -9,6 +9,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/render/renderer.h"
+#include "pickpose/render/sensor.h"
 
 namespace pickpose {
 namespace {
@@ -481,6 +482,41 @@ TEST(RendererPlatformTest, ExplicitPlatforms) {
       EXPECT_NE(std::string(e.what()).find("EGL"), std::string::npos);
     }
   }
+}
+
+// Depth rendered at the kg3 depth sensor and registered into the colour camera equals the depth
+// rendered directly at the colour camera (checks RegisterDepth and the color_from_depth
+// convention: depth_from_world = color_from_depth^-1 * color_from_world).
+TEST_F(RendererTest, RegisteredDepthMatchesDirectColourRender) {
+  const CameraModel cam = CameraPreset("kg3");
+  const int box = renderer_->AddMesh(MakeBox(Vec3f(0.1f, 0.06f, 0.04f)));
+  const int wall = renderer_->AddMesh(MakeQuad(2.0f, 2.0f));
+  RenderInstance b, w;
+  b.mesh = box;
+  b.instance_id = 1;
+  b.world_from_object = MakePose(AxisAngle(Vec3d(0.3, 1, 0.2).normalized(), 0.6), Vec3d(0.02, 0.01, 0.7));
+  w.mesh = wall;
+  w.instance_id = 2;
+  w.world_from_object = MakePose(AxisAngle(Vec3d(1, 0, 0), 0.3), Vec3d(0, 0, 1.2));
+  const Pose color_from_world = Pose::Identity();
+  const RenderOutput direct = renderer_->Render({b, w}, color_from_world, cam.color);
+  const Pose depth_from_world = cam.color_from_depth.inverse() * color_from_world;
+  const RenderOutput at_depth = renderer_->Render({b, w}, depth_from_world, cam.depth);
+  const ImageF registered = RegisterDepth(at_depth.depth, cam.depth, cam.color, cam.color_from_depth);
+  int both = 0, close = 0, direct_pixels = 0;
+  for (int v = 0; v < cam.color.height; ++v) {
+    for (int u = 0; u < cam.color.width; ++u) {
+      const float a = direct.depth.At(u, v), r = registered.At(u, v);
+      direct_pixels += a > 0;
+      if (a <= 0 || r <= 0) continue;
+      ++both;
+      // A registered pixel carries the depth of its depth pixel's centre: up to half a depth
+      // pixel of slope (about 1 mm here), more at the edges.
+      close += std::abs(a - r) < 2e-3;
+    }
+  }
+  EXPECT_GT(both, 0.97 * direct_pixels) << "registration should cover almost every directly rendered pixel";
+  EXPECT_GT(close, 0.97 * both) << close << " of " << both << " registered depths within 2 mm";
 }
 
 TEST(RendererOptionsTest, CheckExplains) {
