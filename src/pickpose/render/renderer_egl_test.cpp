@@ -519,6 +519,22 @@ TEST_F(RendererTest, RegisteredDepthMatchesDirectColourRender) {
   EXPECT_GT(close, 0.97 * both) << close << " of " << both << " registered depths within 2 mm";
 }
 
+struct NameCollector {
+  std::vector<std::string> names;
+  template <class T>
+  void operator()(const char* name, T&, const char*, const char* doc) {
+    names.push_back(name);
+    EXPECT_NE(std::string(doc), "");
+  }
+};
+
+TEST(RendererOptionsTest, VisitListsEveryField) {
+  RendererOptions o;
+  NameCollector c;
+  o.Visit(c);
+  EXPECT_EQ(c.names, (std::vector<std::string>{"platform", "z_near", "z_far", "cull_back_faces"}));
+}
+
 TEST(RendererOptionsTest, CheckExplains) {
   RendererOptions o;
   EXPECT_EQ(o.Check(), "");

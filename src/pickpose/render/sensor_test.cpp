@@ -9,6 +9,8 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "pickpose/core/error.h"
 #include "pickpose/render/sensor.h"
@@ -502,6 +504,31 @@ TEST(RegisterDepthTest, ZBufferKeepsTheNearest) {
   color_from_depth.translation() = Vec3d(0.05, 0, 0);  // near pixels shift by 6 px, far by 1.5 px
   const ImageF r = RegisterDepth(d, k, k, color_from_depth);
   for (int u = 36; u < 40; ++u) EXPECT_FLOAT_EQ(r.At(u, 20), 0.5f) << u;
+}
+
+// Visit lists every field once (the config files and `pickpose config --print` rely on it).
+struct NameCollector {
+  std::vector<std::string> names;
+  template <class T>
+  void operator()(const char* name, T&, const char* unit, const char* doc) {
+    names.push_back(name);
+    EXPECT_NE(std::string(unit), "");
+    EXPECT_NE(std::string(doc), "");
+  }
+};
+
+TEST(SensorOptionsTest, VisitListsEveryField) {
+  DepthNoiseOptions d;
+  NameCollector c;
+  d.Visit(c);
+  EXPECT_EQ(c.names.size(), 14u);  // one per double field of DepthNoiseOptions
+  EXPECT_EQ(std::set<std::string>(c.names.begin(), c.names.end()).size(), c.names.size());
+  EXPECT_EQ(sizeof(DepthNoiseOptions), c.names.size() * sizeof(double));
+  ColorNoiseOptions col;
+  NameCollector cc;
+  col.Visit(cc);
+  EXPECT_EQ(cc.names.size(), 3u);
+  EXPECT_EQ(sizeof(ColorNoiseOptions), cc.names.size() * sizeof(double));
 }
 
 TEST(CameraPresetTest, PresetsAreValid) {
