@@ -23,6 +23,7 @@ std::string EvalOptions::Check() const {
     return "pick_translation must be a positive distance in metres";
   if (!(pick_rotation_deg > 0) || !(pick_rotation_deg <= 180))
     return "pick_rotation_deg must be in (0, 180] degrees";
+  if (!(min_visib_fract >= 0) || !(min_visib_fract <= 1)) return "min_visib_fract must be in [0, 1]";
   for (double id : adds_obj_ids)
     if (!(id >= 1) || id != std::floor(id)) return "adds_obj_ids must hold positive integer object ids";
   return "";
@@ -161,8 +162,11 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
     bool image_counted = false;
     for (int obj_id : selected) {
       std::vector<int> gts;
+      const bool has_info = image.gt_info.size() == image.gt.size();
       for (std::size_t g = 0; g < image.gt.size(); ++g)
-        if (image.gt[g].obj_id == obj_id) gts.push_back(static_cast<int>(g));
+        if (image.gt[g].obj_id == obj_id &&
+            (options.min_visib_fract <= 0 || !has_info || image.gt_info[g].visib_fract >= options.min_visib_fract))
+          gts.push_back(static_cast<int>(g));
       if (gts.empty()) continue;
       const ObjectModel& model = model_of(obj_id);
       Tally& tally = tallies[obj_id];

@@ -17,11 +17,15 @@ struct EvalOptions {
   // ADD-S for these objects (PVNet's convention for LM-O: eggbox 10, glue 11); when empty, ADD-S
   // is used for objects with symmetries in models_info.json.
   std::vector<double> adds_obj_ids = {};
+  // Instances less visible than this (scene_gt_info.json visib_fract) are not scored (BOP uses
+  // 0.1 for LM-O); 0 scores every instance, and images without scene_gt_info score every one.
+  double min_visib_fract = 0.0;
   template <class V> void Visit(V& v) {
     v("add_threshold", add_threshold, "diameter", "ADD(-S) threshold as a fraction of the diameter");
     v("pick_translation", pick_translation, "m", "picking criterion translation error");
     v("pick_rotation_deg", pick_rotation_deg, "deg", "picking criterion rotation error");
     v("adds_obj_ids", adds_obj_ids, "-", "objects scored with ADD-S (default: those with symmetries)");
+    v("min_visib_fract", min_visib_fract, "1", "instances less visible than this are not scored (BOP LM-O: 0.1)");
   }
   std::string Check() const;
 };

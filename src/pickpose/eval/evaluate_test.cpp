@@ -300,6 +300,31 @@ TEST_F(TinyDataset, UnknownImagesAndUnselectedObjectsAreIgnored) {
   EXPECT_EQ(empty.overall.mean_time, -1);
 }
 
+TEST_F(TinyDataset, BarelyVisibleInstancesAreSkippedOnRequest) {
+  // Scene 1 image 0: the second obj-1 instance is 5 % visible.
+  json info = json::object();
+  auto entry = [](double visib) {
+    return json{{"bbox_obj", {0, 0, 10, 10}}, {"bbox_visib", {0, 0, 10, 10}}, {"px_count_all", 100},
+                {"px_count_valid", 100}, {"px_count_visib", static_cast<int>(visib * 100)}, {"visib_fract", visib}};
+  };
+  info["0"] = {entry(0.9), entry(0.05), entry(0.8)};
+  info["3"] = {entry(1.0)};
+  std::ofstream(dir_ / "test" / "000001" / "scene_gt_info.json") << info.dump(1);
+  const BopDataset ds = BopDataset::Open(dir_.string());
+  auto est = GroundTruthEstimates();
+  est.erase(est.begin() + 1);  // no estimate for the barely visible instance
+  EvalReport r = Evaluate(ds, est, {1});
+  EXPECT_EQ(r.per_object.at(1).instances, 3);
+  EXPECT_NEAR(r.per_object.at(1).add_recall, 2.0 / 3.0, 1e-12);
+  EvalOptions bop;
+  bop.min_visib_fract = 0.1;
+  r = Evaluate(ds, est, {1}, bop);
+  EXPECT_EQ(r.per_object.at(1).instances, 2);
+  EXPECT_NEAR(r.per_object.at(1).add_recall, 1.0, 1e-12);
+  bop.min_visib_fract = 1.5;
+  EXPECT_FALSE(bop.Check().empty());
+}
+
 TEST(SymmetryTransforms, ContinuousAxisIsDiscretised) {
   BopObjectInfo info;
   info.obj_id = 5;
