@@ -85,6 +85,7 @@ void CheckIkRoundTrip(const Arm& arm, int targets, std::uint64_t seed) {
 
 TEST(Arm, InverseThenForwardGen3) { CheckIkRoundTrip(Arm::FromDescription(KinovaGen3Description()), 100, 11); }
 TEST(Arm, InverseThenForwardUr5) { CheckIkRoundTrip(Arm::FromDescription(Ur5Description()), 100, 12); }
+TEST(Arm, InverseThenForwardUr10) { CheckIkRoundTrip(Arm::FromDescription(Ur10Description()), 100, 13); }
 
 TEST(Arm, UnreachableGivesNoSolution) {
   const Arm ur5 = Arm::FromDescription(Ur5Description());

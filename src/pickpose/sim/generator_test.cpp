@@ -6,12 +6,15 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <algorithm>
 #include <map>
 #include <unistd.h>
 
 #include "pickpose/core/error.h"
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
+#include "pickpose/io/mesh_io.h"
+#include "pickpose/sim/physics.h"
 #include "pickpose/render/renderer.h"
 
 namespace pickpose {
@@ -177,6 +180,53 @@ TEST(Generator, PhotosGoToScenePhotosOnly) {
   fs::remove_all(d.out_dir);
 }
 
+// LM-O objects as convex hulls of 48 of their vertices (Bullet keeps all of them:
+// max_hull_points = 0), dropped on the table: the exact hull SAT oracle finds no pair (and no
+// object and table top) interpenetrating by more than 1 mm, and everything at rest.
+TEST(Generator, LmoHullsSettleWithoutInterpenetration) {
+  const std::string models = PICKPOSE_SHARED_DATA "/lmo/models";
+  if (!fs::exists(models + "/obj_000001.ply")) GTEST_SKIP() << models << " absent";
+  const auto table = MakeTable(Vec2d(1.0, 0.8), Vec3d(0.5, 0, 0));
+  std::vector<PhysicsBody> bodies;
+  for (const auto& b : table) {
+    PhysicsBody p;
+    p.box_size = b.size;
+    p.mass = 0;
+    p.world_from_body = b.world_from_box;
+    bodies.push_back(p);
+  }
+  const std::size_t first = bodies.size();
+  for (int id : {1, 5, 6, 8, 9, 10, 11, 12}) {
+    const Mesh m = ReadPly(models + "/obj_" + std::string(6 - std::to_string(id).size(), '0') + std::to_string(id) + ".ply", 0.001);
+    PhysicsBody p;
+    const std::size_t step = m.vertices.size() / 48;
+    for (std::size_t i = 0; i < 48; ++i) p.hull.push_back(m.vertices[i * step]);
+    p.mass = 0.2;
+    bodies.push_back(p);
+  }
+  PhysicsOptions o;
+  o.random_orientation = true;
+  o.max_hull_points = 0;
+  Rng rng(21);
+  const SettleResult r = DropPile(bodies, DropRegion{Vec3d(0.5, 0, 0), Vec2d(0.1, 0.1)}, o, rng);
+  EXPECT_TRUE(r.at_rest) << r.simulated_time << " s";
+  EXPECT_GE(std::count(r.lost.begin(), r.lost.end(), false), static_cast<long>(first) + 6) << "most stay on the table";
+  std::vector<Vec3f> top;  // corners of the table top
+  for (int c = 0; c < 8; ++c)
+    top.emplace_back((c & 1 ? 0.5f : -0.5f) * table[0].size.x(), (c & 2 ? 0.5f : -0.5f) * table[0].size.y(),
+                     (c & 4 ? 0.5f : -0.5f) * table[0].size.z());
+  for (std::size_t i = first; i < bodies.size(); ++i) {
+    if (r.lost[i]) continue;  // fell off the table: not in contact with anything
+    EXPECT_LT(r.linear_velocity[i].norm(), o.linear_rest);
+    EXPECT_LT(HullPenetration(bodies[i].hull, r.world_from_body[i], top, table[0].world_from_box), 1e-3) << i;
+    for (std::size_t j = first; j < i; ++j) {
+      if (r.lost[j]) continue;
+      EXPECT_LT(HullPenetration(bodies[i].hull, r.world_from_body[i], bodies[j].hull, r.world_from_body[j]), 1e-3)
+          << i << " " << j;
+    }
+  }
+}
+
 TEST(Generator, BadArgumentsFailClearly) {
   if (!fs::exists(kBinary)) GTEST_SKIP() << kBinary << " not built";
   const std::string out = TempDir("bad");
@@ -189,6 +239,9 @@ TEST(Generator, BadArgumentsFailClearly) {
   std::ofstream(models + "/obj_000001.ply") << "ply\nformat ascii 1.0\nelement vertex 1000000000\nend_header\n1 2 3\n";
   EXPECT_NE(RunCli("sim objects --models " + models + " --obj-ids 1 --scenes 1 --out " + out), 0);
   EXPECT_NE(RunCli("sim objects --models " + models + " --obj-ids 1,x --scenes 1 --out " + out), 0);
+  // A config file with an unknown option.
+  std::ofstream(models + "/bad.yaml") << "sim_physics:\n  time_stepp: 0.01\n";
+  EXPECT_NE(RunCli("sim planks --scenes 1 --config " + models + "/bad.yaml --out " + out), 0);
   // The library says what is wrong.
   DatasetOptions d;
   d.out_dir = out;
