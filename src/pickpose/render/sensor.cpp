@@ -335,44 +335,53 @@ void ApplyColorNoise(ImageU8& color, const ColorNoiseOptions& options, Rng& rng)
           "ApplyColorNoise: image data size does not match its width, height and channels");
   const int w = color.width, h = color.height, c = color.channels;
   const int row = w * c;
-  std::vector<float> value(color.data.begin(), color.data.end());
-  // Optical blur: separable Gaussian, borders clamped.
+  // Optical blur: separable Gaussian, borders clamped. Horizontally blurred rows live in a ring
+  // of 2 r + 1 rows, so the image is blurred, exposed and noised in one pass without image-sized
+  // buffers (row v is written only after the rows up to v + r have been read).
+  std::vector<float> kernel{1.0f};
   if (options.blur_sigma_px > 0.0) {
     const std::vector<double> kd = GaussianKernel(options.blur_sigma_px);
-    const std::vector<float> kernel(kd.begin(), kd.end());
-    const int radius = static_cast<int>(kernel.size() / 2);
-    std::vector<float> tmp(value.size());
-    std::vector<float> line(static_cast<std::size_t>(std::max(w, h) + 2 * radius) * c);
-    for (int v = 0; v < h; ++v) {  // horizontal: a padded copy of the row
-      const float* src = value.data() + static_cast<std::size_t>(v) * row;
-      for (int u = -radius; u < w + radius; ++u) {
-        const int uc = std::clamp(u, 0, w - 1);
-        for (int ch = 0; ch < c; ++ch) line[(u + radius) * c + ch] = src[uc * c + ch];
-      }
-      float* dst = tmp.data() + static_cast<std::size_t>(v) * row;
-      for (int i = 0; i < row; ++i) {
-        float sum = 0.0f;
-        for (int t = 0; t <= 2 * radius; ++t) sum += kernel[t] * line[i + t * c];
-        dst[i] = sum;
-      }
-    }
-    for (int v = 0; v < h; ++v) {  // vertical: rows combined whole
-      float* dst = value.data() + static_cast<std::size_t>(v) * row;
-      std::fill(dst, dst + row, 0.0f);
-      for (int t = -radius; t <= radius; ++t) {
-        const float* src = tmp.data() + static_cast<std::size_t>(std::clamp(v + t, 0, h - 1)) * row;
-        const float k = kernel[t + radius];
-        for (int i = 0; i < row; ++i) dst[i] += k * src[i];
-      }
-    }
+    kernel.assign(kd.begin(), kd.end());
   }
+  const int radius = static_cast<int>(kernel.size() / 2);
+  const int slots = 2 * radius + 1;
+  std::vector<float> ring(static_cast<std::size_t>(slots) * row);
+  std::vector<float> line(static_cast<std::size_t>(w + 2 * radius) * c);
+  const auto slot = [&](int y) { return ring.data() + static_cast<std::size_t>(((y % slots) + slots) % slots) * row; };
+  const auto blur_row = [&](int y) {  // horizontal pass of source row clamp(y) into slot(y)
+    const std::uint8_t* src = color.data.data() + static_cast<std::size_t>(std::clamp(y, 0, h - 1)) * row;
+    for (int u = -radius; u < w + radius; ++u) {
+      const int uc = std::clamp(u, 0, w - 1);
+      for (int ch = 0; ch < c; ++ch) line[(u + radius) * c + ch] = src[uc * c + ch];
+    }
+    float* dst = slot(y);
+    for (int i = 0; i < row; ++i) {
+      float sum = 0.0f;
+      for (int t = 0; t < slots; ++t) sum += kernel[t] * line[i + t * c];
+      dst[i] = sum;
+    }
+  };
   // Exposure: one gain per frame; then per-pixel sensor noise.
   const double gain = std::max(0.0, 1.0 + (options.gain_jitter > 0.0 ? rng.Normal(0.0, options.gain_jitter) : 0.0));
   NormalStream normal(rng);
-  for (std::size_t i = 0; i < value.size(); ++i) {
-    double x = value[i] * gain;
-    if (options.gaussian_sigma > 0.0) x += options.gaussian_sigma * normal.Next();
-    color.data[i] = static_cast<std::uint8_t>(std::clamp(std::lround(x), 0L, 255L));
+  const bool noisy = options.gaussian_sigma > 0.0;
+  std::vector<float> blurred(row);
+  for (int y = -radius; y < radius; ++y) blur_row(y);
+  for (int v = 0; v < h; ++v) {
+    blur_row(v + radius);
+    std::fill(blurred.begin(), blurred.end(), 0.0f);
+    for (int t = -radius; t <= radius; ++t) {  // vertical pass
+      const float* src = slot(v + t);
+      const float k = kernel[t + radius];
+      for (int i = 0; i < row; ++i) blurred[i] += k * src[i];
+    }
+    std::uint8_t* out = color.data.data() + static_cast<std::size_t>(v) * row;
+    for (int i = 0; i < row; ++i) {
+      double x = blurred[i] * gain;
+      if (noisy) x += options.gaussian_sigma * normal.Next();
+      // Round half up and clamp to 0..255 (x + 0.5 floors correctly once clamped non-negative).
+      out[i] = static_cast<std::uint8_t>(static_cast<int>(std::min(255.0, std::max(0.0, x + 0.5))));
+    }
   }
 }
 

@@ -456,6 +456,42 @@ TEST(ColorNoiseTest, StatisticsAndBlur) {
   EXPECT_EQ(dot.At(20, 21), dot.At(21, 20));
 }
 
+// The one-pass ring-buffer blur agrees with a plain two-pass reference (borders clamped).
+TEST(ColorNoiseTest, BlurMatchesReference) {
+  Rng rng(12);
+  ImageU8 img(37, 23, 3);
+  for (auto& x : img.data) x = static_cast<std::uint8_t>(rng.Below(256));
+  for (double sigma : {0.6, 1.7}) {
+    const int radius = static_cast<int>(std::ceil(3.0 * sigma));
+    std::vector<double> k(2 * radius + 1);
+    double sum = 0;
+    for (int i = -radius; i <= radius; ++i) sum += k[i + radius] = std::exp(-0.5 * i * i / (sigma * sigma));
+    for (double& x : k) x /= sum;
+    std::vector<double> tmp(img.data.size()), ref(img.data.size());
+    for (int v = 0; v < img.height; ++v)
+      for (int u = 0; u < img.width; ++u)
+        for (int c = 0; c < 3; ++c) {
+          double s = 0;
+          for (int i = -radius; i <= radius; ++i) s += k[i + radius] * img.At(std::clamp(u + i, 0, img.width - 1), v, c);
+          tmp[img.Index(u, v, c)] = s;
+        }
+    for (int v = 0; v < img.height; ++v)
+      for (int u = 0; u < img.width; ++u)
+        for (int c = 0; c < 3; ++c) {
+          double s = 0;
+          for (int i = -radius; i <= radius; ++i) s += k[i + radius] * tmp[img.Index(u, std::clamp(v + i, 0, img.height - 1), c)];
+          ref[img.Index(u, v, c)] = s;
+        }
+    ImageU8 out = img;
+    ColorNoiseOptions o;
+    o.gaussian_sigma = 0;
+    o.gain_jitter = 0;
+    o.blur_sigma_px = sigma;
+    ApplyColorNoise(out, o, rng);
+    for (std::size_t i = 0; i < ref.size(); ++i) ASSERT_NEAR(out.data[i], ref[i], 0.51) << "sigma " << sigma << " at " << i;
+  }
+}
+
 // With identical cameras and no baseline, registration is the identity.
 TEST(RegisterDepthTest, IdentityWhenCamerasCoincide) {
   const Intrinsics k = Vga();
