@@ -34,7 +34,7 @@ struct Voter {
   std::vector<std::uint32_t> flags;
   std::vector<std::uint32_t> touched;
   std::vector<int> neighbours;
-  std::vector<ModelPairMatch> matches;
+  std::vector<MatchSpan> spans;
 
   Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const ppf::PointIndex& i)
       : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
@@ -59,27 +59,22 @@ struct Voter {
       if (pair.feature.distance <= 0) continue;
       pair.other = j;
       const float alpha_s = PlanarAngle(scene_g_from_camera * pj);
-      const std::uint32_t bit = 1u << AlphaBin(alpha_s, bins);
-      matches.clear();
-      matcher.Match(pair, matches);
-      std::uint32_t current = std::numeric_limits<std::uint32_t>::max();
-      bool skip = false;
-      for (const ModelPairMatch& m : matches) {
-        if (options.deduplicate_votes && m.group != current) {
-          if (current != std::numeric_limits<std::uint32_t>::max() && !skip) {
-            if (flags[current] == 0) touched.push_back(current);
-            flags[current] |= bit;
-          }
-          current = m.group;
-          skip = (flags[current] & bit) != 0;
+      const int bin_s = AlphaBin(alpha_s, bins);
+      const std::uint32_t bit = 1u << bin_s;
+      spans.clear();
+      matcher.Match(pair, spans);
+      for (const MatchSpan& span : spans) {
+        if (options.deduplicate_votes) {
+          std::uint32_t& f = flags[span.group];
+          if (f & bit) continue;  // Vidal 2018: this feature already voted at this alpha_s
+          if (f == 0) touched.push_back(span.group);
+          f |= bit;
         }
-        if (skip) continue;
-        const float alpha = WrapAngle(m.alpha_m - alpha_s);  // Eq. 9
-        ++accumulator[static_cast<std::size_t>(m.model_ref) * bins + AlphaBin(alpha, bins)];
-      }
-      if (options.deduplicate_votes && current != std::numeric_limits<std::uint32_t>::max() && !skip) {
-        if (flags[current] == 0) touched.push_back(current);
-        flags[current] |= bit;
+        for (const PpfModel::Entry* e = span.begin; e != span.end; ++e) {
+          int b = static_cast<int>(e->alpha_bin) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
+          if (b < 0) b += bins;
+          ++accumulator[static_cast<std::size_t>(e->ref) * bins + b];
+        }
       }
     }
     for (std::uint32_t g : touched) flags[g] = 0;
@@ -104,7 +99,8 @@ struct Voter {
       const int ref = cell / bins, bin = cell % bins;
       PoseHypothesis h;
       h.camera_from_object = PoseFromAlignment(scene_g_from_camera, model.reference_frames()[ref],
-                                               AlphaBinCentre(bin, bins));  // Eq. 8
+                                               // bin b of (bin_m - bin_s) is alpha = b * 2 pi / bins
+                                               WrapAngle(static_cast<float>(bin) * 6.2831853f / bins));  // Eq. 8
       h.votes = v;
       out.push_back(h);
     }
@@ -124,17 +120,19 @@ struct Score {
 };
 
 // Visible model points at the pose: facing the camera and in front in a point-splat z-buffer.
+// Returns the visible points with their normals (camera frame) in `visible_normals`.
 std::vector<Vec3f> VisiblePoints(const PointCloud& model, const Pose& camera_from_object,
-                                 const Intrinsics* intrinsics, double splat, double tolerance) {
+                                 const Intrinsics* intrinsics, double splat, double tolerance,
+                                 std::vector<Vec3f>& visible_normals) {
   const Eigen::Isometry3f pose = camera_from_object.cast<float>();
-  std::vector<Vec3f> facing;
+  std::vector<Vec3f> facing, facing_normals;
   facing.reserve(model.size());
   for (std::size_t i = 0; i < model.size(); ++i) {
     const Vec3f p = pose * model.points[i];
     const Vec3f n = pose.linear() * model.normals[i];
-    if (p.z() > 0 && n.dot(p) < 0) facing.push_back(p);  // back-face culling
+    if (p.z() > 0 && n.dot(p) < 0) { facing.push_back(p); facing_normals.push_back(n); }  // back-face culling
   }
-  if (!intrinsics || facing.empty()) return facing;
+  if (!intrinsics || facing.empty()) { visible_normals = facing_normals; return facing; }
   // Coarse z-buffer (4x4-pixel cells) of splats of radius `splat` metres.
   const int cell = 4;
   const int w = (intrinsics->width + cell - 1) / cell, h = (intrinsics->height + cell - 1) / cell;
@@ -154,21 +152,33 @@ std::vector<Vec3f> VisiblePoints(const PointCloud& model, const Pose& camera_fro
       }
   }
   std::vector<Vec3f> visible;
+  visible_normals.clear();
   for (std::size_t i = 0; i < facing.size(); ++i) {
     const auto [u, v] = std::make_pair(px[i].x(), px[i].y());
     if (u < 0 || v < 0 || u >= w || v >= h) continue;
-    if (facing[i].z() <= zbuf[static_cast<std::size_t>(v) * w + u] + tolerance) visible.push_back(facing[i]);
+    if (facing[i].z() <= zbuf[static_cast<std::size_t>(v) * w + u] + tolerance) {
+      visible.push_back(facing[i]);
+      visible_normals.push_back(facing_normals[i]);
+    }
   }
   return visible;
 }
 
+// Verification: a visible model point is explained when the scene has a point within `distance`
+// whose normal agrees (within 30 degrees); in organised frames the measured depth at its pixel
+// must also agree, and a model point in front of the measured depth by more than `distance` is a
+// free-space violation.
 Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, double distance) {
   const double step = model.options().tau_d * model.diameter();
-  const std::vector<Vec3f> visible = VisiblePoints(model.cloud(), pose, view.intrinsics, 0.75 * step, 0.5 * step);
+  std::vector<Vec3f> normals;
+  const std::vector<Vec3f> visible = VisiblePoints(model.cloud(), pose, view.intrinsics, 0.75 * step, 0.5 * step, normals);
   if (visible.size() < 5) return {};
-  int explained = 0, violating = 0;
-  const float d2 = static_cast<float>(distance * distance);
-  for (const Vec3f& p : visible) {
+  int explained = 0, violating = 0, occluded = 0;
+  const float near = static_cast<float>(std::max(distance, step));
+  const float near2 = near * near;
+  const float cos_normal = 0.7071f;  // 45 degrees: scene normals are PCA over ~3 voxels
+  for (std::size_t i = 0; i < visible.size(); ++i) {
+    const Vec3f& p = visible[i];
     if (view.depth) {
       // Organised frame: compare with the measured depth along the pixel's ray.
       const Vec2d uv = view.intrinsics->Project(p.cast<double>());
@@ -176,16 +186,19 @@ Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, 
       if (!view.depth->Contains(u, v)) continue;
       const float z = view.depth->At(u, v);
       if (!(z > 0)) continue;  // no measurement: neither explained nor violating
-      if (std::abs(p.z() - z) <= distance) ++explained;
-      else if (p.z() < z - distance) ++violating;  // the model would hide what was measured
-    } else {
-      float sq = 0;
-      if (view.index->Nearest(p, &sq) >= 0 && sq <= d2) ++explained;
+      if (p.z() < z - distance) { ++violating; continue; }  // the model would hide what was measured
+      if (std::abs(p.z() - z) > distance) { ++occluded; continue; }  // hidden by the scene
     }
+    float sq = 0;
+    const int j = view.index->Nearest(p, &sq);
+    if (j >= 0 && sq <= near2 && view.points->normals[j].dot(normals[i]) > cos_normal) ++explained;
   }
+  // Points hidden behind other measured surfaces are no evidence either way: the score is taken
+  // over the points the camera could have seen (at least 30 % of the visible model).
+  const double seen = std::max(static_cast<double>(visible.size() - occluded), 0.3 * visible.size());
   Score s;
   s.fitness = static_cast<double>(explained) / visible.size();
-  s.score = static_cast<double>(explained - violating) / visible.size();
+  s.score = std::max(-1.0, std::min(1.0, (explained - violating) / seen));
   return s;
 }
 

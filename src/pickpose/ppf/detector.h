@@ -42,7 +42,7 @@ struct PpfOptions {
   double cluster_rotation = 0.2094;  // radians (12 deg): pose clustering angle
   int max_clusters = 30;             // best clusters (by votes) verified against the scene
   double verify_distance = 0.05;     // fraction of the diameter: a model point is explained within it
-  double min_score = 0.3;            // detections with a lower verification score are dropped
+  double min_score = 0.6;            // detections with a lower verification score are dropped
   double nms_distance = 0.3;         // fraction of the diameter: closer model centres are one object
   int max_detections = 10;           // at most this many detections
   bool refine = true;                // ICP refinement of the verified detections

@@ -17,7 +17,7 @@ void HashPairMatcher::PairColors(const ScenePair&, std::uint32_t* c1, std::uint3
   *c2 = 0;
 }
 
-void HashPairMatcher::Match(const ScenePair& pair, std::vector<ModelPairMatch>& out) const {
+void HashPairMatcher::Match(const ScenePair& pair, std::vector<MatchSpan>& out) const {
   const PpfQuantizer& q = model_->quantizer();
   std::uint32_t c1 = 0, c2 = 0;
   PairColors(pair, &c1, &c2);
@@ -49,8 +49,7 @@ void HashPairMatcher::Match(const ScenePair& pair, std::vector<ModelPairMatch>& 
           bins[3] = options[3][i3];
           const std::int64_t slot = model_->FindSlot(model_->PairKey(q.KeyOfBins(bins), c1, c2));
           if (slot < 0) continue;
-          for (const PpfModel::Entry* e = model_->slot_begin(slot); e != model_->slot_end(slot); ++e)
-            out.push_back({static_cast<std::uint32_t>(slot), e->ref, e->alpha});
+          out.push_back({static_cast<std::uint32_t>(slot), model_->slot_begin(slot), model_->slot_end(slot)});
         }
       }
     }

@@ -2,8 +2,8 @@
 //
 // The voting engine (detector.h) is independent of how pairs are matched: a PairMatcher gets a
 // scene pair (its 4-D feature and the indices of both points in the subsampled scene, whose
-// colours or per-point codes a matcher may read) and appends the model pairs (reference index,
-// alpha_m) it matches. Each match carries a `group` (a dense id < NumGroups(), e.g. the hash
+// colours or per-point codes a matcher may read) and appends runs of the model pairs (reference
+// index, alpha_m) it matches. Each run carries a `group` (a dense id < NumGroups(), e.g. the hash
 // slot): the detector votes at most once per (group, alpha_s bin) and scene reference point
 // (Vidal et al. 2018, Sec. 3.3), so groups should identify "the same quantised feature".
 // Implementations: Drost's hash table (PPF) and its colour variant (CPPF, Choi 2012); the
@@ -27,10 +27,11 @@ struct ScenePair {
   const PointCloud* scene = nullptr;  // subsampled scene (points, normals, optional colours)
 };
 
-struct ModelPairMatch {
+// A run of matching model pairs (reference index, alpha_m and its bin), stored by the matcher.
+struct MatchSpan {
   std::uint32_t group = 0;
-  std::uint32_t model_ref = 0;  // index into the model's sampled points
-  float alpha_m = 0;            // radians
+  const PpfModel::Entry* begin = nullptr;
+  const PpfModel::Entry* end = nullptr;
 };
 
 class PairMatcher {
@@ -40,9 +41,9 @@ class PairMatcher {
   virtual std::size_t NumModelReferences() const = 0;
   // Groups are in [0, NumGroups()).
   virtual std::size_t NumGroups() const = 0;
-  // Appends the matching model pairs of `pair` to `out` (not cleared); matches of one group
-  // are contiguous.
-  virtual void Match(const ScenePair& pair, std::vector<ModelPairMatch>& out) const = 0;
+  // Appends the runs of matching model pairs of `pair` to `out` (not cleared). The entries
+  // stay valid as long as the matcher lives.
+  virtual void Match(const ScenePair& pair, std::vector<MatchSpan>& out) const = 0;
   // Whether the matcher needs scene colours.
   virtual bool NeedsColor() const { return false; }
 };
@@ -54,7 +55,7 @@ class HashPairMatcher : public PairMatcher {
   HashPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys = true, float spread_margin = 0.25f);
   std::size_t NumModelReferences() const override { return model_->cloud().size(); }
   std::size_t NumGroups() const override { return model_->num_slots(); }
-  void Match(const ScenePair& pair, std::vector<ModelPairMatch>& out) const override;
+  void Match(const ScenePair& pair, std::vector<MatchSpan>& out) const override;
   bool NeedsColor() const override { return model_->options().UsesColor(); }
 
  protected:

@@ -253,7 +253,8 @@ void PpfModel::Build() {
       const PpfFeature f = ComputePpf(pi, ni, pj, cloud_.normals[j]);
       if (f.distance <= 0) continue;
       keys.push_back(PairKey(quantizer_.Key(f), colors[i], colors[j]));
-      pairs.push_back({static_cast<std::uint32_t>(i), PlanarAngle(frames_[i] * pj)});  // alpha_m, Eq. 8
+      const float alpha = PlanarAngle(frames_[i] * pj);  // alpha_m, Eq. 8
+      pairs.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint16_t>(AlphaBin(alpha, options_.alpha_bins)), 0, alpha});
     }
   }
   Require(!pairs.empty(), "PPF model: no point pairs within the diameter");
@@ -339,7 +340,8 @@ PpfModel PpfModel::Load(const std::string& path) {
   Require(cap >= 16 && (cap & (cap - 1)) == 0 && m.slot_begin_.size() == cap + 1 &&
           m.slot_begin_.back() == m.entries_.size() && m.num_keys_ <= cap / 2, path, ": inconsistent hash table");
   for (std::size_t s = 0; s < cap; ++s) Require(m.slot_begin_[s] <= m.slot_begin_[s + 1], path, ": corrupt table offsets");
-  for (const Entry& e : m.entries_) Require(e.ref < m.cloud_.size(), path, ": table entry refers to point ", e.ref);
+  for (const Entry& e : m.entries_)
+    Require(e.ref < m.cloud_.size() && e.alpha_bin < m.options_.alpha_bins, path, ": corrupt table entry (point ", e.ref, ")");
   Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
   m.quantizer_.distance_step = static_cast<float>(m.options_.tau_d * m.diameter_);
   m.quantizer_.angle_bins = m.options_.angle_bins;

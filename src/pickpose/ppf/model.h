@@ -61,8 +61,12 @@ std::uint32_t ColorCode(const Rgb8& rgb, const PpfModelOptions& options);
 class PpfModel {
  public:
   // One stored model pair: reference point index and alpha_m = PlanarAngle(T_{m->g} m_i).
+  // alpha_bin = AlphaBin(alpha, alpha_bins): the detector votes for alpha_bin - bin(alpha_s)
+  // modulo alpha_bins (Drost 2010 Sec. 3.4, both angles quantised).
   struct Entry {
     std::uint32_t ref = 0;
+    std::uint16_t alpha_bin = 0;
+    std::uint16_t reserved = 0;
     float alpha = 0;  // radians, (-pi, pi]
   };
 

@@ -1,0 +1,174 @@
+// End-to-end tests of the PPF detector on rendered scenes (test_scene.h) and on the real PCL
+// Kinect scene. Scenes use LM-O models (shared data; skipped when absent) and LM-O intrinsics.
+#include "pickpose/ppf/detector.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <memory>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/ppf/detector_test_util.h"
+#include "pickpose/ppf/test_scene.h"
+
+namespace pickpose {
+namespace {
+
+using namespace testing_scene;
+using namespace ppf_test;
+
+TEST(PpfDetector, BoxInEmptySceneIsFoundExactly) {
+  const Mesh box = BoxMesh(Vec3f(0.12f, 0.08f, 0.05f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
+  Rng rng(1);
+  SceneObject o;
+  o.surface = DenseSurface(box, 0.0015, rng);
+  o.camera_from_object = MakePose(AxisAngle(Vec3d(1, 2, 3), 0.7), Vec3d(0.03, -0.02, 0.8));
+  o.id = 1;
+  const RenderedScene s = Render({o}, LmoIntrinsics(), 0, true, rng);
+  // A box has 4 rotational symmetries (180 degrees about each axis + identity).
+  std::vector<Pose> sym;
+  for (int a = 0; a < 3; ++a) sym.push_back(MakePose(AxisAngle(Vec3d::Unit(a), M_PI), Vec3d::Zero()));
+  PpfDetector detector(model, PpfOptions{}, sym);
+  PpfStats stats;
+  const auto dets = detector.Detect(s.frame, &stats);
+  ASSERT_FALSE(dets.empty());
+  const double adds = AddS(model->cloud().points, dets[0].camera_from_object, o.camera_from_object);
+  EXPECT_LT(adds, 0.05 * model->diameter()) << "score " << dets[0].score;
+  EXPECT_GT(dets[0].score, 0.5);
+  EXPECT_GT(stats.reference_points, 10);
+}
+
+TEST(PpfDetector, EmptyAndInvalidScenes) {
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(BoxMesh(Vec3f(0.1f, 0.1f, 0.05f))));
+  PpfDetector detector(model);
+  RgbdFrame empty;
+  empty.intrinsics = LmoIntrinsics();
+  empty.depth = ImageF(640, 480, 1, 0.0f);
+  EXPECT_TRUE(detector.Detect(empty).empty());
+  EXPECT_TRUE(detector.Detect(PointCloud{}, nullptr).empty());
+  RgbdFrame nan_frame = empty;
+  nan_frame.depth.At(3, 3) = std::nanf("");
+  EXPECT_THROW(detector.Detect(nan_frame), Error);
+  RgbdFrame bad_k = empty;
+  bad_k.intrinsics.fx = -1;
+  EXPECT_THROW(detector.Detect(bad_k), Error);
+  PpfOptions bad;
+  bad.reference_stride = 0;
+  EXPECT_THROW(PpfDetector(model, bad), Error);
+}
+
+TEST(PpfDetector, ParallelVotingEqualsSerial) {
+  const Mesh box = BoxMesh(Vec3f(0.12f, 0.08f, 0.05f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
+  Rng rng(2);
+  SceneObject o;
+  o.surface = DenseSurface(box, 0.002, rng);
+  o.camera_from_object = MakePose(AxisAngle(Vec3d(0, 1, 1), 0.4), Vec3d(0, 0, 0.7));
+  o.id = 1;
+  const RenderedScene s = Render({o}, LmoIntrinsics(), 0, true, rng);
+  PointCloud scene = SceneForVoting(s.frame, *model, 0.05);
+  auto matcher = MakePairMatcher(model);
+  PpfOptions serial, parallel;
+  parallel.threads = 2;
+  const auto a = VoteHypotheses(scene, *model, *matcher, serial);
+  const auto b = VoteHypotheses(scene, *model, *matcher, parallel);
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_FALSE(a.empty());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].votes, b[i].votes);
+    EXPECT_TRUE(a[i].camera_from_object.isApprox(b[i].camera_from_object));
+  }
+}
+
+TEST(PpfDetector, ClusteringMergesSymmetricPoses) {
+  std::vector<PoseHypothesis> hyps(2);
+  hyps[0].camera_from_object = MakePose(Mat3d::Identity(), Vec3d(0, 0, 1));
+  hyps[0].votes = 10;
+  const Pose flip = MakePose(AxisAngle(Vec3d::UnitZ(), M_PI), Vec3d::Zero());
+  hyps[1].camera_from_object = hyps[0].camera_from_object * flip;
+  hyps[1].votes = 5;
+  EXPECT_EQ(ClusterPoses(hyps, Vec3f::Zero(), 0.01, 0.2, {}).size(), 2u);
+  const auto merged = ClusterPoses(hyps, Vec3f::Zero(), 0.01, 0.2, {flip});
+  ASSERT_EQ(merged.size(), 1u);
+  EXPECT_EQ(merged[0].votes, 15);
+  EXPECT_LT(RotationAngle(merged[0].camera_from_object.linear(), Mat3d::Identity()), 1e-9);
+}
+
+// Rendered LM-O scenes with 30-70 % occlusion by other LM-O models; a few per object here,
+// 50 per object in the long test (ppf_detector_long_test).
+TEST(PpfDetector, LmoOccludedFewScenes) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found in " << PICKPOSE_SHARED_DATA;
+  for (int obj : {1, 9}) {
+    const RecallResult r = RunOccludedScenes(obj, 4, 1000 + obj, PpfOptions{});
+    EXPECT_GE(r.correct, 3) << "object " << obj << ": " << r.correct << " / " << r.scenes;
+  }
+}
+
+TEST(PpfDetector, ParasaurolophusInClutter) {
+  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/opencv/parasaurolophus_6700.ply";
+  if (!std::filesystem::exists(path) || !LmoAvailable()) GTEST_SKIP() << "needs " << path << " and LM-O models";
+  const Mesh para = ReadAsciiPly(path, 0.001);
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(para));
+  Rng rng(77);
+  PpfOptions options;
+  options.min_score = 0.3;  // this test is about finding the best pose, not about acceptance
+  int correct = 0;
+  const int scenes = 3;
+  for (int i = 0; i < scenes; ++i) {
+    const OccludedScene s = MakeOccludedScene(para, model->diameter(), rng, 0.0, 0.5);
+    const auto dets = PpfDetector(model, options).Detect(s.rendered.frame);
+    if (!dets.empty() && Add(para.vertices, dets[0].camera_from_object, s.truth) < 0.1 * model->diameter()) ++correct;
+  }
+  EXPECT_GE(correct, scenes - 1);
+}
+
+TEST(PpfDetector, KCopiesGiveKDistinctCorrectPoses) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
+  const Mesh duck = LoadLmo(9);
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(duck));
+  Rng rng(9);
+  std::vector<SceneObject> objects;
+  const PointCloud surface = DenseSurface(duck, 0.0015, rng);
+  const int k = 3;
+  for (int i = 0; i < k; ++i) {
+    SceneObject o;
+    o.surface = surface;
+    o.camera_from_object = MakePose(RandomRotation(rng), Vec3d(-0.15 + 0.15 * i, 0.02 * i, 0.8 + 0.05 * i));
+    o.id = i + 1;
+    objects.push_back(o);
+  }
+  const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
+  const auto dets = PpfDetector(model).Detect(s.frame);
+  std::vector<bool> found(k, false);
+  for (const Detection& d : dets)
+    for (int i = 0; i < k; ++i)
+      if (Add(duck.vertices, d.camera_from_object, objects[i].camera_from_object) < 0.1 * model->diameter()) found[i] = true;
+  for (int i = 0; i < k; ++i) EXPECT_TRUE(found[i]) << "copy " << i << " of " << dets.size() << " detections";
+}
+
+TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(LoadLmo(8)));  // driller
+  Rng rng(4);
+  std::vector<SceneObject> objects;
+  int id = 1;
+  for (int obj : {1, 5, 9}) {  // ape, can, duck; no driller
+    SceneObject o;
+    o.surface = DenseSurface(LoadLmo(obj), 0.0015, rng);
+    o.camera_from_object = MakePose(RandomRotation(rng), Vec3d(-0.12 + 0.12 * (id - 1), 0.0, 0.85));
+    o.id = id++;
+    objects.push_back(o);
+  }
+  const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
+  PpfOptions o;
+  const auto dets = PpfDetector(model, o).Detect(s.frame);
+  for (const auto& d : dets) EXPECT_LT(d.score, o.min_score);
+  EXPECT_TRUE(dets.empty()) << dets.size() << " detections, best score " << dets[0].score;
+}
+
+}  // namespace
+}  // namespace pickpose
