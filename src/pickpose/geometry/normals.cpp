@@ -41,27 +41,30 @@ inline bool AdjugateColumn(double a, double b, double c, double d, double e, dou
 }
 
 // Unit eigenvector of the smallest eigenvalue of the symmetric covariance (a b c / d e / f:
-// row-major upper triangle): Rayleigh quotient iteration done with adjugates. The first guess is
-// the adjugate's largest column; then mu = v' C v and v = the largest column of adj(C - mu I),
-// whose other eigenvalues shrink by (l3 - mu) / (l2 - mu): cubic convergence, two rounds reach
-// float precision on surfaces. No trigonometry and no loop to convergence: a few dozen flops.
-// Returns false for degenerate neighbourhoods (rank < 2: a line or a point).
+// row-major upper triangle). The smallest eigenvalue l3 is the smallest root of the
+// characteristic polynomial p(l) = det(C - l I) = det - m l + tr l^2 - l^3 (m: the sum of the
+// principal 2x2 minors); C is positive semi-definite, so Newton's method started at 0 climbs
+// monotonically to l3 (p is positive, decreasing and convex left of l3, which lies below the
+// inflection point tr / 3). The eigenvector is then the largest column of adj(C - l3 I), which
+// has rank one along it. No trigonometry: a few dozen flops.
+// Returns false for degenerate neighbourhoods (l2 = l3: a line or a point).
 bool SmallestEigenvector(double a, double b, double c, double d, double e, double f, Vec3d& out) {
-  const double scale = a + d + f;
-  if (!(scale > 0)) return false;
-  const double inv = 1.0 / scale;
+  const double trace = a + d + f;
+  if (!(trace > 0)) return false;
+  const double inv = 1.0 / trace;
   a *= inv, b *= inv, c *= inv, d *= inv, e *= inv, f *= inv;
-  Vec3d v;
-  if (!AdjugateColumn(a, b, c, d, e, f, v)) return false;
-  for (int round = 0; round < 2; ++round) {
-    const double mu = v.x() * (a * v.x() + b * v.y() + c * v.z()) + v.y() * (b * v.x() + d * v.y() + e * v.z()) +
-                      v.z() * (c * v.x() + e * v.y() + f * v.z());
-    Vec3d w;
-    if (!AdjugateColumn(a - mu, b, c, d - mu, e, f - mu, w)) break;  // mu is exactly l3: v is exact
-    v = w;
+  const double minors = (d * f - e * e) + (a * f - c * c) + (a * d - b * b);
+  const double det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d);
+  double l = 0;
+  for (int it = 0; it < 32; ++it) {
+    const double p = det - l * (minors - l * (1.0 - l));
+    const double slope = -minors + l * (2.0 - 3.0 * l);
+    if (!(slope < 0)) break;
+    const double step = p / slope;
+    l -= step;
+    if (!(std::abs(step) > 1e-15)) break;
   }
-  out = v;
-  return true;
+  return AdjugateColumn(a - l, b, c, d - l, e, f - l, out);
 }
 
 // Normal of the points summed in m (PCA of their covariance), oriented so that n . p0 <= 0.

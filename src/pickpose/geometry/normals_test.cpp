@@ -8,6 +8,9 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
 #include "pickpose/geometry/cloud.h"
+#include "pickpose/geometry/kdtree.h"
+
+#include <Eigen/Eigenvalues>
 
 namespace pickpose {
 namespace {
@@ -172,6 +175,38 @@ TEST(EstimateNormalsKnn, SphereOutwardsAndPlaneTowardsViewpoint) {
   PointCloud empty;
   EstimateNormalsKnn(empty);
   EXPECT_TRUE(empty.normals.empty());
+}
+
+// Oracle for the eigen-solver (Rayleigh quotient iteration on adjugates): Eigen's
+// SelfAdjointEigenSolver on the same neighbourhoods, from flat to nearly isotropic noise.
+TEST(EstimateNormalsKnn, MatchesEigenSolverPca) {
+  Rng rng(31);
+  for (double noise : {0.0001, 0.002, 0.01}) {
+    PointCloud cloud;
+    for (int i = 0; i < 2000; ++i) {
+      const double x = rng.Uniform(-0.05, 0.05), y = rng.Uniform(-0.05, 0.05);
+      cloud.points.push_back(Vec3f(x, y, 0.8 + 0.3 * x + 2.0 * x * y + rng.Normal(0, noise)));
+    }
+    EstimateNormalsKnn(cloud, 12);
+    const KdTree tree(cloud.points);
+    std::vector<int> idx;
+    std::vector<float> d2;
+    double worst = 0;
+    for (std::size_t i = 0; i < cloud.size(); i += 7) {
+      tree.Knn(cloud.points[i], 12, idx, d2);
+      Vec3d mean = Vec3d::Zero();
+      for (int j : idx) mean += cloud.points[j].cast<double>();
+      mean /= idx.size();
+      Mat3d c = Mat3d::Zero();
+      for (int j : idx) c += (cloud.points[j].cast<double>() - mean) * (cloud.points[j].cast<double>() - mean).transpose();
+      const Eigen::SelfAdjointEigenSolver<Mat3d> solver(c);
+      const Vec3d truth = solver.eigenvectors().col(0);
+      // Skip neighbourhoods whose two smallest eigenvalues nearly coincide (normal undefined).
+      if (solver.eigenvalues()[1] < 1.5 * solver.eigenvalues()[0]) continue;
+      worst = std::max(worst, AngleDeg(cloud.normals[i].cast<double>(), truth.dot(cloud.normals[i].cast<double>()) > 0 ? truth : -truth));
+    }
+    EXPECT_LT(worst, 0.01) << "noise " << noise;
+  }
 }
 
 }  // namespace
