@@ -101,6 +101,11 @@ void RunRefine(const RefineArgs& args) {
     ApplySection(config, args.config, "refine", refine);
     ApplySection(config, args.config, "normals", normals);
   }
+  // --threads 1 asks for the serial paths (the library's parallel paths give identical results).
+  if (RequestedThreads() == 1) {
+    icp.parallel = false;
+    normals.parallel = false;
+  }
   const BopDataset dataset = BopDataset::Open(args.dataset, args.split);
   const std::vector<PoseEstimate> estimates = ReadResultsCsv(args.results);
   const std::vector<PoseEstimate> refined = RefineEstimates(dataset, estimates, refine, icp, normals);
