@@ -581,6 +581,7 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
         s.items.push_back(DynamicItem(s, std::move(card), Role::kPhoto, models[mi].obj_id, body));
       } else {
         body.mass = 0.005;
+        body.upright = true;  // lands printed side up (tilt <= max_tilt_deg)
         s.items.push_back(DynamicItem(s, std::move(card), Role::kPhoto, models[mi].obj_id, body));
       }
     }

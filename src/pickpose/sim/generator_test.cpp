@@ -173,7 +173,13 @@ TEST(Generator, PhotosGoToScenePhotosOnly) {
   EXPECT_EQ(im.gt[1].obj_id, 5);
   EXPECT_LE(im.photos.size(), 3u);  // a photo that slid off the table is dropped
   EXPECT_GE(im.photos.size(), 1u);
-  for (const auto& p : im.photos) EXPECT_TRUE(p.obj_id == 1 || p.obj_id == 5);
+  ASSERT_TRUE(im.camera_from_world.has_value());
+  for (const auto& p : im.photos) {
+    EXPECT_TRUE(p.obj_id == 1 || p.obj_id == 5);
+    // Standing cards have their printed normal (card z) horizontal, lying ones face up.
+    const Vec3d normal = (im.camera_from_world->inverse() * p.camera_from_object).linear().col(2);
+    EXPECT_TRUE(std::abs(normal.z()) < 0.2 || normal.z() > 0.8) << "card normal " << normal.transpose();
+  }
   EXPECT_TRUE(fs::exists(d.out_dir + "/test/000000/scene_photos.json"));
   EXPECT_EQ(ds.objects().size(), 2u);
   EXPECT_NEAR(ds.object(1).diameter, 0.10209, 0.001);  // LM-O ape: 102.09 mm

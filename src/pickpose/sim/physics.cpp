@@ -36,8 +36,8 @@ Pose FromBt(const btTransform& t) {
 Vec3d FromBt(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
 
 // A random rotation: uniform (Shoemake 1992, from three uniforms) or yaw + bounded tilt.
-Mat3d RandomRotation(const PhysicsOptions& o, Rng& rng) {
-  if (o.random_orientation) {
+Mat3d RandomRotation(const PhysicsOptions& o, bool upright, Rng& rng) {
+  if (o.random_orientation && !upright) {
     const double u1 = rng.Uniform(), u2 = rng.Uniform(), u3 = rng.Uniform();
     const double a = std::sqrt(1 - u1), b = std::sqrt(u1);
     const Eigen::Quaterniond q(b * std::cos(2 * kPi * u3), a * std::sin(2 * kPi * u2), a * std::cos(2 * kPi * u2),
@@ -203,7 +203,7 @@ SettleResult DropPile(const std::vector<PhysicsBody>& bodies, const DropRegion& 
   while (t < o.max_time) {
     while (next < dynamic.size() && t >= next_spawn - 1e-12) {
       const std::size_t i = static_cast<std::size_t>(dynamic[next]);
-      const Mat3d r = RandomRotation(o, rng);
+      const Mat3d r = RandomRotation(o, bodies[i].upright, rng);
       const double x = region.center.x() + rng.Uniform(-1, 1) * region.half_extent.x();
       const double y = region.center.y() + rng.Uniform(-1, 1) * region.half_extent.y();
       // Half height of the rotated body's bounding box.

@@ -25,6 +25,7 @@ struct PhysicsBody {
   double restitution = 0.05;       // 0..1
   double rolling_friction = 0.002; // m: Bullet rolling friction (stops round hulls rocking forever)
   Pose world_from_body = Pose::Identity();  // static bodies: their pose; dynamic: ignored by DropPile
+  bool upright = false;  // dropped with yaw + bounded tilt even when random_orientation is set
 };
 
 struct PhysicsOptions {
