@@ -43,7 +43,7 @@ inline bool AdjugateColumn(double a, double b, double c, double d, double e, dou
 // Unit eigenvector of the smallest eigenvalue of the symmetric covariance (a b c / d e / f:
 // row-major upper triangle). The smallest eigenvalue l3 is the smallest root of the
 // characteristic polynomial p(l) = det(C - l I) = det - m l + tr l^2 - l^3 (m: the sum of the
-// principal 2x2 minors); C is positive semi-definite, so Newton's method started at 0 climbs
+// principal 2x2 minors); C is positive semi-definite, so Newton's method started below l3 climbs
 // monotonically to l3 (p is positive, decreasing and convex left of l3, which lies below the
 // inflection point tr / 3). The eigenvector is then the largest column of adj(C - l3 I), which
 // has rank one along it. No trigonometry: a few dozen flops.
@@ -55,25 +55,26 @@ bool SmallestEigenvector(double a, double b, double c, double d, double e, doubl
   a *= inv, b *= inv, c *= inv, d *= inv, e *= inv, f *= inv;
   const double minors = (d * f - e * e) + (a * f - c * c) + (a * d - b * b);
   const double det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d);
-  double l = 0;
+  // Start at det / m, a lower bound (m >= l1 l2 and l3 = det / (l1 l2)) already near l3 on surfaces.
+  double l = minors > 0 ? std::max(0.0, det / minors) : 0.0;
   for (int it = 0; it < 32; ++it) {
     const double p = det - l * (minors - l * (1.0 - l));
     const double slope = -minors + l * (2.0 - 3.0 * l);
     if (!(slope < 0)) break;
     const double step = p / slope;
     l -= step;
-    if (!(std::abs(step) > 1e-15)) break;
+    if (!(std::abs(step) > 1e-11)) break;  // l is relative to the trace
   }
   return AdjugateColumn(a - l, b, c, d - l, e, f - l, out);
 }
 
 // Normal of the points summed in m (PCA of their covariance), oriented so that n . p0 <= 0.
 Vec3f NormalFromMoments(const Moments& m, const Vec3f& p0) {
-  const double n = m.s[0];
-  const double mx = m.s[1] / n, my = m.s[2] / n, mz = m.s[3] / n;
+  const double inv = 1.0 / m.s[0];
+  const double mx = m.s[1] * inv, my = m.s[2] * inv, mz = m.s[3] * inv;
   Vec3d normal;
-  if (!SmallestEigenvector(m.s[4] / n - mx * mx, m.s[5] / n - mx * my, m.s[6] / n - mx * mz,
-                           m.s[7] / n - my * my, m.s[8] / n - my * mz, m.s[9] / n - mz * mz, normal)) {
+  if (!SmallestEigenvector(m.s[4] * inv - mx * mx, m.s[5] * inv - mx * my, m.s[6] * inv - mx * mz,
+                           m.s[7] * inv - my * my, m.s[8] * inv - my * mz, m.s[9] * inv - mz * mz, normal)) {
     return Vec3f::Constant(kNaN);
   }
   Vec3f result = normal.cast<float>();
