@@ -1,0 +1,160 @@
+// `pickpose demo`: the main job on the embedded default (a real Kinect frame in data/demo).
+//
+// Segments the scene as the plank paper's front end does (section 4.1): removes the support
+// plane (RANSAC), splits the rest into Euclidean clusters (ref. [41]), picks the top cluster
+// (smallest mean depth) and writes a picture of the clusters.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/geometry/normals.h"
+#include "pickpose/geometry/segmentation.h"
+#include "pickpose/io/config.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/io/mesh_io.h"
+
+namespace pickpose::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string DefaultDemoScene() {
+  return std::string(PICKPOSE_SOURCE_DIR) + "/data/demo/kinect_scene.pcd";
+}
+
+// Distinct colours for cluster labels (golden-ratio hue walk).
+Rgb8 LabelColor(int label) {
+  const double h = std::fmod(0.13 + label * 0.618033988749895, 1.0) * 6.0;
+  const double x = 1.0 - std::abs(std::fmod(h, 2.0) - 1.0);
+  double r = 0, g = 0, b = 0;
+  switch (static_cast<int>(h)) {
+    case 0: r = 1; g = x; break;
+    case 1: r = x; g = 1; break;
+    case 2: g = 1; b = x; break;
+    case 3: g = x; b = 1; break;
+    case 4: r = x; b = 1; break;
+    default: r = 1; b = x; break;
+  }
+  return Rgb8(static_cast<std::uint8_t>(55 + 200 * r), static_cast<std::uint8_t>(55 + 200 * g),
+              static_cast<std::uint8_t>(55 + 200 * b));
+}
+
+struct DemoArgs {
+  std::string scene = DefaultDemoScene();
+  std::string out = "out/demo";
+  std::string config;
+};
+
+void RunDemo(const DemoArgs& args) {
+  PlaneRansacOptions plane_options;
+  EuclideanClusterOptions cluster_options;
+  cluster_options.tolerance = 0.02;
+  cluster_options.min_size = 300;
+  if (!args.config.empty()) {
+    const nlohmann::json config = ReadConfigFile(args.config);
+    if (config.contains("plane")) ApplyOptions(config["plane"], plane_options, args.config + ": plane");
+    if (config.contains("cluster"))
+      ApplyOptions(config["cluster"], cluster_options, args.config + ": cluster");
+  }
+  RequireValid(plane_options, "plane options");
+  RequireValid(cluster_options, "cluster options");
+
+  const PointCloud scene = ReadPcd(args.scene);
+  Require(!scene.empty(), args.scene, ": the cloud has no points");
+  const PlaneFit table = FitPlaneRansac(scene, plane_options);
+
+  // Everything off the table and on the camera's side of it.
+  std::vector<char> on_plane(scene.size(), 0);
+  for (int i : table.inliers) on_plane[i] = 1;
+  Eigen::Vector4d plane = table.plane;
+  if (plane[3] < 0) plane = -plane;  // camera origin on the positive side
+  std::vector<int> above;
+  for (std::size_t i = 0; i < scene.size(); ++i) {
+    const Vec3f& p = scene.points[i];
+    if (!p.allFinite() || on_plane[i]) continue;
+    if (plane.head<3>().dot(p.cast<double>()) + plane[3] > plane_options.distance_threshold)
+      above.push_back(static_cast<int>(i));
+  }
+  const auto clusters = EuclideanClusters(scene, above, cluster_options);
+
+  nlohmann::json report;
+  report["scene"] = args.scene;
+  report["points"] = scene.size();
+  report["plane"] = {{"normal", {plane[0], plane[1], plane[2]}}, {"d_m", plane[3]},
+                     {"inliers", table.inliers.size()}};
+  int top = -1;
+  double top_depth = 1e30;
+  nlohmann::json list = nlohmann::json::array();
+  for (std::size_t c = 0; c < clusters.size(); ++c) {
+    Vec3d mean = Vec3d::Zero();
+    Bounds b;
+    for (int i : clusters[c]) {
+      mean += scene.points[i].cast<double>();
+      b.Extend(scene.points[i]);
+    }
+    mean /= static_cast<double>(clusters[c].size());
+    if (mean.z() < top_depth) {
+      top_depth = mean.z();
+      top = static_cast<int>(c);
+    }
+    const Vec3f size = b.max - b.min;
+    list.push_back({{"id", c}, {"points", clusters[c].size()},
+                    {"centroid_m", {mean.x(), mean.y(), mean.z()}},
+                    {"size_m", {size.x(), size.y(), size.z()}}});
+  }
+  report["clusters"] = list;
+  report["top_cluster"] = top;  // plank paper 4.1: the cluster with the smallest mean depth
+
+  // Picture: the frame in grey, the table dark blue, each cluster in its own colour, the top
+  // cluster brightest.
+  fs::create_directories(args.out);
+  const int w = scene.Organized() ? scene.width : 0, h = scene.Organized() ? scene.height : 0;
+  if (w > 0) {
+    ImageU8 picture(w, h, 3, 0);
+    for (std::size_t i = 0; i < scene.size(); ++i) {
+      const int u = static_cast<int>(i % w), v = static_cast<int>(i / w);
+      if (!scene.points[i].allFinite()) continue;
+      const Rgb8 c = scene.HasColors() ? scene.colors[i] : Rgb8(128, 128, 128);
+      const auto grey = static_cast<std::uint8_t>((c[0] + c[1] + c[2]) / 6);
+      for (int k = 0; k < 3; ++k) picture.At(u, v, k) = grey;
+      if (on_plane[i]) picture.At(u, v, 2) = static_cast<std::uint8_t>(std::min(255, grey + 90));
+    }
+    for (std::size_t c = 0; c < clusters.size(); ++c) {
+      const Rgb8 color = LabelColor(static_cast<int>(c));
+      const double weight = static_cast<int>(c) == top ? 0.9 : 0.6;
+      for (int i : clusters[c]) {
+        const int u = i % w, v = i / w;
+        const Rgb8 base = scene.HasColors() ? scene.colors[i] : Rgb8(128, 128, 128);
+        for (int k = 0; k < 3; ++k)
+          picture.At(u, v, k) = static_cast<std::uint8_t>(weight * color[k] + (1 - weight) * base[k]);
+      }
+    }
+    const std::string png = (fs::path(args.out) / "clusters.png").string();
+    WritePng(png, picture);
+    report["picture"] = png;
+  }
+  const std::string json_path = (fs::path(args.out) / "demo.json").string();
+  std::ofstream(json_path) << report.dump(2) << "\n";
+  std::cout << report.dump(2) << "\n";
+}
+
+const RegisterCommand kDemo{{
+    "demo",
+    "Run the pick pipeline's front end on the embedded real Kinect frame (or --scene): table "
+    "plane, Euclidean clusters, top cluster; writes out/demo/clusters.png and demo.json",
+    [](CLI::App& sub) {
+      auto args = std::make_shared<DemoArgs>();
+      sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
+      sub.add_option("--out", args->out, "output folder")->capture_default_str();
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane, cluster");
+      sub.callback([args] { RunDemo(*args); });
+    },
+    0}};
+
+}  // namespace
+}  // namespace pickpose::app
