@@ -325,6 +325,30 @@ TEST_F(TinyDataset, BarelyVisibleInstancesAreSkippedOnRequest) {
   EXPECT_FALSE(bop.Check().empty());
 }
 
+TEST_F(TinyDataset, ContinuousSymmetryThroughModelsInfo) {
+  // Object 2 declared rotationally symmetric about z instead: any turn about z is the same pose.
+  json info = json::parse(std::ifstream(dir_ / "models" / "models_info.json"));
+  info["2"].erase("symmetries_discrete");
+  info["2"]["symmetries_continuous"] = {{{"axis", {0, 0, 1}}, {"offset", {0, 0, 0}}}};
+  std::ofstream(dir_ / "models" / "models_info.json") << info.dump(1);
+  const BopDataset ds = BopDataset::Open(dir_.string());
+  ASSERT_EQ(ds.object(2).symmetries_continuous.size(), 1u);
+  auto est = GroundTruthEstimates();
+  const Pose turn = MakePose(AxisAngle(Vec3d::UnitZ(), 0.3), Vec3d::Zero());
+  for (auto& e : est)
+    if (e.obj_id == 2) e.camera_from_object = e.camera_from_object * turn;
+  const EvalReport r = Evaluate(ds, est, {2});
+  EXPECT_NEAR(r.per_object.at(2).pick_rate, 1, 1e-12);
+  EXPECT_NEAR(r.per_object.at(2).mssd_recall, 1, 1e-12);
+  EXPECT_NEAR(r.per_object.at(2).mspd_recall, 1, 1e-12);
+  for (const auto& ie : r.instances) {
+    // 315 steps of 0.02 rad: the nearest is within 0.01 rad, i.e. < 0.6 mm at the box corners.
+    EXPECT_LT(ie.mssd, 0.0006);
+    EXPECT_LT(ie.picking.rotation, 0.6 * M_PI / 180);
+    EXPECT_GT(ie.add, 0.005);  // plain ADD sees the turn
+  }
+}
+
 TEST(SymmetryTransforms, ContinuousAxisIsDiscretised) {
   BopObjectInfo info;
   info.obj_id = 5;

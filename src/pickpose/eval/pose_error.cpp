@@ -55,17 +55,20 @@ PoseError ComputePoseError(const Pose& estimate, const Pose& truth) {
 
 PoseError SymmetricPoseError(const Pose& estimate, const Pose& truth,
                              const std::vector<Pose>& symmetries) {
-  const std::vector<Pose> all = WithIdentity(symmetries);
+  // Lexicographic: candidates passing 3 mm / 2 degrees come first; among equals, the smallest
+  // e_t / 3 mm + e_R / 2 degrees.
   PoseError best;
+  bool best_passes = false;
   double best_cost = std::numeric_limits<double>::infinity();
-  for (const Pose& s : all) {
+  for (const Pose& s : WithIdentity(symmetries)) {
     // P and P * S are the same physical pose (CONVENTIONS.md).
     const PoseError e = ComputePoseError(estimate, truth * s);
-    if (e.translation < 0.003 && e.rotation < 2.0 * M_PI / 180.0) return e;  // first that passes
+    const bool passes = e.translation < 0.003 && e.rotation < 2.0 * M_PI / 180.0;
     const double cost = PickingCost(e);
-    if (cost < best_cost) {
-      best_cost = cost;
+    if ((passes && !best_passes) || (passes == best_passes && cost < best_cost)) {
       best = e;
+      best_passes = passes;
+      best_cost = cost;
     }
   }
   return best;

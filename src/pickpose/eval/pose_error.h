@@ -18,9 +18,9 @@ struct PoseError {
   double translation = 0;
 };
 PoseError ComputePoseError(const Pose& estimate, const Pose& truth);
-// Smallest error over truth * S for S in {I} u symmetries (minimising translation + rotation
-// lexicographically by the picking criterion: the first S that satisfies both, else the one
-// with the smallest translation error scaled plus rotation).
+// Smallest error over truth * S for S in {I} u symmetries, ordered lexicographically: the
+// candidates that pass the picking criterion (3 mm, 2 degrees) first, then by the smallest
+// translation / 3 mm + rotation / 2 degrees.
 PoseError SymmetricPoseError(const Pose& estimate, const Pose& truth, const std::vector<Pose>& symmetries);
 // Plank paper criterion: translation < max_translation (3 mm) and rotation < max_rotation
 // (2 degrees), minimised over the symmetries.
