@@ -43,3 +43,10 @@ if(TARGET pickpose::eval)
   target_link_libraries(bench_eval PRIVATE pickpose::eval benchmark::benchmark)
   target_compile_definitions(bench_eval PRIVATE PICKPOSE_SHARED_DATA="${PICKPOSE_SHARED_DATA}")
 endif()
+
+# bench_io (io module): PLY/PCD/PNG read and write throughput on the shared data.
+if(TARGET pickpose::io)
+  add_executable(bench_io bench_io.cpp)
+  target_link_libraries(bench_io PRIVATE pickpose::io benchmark::benchmark)
+  target_compile_definitions(bench_io PRIVATE PICKPOSE_SHARED_DATA="${PICKPOSE_SHARED_DATA}")
+endif()
