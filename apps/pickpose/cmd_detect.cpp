@@ -1,0 +1,289 @@
+// pickpose model build / pickpose detect: PPF and colour PPF (CPPF) model databases and detection.
+//   pickpose model build --method ppf|cppf --model MESH_OR_CLOUD [--scale 0.001] --out FILE
+//   pickpose detect --dataset DIR --method ppf|cppf [--split test] [--obj-ids 1,5] --out results.csv
+//   pickpose detect --rgb PNG --depth PNG --camera JSON --model FILE [--overlay out.png]
+// Only flags, options structs and library calls here (apps/pickpose/command.h).
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "command.h"
+
+#if defined(PICKPOSE_HAS_PPF) && defined(PICKPOSE_HAS_IO)
+#include <nlohmann/json.hpp>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/io/bop.h"
+#include "pickpose/io/config.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/io/mesh_io.h"
+#include "pickpose/ppf/detector.h"
+#include "pickpose/ppf/model.h"
+
+namespace pickpose::app {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+struct PpfConfig {
+  PpfModelOptions model;
+  PpfOptions detect;
+};
+
+PpfConfig LoadConfig(const std::string& path, const std::string& method) {
+  PpfConfig c;
+  if (!path.empty()) {
+    const nlohmann::json j = ReadConfigFile(path);
+    if (j.is_object() && j.contains("ppf_model")) ApplyOptions(j.at("ppf_model"), c.model, path + ": ppf_model");
+    if (j.is_object() && j.contains("ppf")) ApplyOptions(j.at("ppf"), c.detect, path + ": ppf");
+  }
+  if (!method.empty()) c.model.method = method;
+  c.detect.threads = RequestedThreads();
+  RequireValid(c.model, path.empty() ? "ppf_model options" : path + ": ppf_model");
+  RequireValid(c.detect, path.empty() ? "ppf options" : path + ": ppf");
+  return c;
+}
+
+bool HasExtension(const std::string& path, const std::string& ext) {
+  std::string e = fs::path(path).extension().string();
+  for (auto& ch : e) ch = static_cast<char>(std::tolower(ch));
+  return e == ext;
+}
+
+// A database from a mesh (faces: surface sampling) or a bare cloud (.pcd or a PLY without faces).
+PpfModel BuildModel(const std::string& path, double scale, const PpfModelOptions& options) {
+  const Mesh mesh = ReadMesh(path, scale);
+  if (!mesh.faces.empty()) return PpfModel::FromMesh(mesh, options);
+  PointCloud cloud;
+  cloud.points = mesh.vertices;
+  if (mesh.HasNormals()) cloud.normals = mesh.normals;
+  if (mesh.HasColors()) cloud.colors = mesh.colors;
+  if (HasExtension(path, ".pcd")) cloud = ReadCloud(path, scale);
+  return PpfModel::FromCloud(cloud, options);
+}
+
+// Loads a cached database when it was built with the same options, else builds and caches it.
+std::shared_ptr<PpfModel> CachedModel(const std::string& source, double scale, const PpfModelOptions& options,
+                                      const std::string& cache_file) {
+  if (fs::exists(cache_file)) {
+    try {
+      PpfModel m = PpfModel::Load(cache_file);
+      if (OptionsToJson(m.options()) == OptionsToJson(options)) return std::make_shared<PpfModel>(std::move(m));
+    } catch (const Error&) {
+      // A stale or foreign cache file is rebuilt below.
+    }
+  }
+  auto m = std::make_shared<PpfModel>(BuildModel(source, scale, options));
+  m->Save(cache_file);
+  return m;
+}
+
+nlohmann::json DetectionJson(const Detection& d) {
+  return {{"camera_from_object", RowMajor(d.camera_from_object)},
+          {"score", d.score},
+          {"votes", d.votes},
+          {"fitness", d.fitness}};
+}
+
+// --- pickpose model build -------------------------------------------------------------------
+struct BuildArgs {
+  std::string method = "ppf", model, out, config;
+  double scale = 1.0;
+};
+
+void RunBuild(const BuildArgs& a) {
+  const PpfConfig c = LoadConfig(a.config, a.method);
+  const auto t0 = Clock::now();
+  const PpfModel m = BuildModel(a.model, a.scale, c.model);
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  m.Save(a.out);
+  nlohmann::json j = {{"model", a.model},       {"out", a.out},
+                      {"method", c.model.method}, {"diameter_m", m.diameter()},
+                      {"points", m.cloud().size()}, {"pairs", m.num_entries()},
+                      {"keys", m.num_keys()},     {"train_time_s", seconds}};
+  std::cout << j.dump() << std::endl;
+}
+
+// --- pickpose detect --------------------------------------------------------------------------
+struct DetectArgs {
+  std::string method = "ppf", dataset, split = "test", out, cache_dir, config;
+  std::vector<int> obj_ids;
+  std::string rgb, depth, camera, model, overlay;
+  double scale = 1.0;
+};
+
+Intrinsics ReadCamera(const std::string& path, double* depth_scale) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open camera file");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+    Intrinsics k;
+    k.fx = j.at("fx").get<double>();
+    k.fy = j.at("fy").get<double>();
+    k.cx = j.at("cx").get<double>();
+    k.cy = j.at("cy").get<double>();
+    k.width = j.at("width").get<int>();
+    k.height = j.at("height").get<int>();
+    *depth_scale = j.value("depth_scale", 1.0);
+    const std::string why = k.Check();
+    Require(why.empty(), path, ": ", why);
+    return k;
+  } catch (const nlohmann::json::exception& e) {
+    Fail(path, ": expected a BOP camera.json with fx, fy, cx, cy, width, height (", e.what(), ")");
+  }
+}
+
+void DrawOverlay(ImageU8& image, const PpfModel& model, const std::vector<Detection>& dets, const Intrinsics& k) {
+  const Rgb8 colors[3] = {Rgb8(0, 255, 0), Rgb8(255, 200, 0), Rgb8(255, 0, 255)};
+  for (std::size_t i = 0; i < dets.size(); ++i) {
+    const Rgb8 c = colors[std::min<std::size_t>(i, 2)];
+    for (const Vec3f& p : model.cloud().points) {
+      const Vec3d q = dets[i].camera_from_object * p.cast<double>();
+      if (q.z() <= 0) continue;
+      const Vec2d uv = k.Project(q);
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      if (!image.Contains(u, v)) continue;
+      for (int ch = 0; ch < 3 && ch < image.channels; ++ch) image.At(u, v, ch) = c[ch];
+    }
+  }
+}
+
+void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
+  Require(!a.depth.empty() && !a.camera.empty() && !a.model.empty(),
+          "detect on one frame needs --depth, --camera and --model (and --rgb for cppf or --overlay)");
+  double depth_scale = 1.0;
+  const Intrinsics k = ReadCamera(a.camera, &depth_scale);
+  const RgbdFrame frame = ReadRgbdFrame(a.rgb, a.depth, k, depth_scale);
+  std::shared_ptr<PpfModel> model;
+  if (HasExtension(a.model, ".ppf")) model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
+  else model = std::make_shared<PpfModel>(BuildModel(a.model, a.scale, c.model));
+  PpfDetector detector(model, c.detect);
+  PpfStats stats;
+  const auto t0 = Clock::now();
+  const std::vector<Detection> dets = detector.Detect(frame, &stats);
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  nlohmann::json out = {{"model", a.model}, {"method", model->options().method}, {"time_s", seconds}};
+  out["detections"] = nlohmann::json::array();
+  for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
+  out["stages_s"] = {{"preprocess", stats.preprocess}, {"voting", stats.voting}, {"clustering", stats.clustering},
+                     {"verification", stats.verification}, {"refinement", stats.refinement}};
+  std::cout << out.dump(2) << std::endl;
+  if (!a.overlay.empty()) {
+    ImageU8 image = frame.color;
+    if (image.Empty()) {
+      image = ImageU8(k.width, k.height, 3, 0);
+      for (int v = 0; v < k.height; ++v)
+        for (int u = 0; u < k.width; ++u) {
+          const float z = frame.depth.At(u, v);
+          const auto g = static_cast<std::uint8_t>(z > 0 ? std::clamp(255.0 - 120.0 * z, 30.0, 255.0) : 0.0);
+          for (int ch = 0; ch < 3; ++ch) image.At(u, v, ch) = g;
+        }
+    }
+    DrawOverlay(image, *model, dets, k);
+    WritePng(a.overlay, image);
+  }
+}
+
+void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
+  Require(!a.out.empty(), "detect --dataset needs --out results.csv");
+  const BopDataset dataset = BopDataset::Open(a.dataset, a.split);
+  std::vector<int> ids = a.obj_ids;
+  if (ids.empty())
+    for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
+  const std::string cache = a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir;
+  fs::create_directories(cache);
+  std::vector<std::unique_ptr<PpfDetector>> detectors;
+  for (int id : ids) {
+    char name[64];
+    std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
+    auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
+    detectors.push_back(std::make_unique<PpfDetector>(model, c.detect, dataset.object(id).symmetries_discrete));
+  }
+  std::vector<PoseEstimate> estimates;
+  double total = 0;
+  int images = 0;
+  for (const BopImage& image : dataset.images()) {
+    const RgbdFrame frame = dataset.LoadFrame(image);
+    if (frame.depth.Empty()) continue;
+    std::vector<PoseEstimate> rows;
+    const auto t0 = Clock::now();
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      for (const Detection& d : detectors[i]->Detect(frame)) {
+        PoseEstimate e;
+        e.scene_id = image.scene_id;
+        e.im_id = image.im_id;
+        e.obj_id = ids[i];
+        e.score = d.score;
+        e.camera_from_object = d.camera_from_object;
+        rows.push_back(e);
+      }
+    }
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    for (auto& r : rows) r.time = seconds;
+    estimates.insert(estimates.end(), rows.begin(), rows.end());
+    total += seconds;
+    ++images;
+  }
+  WriteResultsCsv(a.out, estimates);
+  std::cout << nlohmann::json{{"images", images}, {"estimates", estimates.size()}, {"out", a.out},
+                              {"mean_time_s", images ? total / images : 0.0}, {"cache", cache}}
+                   .dump()
+            << std::endl;
+}
+
+void RunDetect(const DetectArgs& a) {
+  const PpfConfig c = LoadConfig(a.config, a.method);
+  if (!a.dataset.empty()) RunDetectDataset(a, c);
+  else RunDetectFrame(a, c);
+}
+
+const RegisterCommand kModel{{
+    "model",
+    "object model databases: `model build --method ppf|cppf --model MESH --out FILE`",
+    [](CLI::App& sub) {
+      sub.require_subcommand(1);
+      CLI::App* build = sub.add_subcommand("build", "build a PPF / CPPF database from a mesh or cloud");
+      auto args = std::make_shared<BuildArgs>();
+      build->add_option("--method", args->method, "ppf or cppf")->check(CLI::IsMember({"ppf", "cppf"}))->capture_default_str();
+      build->add_option("--model", args->model, "mesh (PLY/OBJ, surface-sampled) or cloud (PCD, PLY without faces)")->required();
+      build->add_option("--scale", args->scale, "multiplies coordinates: 0.001 for files in mm")->capture_default_str();
+      build->add_option("--out", args->out, "database file to write (.ppf)")->required();
+      build->add_option("--config", args->config, "JSON/YAML config file (section \"ppf_model\")");
+      build->callback([args] { RunBuild(*args); });
+    },
+    30}};
+
+const RegisterCommand kDetect{{
+    "detect",
+    "PPF / CPPF detection: a BOP dataset (--dataset, BOP CSV) or one frame (--depth --camera --model, JSON)",
+    [](CLI::App& sub) {
+      auto args = std::make_shared<DetectArgs>();
+      sub.add_option("--method", args->method, "ppf or cppf")->check(CLI::IsMember({"ppf", "cppf"}))->capture_default_str();
+      sub.add_option("--dataset", args->dataset, "BOP dataset folder (every image of the split)");
+      sub.add_option("--split", args->split, "split folder")->capture_default_str();
+      sub.add_option("--obj-ids", args->obj_ids, "objects to detect (default: all in models_info.json)")->delimiter(',');
+      sub.add_option("--out", args->out, "result CSV (dataset mode)");
+      sub.add_option("--cache-dir", args->cache_dir, "where model databases are cached (default: OUT.ppf_cache)");
+      sub.add_option("--rgb", args->rgb, "colour image (one-frame mode; needed by cppf)");
+      sub.add_option("--depth", args->depth, "16-bit depth PNG (one-frame mode)");
+      sub.add_option("--camera", args->camera, "BOP camera.json with fx fy cx cy width height depth_scale");
+      sub.add_option("--model", args->model, "database (.ppf) or mesh / cloud file (one-frame mode)");
+      sub.add_option("--scale", args->scale, "mesh coordinate scale when --model is a mesh (0.001 for mm)")->capture_default_str();
+      sub.add_option("--overlay", args->overlay, "write the detections drawn on the image to this PNG");
+      sub.add_option("--config", args->config, "JSON/YAML config file (sections \"ppf\" and \"ppf_model\")");
+      sub.callback([args] { RunDetect(*args); });
+    },
+    31}};
+
+}  // namespace
+}  // namespace pickpose::app
+#endif  // PICKPOSE_HAS_PPF && PICKPOSE_HAS_IO
