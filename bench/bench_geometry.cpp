@@ -123,6 +123,25 @@ void BM_IcpAssociate5k(benchmark::State& state) {
 }
 BENCHMARK(BM_IcpAssociate5k)->Unit(benchmark::kMicrosecond);
 
+void BM_PointSpacing5k(benchmark::State& state) {
+  IcpFixture& f = Icp();
+  for (auto _ : state) benchmark::DoNotOptimize(PointSpacing(f.model.points));
+}
+BENCHMARK(BM_PointSpacing5k)->Unit(benchmark::kMicrosecond);
+
+// The marginal cost of one more iteration: a refinement of 2 iterations minus one of 1 (one
+// stage of 20 mm, the visibility recomputed at every iteration, spacing given).
+void BM_IcpMarginalIteration(benchmark::State& state) {
+  IcpFixture& f = Icp();
+  IcpOptions options;
+  options.distance_schedule = {0.02};
+  options.visibility_update = 0;
+  options.model_spacing = PointSpacing(f.model.points);
+  options.max_iterations_per_stage = static_cast<int>(state.range(0));
+  for (auto _ : state) benchmark::DoNotOptimize(RefineIcp(f.model, *f.scene, f.init, options));
+}
+BENCHMARK(BM_IcpMarginalIteration)->ArgName("iterations")->Arg(1)->Arg(2)->Unit(benchmark::kMicrosecond);
+
 // One iteration as RefineIcp runs it: one stage, one iteration (includes the per-call set-up:
 // model centre, point spacing, and the final inlier statistics).
 void BM_IcpOneIteration(benchmark::State& state) {
@@ -140,6 +159,7 @@ void BM_IcpRefine(benchmark::State& state) {
   IcpFixture& f = Icp();
   IcpOptions options;
   options.parallel = state.range(0) != 0;
+  options.model_spacing = state.range(1) ? PointSpacing(f.model.points) : 0.0;
   IcpResult r;
   for (auto _ : state) {
     r = RefineIcp(f.model, *f.scene, f.init, options);
@@ -150,7 +170,7 @@ void BM_IcpRefine(benchmark::State& state) {
   state.counters["err_r_deg"] = RotationAngle(r.camera_from_model.linear(), f.truth.linear()) * 180 / M_PI;
   state.counters["fitness"] = r.fitness;
 }
-BENCHMARK(BM_IcpRefine)->ArgName("parallel")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IcpRefine)->ArgNames({"parallel", "spacing_given"})->Args({0, 0})->Args({0, 1})->Args({1, 0})->Unit(benchmark::kMillisecond);
 
 void BM_IcpSceneBuild(benchmark::State& state) {
   IcpFixture& f = Icp();

@@ -39,6 +39,8 @@ std::string IcpOptions::Check() const {
     why << "min_correspondences " << min_correspondences << " must be at least 6 (six unknowns)";
   } else if (!(visibility_tolerance > 0)) {
     why << "visibility_tolerance " << visibility_tolerance << " m must be positive";
+  } else if (!(model_spacing >= 0) || !std::isfinite(model_spacing)) {
+    why << "model_spacing " << model_spacing << " m must not be negative (0: estimate)";
   } else if (!(visibility_update >= 0)) {
     why << "visibility_update " << visibility_update << " m must not be negative";
   }
@@ -234,7 +236,8 @@ IcpResult RefineIcp(const PointCloud& model, const IcpScene& scene, const Pose& 
     Require(why.empty(), "RefineIcp: render camera: ", why);
   }
   const bool visibility = options.visible_only && camera != nullptr;
-  const double spacing = visibility ? PointSpacing(model.points) : 0.0;
+  const double spacing =
+      !visibility ? 0.0 : (options.model_spacing > 0 ? options.model_spacing : PointSpacing(model.points));
   std::vector<int> all;
   if (!visibility) {
     for (int i = 0; i < static_cast<int>(model.size()); ++i)
@@ -320,8 +323,11 @@ IcpResult RefineIcp(const PointCloud& model, const IcpScene& scene, const Pose& 
   }
   if (stopped) result.converged = false;
   result.camera_from_model = pose;
-  const std::vector<int>& final_idx =
-      visibility ? VisibleModelPoints(model, pose, *camera, options.visibility_tolerance, spacing) : all;
+  // Statistics at the final pose, with its visible points (reused when still up to date).
+  if (visibility && (visible.empty() || motion_between(visible_at, pose) > options.visibility_update)) {
+    visible = VisibleModelPoints(model, pose, *camera, options.visibility_tolerance, spacing);
+  }
+  const std::vector<int>& final_idx = visibility ? visible : all;
   Statistics(model, scene, pose, final_idx, static_cast<float>(options.distance_schedule.back()),
              options.projective_window, result);
   return result;

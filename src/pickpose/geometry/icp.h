@@ -33,6 +33,8 @@ struct IcpOptions {
   int min_correspondences = 6;
   double visibility_tolerance = 0.005;  // metres: z-buffer tolerance of the model visibility test
   double visibility_update = 0.001;     // metres: recompute visibility once the model moved this far
+  double model_spacing = 0;             // metres: model sampling spacing for the surfel z-buffer;
+                                        // 0 = estimate (PointSpacing) at every call
   bool parallel = false;                // OpenMP over fixed chunks; same result as serial (5k points
                                         // are too few to pay for threads on a busy machine)
   template <class V> void Visit(V& v) {
@@ -46,6 +48,7 @@ struct IcpOptions {
     v("min_rotation_step", min_rotation_step, "rad", "and the rotation update smaller than this");
     v("min_correspondences", min_correspondences, "count", "fewer pairs stop the refinement");
     v("visibility_tolerance", visibility_tolerance, "m", "z-buffer tolerance when selecting visible model points");
+    v("model_spacing", model_spacing, "m", "spacing of the model points for visibility (0: estimate per call; pass PointSpacing(model) when refining many poses)");
     v("visibility_update", visibility_update, "m", "recompute the visible points when a model point moved this far since (0: every iteration)");
     v("parallel", parallel, "-", "use OpenMP threads (identical results to the serial path)");
   }
