@@ -62,6 +62,13 @@ class BopDataset {
  public:
   // Reads the index (models_info.json, camera.json, every scene's JSON files). Images are read
   // lazily. Throws Error naming the file for missing required files or malformed JSON.
+  // Required: models/models_info.json, and scene_camera.json in every numbered scene folder of
+  // the split. Optional: camera.json (image sizes come from it; without it LoadFrame takes them
+  // from the images), the split folder itself (a models-only dataset has no images),
+  // scene_gt.json (test sets without public ground truth), scene_gt_info.json,
+  // scene_photos.json, rgb/ (.png, .jpg), depth/, mask/, mask_visib/. Rotations in the files
+  // must be rotations (|R^T R - I| < 1e-3, det > 0); they are re-orthonormalised on read.
+  // Images are sorted by (scene_id, im_id).
   static BopDataset Open(const std::string& dir, const std::string& split = "test");
 
   const std::string& dir() const { return dir_; }
@@ -85,7 +92,9 @@ class BopDataset {
   std::optional<Intrinsics> camera_;
 };
 
-// Writes BOP files (used by the simulator). All inputs in metres.
+// Writes BOP files (used by the simulator). All inputs in metres; files get millimetres rounded
+// to 1e-6 mm, keys "1", "2", ... in numeric order one per line (like bop_toolkit's save_json),
+// numbers as the shortest text that reads back: the same input gives byte-identical files.
 void WriteModelsInfo(const std::string& path, const std::vector<BopObjectInfo>& objects);
 void WriteCameraJson(const std::string& path, const Intrinsics& intrinsics, double depth_scale);
 // Writes scene_gt.json, scene_camera.json, scene_gt_info.json (when gt_info given) and
@@ -103,7 +112,9 @@ struct PoseEstimate {
 };
 
 // Reads a result CSV; throws Error naming the file, line and problem (missing columns, bad
-// numbers, a rotation that is not a rotation).
+// numbers, a rotation that is not a rotation: |R^T R - I| >= 1e-3 or det <= 0). Blank lines and
+// CRLF line ends are accepted; header columns may come in any order.
+// WriteResultsCsv writes the header and one row per estimate (t in mm, shortest exact numbers).
 std::vector<PoseEstimate> ReadResultsCsv(const std::string& path);
 void WriteResultsCsv(const std::string& path, const std::vector<PoseEstimate>& estimates);
 
