@@ -15,6 +15,7 @@
 #include "pickpose/geometry/kdtree.h"
 #include "pickpose/geometry/normals.h"
 #include "pickpose/geometry/sampling.h"
+#include "pickpose/geometry/segmentation.h"
 #include "pickpose/io/mesh_io.h"
 #include "geometry_icp_fixture.h"
 
@@ -64,6 +65,28 @@ void BM_NormalsKnn(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_NormalsKnn)->Unit(benchmark::kMillisecond);
+
+// The PCL tutorial pipeline on the Kinect frame: RANSAC table plane, then Euclidean clusters.
+void BM_PlaneRansacKinect(benchmark::State& state) {
+  const PointCloud& cloud = KinectFrame();
+  for (auto _ : state) benchmark::DoNotOptimize(FitPlaneRansac(cloud));
+}
+BENCHMARK(BM_PlaneRansacKinect)->Unit(benchmark::kMillisecond);
+
+void BM_EuclideanClustersKinect(benchmark::State& state) {
+  const PointCloud& cloud = KinectFrame();
+  const PlaneFit table = FitPlaneRansac(cloud);
+  std::vector<char> on_plane(cloud.size(), 0);
+  for (int i : table.inliers) on_plane[i] = 1;
+  std::vector<int> rest;
+  for (int i = 0; i < static_cast<int>(cloud.size()); ++i)
+    if (!on_plane[i] && cloud.points[i].allFinite()) rest.push_back(i);
+  std::size_t clusters = 0;
+  for (auto _ : state) clusters = EuclideanClusters(cloud, rest).size();
+  state.counters["points"] = static_cast<double>(rest.size());
+  state.counters["clusters"] = static_cast<double>(clusters);
+}
+BENCHMARK(BM_EuclideanClustersKinect)->Unit(benchmark::kMillisecond);
 
 std::vector<Vec3f> RandomPoints(int n) {
   Rng rng(3);

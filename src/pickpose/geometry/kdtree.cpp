@@ -96,4 +96,23 @@ void KdTree::Radius(const Vec3f& query, float radius, std::vector<int>& indices,
   }
 }
 
+void KdTree::RadiusUnsorted(const Vec3f& query, float radius, std::vector<int>& indices) const {
+  indices.clear();
+  if (!(radius > 0) || size() == 0 || !query.allFinite()) return;
+  // A result set that stores original indices directly (no pairs, no sort).
+  struct Collect {
+    const std::vector<int>& finite;
+    std::vector<int>& out;
+    float radius2;
+    std::size_t size() const { return out.size(); }
+    bool full() const { return true; }
+    bool addPoint(float d2, std::uint32_t i) {
+      if (d2 < radius2) out.push_back(finite[i]);
+      return true;
+    }
+    float worstDist() const { return radius2; }
+  } collect{impl_->adaptor.finite, indices, radius * radius};
+  impl_->index->findNeighbors(collect, query.data(), nanoflann::SearchParams(32, 0, false));
+}
+
 }  // namespace pickpose

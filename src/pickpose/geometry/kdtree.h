@@ -27,6 +27,8 @@ class KdTree {
   // All points within `radius` (metres; not squared), closest first.
   void Radius(const Vec3f& query, float radius, std::vector<int>& indices,
               std::vector<float>& squared_distances) const;
+  // The same set of points in no particular order, without distances (region growing).
+  void RadiusUnsorted(const Vec3f& query, float radius, std::vector<int>& indices) const;
 
  private:
   struct Impl;

@@ -66,6 +66,9 @@ TEST(KdTree, KnnAndRadiusMatchBruteForce) {
       std::sort(expected.begin(), expected.end());
       EXPECT_EQ(got, expected);
       EXPECT_TRUE(std::is_sorted(d2.begin(), d2.end()));
+      tree.RadiusUnsorted(query, radius, idx);
+      std::sort(idx.begin(), idx.end());
+      EXPECT_EQ(idx, expected);
     }
   }
 }

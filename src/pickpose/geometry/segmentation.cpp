@@ -146,14 +146,13 @@ std::vector<std::vector<int>> EuclideanClusters(const PointCloud& cloud, const s
   std::vector<char> done(points.size(), 0);
   std::vector<std::vector<int>> clusters;
   std::vector<int> queue, found;
-  std::vector<float> d2;
   const float radius = static_cast<float>(options.tolerance);
   for (std::size_t seed = 0; seed < points.size(); ++seed) {
     if (done[seed]) continue;
     queue.assign(1, static_cast<int>(seed));
     done[seed] = 1;
     for (std::size_t head = 0; head < queue.size(); ++head) {
-      tree.Radius(points[queue[head]], radius, found, d2);
+      tree.RadiusUnsorted(points[queue[head]], radius, found);
       for (int j : found) {
         if (done[j]) continue;
         done[j] = 1;
