@@ -279,6 +279,8 @@ BopDataset BopDataset::Open(const std::string& dir, const std::string& split) {
       images.push_back(std::move(im));
     }
     std::sort(images.begin(), images.end(), [](const BopImage& a, const BopImage& b) { return a.im_id < b.im_id; });
+    for (std::size_t i = 1; i < images.size(); ++i)
+      Require(images[i].im_id != images[i - 1].im_id, cam_file, ": image id ", images[i].im_id, " appears twice");
     for (auto& im : images) ds.images_.push_back(std::move(im));
   }
   return ds;
@@ -291,9 +293,12 @@ const BopObjectInfo& BopDataset::object(int obj_id) const {
 }
 
 const BopImage* BopDataset::FindImage(int scene_id, int im_id) const {
-  for (const BopImage& im : images_)
-    if (im.scene_id == scene_id && im.im_id == im_id) return &im;
-  return nullptr;
+  // images_ is sorted by (scene_id, im_id) (Open sorts scenes, then images in each scene).
+  const auto key = std::make_pair(scene_id, im_id);
+  auto it = std::lower_bound(images_.begin(), images_.end(), key, [](const BopImage& im, const std::pair<int, int>& k) {
+    return std::make_pair(im.scene_id, im.im_id) < k;
+  });
+  return it != images_.end() && it->scene_id == scene_id && it->im_id == im_id ? &*it : nullptr;
 }
 
 std::string BopDataset::ModelPath(int obj_id, bool eval) const {

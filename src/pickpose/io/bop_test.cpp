@@ -127,6 +127,9 @@ TEST(Bop, WrittenDatasetReadsBack) {
   const BopImage* im7 = ds.FindImage(3, 7);
   ASSERT_TRUE(im0 && im5 && im7);
   EXPECT_EQ(ds.FindImage(2, 0), nullptr);
+  EXPECT_EQ(ds.FindImage(1, 3), nullptr);
+  EXPECT_EQ(ds.FindImage(4, 0), nullptr);
+  for (const BopImage& im : ds.images()) EXPECT_EQ(ds.FindImage(im.scene_id, im.im_id), &im);
   EXPECT_DOUBLE_EQ(im0->depth_scale, 0.1);
   EXPECT_DOUBLE_EQ(im0->intrinsics.cx, 7.5);
   EXPECT_EQ(im0->intrinsics.width, 16);

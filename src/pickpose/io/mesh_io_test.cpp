@@ -228,6 +228,20 @@ TEST(Ply, ZeroNormalTakesTheFacesNormal) {
             "property list uchar int vertex_indices\nend_header\n"
             "0 0 0 0 0 1\n1 0 0 1 0 0\n0 1 0 0 0 1\n0.9 0 0 0 0 0\n3 0 1 2\n");
   EXPECT_EQ(ReadPly(dir.File("z3.ply")).normals[3], Vec3f(1, 0, 0));  // isolated: nearest vertex
+  // A point cloud whose normals are all zero fails at once (no quadratic search).
+  std::string cloud = "ply\nformat binary_little_endian 1.0\nelement vertex 200000\nproperty float x\n"
+                      "property float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\n"
+                      "end_header\n";
+  std::string body(200000 * 24, '\0');
+  for (std::size_t i = 0; i < 200000; ++i) {
+    const float x = static_cast<float>(i);
+    std::memcpy(&body[i * 24], &x, 4);
+  }
+  WriteText(dir.File("zeros.ply"), cloud + body);
+  EXPECT_ERROR_WITH(ReadPly(dir.File("zeros.ply")), "200000 vertices that no face uses");
+  std::memcpy(&body[3 * 4], "\0\0\x80\x3f", 4);  // vertex 0 gets normal (1, 0, 0): still too many
+  WriteText(dir.File("zeros.ply"), cloud + body);
+  EXPECT_ERROR_WITH(ReadPly(dir.File("zeros.ply")), "(1 valid normals");
 }
 
 TEST(Ply, RealLmoModel) {

@@ -53,7 +53,15 @@ void FinishMesh(Mesh& mesh, const std::string& path) {
       isolated.push_back(i);
     }
   }
-  // Isolated vertices (often a seam duplicate of a neighbour): nearest vertex with a file normal.
+  // Isolated vertices (often a seam duplicate of a neighbour): nearest vertex with a file normal,
+  // by brute force; so many that this would take long means the file has no usable normals.
+  if (!isolated.empty()) {
+    const std::size_t good = mesh.normals.size() - bad.size();
+    if (good == 0 || static_cast<double>(isolated.size()) * static_cast<double>(mesh.vertices.size()) > 2e8) {
+      Fail(path, ": ", isolated.size(), " vertices that no face uses have zero or non-finite normals (",
+           good, " valid normals in the file)");
+    }
+  }
   for (std::size_t i : isolated) {
     float best = std::numeric_limits<float>::infinity();
     std::size_t from = i;
