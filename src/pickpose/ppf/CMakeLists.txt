@@ -22,3 +22,5 @@ pickpose_test(ppf_detector_test SOURCES detector_test.cpp DEPS pickpose::ppf pic
 if(TARGET pickpose::io)
   pickpose_test(ppf_milk_test SOURCES milk_test.cpp DEPS pickpose::ppf pickpose::io pickpose_ppf_test_scene)
 endif()
+pickpose_test(ppf_detector_long_test SOURCES detector_long_test.cpp
+  DEPS pickpose::ppf pickpose_ppf_test_scene nlohmann_json::nlohmann_json LABELS long)
