@@ -57,13 +57,20 @@ bool SmallestEigenvector(double a, double b, double c, double d, double e, doubl
   const double det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d);
   // Start at det / m, a lower bound (m >= l1 l2 and l3 = det / (l1 l2)) already near l3 on surfaces.
   double l = minors > 0 ? std::max(0.0, det / minors) : 0.0;
-  for (int it = 0; it < 32; ++it) {
+  // From det / m the error of l is about l3^2 / l2 and shrinks quadratically: two steps without a
+  // data-dependent branch, then more only where l2 and l3 are close (slow convergence).
+  double step = 0;
+  for (int it = 0; it < 2; ++it) {
     const double p = det - l * (minors - l * (1.0 - l));
     const double slope = -minors + l * (2.0 - 3.0 * l);
-    if (!(slope < 0)) break;
-    const double step = p / slope;
+    step = slope < 0 ? p / slope : 0.0;
     l -= step;
-    if (!(std::abs(step) > 1e-11)) break;  // l is relative to the trace
+  }
+  for (int it = 0; it < 30 && std::abs(step) > 1e-9; ++it) {  // l is relative to the trace
+    const double p = det - l * (minors - l * (1.0 - l));
+    const double slope = -minors + l * (2.0 - 3.0 * l);
+    step = slope < 0 ? p / slope : 0.0;
+    l -= step;
   }
   return AdjugateColumn(a - l, b, c, d - l, e, f - l, out);
 }
