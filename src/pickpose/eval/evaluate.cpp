@@ -125,12 +125,13 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
     Require(e.camera_from_object.matrix().allFinite(), "results row ", i + 1, " (scene ", e.scene_id,
             ", image ", e.im_id, ", object ", e.obj_id, "): the pose has non-finite entries");
     Require(std::isfinite(e.score), "results row ", i + 1, ": the score is not finite");
+    // The time belongs to the image: any of its rows gives it, whichever object it names.
+    if (e.time >= 0 && std::isfinite(e.time)) image_time.emplace(std::make_pair(e.scene_id, e.im_id), e.time);
     if (!dataset.FindImage(e.scene_id, e.im_id) || !selected.count(e.obj_id)) {
       ++report.ignored_estimates;
       continue;
     }
     by_target[{e.scene_id, e.im_id, e.obj_id}].push_back(&e);
-    if (e.time >= 0 && std::isfinite(e.time)) image_time.emplace(std::make_pair(e.scene_id, e.im_id), e.time);
   }
   for (auto& [key, list] : by_target)
     std::stable_sort(list.begin(), list.end(),

@@ -294,6 +294,11 @@ TEST_F(TinyDataset, UnknownImagesAndUnselectedObjectsAreIgnored) {
   const EvalReport r = Evaluate(ds, est, {1});
   EXPECT_EQ(r.ignored_estimates, 1 + 2);  // the stray row and the two object-2 rows
   ExpectAll(r.overall, 1, 1, 1, 1);
+  // Times come from the image, whichever object its rows name: object 1 alone, without its
+  // rows' times, still sees 1.5 s and 1.8 s through the object-2 row of scene 1 image 0.
+  for (auto& e : est)
+    if (e.obj_id == 1 && !(e.scene_id == 1 && e.im_id == 3)) e.time = -1;
+  EXPECT_NEAR(Evaluate(ds, est, {1}).per_object.at(1).mean_time, (1.5 + 1.8) / 2, 1e-9);
   // No estimates at all: everything 0, time unknown.
   const EvalReport empty = Evaluate(ds, {}, {});
   ExpectAll(empty.overall, 0, 0, 0, 0);
