@@ -37,7 +37,7 @@ void BM_WriteReadPlyBinary(benchmark::State& state) {
   const pickpose::Mesh mesh = pickpose::ReadPly(src, 0.001);
   const std::string out = TempPath("m.ply");
   for (auto _ : state) {
-    pickpose::WritePly(out, mesh, true, 0.001);
+    pickpose::WritePly(out, mesh, true, 1000.0);
     benchmark::DoNotOptimize(pickpose::ReadPly(out, 0.001).vertices.data());
   }
   std::remove(out.c_str());

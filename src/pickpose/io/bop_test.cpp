@@ -54,8 +54,8 @@ void WriteDataset(const std::string& dir, bool with_images) {
   Mesh m;
   m.vertices = {{0, 0, 0}, {0.01f, 0, 0}, {0, 0.01f, 0}};
   m.faces = {{0, 1, 2}};
-  WritePly(dir + "/models/obj_000001.ply", m, true, 0.001);
-  WritePly(dir + "/models/obj_000012.ply", m, true, 0.001);
+  WritePly(dir + "/models/obj_000001.ply", m, true, 1000.0);
+  WritePly(dir + "/models/obj_000012.ply", m, true, 1000.0);
   WriteCameraJson(dir + "/camera.json", Camera(), 0.1);
 
   std::vector<BopImage> scene1(2);

@@ -7,9 +7,9 @@
 // its faces, or for a vertex no face uses by the normal of the nearest vertex (the palletizer's
 // small_box_mesh.ply has such a vertex); with nothing to take it from it is an error. In a PCD
 // cloud such normals become NaN (the invalid normal of pickpose::geometry).
-// `scale` multiplies coordinates on read: 0.001 for files in millimetres (BOP, LM-O), 1 for
-// metres. Writers divide by it, so Read(Write(x, scale), scale) == x: WritePly(path, mesh_in_m,
-// binary, 0.001) writes millimetres.
+// `scale` multiplies coordinates, on read and on write: ReadPly(path, 0.001) reads a file in
+// millimetres (BOP, LM-O) into metres; WritePly(path, mesh_in_metres, binary, 1000) writes
+// millimetres. So ReadPly(WritePly(mesh, 1000), 0.001) == mesh.
 // Texture coordinates: files (PLY, OBJ) have v pointing up from the bottom row; Mesh::uvs have v
 // pointing down (types.h), so readers store 1 - v and writers write 1 - v back.
 #pragma once

@@ -62,7 +62,7 @@ TEST(Ply, AsciiAndBinaryRoundTrip) {
 TEST(Ply, ScaleRoundTripsThroughMillimetres) {
   TempDir dir;
   const Mesh m = SmallMesh();
-  WritePly(dir.File("mm.ply"), m, false, 0.001);
+  WritePly(dir.File("mm.ply"), m, false, 1000.0);
   const Mesh raw = ReadPly(dir.File("mm.ply"));
   EXPECT_NEAR(raw.vertices[3].z(), 300.0f, 1e-4f);  // the file holds millimetres
   ExpectSameMesh(m, ReadPly(dir.File("mm.ply"), 0.001), 1e-7f);

@@ -436,7 +436,7 @@ void WritePly(const std::string& path, const Mesh& mesh, bool binary, double sca
   if (uvs) head << "property float texture_u\nproperty float texture_v\n";
   head << "element face " << mesh.faces.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
   std::string out = head.str();
-  const double inv = 1.0 / scale;
+  const double factor = scale;  // file = mesh * scale (1000 writes millimetres from metres)
   const bool swap = !io_detail::HostIsLittleEndian();
   auto put_bytes = [&](const void* src, int size) {
     char b[4];
@@ -453,7 +453,7 @@ void WritePly(const std::string& path, const Mesh& mesh, bool binary, double sca
     }
   };
   for (std::size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) put_float(static_cast<float>(mesh.vertices[i][k] * inv));
+    for (int c = 0; c < 3; ++c) put_float(static_cast<float>(mesh.vertices[i][c] * factor));
     if (normals) for (int k = 0; k < 3; ++k) put_float(mesh.normals[i][k]);
     if (colors) {
       for (int k = 0; k < 3; ++k) {
