@@ -2,7 +2,8 @@
 //
 // The tree never owns the points: the vector must outlive the tree and stay unchanged.
 // Non-finite points are skipped at build time (indices still refer to the original vector).
-// An empty tree answers every query with no result.
+// An empty tree answers every query with no result, and so does every tree for a non-finite
+// query point.
 #pragma once
 
 #include <memory>
