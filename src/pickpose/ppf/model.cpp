@@ -156,7 +156,16 @@ std::uint64_t PpfModel::PairKey(std::uint32_t ppf_key, std::uint32_t c1, std::ui
   return (static_cast<std::uint64_t>(ppf_key) * nc + c1) * nc + c2;
 }
 
+void PpfModel::BuildDenseIndex() {
+  dense_slot_.clear();
+  if (options_.UsesColor()) return;
+  dense_slot_.assign(quantizer_.NumKeys(), -1);
+  for (std::size_t s = 0; s < slot_keys_.size(); ++s)
+    if (slot_keys_[s] != kEmpty && slot_keys_[s] < dense_slot_.size()) dense_slot_[slot_keys_[s]] = static_cast<std::int32_t>(s);
+}
+
 std::int64_t PpfModel::FindSlot(std::uint64_t key) const {
+  if (!dense_slot_.empty()) return key < dense_slot_.size() ? dense_slot_[key] : -1;
   if (slot_keys_.empty()) return -1;
   const std::size_t mask = slot_keys_.size() - 1;
   for (std::size_t s = Mix(key) & mask;; s = (s + 1) & mask) {
@@ -281,6 +290,7 @@ void PpfModel::Build() {
   entries_.resize(pairs.size());
   std::vector<std::uint32_t> fill(slot_begin_.begin(), slot_begin_.end() - 1);
   for (std::size_t p = 0; p < pairs.size(); ++p) entries_[fill[slot_of[p]]++] = pairs[p];
+  BuildDenseIndex();
 }
 
 void PpfModel::Save(const std::string& path) const {
@@ -352,6 +362,7 @@ PpfModel PpfModel::Load(const std::string& path) {
             ": point ", i, " is not finite or its normal is not unit length");
     m.frames_[i] = AlignToX(m.cloud_.points[i], m.cloud_.normals[i]);
   }
+  m.BuildDenseIndex();
   return m;
 }
 

@@ -114,6 +114,9 @@ class PpfModel {
   std::vector<std::uint32_t> slot_begin_;    // slot_keys_.size() + 1 offsets into entries_
   std::vector<Entry> entries_;
   std::size_t num_keys_ = 0;
+  // PPF (no colour): direct key -> slot table over the dense 4-D key space (no hashing).
+  std::vector<std::int32_t> dense_slot_;
+  void BuildDenseIndex();
 };
 
 }  // namespace pickpose
