@@ -13,6 +13,7 @@
 #include "pickpose/ppf/cloud_ops.h"
 #ifdef PICKPOSE_PPF_WITH_ICP
 #include "pickpose/geometry/icp.h"
+#include "pickpose/geometry/normals.h"
 #endif
 
 namespace pickpose {
@@ -495,7 +496,21 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   // 6. ICP refinement and re-scoring.
 #ifdef PICKPOSE_PPF_WITH_ICP
   if (options_.refine && !detections.empty() && options_.max_refined > 0) {
-    IcpScene icp_scene(scene, nullptr);
+    // Organised frames: full-resolution points with organised normals and projective
+    // association (tighter than the subsampled scene); otherwise the subsampled scene.
+    std::unique_ptr<IcpScene> icp_scene_ptr;
+    if (organised && options_.refine_full_resolution) {
+      PointCloud full = scene_in;
+      full.normals.clear();
+      full.colors.clear();
+      OrganizedNormalOptions normal_options;
+      normal_options.parallel = options_.threads != 1;
+      EstimateNormalsOrganized(full, normal_options);
+      icp_scene_ptr = std::make_unique<IcpScene>(full, intrinsics);
+    } else {
+      icp_scene_ptr = std::make_unique<IcpScene>(scene, nullptr);
+    }
+    const IcpScene& icp_scene = *icp_scene_ptr;
     IcpOptions icp;
     const double step = options_.scene_step * d;
     icp.distance_schedule = {std::max(2.0 * verify, 2.0 * step), std::max(verify, step), 0.5 * std::max(verify, step)};

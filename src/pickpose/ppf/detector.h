@@ -47,6 +47,7 @@ struct PpfOptions {
   int max_detections = 10;           // at most this many detections
   bool refine = true;                // ICP refinement of the verified detections
   int max_refined = 5;               // refine at most this many best detections
+  bool refine_full_resolution = true; // organised frames: ICP on every pixel (else the subsampled scene)
   bool segment = false;              // plank paper 4.1: keep only the top Euclidean cluster
   double segment_tolerance = 0.01;   // metres: neighbour distance linking points into a cluster
   int segment_min_points = 30;       // subsampled points: smaller clusters are ignored
@@ -70,6 +71,7 @@ struct PpfOptions {
     v("max_detections", max_detections, "count", "most detections returned");
     v("refine", refine, "-", "refine detections with ICP");
     v("max_refined", max_refined, "count", "refine at most this many best detections");
+    v("refine_full_resolution", refine_full_resolution, "-", "organised frames: ICP against every pixel with projective association");
     v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
     v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");
     v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");
