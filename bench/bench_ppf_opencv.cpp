@@ -86,6 +86,8 @@ int main(int argc, char** argv) {
     cv::ppf_match_3d::PPF3DDetector cvdet(0.025, 0.05);
     cvdet.trainModel(ModelMat(mesh));
     const double cv_train = Since(t0);
+    std::printf("  obj %d: training pickpose %.3f s, opencv %.3f s\n", id, our_train, cv_train);
+    std::fflush(stdout);
     cv::ppf_match_3d::ICP icp(100, 0.005f, 2.5f, 8);
 
     Rng rng(7000 + id);
@@ -106,8 +108,12 @@ int main(int argc, char** argv) {
       t0 = Clock::now();
       const cv::Mat scene = SceneMat(sc.rendered.frame);
       std::vector<cv::ppf_match_3d::Pose3DPtr> results;
+      const double normals = Since(t0);
       cvdet.match(scene, results, 1.0 / 40.0, 0.05);
       const double match = Since(t0);
+      std::printf("  obj %d scene %d: opencv normals %.3f s, match %.3f s (%d scene points)\n", id, s, normals,
+                  match - normals, scene.rows);
+      std::fflush(stdout);
       if (!results.empty()) {
         if (error(FromCv(results[0]->pose), sc.truth) < 0.1 * d) ++cv_before;
         std::vector<cv::ppf_match_3d::Pose3DPtr> top(results.begin(), results.begin() + std::min<std::size_t>(results.size(), 1));
