@@ -172,3 +172,32 @@ TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
 
 }  // namespace
 }  // namespace pickpose
+
+namespace pickpose {
+namespace {
+
+struct FieldCounter {
+  int n = 0;
+  template <class T> void operator()(const char*, T&, const char*, const char*) { ++n; }
+};
+
+TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
+  EXPECT_EQ(PpfOptions{}.Check(), "");
+  EXPECT_EQ(PpfModelOptions{}.Check(), "");
+  PpfOptions o;
+  o.up_axis = {0, 0};
+  EXPECT_NE(o.Check().find("up_axis"), std::string::npos);
+  o = PpfOptions{};
+  o.verify_distance = 2;
+  EXPECT_NE(o.Check().find("verify_distance"), std::string::npos);
+  PpfModelOptions m;
+  m.alpha_bins = 40;  // the duplicate-vote flags hold 32 bits
+  EXPECT_NE(m.Check().find("alpha_bins"), std::string::npos);
+  // Every field is visited once (config files and `pickpose config --print` rely on it).
+  FieldCounter c;
+  o.Visit(c);
+  EXPECT_EQ(c.n, 22);
+}
+
+}  // namespace
+}  // namespace pickpose
