@@ -84,7 +84,17 @@ int main(int argc, char** argv) {
     // OpenCV.
     t0 = Clock::now();
     cv::ppf_match_3d::PPF3DDetector cvdet(0.025, 0.05);
-    cvdet.trainModel(ModelMat(mesh));
+    // OpenCV trains on the vertex list with normals; PICKPOSE_OPENCV_OUR_SAMPLES=1 gives it
+    // pickpose's sampled model points instead (its training on the full LM-O meshes takes minutes).
+    Mesh cv_mesh = mesh;
+    if (std::getenv("PICKPOSE_OPENCV_OUR_SAMPLES")) {
+      cv_mesh = Mesh{};
+      cv_mesh.vertices = model->cloud().points;
+      cv_mesh.normals = model->cloud().normals;
+    }
+    std::printf("  obj %d: opencv trains on %zu vertices\n", id, cv_mesh.vertices.size());
+    std::fflush(stdout);
+    cvdet.trainModel(ModelMat(cv_mesh));
     const double cv_train = Since(t0);
     std::printf("  obj %d: training pickpose %.3f s, opencv %.3f s\n", id, our_train, cv_train);
     std::fflush(stdout);
@@ -117,7 +127,7 @@ int main(int argc, char** argv) {
       if (!results.empty()) {
         if (error(FromCv(results[0]->pose), sc.truth) < 0.1 * d) ++cv_before;
         std::vector<cv::ppf_match_3d::Pose3DPtr> top(results.begin(), results.begin() + std::min<std::size_t>(results.size(), 1));
-        icp.registerModelToScene(ModelMat(mesh), scene, top);
+        icp.registerModelToScene(ModelMat(cv_mesh), scene, top);
         if (error(FromCv(top[0]->pose), sc.truth) < 0.1 * d) ++cv_after;
       }
       const double cv_total = Since(t0);
