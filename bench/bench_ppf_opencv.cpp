@@ -41,7 +41,7 @@ cv::Mat SceneMat(const RgbdFrame& frame) {
     }
   cv::Mat xyz(static_cast<int>(pts.size()), 3, CV_32F, pts.data());
   cv::Mat out;
-  cv::ppf_match_3d::computeNormalsPC3d(xyz.clone(), out, 6, false, cv::Vec3f(0, 0, 0));
+  cv::ppf_match_3d::computeNormalsPC3d(xyz.clone(), out, 6, true, cv::Vec3f(0, 0, 0));  // normals towards the camera
   return out;
 }
 
