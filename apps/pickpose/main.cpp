@@ -5,6 +5,10 @@
 #include "command.h"
 #include "pickpose/core/error.h"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 namespace pickpose::app {
 
 std::vector<CommandSpec>& CommandRegistry() {
@@ -31,6 +35,13 @@ int main(int argc, char** argv) {
     CLI::App* sub = app.add_subcommand(spec.name, spec.description);
     spec.setup(*sub);
   }
+  // The thread policy lives here, in the app, never in the library (CONVENTIONS.md): --threads
+  // sets OpenMP's team size once, before any subcommand runs.
+  app.parse_complete_callback([] {
+#ifdef _OPENMP
+    if (g_threads > 0) omp_set_num_threads(g_threads);
+#endif
+  });
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
