@@ -18,6 +18,16 @@
 #endif
 #ifdef PICKPOSE_HAS_EVAL
 #include "pickpose/eval/evaluate.h"
+#include "pickpose/eval/refine.h"
+#endif
+#ifdef PICKPOSE_HAS_PPF
+#include "pickpose/ppf/detector.h"
+#include "pickpose/ppf/model.h"
+#endif
+#ifdef PICKPOSE_HAS_SIM
+#include "pickpose/sim/content.h"
+#include "pickpose/sim/generator.h"
+#include "pickpose/sim/physics.h"
 #endif
 
 namespace pickpose::app {
@@ -45,6 +55,16 @@ void CheckSection(const nlohmann::json& section, const std::string& context) {
 template <class Options>
 OptionsSection Section(const char* name) { return {name, &Describe<Options>, &CheckSection<Options>}; }
 
+// For sections whose Check() also needs run-time arguments given on the command line (e.g. the
+// models folder of `sim objects`): --check verifies keys and types only.
+template <class Options>
+void CheckSectionKeys(const nlohmann::json& section, const std::string& context) {
+  Options options;
+  ApplyOptions(section, options, context);
+}
+template <class Options>
+OptionsSection SectionKeysOnly(const char* name) { return {name, &Describe<Options>, &CheckSectionKeys<Options>}; }
+
 // THE table of options structs that config files can set, in the order they are printed.
 // To add yours: include its header above under your module's PICKPOSE_HAS_<MODULE> guard and
 // add one line `Section<YourOptions>("section_name"),` under the same guard below. The section
@@ -59,6 +79,18 @@ const std::vector<OptionsSection>& Sections() {
 #endif
 #ifdef PICKPOSE_HAS_EVAL
       Section<EvalOptions>("eval"),
+      Section<RefineOptions>("refine"),
+#endif
+#ifdef PICKPOSE_HAS_PPF
+      Section<PpfModelOptions>("ppf_model"),
+      Section<PpfOptions>("ppf"),
+#endif
+#ifdef PICKPOSE_HAS_SIM
+      Section<PhysicsOptions>("sim_physics"),
+      Section<PlankSceneOptions>("sim_planks"),
+      Section<PlankOptions>("plank"),
+      Section<WoodOptions>("wood"),
+      SectionKeysOnly<ObjectSceneOptions>("sim_objects"),
 #endif
   };
   return sections;

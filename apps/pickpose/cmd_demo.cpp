@@ -57,9 +57,8 @@ void RunDemo(const DemoArgs& args) {
   cluster_options.min_size = 300;
   if (!args.config.empty()) {
     const nlohmann::json config = ReadConfigFile(args.config);
-    if (config.contains("plane")) ApplyOptions(config["plane"], plane_options, args.config + ": plane");
-    if (config.contains("cluster"))
-      ApplyOptions(config["cluster"], cluster_options, args.config + ": cluster");
+    ApplyConfigSection(config, "plane_ransac", plane_options, args.config);
+    ApplyConfigSection(config, "euclidean_cluster", cluster_options, args.config);
   }
   RequireValid(plane_options, "plane options");
   RequireValid(cluster_options, "cluster options");
@@ -151,7 +150,7 @@ const RegisterCommand kDemo{{
       auto args = std::make_shared<DemoArgs>();
       sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
       sub.add_option("--out", args->out, "output folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config with sections plane, cluster");
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster");
       sub.callback([args] { RunDemo(*args); });
     },
     0}};

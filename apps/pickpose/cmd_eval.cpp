@@ -99,7 +99,7 @@ void RunRefine(const RefineArgs& args) {
     const nlohmann::json config = ReadConfigFile(args.config);
     ApplySection(config, args.config, "icp", icp);
     ApplySection(config, args.config, "refine", refine);
-    ApplySection(config, args.config, "normals", normals);
+    ApplySection(config, args.config, "organized_normals", normals);
   }
   // --threads 1 asks for the serial paths (the library's parallel paths give identical results).
   if (RequestedThreads() == 1) {
