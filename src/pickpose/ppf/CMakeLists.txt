@@ -1,15 +1,7 @@
 # ppf: Drost PPF and colour PPF (CPPF) model databases, pair matchers and the voting detector.
-set(PPF_DEPS pickpose::core)
-set(PPF_DEFS "")
-# ICP refinement comes from the geometry module once its ICP is built.
-if(TARGET pickpose::geometry AND EXISTS ${PROJECT_SOURCE_DIR}/src/pickpose/geometry/icp.cpp)
-  list(APPEND PPF_DEPS pickpose::geometry)
-  set(PPF_DEFS PICKPOSE_PPF_WITH_ICP=1)
-endif()
 pickpose_library(ppf
   SOURCES feature.cpp cloud_ops.cpp model.cpp matcher.cpp detector.cpp
-  DEPS ${PPF_DEPS})
-target_compile_definitions(pickpose_ppf PUBLIC ${PPF_DEFS})
+  DEPS pickpose::core pickpose::geometry)
 
 pickpose_test(ppf_feature_test SOURCES feature_test.cpp DEPS pickpose::ppf)
 

@@ -11,10 +11,9 @@
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/ppf/cloud_ops.h"
-#ifdef PICKPOSE_PPF_WITH_ICP
 #include "pickpose/geometry/icp.h"
 #include "pickpose/geometry/normals.h"
-#endif
+#include "pickpose/geometry/segmentation.h"
 
 namespace pickpose {
 
@@ -242,6 +241,9 @@ std::string PpfOptions::Check() const {
   if (max_detections < 1) return "max_detections must be >= 1";
   if (max_refined < 0) return "max_refined must be >= 0";
   if (!(segment_tolerance > 0)) return "segment_tolerance must be positive (metres)";
+  if (!(plane_distance > 0 && plane_distance < 0.1)) return "plane_distance must be in (0, 0.1) metres";
+  if (!(plane_min_fraction >= 0 && plane_min_fraction <= 1)) return "plane_min_fraction must be in [0, 1]";
+  if (!(plane_min_extent > 0)) return "plane_min_extent must be positive (fraction of the diameter)";
   if (segment_min_points < 1) return "segment_min_points must be >= 1";
   if (!up_axis.empty() && (up_axis.size() != 3 || !(Vec3d(up_axis[0], up_axis[1], up_axis[2]).norm() > 0)))
     return "up_axis must be empty or 3 numbers, not all zero";
@@ -417,6 +419,35 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
       depth.data[i] = std::isfinite(z) && z > 0 && scene_in.points[i].allFinite() ? z : 0.0f;
     }
   }
+  if (options_.remove_support_plane) {
+    // The support (table, bin floor, pallet) is a plane far larger than the object: it only adds
+    // votes for wrong poses and time. A plane no larger than the object (a plank's face) stays.
+    PlaneRansacOptions plane_options;
+    plane_options.distance_threshold = options_.plane_distance;
+    if (scene.size() >= 50) {
+      const PlaneFit fit = FitPlaneRansac(scene, plane_options);
+      // Plane points: near the plane and with a normal along it (a slice through objects has not).
+      const Vec3f n = fit.plane.head<3>().cast<float>();
+      std::vector<int> plane_points;
+      for (int i : fit.inliers)
+        if (!scene.HasNormals() || std::abs(scene.normals[i].dot(n)) > 0.94f) plane_points.push_back(i);
+      const Bounds b = ComputeBounds(scene.Select(plane_points).points);
+      const double extent = b.Valid() ? (b.max - b.min).cast<double>().norm() : 0.0;
+      if (plane_points.size() >= options_.plane_min_fraction * scene.size() &&
+          extent > options_.plane_min_extent * d) {
+        std::vector<char> on_plane(scene.size(), 0);
+        for (int i : plane_points) on_plane[i] = 1;
+        std::vector<int> keep;
+        for (std::size_t i = 0; i < scene.size(); ++i)
+          if (!on_plane[i]) keep.push_back(static_cast<int>(i));
+        scene = scene.Select(keep);
+      }
+    }
+    if (scene.size() < 3) {
+      st.preprocess = Seconds(t0, Clock::now());
+      return detections;
+    }
+  }
   if (options_.segment) {
     ppf::PointIndex index(scene.points);
     auto clusters = Clusters(scene, index, static_cast<float>(options_.segment_tolerance), options_.segment_min_points);
@@ -494,7 +525,6 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   st.verification = Seconds(t3, t4);
 
   // 6. ICP refinement and re-scoring.
-#ifdef PICKPOSE_PPF_WITH_ICP
   if (options_.refine && !detections.empty() && options_.max_refined > 0) {
     // Organised frames: full-resolution points with organised normals and projective
     // association (tighter than the subsampled scene); otherwise the subsampled scene.
@@ -528,7 +558,6 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     }
     nms(detections);
   }
-#endif
   if (static_cast<int>(detections.size()) > options_.max_detections) detections.resize(options_.max_detections);
   st.refinement = Seconds(t4, Clock::now());
   return detections;

@@ -48,6 +48,10 @@ struct PpfOptions {
   bool refine = true;                // ICP refinement of the verified detections
   int max_refined = 5;               // refine at most this many best detections
   bool refine_full_resolution = true; // organised frames: ICP on every pixel (else the subsampled scene)
+  bool remove_support_plane = true;  // drop the dominant plane when it is much larger than the model
+  double plane_distance = 0.006;     // metres: support-plane inlier distance
+  double plane_min_fraction = 0.2;   // the plane must hold this fraction of the subsampled scene ...
+  double plane_min_extent = 2.0;     // ... and span more than this many model diameters
   bool segment = false;              // plank paper 4.1: keep only the top Euclidean cluster
   double segment_tolerance = 0.01;   // metres: neighbour distance linking points into a cluster
   int segment_min_points = 30;       // subsampled points: smaller clusters are ignored
@@ -72,6 +76,10 @@ struct PpfOptions {
     v("refine", refine, "-", "refine detections with ICP");
     v("max_refined", max_refined, "count", "refine at most this many best detections");
     v("refine_full_resolution", refine_full_resolution, "-", "organised frames: ICP against every pixel with projective association");
+    v("remove_support_plane", remove_support_plane, "-", "remove the dominant plane (table, bin floor) when it is much larger than the model");
+    v("plane_distance", plane_distance, "m", "support-plane inlier distance");
+    v("plane_min_fraction", plane_min_fraction, "1", "the support plane must hold this fraction of the subsampled scene");
+    v("plane_min_extent", plane_min_extent, "diameters", "and span more than this many model diameters");
     v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
     v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");
     v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");

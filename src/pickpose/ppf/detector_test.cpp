@@ -150,6 +150,27 @@ TEST(PpfDetector, KCopiesGiveKDistinctCorrectPoses) {
   for (int i = 0; i < k; ++i) EXPECT_TRUE(found[i]) << "copy " << i << " of " << dets.size() << " detections";
 }
 
+TEST(PpfDetector, SupportPlaneIsRemovedAndTheObjectOnItFound) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
+  const Mesh duck = LoadLmo(9);
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(duck));
+  Rng rng(21);
+  SceneObject o;
+  o.surface = DenseSurface(duck, 0.0015, rng);
+  o.camera_from_object = MakePose(RandomRotation(rng), Vec3d(0.02, -0.01, 0.8));
+  o.id = 1;
+  // A slanted plane right behind the duck fills the rest of the frame: the support.
+  const RenderedScene s = Render({o}, LmoIntrinsics(), 0.86, true, rng);
+  PpfOptions with_plane;
+  with_plane.remove_support_plane = false;
+  PpfStats kept, removed;
+  PpfDetector(model, with_plane).Detect(s.frame, &kept);
+  const auto dets = PpfDetector(model).Detect(s.frame, &removed);
+  EXPECT_LT(removed.scene_points, kept.scene_points / 3) << "the plane was not removed";
+  ASSERT_FALSE(dets.empty());
+  EXPECT_LT(Add(duck.vertices, dets[0].camera_from_object, o.camera_from_object), 0.1 * model->diameter());
+}
+
 TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(LoadLmo(8)));  // driller
@@ -188,6 +209,9 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   o.up_axis = {0, 0};
   EXPECT_NE(o.Check().find("up_axis"), std::string::npos);
   o = PpfOptions{};
+  o.plane_distance = -1;
+  EXPECT_NE(o.Check().find("plane_distance"), std::string::npos);
+  o = PpfOptions{};
   o.verify_distance = 2;
   EXPECT_NE(o.Check().find("verify_distance"), std::string::npos);
   PpfModelOptions m;
@@ -196,7 +220,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 22);
+  EXPECT_EQ(c.n, 26);
 }
 
 }  // namespace
