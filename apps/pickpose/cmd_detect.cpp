@@ -61,6 +61,12 @@ bool HasExtension(const std::string& path, const std::string& ext) {
 // A database from a mesh (faces: surface sampling) or a bare cloud (.pcd or a PLY without faces).
 PpfModel BuildModel(const std::string& path, double scale, const PpfModelOptions& options) {
   const Mesh mesh = ReadMesh(path, scale);
+  // Bin-picking objects span millimetres to a few metres; a larger model is almost surely a
+  // file in millimetres read as metres, which would silently find nothing.
+  const Bounds bounds = ComputeBounds(mesh.vertices);
+  const double span = bounds.Valid() ? (bounds.max - bounds.min).cast<double>().norm() : 0.0;
+  Require(span <= 5.0, path, ": the model spans ", span, " m after --scale ", scale,
+          "; if the file is in millimetres pass --scale 0.001");
   if (!mesh.faces.empty()) return PpfModel::FromMesh(mesh, options);
   PointCloud cloud;
   cloud.points = mesh.vertices;
