@@ -17,3 +17,9 @@ if(OpenMP_CXX_FOUND)
 endif()
 target_compile_options(pickpose PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_compile_definitions(pickpose PRIVATE PICKPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# End-to-end tests of the binary (exit codes and messages as a user sees them).
+if(PICKPOSE_BUILD_TESTS)
+  pickpose_test(cli_test SOURCES cli_test.cpp DEPS nlohmann_json::nlohmann_json)
+  add_dependencies(cli_test pickpose)
+endif()

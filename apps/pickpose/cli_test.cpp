@@ -1,0 +1,103 @@
+// End-to-end tests of the pickpose binary: exit codes, messages and outputs as a user sees them.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int code = -1;
+  std::string output;  // stdout and stderr
+};
+
+CliRun Pickpose(const std::string& args) {
+  const std::string cmd = std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + " 2>&1";
+  CliRun r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return r;
+  char buffer[4096];
+  while (fgets(buffer, sizeof buffer, pipe)) r.output += buffer;
+  const int status = pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+fs::path TempDir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("pickpose_cli_test_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+TEST(Cli, EverySubcommandHasHelp) {
+  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "sim"}) {
+    const CliRun r = Pickpose(std::string(sub) + " --help");
+    EXPECT_EQ(r.code, 0) << sub << ": " << r.output;
+    EXPECT_NE(r.output.find("Usage"), std::string::npos) << sub;
+  }
+}
+
+TEST(Cli, DemoSegmentsTheEmbeddedKinectFrame) {
+  const fs::path out = TempDir("demo");
+  const CliRun r = Pickpose("demo --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream in(out / "demo.json");
+  ASSERT_TRUE(in) << "demo.json not written";
+  const nlohmann::json report = nlohmann::json::parse(in);
+  // The real scene holds three objects on the table (milk carton, two detergent bottles).
+  int large = 0;
+  for (const auto& c : report["clusters"]) large += c["points"].get<int>() > 5000;
+  EXPECT_EQ(large, 3) << report.dump();
+  EXPECT_TRUE(fs::exists(out / "clusters.png"));
+}
+
+TEST(Cli, BadInputGivesAClearErrorAndNonZeroExit) {
+  const fs::path dir = TempDir("bad");
+  {
+    std::ofstream(dir / "lying.ply") << "ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\n"
+                                        "property float x\nproperty float y\nproperty float z\nend_header\n";
+  }
+  CliRun r = Pickpose("info " + (dir / "lying.ply").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("lying.ply"), std::string::npos) << r.output;
+
+  r = Pickpose("info " + (dir / "missing.pcd").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("missing.pcd"), std::string::npos) << r.output;
+
+  { std::ofstream(dir / "bad.csv") << "scene_id,im_id,obj_id,score\n1,2,3,0.5\n"; }
+  r = Pickpose("eval --dataset " + dir.string() + " --results " + (dir / "bad.csv").string());
+  EXPECT_NE(r.code, 0) << r.output;
+
+  { std::ofstream(dir / "cfg.yaml") << "icp:\n  no_such_option: 3\n"; }
+  r = Pickpose("config --check " + (dir / "cfg.yaml").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("no_such_option"), std::string::npos) << r.output;
+}
+
+TEST(Cli, MillimetreModelWithoutScaleIsRefused) {
+  const std::string model = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models/obj_000001.ply";
+  if (!fs::exists(model)) GTEST_SKIP() << "LM-O models not found in " << PICKPOSE_SHARED_DATA;
+  const fs::path dir = TempDir("scale");
+  const CliRun r = Pickpose("model build --method ppf --model " + model + " --out " + (dir / "m.ppf").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("--scale 0.001"), std::string::npos) << r.output;
+}
+
+TEST(Cli, ConfigPrintIsAValidConfig) {
+  const fs::path dir = TempDir("config");
+  const CliRun printed = Pickpose("config --print");
+  ASSERT_EQ(printed.code, 0);
+  { std::ofstream(dir / "all.yaml") << printed.output; }
+  const CliRun checked = Pickpose("config --check " + (dir / "all.yaml").string());
+  EXPECT_EQ(checked.code, 0) << checked.output;
+}
+
+}  // namespace
