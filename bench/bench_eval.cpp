@@ -8,6 +8,7 @@
 #include "pickpose/eval/pose_error.h"
 #include "pickpose/geometry/kdtree.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/core/test_support.h"
 
 namespace {
 
@@ -25,17 +26,6 @@ const std::vector<Vec3f>& EggboxPoints() {
 const Pose kTruth = MakePose(AxisAngle(Vec3d(1, 2, 3), 0.7), Vec3d(0.05, -0.02, 0.9));
 const Pose kEstimate = MakePose(AxisAngle(Vec3d(1, 2, 3.1), 0.72), Vec3d(0.052, -0.018, 0.905));
 const Pose kSymmetry = MakePose(AxisAngle(Vec3d::UnitZ(), M_PI), Vec3d::Zero());
-
-Intrinsics Kinect() {
-  Intrinsics k;
-  k.width = 640;
-  k.height = 480;
-  k.fx = 572.4114;
-  k.fy = 573.57043;
-  k.cx = 325.2611;
-  k.cy = 242.04899;
-  return k;
-}
 
 #define REQUIRE_DATA(state)                                     \
   if (EggboxPoints().empty()) {                                 \
@@ -71,7 +61,7 @@ BENCHMARK(BM_Mssd)->Unit(benchmark::kMicrosecond);
 
 void BM_Mspd(benchmark::State& state) {
   REQUIRE_DATA(state);
-  const Intrinsics k = Kinect();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   for (auto _ : state) benchmark::DoNotOptimize(Mspd(EggboxPoints(), k, kEstimate, kTruth, {kSymmetry}));
 }
 BENCHMARK(BM_Mspd)->Unit(benchmark::kMicrosecond);

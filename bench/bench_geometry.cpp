@@ -26,7 +26,6 @@ using bench::Exists;
 using bench::Icp;
 using bench::IcpFixture;
 using bench::kData;
-using bench::Lmo;
 
 // The real Kinect frame (organised 640x480), or a synthetic tilted plane when absent.
 const PointCloud& KinectFrame() {
@@ -40,7 +39,7 @@ const PointCloud& KinectFrame() {
     ImageF depth(640, 480, 1, 0.0f);
     for (int v = 0; v < 480; ++v)
       for (int u = 0; u < 640; ++u) depth.At(u, v) = 0.8f + 0.0005f * v;
-    return CloudFromDepth(depth, Lmo());
+    return CloudFromDepth(depth, test_support::LmoKinectIntrinsics());
   }();
   return cloud;
 }

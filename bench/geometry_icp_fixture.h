@@ -14,24 +14,19 @@
 #include "pickpose/geometry/normals.h"
 #include "pickpose/geometry/sampling.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace bench {
 
 inline const std::string kData = PICKPOSE_SHARED_DATA;
 
-inline Intrinsics Lmo() {
-  Intrinsics k;
-  k.width = 640, k.height = 480, k.fx = 572.4114, k.fy = 573.57043, k.cx = 325.2611, k.cy = 242.04899;
-  return k;
-}
-
 inline bool Exists(const std::string& path) { return static_cast<bool>(std::ifstream(path)); }
 
 // ICP fixture: 5000 model samples of the LM-O driller (obj 8) and a VGA frame rendered from a
 // different dense sampling, with a table plane behind it; start 20 mm / 8 degrees off.
 struct IcpFixture {
-  Intrinsics k = Lmo();
+  Intrinsics k = test_support::LmoKinectIntrinsics();
   PointCloud model, frame;
   Pose truth = MakePose(AxisAngle(Vec3d(1, 0.5, 0.2).normalized(), 2.2), Vec3d(0.03, -0.02, 0.7));
   Pose init;

@@ -6,18 +6,13 @@
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/core/types.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
 
-Intrinsics Kinect() {
-  Intrinsics k;
-  k.width = 640; k.height = 480; k.fx = 572.4114; k.fy = 573.57043; k.cx = 325.2611; k.cy = 242.04899;
-  return k;
-}
-
 TEST(Intrinsics, ProjectInvertsBackproject) {
-  const Intrinsics k = Kinect();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   Rng rng(7);
   for (int i = 0; i < 100; ++i) {
     const double u = rng.Uniform(0, 639), v = rng.Uniform(0, 479), z = rng.Uniform(0.3, 2.0);
@@ -28,20 +23,20 @@ TEST(Intrinsics, ProjectInvertsBackproject) {
 }
 
 TEST(Intrinsics, CheckNamesTheProblem) {
-  Intrinsics k = Kinect();
+  Intrinsics k = test_support::LmoKinectIntrinsics();
   EXPECT_TRUE(k.Check().empty());
   k.fx = -1;
   EXPECT_NE(k.Check().find("focal"), std::string::npos);
-  k = Kinect();
+  k = test_support::LmoKinectIntrinsics();
   k.width = 0;
   EXPECT_NE(k.Check().find("size"), std::string::npos);
-  k = Kinect();
+  k = test_support::LmoKinectIntrinsics();
   k.cy = NAN;
   EXPECT_NE(k.Check().find("non-finite"), std::string::npos);
 }
 
 TEST(Intrinsics, ScaledKeepsPixelCentreConvention) {
-  const Intrinsics k = Kinect();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   const Intrinsics h = k.Scaled(0.5);
   EXPECT_EQ(h.width, 320);
   const Vec3d p(0.1, -0.05, 1.0);
@@ -51,7 +46,7 @@ TEST(Intrinsics, ScaledKeepsPixelCentreConvention) {
 
 TEST(RgbdFrame, CheckFindsMismatchAndNaN) {
   RgbdFrame f;
-  f.intrinsics = Kinect();
+  f.intrinsics = test_support::LmoKinectIntrinsics();
   f.depth = ImageF(640, 480, 1, 1.0f);
   EXPECT_TRUE(f.Check().empty());
   f.color = ImageU8(320, 240, 3);

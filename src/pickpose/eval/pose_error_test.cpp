@@ -15,6 +15,7 @@
 #include "pickpose/core/transform.h"
 #include "pickpose/geometry/kdtree.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
@@ -39,17 +40,6 @@ std::vector<Vec3f> RandomPoints(Rng& rng, int n, double half_size) {
     points.emplace_back(rng.Uniform(-half_size, half_size), rng.Uniform(-half_size, half_size),
                         rng.Uniform(-half_size, half_size));
   return points;
-}
-
-Intrinsics Kinect() {
-  Intrinsics k;
-  k.width = 640;
-  k.height = 480;
-  k.fx = 572.4114;
-  k.fy = 573.57043;
-  k.cx = 325.2611;
-  k.cy = 242.04899;
-  return k;
 }
 
 double BruteAddS(const std::vector<Vec3f>& pts, const Pose& e, const Pose& g) {
@@ -99,7 +89,7 @@ TEST(PoseError, GroundTruthHasZeroError) {
   EXPECT_NEAR(Add(pts, truth, truth), 0.0, 1e-12);
   EXPECT_NEAR(AddS(pts, truth, truth), 0.0, 1e-6);
   EXPECT_NEAR(Mssd(pts, truth, truth, {}), 0.0, 1e-12);
-  EXPECT_NEAR(Mspd(pts, Kinect(), truth, truth, {}), 0.0, 1e-9);
+  EXPECT_NEAR(Mspd(pts, test_support::LmoKinectIntrinsics(), truth, truth, {}), 0.0, 1e-9);
   const PoseError e = ComputePoseError(truth, truth);
   EXPECT_NEAR(e.rotation, 0.0, 1e-7);
   EXPECT_NEAR(e.translation, 0.0, 1e-12);
@@ -154,7 +144,7 @@ TEST(PoseError, PickingCriterionEdges) {
 TEST(PoseError, MatchesBruteForce) {
   Rng rng(10);
   const auto pts = RandomPoints(rng, 400, 0.06);
-  const Intrinsics k = Kinect();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   // A symmetry: half-turn about z through a point off the origin (mm-scale offset).
   const Pose sym = MakePose(AxisAngle(Vec3d::UnitZ(), M_PI), Vec3d(0.001, -0.0005, 0.0));
   const KdTree tree(pts);

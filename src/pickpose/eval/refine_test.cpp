@@ -18,20 +18,10 @@
 #include "pickpose/geometry/sampling.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
-
-Intrinsics Kinect() {
-  Intrinsics k;
-  k.width = 640;
-  k.height = 480;
-  k.fx = 572.4114;
-  k.fy = 573.57043;
-  k.cx = 325.2611;
-  k.cy = 242.04899;
-  return k;
-}
 
 Vec3d RandomUnit(Rng& rng) {
   for (;;) {
@@ -138,7 +128,7 @@ Scene MakeScene(const std::vector<Model>& models, Rng& rng) {
     s.placed.push_back(&models[i]);
     s.truth.push_back(MakePose(AxisAngle(RandomUnit(rng), rng.Uniform(0, M_PI)), Vec3d(x, y, z)));
   }
-  s.frame.intrinsics = Kinect();
+  s.frame.intrinsics = test_support::LmoKinectIntrinsics();
   s.frame.depth = RenderDepth(s.placed, s.truth, s.frame.intrinsics);
   for (std::size_t i = 0; i < s.placed.size(); ++i) {
     const ImageF alone = RenderDepth({s.placed[i]}, {s.truth[i]}, s.frame.intrinsics);
@@ -285,7 +275,7 @@ TEST_F(RefineScenes, RefineEstimatesOnADatasetOnDisk) {
 
 TEST(RefineInFrame, BadInputIsAnError) {
   RgbdFrame frame;
-  frame.intrinsics = Kinect();
+  frame.intrinsics = test_support::LmoKinectIntrinsics();
   PointCloud model;
   model.points = {Vec3f(0, 0, 0)};
   model.normals = {Vec3f(0, 0, 1)};

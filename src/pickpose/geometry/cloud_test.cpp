@@ -9,18 +9,13 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
 
-Intrinsics Lmo() {
-  Intrinsics k;
-  k.width = 640, k.height = 480, k.fx = 572.4114, k.fy = 573.57043, k.cx = 325.2611, k.cy = 242.04899;
-  return k;
-}
-
 TEST(CloudFromDepth, BackprojectsAndMarksMissingDepth) {
-  const Intrinsics k = Lmo();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   ImageF depth(640, 480, 1, 0.0f);
   depth.At(100, 50) = 0.8f;
   depth.At(325, 242) = 1.5f;
@@ -46,11 +41,11 @@ TEST(CloudFromDepth, BackprojectsAndMarksMissingDepth) {
 }
 
 TEST(CloudFromDepth, RejectsMismatchedInput) {
-  Intrinsics k = Lmo();
+  Intrinsics k = test_support::LmoKinectIntrinsics();
   EXPECT_THROW(CloudFromDepth(ImageF(320, 240, 1, 1.0f), k), Error);
   k.fx = -1;
   EXPECT_THROW(CloudFromDepth(ImageF(640, 480, 1, 1.0f), k), Error);
-  k = Lmo();
+  k = test_support::LmoKinectIntrinsics();
   ImageF depth(640, 480, 1, 1.0f);
   depth.At(3, 3) = std::numeric_limits<float>::quiet_NaN();
   const PointCloud cloud = CloudFromDepth(depth, k);

@@ -16,16 +16,11 @@
 #include "pickpose/geometry/sampling.h"
 #ifdef PICKPOSE_TEST_WITH_IO
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/core/test_support.h"
 #endif
 
 namespace pickpose {
 namespace {
-
-Intrinsics Lmo() {
-  Intrinsics k;
-  k.width = 640, k.height = 480, k.fx = 572.4114, k.fy = 573.57043, k.cx = 325.2611, k.cy = 242.04899;
-  return k;
-}
 
 #ifdef PICKPOSE_TEST_WITH_IO
 // Rotation error about axes other than `axis` (model frame): the angle of R_err with its
@@ -63,7 +58,7 @@ TEST_P(IcpLmo, RecoversPerturbedPoseFromRenderedView) {
   Rng model_rng(1), scene_rng(2), pose_rng(100 + obj_id);
   const PointCloud model = SampleSurface(mesh, 5000, model_rng);
   const PointCloud dense = SampleSurface(mesh, 400000, scene_rng);  // a different sampling
-  const Intrinsics k = Lmo();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   // Ground truth: in front of the camera, turned so that the object shows several sides.
   const Pose camera_from_model =
       MakePose(AxisAngle(Vec3d(1, 0.5, 0.2).normalized(), 2.2), Vec3d(0.03, -0.02, 0.7));
@@ -119,7 +114,7 @@ Mesh Box(float sx, float sy, float sz) {
 }
 
 struct BoxScene {
-  Intrinsics k = Lmo();
+  Intrinsics k = test_support::LmoKinectIntrinsics();
   PointCloud model, scene;
   Pose truth = MakePose(AxisAngle(Vec3d(0.3, 1, 0.2).normalized(), 0.7), Vec3d(-0.02, 0.01, 0.6));
   Pose init;

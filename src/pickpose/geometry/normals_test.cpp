@@ -9,17 +9,12 @@
 #include "pickpose/core/random.h"
 #include "pickpose/geometry/cloud.h"
 #include "pickpose/geometry/kdtree.h"
+#include "pickpose/core/test_support.h"
 
 #include <Eigen/Eigenvalues>
 
 namespace pickpose {
 namespace {
-
-Intrinsics Lmo() {
-  Intrinsics k;
-  k.width = 640, k.height = 480, k.fx = 572.4114, k.fy = 573.57043, k.cx = 325.2611, k.cy = 242.04899;
-  return k;
-}
 
 // Depth of a tilted plane n . X = d (camera frame) with a sphere (centre c, radius R) in front.
 struct Scene {
@@ -47,7 +42,7 @@ double AngleDeg(const Vec3d& a, const Vec3d& b) {
 }
 
 TEST(EstimateNormalsOrganized, PlaneAndSphereFromSyntheticDepth) {
-  const Intrinsics k = Lmo();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   const Scene scene;
   ImageF depth(640, 480, 1, 0.0f);
   std::vector<int> which(640 * 480);
@@ -92,7 +87,7 @@ TEST(EstimateNormalsOrganized, PlaneAndSphereFromSyntheticDepth) {
 }
 
 TEST(EstimateNormalsOrganized, ParallelEqualsSerialAndInvalidPixels) {
-  const Intrinsics k = Lmo();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   const Scene scene;
   Rng rng(5);
   ImageF depth(640, 480, 1, 0.0f);

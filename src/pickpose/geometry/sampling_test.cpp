@@ -7,6 +7,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/geometry/kdtree.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
@@ -145,8 +146,7 @@ TEST(Diameter, MatchesBruteForce) {
 }
 
 TEST(VisibleModelPoints, BackFacesAndOccludedPointsAreHidden) {
-  Intrinsics k;
-  k.width = 640, k.height = 480, k.fx = 572.4114, k.fy = 573.57043, k.cx = 325.2611, k.cy = 242.04899;
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   // Two spheres, one behind the other along the optical axis.
   const Mesh sphere = Sphere(40, 80, 0.05f);
   Rng rng(7);

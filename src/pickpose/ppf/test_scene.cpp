@@ -7,6 +7,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/ppf/cloud_ops.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose::testing_scene {
 
@@ -66,16 +67,7 @@ Mesh ReadAsciiPly(const std::string& path, double scale) {
   return m;
 }
 
-Intrinsics LmoIntrinsics() {
-  Intrinsics k;
-  k.width = 640;
-  k.height = 480;
-  k.fx = 572.4114;
-  k.fy = 573.57043;
-  k.cx = 325.2611;
-  k.cy = 242.04899;
-  return k;
-}
+Intrinsics LmoIntrinsics() { return test_support::LmoKinectIntrinsics(); }
 
 PointCloud DenseSurface(const Mesh& mesh, double spacing, Rng& rng) {
   const double area = ppf::MeshArea(mesh);
