@@ -15,40 +15,16 @@
 #include "pickpose/render/sensor.h"
 #ifdef PICKPOSE_BENCH_RENDER_HAS_IO
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/core/test_support.h"
 #endif
 
 namespace {
 
 using namespace pickpose;
 
-// A box with half extents h, per-face vertices, normals and uvs (0..1 over each face).
+// A box with half extents h (test_support::BoxMesh) with a wood-like texture.
 Mesh TexturedBox(const Vec3f& h, Rng& rng) {
-  Mesh m;
-  for (int axis = 0; axis < 3; ++axis) {
-    for (int sign = -1; sign <= 1; sign += 2) {
-      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-      Vec3f n = Vec3f::Zero();
-      n[axis] = static_cast<float>(sign);
-      const int base = static_cast<int>(m.vertices.size());
-      const float corners[4][2] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
-      for (const auto& c : corners) {
-        Vec3f p;
-        p[axis] = sign * h[axis];
-        p[a] = c[0] * h[a];
-        p[b] = c[1] * h[b];
-        m.vertices.push_back(p);
-        m.normals.push_back(n);
-        m.uvs.emplace_back((c[0] + 1) / 2, (c[1] + 1) / 2);
-      }
-      if (sign > 0) {  // counter-clockwise seen from outside
-        m.faces.emplace_back(base, base + 1, base + 2);
-        m.faces.emplace_back(base, base + 2, base + 3);
-      } else {
-        m.faces.emplace_back(base, base + 2, base + 1);
-        m.faces.emplace_back(base, base + 3, base + 2);
-      }
-    }
-  }
+  Mesh m = test_support::BoxMesh(h);
   // Wood-like grain: 512 x 128 texels, stripes along u with random phase and knots.
   m.texture = ImageU8(512, 128, 3);
   const double phase = rng.Uniform(0, 6.28), freq = rng.Uniform(0.15, 0.3);

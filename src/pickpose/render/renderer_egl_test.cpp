@@ -10,6 +10,7 @@
 #include "pickpose/core/transform.h"
 #include "pickpose/render/renderer.h"
 #include "pickpose/render/sensor.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
@@ -21,38 +22,6 @@ Mesh MakeQuad(float hx, float hy) {
   m.normals.assign(4, Vec3f(0, 0, 1));
   m.uvs = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
   m.faces = {{0, 1, 2}, {0, 2, 3}};
-  return m;
-}
-
-// An axis-aligned box with half extents h, per-face vertices (flat normals), centred at the origin,
-// faces counter-clockwise seen from outside.
-Mesh MakeBox(const Vec3f& h) {
-  Mesh m;
-  for (int axis = 0; axis < 3; ++axis) {
-    for (int sign = -1; sign <= 1; sign += 2) {
-      const int a = (axis + 1) % 3, b = (axis + 2) % 3;
-      Vec3f n = Vec3f::Zero();
-      n[axis] = static_cast<float>(sign);
-      const int base = static_cast<int>(m.vertices.size());
-      const float corners[4][2] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
-      for (const auto& c : corners) {
-        Vec3f p;
-        p[axis] = sign * h[axis];
-        p[a] = c[0] * h[a];
-        p[b] = c[1] * h[b];
-        m.vertices.push_back(p);
-        m.normals.push_back(n);
-        m.uvs.emplace_back((c[0] + 1) / 2, (c[1] + 1) / 2);
-      }
-      if (sign > 0) {  // counter-clockwise seen from outside
-        m.faces.emplace_back(base, base + 1, base + 2);
-        m.faces.emplace_back(base, base + 2, base + 3);
-      } else {
-        m.faces.emplace_back(base, base + 2, base + 1);
-        m.faces.emplace_back(base, base + 3, base + 2);
-      }
-    }
-  }
   return m;
 }
 
@@ -161,7 +130,7 @@ TEST_F(RendererTest, BoxPixelsBackprojectOntoTheBoxSurface) {
   const Intrinsics k = OffCentre();
   const Vec3d h(0.08, 0.05, 0.03);
   RenderInstance box;
-  box.mesh = renderer_->AddMesh(MakeBox(h.cast<float>()));
+  box.mesh = renderer_->AddMesh(test_support::BoxMesh(h.cast<float>()));
   box.instance_id = 11;
   box.world_from_object = MakePose(AxisAngle(Vec3d(1, 2, 3).normalized(), 0.9), Vec3d(0.1, 0.05, 0.4));
   const Pose camera_from_world = MakePose(AxisAngle(Vec3d(0, 1, 0), 0.1), Vec3d(-0.05, 0.0, 0.3));
@@ -258,7 +227,7 @@ TEST_F(RendererTest, PixelCentresAreAtIntegerCoordinates) {
 
 TEST_F(RendererTest, UniformColourTintAndBackground) {
   const Intrinsics k{320, 240, 300.0, 300.0, 159.5, 119.5};
-  Mesh box = MakeBox(Vec3f(0.05f, 0.05f, 0.05f));
+  Mesh box = test_support::BoxMesh(Vec3f(0.05f, 0.05f, 0.05f));
   box.colors.assign(box.vertices.size(), Rgb8(200, 100, 50));
   RenderInstance r;
   r.mesh = renderer_->AddMesh(box);
@@ -324,7 +293,7 @@ TEST_F(RendererTest, TextureRowsFollowUvDown) {
 
 TEST_F(RendererTest, InstanceIdsOcclusionAndRenderAlone) {
   const Intrinsics k = OffCentre();
-  const int box = renderer_->AddMesh(MakeBox(Vec3f(0.05f, 0.05f, 0.05f)));
+  const int box = renderer_->AddMesh(test_support::BoxMesh(Vec3f(0.05f, 0.05f, 0.05f)));
   RenderInstance front, back, side;
   front.mesh = back.mesh = side.mesh = box;
   front.instance_id = 7;
@@ -365,7 +334,7 @@ TEST_F(RendererTest, InstanceIdsOcclusionAndRenderAlone) {
 }
 
 TEST_F(RendererTest, ReentrantAcrossImageSizes) {
-  const int box = renderer_->AddMesh(MakeBox(Vec3f(0.05f, 0.04f, 0.03f)));
+  const int box = renderer_->AddMesh(test_support::BoxMesh(Vec3f(0.05f, 0.04f, 0.03f)));
   RenderInstance r;
   r.mesh = box;
   r.instance_id = 4;
@@ -396,7 +365,7 @@ TEST_F(RendererTest, EmptySceneIsBackground) {
 }
 
 TEST_F(RendererTest, BadInputThrowsError) {
-  const int box = renderer_->AddMesh(MakeBox(Vec3f(0.05f, 0.05f, 0.05f)));
+  const int box = renderer_->AddMesh(test_support::BoxMesh(Vec3f(0.05f, 0.05f, 0.05f)));
   RenderInstance r;
   r.mesh = box;
   r.instance_id = 1;
@@ -442,7 +411,7 @@ TEST(RendererCullingTest, ClosedMeshesUnchangedBackFacesRemoved) {
   } catch (const Error& e) {
     FAIL() << "EGL renderer could not be created: " << e.what();
   }
-  const Mesh box = MakeBox(Vec3f(0.05f, 0.03f, 0.02f));
+  const Mesh box = test_support::BoxMesh(Vec3f(0.05f, 0.03f, 0.02f));
   RenderInstance r;
   r.instance_id = 1;
   r.world_from_object = MakePose(AxisAngle(Vec3d(1, 2, 0.5).normalized(), 2.0), Vec3d(0.02, 0, 0.4));
@@ -489,7 +458,7 @@ TEST(RendererPlatformTest, ExplicitPlatforms) {
 // convention: depth_from_world = color_from_depth^-1 * color_from_world).
 TEST_F(RendererTest, RegisteredDepthMatchesDirectColourRender) {
   const CameraModel cam = CameraPreset("kg3");
-  const int box = renderer_->AddMesh(MakeBox(Vec3f(0.1f, 0.06f, 0.04f)));
+  const int box = renderer_->AddMesh(test_support::BoxMesh(Vec3f(0.1f, 0.06f, 0.04f)));
   const int wall = renderer_->AddMesh(MakeQuad(2.0f, 2.0f));
   RenderInstance b, w;
   b.mesh = box;
@@ -555,8 +524,8 @@ TEST(RendererLifetimeTest, TwoRenderersIndependent) {
   } catch (const Error& e) {
     FAIL() << "EGL renderer could not be created: " << e.what();
   }
-  const int ma = a->AddMesh(MakeBox(Vec3f(0.05f, 0.05f, 0.05f)));
-  const int mb = b->AddMesh(MakeBox(Vec3f(0.05f, 0.05f, 0.05f)));
+  const int ma = a->AddMesh(test_support::BoxMesh(Vec3f(0.05f, 0.05f, 0.05f)));
+  const int mb = b->AddMesh(test_support::BoxMesh(Vec3f(0.05f, 0.05f, 0.05f)));
   RenderInstance r;
   r.instance_id = 1;
   r.world_from_object = MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.5));
