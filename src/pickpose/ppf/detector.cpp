@@ -35,6 +35,7 @@ struct Voter {
   std::vector<std::uint32_t> touched;
   std::vector<int> neighbours;
   std::vector<MatchSpan> spans;
+  std::vector<std::pair<int, int>> best;  // (votes, cell) of the peaks
 
   Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const ppf::PointIndex& i)
       : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
@@ -72,30 +73,30 @@ struct Voter {
         }
         for (const PpfModel::Entry* e = span.begin; e != span.end; ++e) {
           int b = static_cast<int>(e->alpha_bin) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
-          if (b < 0) b += bins;
+          b += bins & (b >> 31);                             // modulo bins, without a branch
           ++accumulator[static_cast<std::size_t>(e->ref) * bins + b];
         }
       }
     }
     for (std::uint32_t g : touched) flags[g] = 0;
     touched.clear();
-    // Peaks: the best `peaks_per_reference` cells with at least peak_fraction of the maximum.
-    const int k = options.peaks_per_reference;
-    std::vector<std::pair<int, int>> best;  // (votes, cell), descending
-    best.reserve(k + 1);
-    for (int cell = 0; cell < static_cast<int>(accumulator.size()); ++cell) {
-      const int v = accumulator[cell];
-      if (v < options.min_votes) continue;
-      if (static_cast<int>(best.size()) == k && v <= best.back().first) continue;
-      auto it = std::upper_bound(best.begin(), best.end(), std::make_pair(v, cell),
-                                 [](const auto& a, const auto& b) { return a.first > b.first; });
-      best.insert(it, {v, cell});
-      if (static_cast<int>(best.size()) > k) best.pop_back();
-    }
-    if (best.empty()) return;
-    const double limit = options.peak_fraction * best.front().first;
+    // Peaks: the best `peaks_per_reference` cells with at least min_votes and peak_fraction of
+    // the maximum (ties: lower cell first). Two passes: the maximum (vectorised), then the few
+    // cells above the limit.
+    const int cells = static_cast<int>(accumulator.size());
+    const int* acc = accumulator.data();
+    int top = 0;
+    for (int cell = 0; cell < cells; ++cell) top = std::max(top, acc[cell]);
+    if (top < options.min_votes) return;
+    const int limit = std::max(options.min_votes, static_cast<int>(std::ceil(options.peak_fraction * top)));
+    best.clear();
+    for (int cell = 0; cell < cells; ++cell)
+      if (acc[cell] >= limit) best.push_back({acc[cell], cell});
+    const std::size_t k = std::min<std::size_t>(options.peaks_per_reference, best.size());
+    std::partial_sort(best.begin(), best.begin() + k, best.end(),
+                      [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+    best.resize(k);
     for (const auto& [v, cell] : best) {
-      if (v < limit) break;
       const int ref = cell / bins, bin = cell % bins;
       PoseHypothesis h;
       h.camera_from_object = PoseFromAlignment(scene_g_from_camera, model.reference_frames()[ref],
