@@ -9,9 +9,20 @@ namespace {
 constexpr float kPi = 3.14159265358979323846f;
 }
 
-float VectorAngle(const Vec3f& a, const Vec3f& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b));
+float FastAtan2(float y, float x) {
+  // Octant reduction to atan(t), t = min / max in [0, 1], then an odd minimax polynomial of
+  // degree 11 (max error about 1e-5 rad; relative error 2.3e-5 near 0).
+  const float ax = std::abs(x), ay = std::abs(y);
+  const float hi = std::max(ax, ay), lo = std::min(ax, ay);
+  if (!(hi > 0)) return x < 0 ? kPi : 0.0f;
+  const float t = lo / hi, s = t * t;
+  float r = t * (0.99997726f + s * (-0.33262347f + s * (0.19354346f + s * (-0.11643287f + s * (0.05265332f + s * -0.01172120f)))));
+  if (ay > ax) r = 0.5f * kPi - r;
+  if (x < 0) r = kPi - r;
+  return y < 0 ? -r : r;
 }
+
+float VectorAngle(const Vec3f& a, const Vec3f& b) { return FastAtan2(a.cross(b).norm(), a.dot(b)); }
 
 PpfFeature ComputePpf(const Vec3f& p1, const Vec3f& n1, const Vec3f& p2, const Vec3f& n2) {
   // Drost 2010, Eq. 1; plank paper Eq. 5 (with atan2 instead of arccos for accuracy).
@@ -83,7 +94,7 @@ Eigen::Isometry3f AlignToX(const Vec3f& point, const Vec3f& normal) {
   return t;
 }
 
-float PlanarAngle(const Vec3f& p_in_g) { return std::atan2(-p_in_g.z(), p_in_g.y()); }
+float PlanarAngle(const Vec3f& p_in_g) { return FastAtan2(-p_in_g.z(), p_in_g.y()); }
 
 float WrapAngle(float angle) {
   const float two_pi = 2.0f * kPi;

@@ -24,6 +24,10 @@ struct PpfFeature {
   float angle_n1_n2 = 0;     // angle(n1, n2), radians in [0, pi]
 };
 
+// atan2(y, x) in [-pi, pi] to within 1e-5 rad (a polynomial: about 4x faster than std::atan2;
+// feature angles are quantised in bins of degrees). Returns +pi, never -pi, for y = -0, x < 0.
+float FastAtan2(float y, float x);
+
 // Angle between two vectors, atan2(|a x b|, a . b), in [0, pi]; 0 when either is zero.
 float VectorAngle(const Vec3f& a, const Vec3f& b);
 
@@ -54,7 +58,7 @@ struct PpfQuantizer {
 Eigen::Isometry3f AlignToX(const Vec3f& point, const Vec3f& normal);
 
 // Angle (radians, (-pi, pi]) of the rotation about +x that brings `p_in_g` (a second point
-// already mapped by AlignToX) into the half plane {z = 0, y > 0}: atan2(-z, y). With this
+// already mapped by AlignToX) into the half plane {z = 0, y > 0}: FastAtan2(-z, y). With this
 // convention alpha = alpha_m - alpha_s (Eq. 9) and R_x(alpha) maps the model pair onto the scene
 // pair (Eq. 8).
 float PlanarAngle(const Vec3f& p_in_g);

@@ -36,6 +36,25 @@ TEST(PpfFeature, KnownValues) {
   EXPECT_NEAR(VectorAngle(Vec3f(1, 0, 0), Vec3f(1, 1e-4f, 0)), 1e-4, 1e-8);  // accurate near 0
 }
 
+TEST(PpfFeature, FastAtan2MatchesStdAtan2) {
+  Rng rng(3);
+  float worst = 0;
+  for (int i = 0; i < 200000; ++i) {
+    const float y = static_cast<float>(rng.Normal()) * (i % 7 == 0 ? 1e-3f : 1.0f);
+    const float x = static_cast<float>(rng.Normal());
+    worst = std::max(worst, std::abs(FastAtan2(y, x) - std::atan2(y, x)));
+  }
+  EXPECT_LT(worst, 2e-5f);
+  // Axes, the origin and the branch cut.
+  EXPECT_FLOAT_EQ(FastAtan2(0, 1), 0.0f);
+  EXPECT_FLOAT_EQ(FastAtan2(1, 0), static_cast<float>(M_PI / 2));
+  EXPECT_FLOAT_EQ(FastAtan2(-1, 0), static_cast<float>(-M_PI / 2));
+  EXPECT_FLOAT_EQ(FastAtan2(0, -1), static_cast<float>(M_PI));
+  EXPECT_FLOAT_EQ(FastAtan2(-0.0f, -1), static_cast<float>(M_PI));  // (-pi, pi], never -pi
+  EXPECT_FLOAT_EQ(FastAtan2(0, 0), 0.0f);
+  EXPECT_NEAR(FastAtan2(1, 1), M_PI / 4, 2e-5);
+}
+
 TEST(PpfFeature, InvariantUnderRigidTransforms) {
   Rng rng(7);
   for (int trial = 0; trial < 200; ++trial) {
