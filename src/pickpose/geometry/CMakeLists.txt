@@ -13,9 +13,20 @@ pickpose_library(geometry
   DEPS pickpose::core
   PRIVATE_DEPS ${PICKPOSE_GEOMETRY_PRIVATE_DEPS})
 
+# The organised normals' per-pixel loops are branch-free selects over float / double arrays; GCC
+# and Clang vectorise them only when comparisons and sqrt may be assumed not to trap or set errno
+# (neither changes any computed value; unlike -ffast-math, IEEE arithmetic is kept).
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  set_source_files_properties(normals.cpp PROPERTIES COMPILE_OPTIONS "-fno-trapping-math;-fno-math-errno")
+endif()
+
 pickpose_test(geometry_kdtree_test SOURCES kdtree_test.cpp DEPS pickpose::geometry)
 pickpose_test(geometry_cloud_test SOURCES cloud_test.cpp DEPS pickpose::geometry)
 pickpose_test(geometry_normals_test SOURCES normals_test.cpp DEPS pickpose::geometry)
+if(TARGET pickpose::io AND TARGET geometry_normals_test)
+  target_link_libraries(geometry_normals_test PRIVATE pickpose::io)
+  target_compile_definitions(geometry_normals_test PRIVATE PICKPOSE_TEST_WITH_IO=1)
+endif()
 pickpose_test(geometry_sampling_test SOURCES sampling_test.cpp DEPS pickpose::geometry)
 pickpose_test(geometry_segmentation_test SOURCES segmentation_test.cpp DEPS pickpose::geometry)
 if(TARGET pickpose::io AND TARGET geometry_segmentation_test)

@@ -89,91 +89,236 @@ Vec3f NormalFromMoments(const Moments& m, const Vec3f& p0) {
   return result;
 }
 
-// Rows [row_begin, row_end) of the organised normals. Column sums of the window's moments are
-// rebuilt at row_begin, so a block's result does not depend on which blocks ran before it.
-void NormalsForRows(const PointCloud& cloud, const std::vector<float>& zmin, const std::vector<float>& zmax,
-                    const OrganizedNormalOptions& options, int row_begin, int row_end,
-                    std::vector<Vec3f>& normals) {
-  const int w = cloud.width, h = cloud.height, r = options.window_radius;
-  const float jump = static_cast<float>(options.max_depth_jump);
-  std::vector<Moments> columns(static_cast<std::size_t>(w));
-  auto add_row = [&](int v, double sign) {
-    if (v < 0 || v >= h) return;
-    const Vec3f* row = &cloud.points[static_cast<std::size_t>(v) * w];
-    for (int u = 0; u < w; ++u) {
-      const Vec3f& p = row[u];
-      if (!p.allFinite()) continue;
-      const double x = p.x(), y = p.y(), z = p.z();
-      double* s = columns[u].s;
-      s[0] += sign, s[1] += sign * x, s[2] += sign * y, s[3] += sign * z;
-      s[4] += sign * x * x, s[5] += sign * x * y, s[6] += sign * x * z;
-      s[7] += sign * y * y, s[8] += sign * y * z, s[9] += sign * z * z;
-    }
-  };
-  for (int v = row_begin - r; v < row_begin + r; ++v) add_row(v, 1.0);
-  for (int v = row_begin; v < row_end; ++v) {
-    add_row(v + r, 1.0);
-    if (v > row_begin) add_row(v - r - 1, -1.0);
-    Moments window;
-    for (int u = 0; u < std::min(r, w); ++u)
-      for (int k = 0; k < 10; ++k) window.s[k] += columns[u].s[k];
-    for (int u = 0; u < w; ++u) {
-      if (u + r < w)
-        for (int k = 0; k < 10; ++k) window.s[k] += columns[u + r].s[k];
-      if (u - r - 1 >= 0)
-        for (int k = 0; k < 10; ++k) window.s[k] -= columns[u - r - 1].s[k];
-      const std::size_t i = static_cast<std::size_t>(v) * w + u;
-      const Vec3f& p0 = cloud.points[i];
-      if (!p0.allFinite()) continue;
-      const float z0 = p0.z(), tolerance = jump * std::abs(z0);
-      if (zmax[i] - z0 <= tolerance && z0 - zmin[i] <= tolerance) {
-        // No depth jump in the window: every valid neighbour counts, the running sums are exact.
-        if (window.s[0] + 0.5 >= options.min_neighbors) normals[i] = NormalFromMoments(window, p0);
-        continue;
-      }
-      // A depth edge: sum the neighbours within the tolerance explicitly.
-      Moments kept;
-      for (int dv = -r; dv <= r; ++dv) {
-        const int vv = v + dv;
-        if (vv < 0 || vv >= h) continue;
-        for (int du = -r; du <= r; ++du) {
-          const int uu = u + du;
-          if (uu < 0 || uu >= w) continue;
-          const Vec3f& q = cloud.points[static_cast<std::size_t>(vv) * w + uu];
-          if (q.allFinite() && std::abs(q.z() - z0) <= tolerance) kept.Add(q);
-        }
-      }
-      if (kept.s[0] + 0.5 >= options.min_neighbors) normals[i] = NormalFromMoments(kept, p0);
-    }
+// The organised path works on one row at a time, in chunks of kChunk pixels whose arrays have a
+// fixed size (structure of arrays): the per-pixel loops have no data-dependent branches and the
+// compiler vectorises them (invalid pixels are computed and masked, never branched around).
+constexpr int kMoments = 10;
+constexpr int kChunk = 64;
+struct Chunk {
+  double s[kMoments][kChunk];  // the window's moments (count, x y z, xx xy xz yy yz zz)
+  float cov[6][kChunk];        // trace-normalised covariance a b c / d e / f
+  float normal[3][kChunk];     // unit eigenvector of the smallest eigenvalue (unoriented)
+  float minors[kChunk], det[kChunk], l[kChunk];  // characteristic polynomial, smallest root
+  float quality[kChunk];       // |last Newton step|; infinity where the float solve is unreliable
+  char fine[kChunk];           // a valid point with at least min_neighbors neighbours
+  char edge[kChunk];           // a valid point whose window holds a depth jump
+};
+
+inline bool Finite(const Vec3f& p) {
+  // x - x is 0 for finite x and NaN for NaN or infinite x (no -ffast-math here); vectorises.
+  return (p.x() - p.x() == 0.0f) & (p.y() - p.y() == 0.0f) & (p.z() - p.z() == 0.0f);
+}
+
+// The 10 moments of p (zero for an invalid point or when use is false).
+inline void PointMoments(const Vec3f& p, bool use, double* m) {
+  const bool ok = use && Finite(p);
+  const double x = ok ? p.x() : 0.0f, y = ok ? p.y() : 0.0f, z = ok ? p.z() : 0.0f;
+  m[0] = ok ? 1.0 : 0.0, m[1] = x, m[2] = y, m[3] = z;
+  m[4] = x * x, m[5] = x * y, m[6] = x * z, m[7] = y * y, m[8] = y * z, m[9] = z * z;
+}
+
+// columns[u][k] += moment k of added[u] - moment k of removed[u] (either row may be absent).
+template <bool kAdd, bool kRemove>
+void UpdateColumns(const Vec3f* added, const Vec3f* removed, int w, double* columns) {
+  for (int u = 0; u < w; ++u) {
+    double in[kMoments] = {}, out[kMoments] = {};
+    if (kAdd) PointMoments(added[u], true, in);
+    if (kRemove) PointMoments(removed[u], true, out);
+    double* c = columns + static_cast<std::size_t>(u) * kMoments;
+    for (int k = 0; k < kMoments; ++k) c[k] += in[k] - out[k];
   }
 }
 
-// Sliding minimum and maximum of z over the (2r+1)^2 window (separable; NaN points ignored).
-void WindowMinMax(const PointCloud& cloud, int r, std::vector<float>& zmin, std::vector<float>& zmax) {
-  const int w = cloud.width, h = cloud.height;
-  const float inf = std::numeric_limits<float>::infinity();
-  std::vector<float> rmin(cloud.size()), rmax(cloud.size());
-  for (int v = 0; v < h; ++v) {
-    const std::size_t row = static_cast<std::size_t>(v) * w;
-    for (int u = 0; u < w; ++u) {
-      float lo = inf, hi = -inf;
-      for (int uu = std::max(0, u - r); uu <= std::min(w - 1, u + r); ++uu) {
-        const float z = cloud.points[row + uu].z();
-        if (std::isfinite(z)) lo = std::min(lo, z), hi = std::max(hi, z);
-      }
-      rmin[row + u] = lo, rmax[row + u] = hi;
+// Trace-normalised covariance of the window moments, computed in double (the raw sums cancel)
+// and stored as float: M = n S2 - S1 S1^T is n^2 times the covariance, so M / tr(M) takes one
+// division.
+void CovarianceChunk(Chunk& c, int count) {
+  for (int j = 0; j < count; ++j) {
+    const double n = c.s[0][j], x = c.s[1][j], y = c.s[2][j], z = c.s[3][j];
+    const double a = n * c.s[4][j] - x * x, b = n * c.s[5][j] - x * y, cc = n * c.s[6][j] - x * z;
+    const double d = n * c.s[7][j] - y * y, e = n * c.s[8][j] - y * z, f = n * c.s[9][j] - z * z;
+    const double trace = a + d + f;
+    const double inv = 1.0 / (trace > 0 ? trace : 1.0);
+    c.cov[0][j] = static_cast<float>(a * inv), c.cov[1][j] = static_cast<float>(b * inv);
+    c.cov[2][j] = static_cast<float>(cc * inv), c.cov[3][j] = static_cast<float>(d * inv);
+    c.cov[4][j] = static_cast<float>(e * inv), c.cov[5][j] = static_cast<float>(f * inv);
+  }
+}
+
+// SmallestEigenvector in float for a chunk, without branches: four Newton steps from det / m
+// (enough for all but nearly degenerate neighbourhoods), then the largest column of adj(C - l I),
+// normalised. quality gets |the last step| (relative to the trace), or infinity where the
+// adjugate is small (the gap l2 - l3 below ~1e-2 of the trace, where float rounding of C would
+// tilt the direction by more than ~1e-5 rad); the caller redoes pixels above kFloatTolerance in
+// double, so the float path keeps only converged, well-conditioned solutions. Each step is its
+// own pass over the chunk: the passes' iterations are independent, so they pipeline instead of
+// waiting on the latency of one pixel's chain of divisions.
+constexpr float kFloatTolerance = 1e-7f;
+void SolveChunk(Chunk& ch, int count) {
+  float* l = ch.l;
+  for (int j = 0; j < count; ++j) {
+    const float a = ch.cov[0][j], b = ch.cov[1][j], c = ch.cov[2][j];
+    const float d = ch.cov[3][j], e = ch.cov[4][j], f = ch.cov[5][j];
+    const float minors = (d * f - e * e) + (a * f - c * c) + (a * d - b * b);
+    const float det = a * (d * f - e * e) - b * (b * f - c * e) + c * (b * e - c * d);
+    const float start = det / (minors > 0 ? minors : 1.0f);
+    ch.minors[j] = minors, ch.det[j] = det;
+    l[j] = minors > 0 && start > 0 ? start : 0.0f;
+  }
+  for (int it = 0; it < 4; ++it) {
+    for (int j = 0; j < count; ++j) {
+      const float p = ch.det[j] - l[j] * (ch.minors[j] - l[j] * (1.0f - l[j]));
+      const float slope = -ch.minors[j] + l[j] * (2.0f - 3.0f * l[j]);
+      const float step = slope < 0 ? p / (slope < 0 ? slope : -1.0f) : 0.0f;
+      l[j] -= step;
+      ch.quality[j] = std::abs(step);
     }
   }
-  zmin.assign(cloud.size(), inf);
-  zmax.assign(cloud.size(), -inf);
-  for (int v = 0; v < h; ++v) {
-    const int v0 = std::max(0, v - r), v1 = std::min(h - 1, v + r);
-    float* lo = &zmin[static_cast<std::size_t>(v) * w];
-    float* hi = &zmax[static_cast<std::size_t>(v) * w];
-    for (int vv = v0; vv <= v1; ++vv) {
-      const float* a = &rmin[static_cast<std::size_t>(vv) * w];
-      const float* b = &rmax[static_cast<std::size_t>(vv) * w];
-      for (int u = 0; u < w; ++u) lo[u] = std::min(lo[u], a[u]), hi[u] = std::max(hi[u], b[u]);
+  for (int j = 0; j < count; ++j) {
+    const float a = ch.cov[0][j] - l[j], b = ch.cov[1][j], c = ch.cov[2][j];
+    const float d = ch.cov[3][j] - l[j], e = ch.cov[4][j], f = ch.cov[5][j] - l[j];
+    const float c0x = d * f - e * e, c0y = c * e - b * f, c0z = b * e - c * d;
+    const float c1y = a * f - c * c, c1z = b * c - a * e, c2z = a * d - b * b;
+    const float n0 = c0x * c0x + c0y * c0y + c0z * c0z;
+    const float n1 = c0y * c0y + c1y * c1y + c1z * c1z;
+    const float n2 = c0z * c0z + c1z * c1z + c2z * c2z;
+    const bool first = n0 >= n1 && n0 >= n2, second = !first && n1 >= n2;
+    const float vx = first ? c0x : (second ? c0y : c0z);
+    const float vy = first ? c0y : (second ? c1y : c1z);
+    const float vz = first ? c0z : (second ? c1z : c2z);
+    const float nn = first ? n0 : (second ? n1 : n2);
+    const bool conditioned = nn > 1e-4f;  // nn ~ (l1 - l3)^2 (l2 - l3)^2
+    const float scale = 1.0f / std::sqrt(conditioned ? nn : 1.0f);
+    ch.normal[0][j] = vx * scale, ch.normal[1][j] = vy * scale, ch.normal[2][j] = vz * scale;
+    ch.quality[j] = conditioned ? ch.quality[j] : std::numeric_limits<float>::infinity();
+  }
+}
+
+// Sliding minimum and maximum of z over the (2r+1)^2 window around each pixel of row v (NaN
+// points ignored): over the window's rows first, then along the row. column_min / column_max
+// have w + 2r entries (the padding holds +-infinity).
+void WindowRangeRow(const PointCloud& cloud, int v, int r, std::vector<float>& column_min,
+                    std::vector<float>& column_max, float* zmin, float* zmax) {
+  const int w = cloud.width, h = cloud.height;
+  const float inf = std::numeric_limits<float>::infinity();
+  std::fill(column_min.begin(), column_min.end(), inf);
+  std::fill(column_max.begin(), column_max.end(), -inf);
+  float* cmin = column_min.data() + r;
+  float* cmax = column_max.data() + r;
+  for (int vv = std::max(0, v - r); vv <= std::min(h - 1, v + r); ++vv) {
+    const Vec3f* row = &cloud.points[static_cast<std::size_t>(vv) * w];
+    for (int u = 0; u < w; ++u) {
+      const float z = row[u].z();
+      const bool ok = z - z == 0.0f;
+      cmin[u] = std::min(cmin[u], ok ? z : inf);
+      cmax[u] = std::max(cmax[u], ok ? z : -inf);
+    }
+  }
+  std::copy(cmin - r, cmin - r + w, zmin);
+  std::copy(cmax - r, cmax - r + w, zmax);
+  for (int du = -r + 1; du <= r; ++du)
+    for (int u = 0; u < w; ++u) zmin[u] = std::min(zmin[u], cmin[u + du]), zmax[u] = std::max(zmax[u], cmax[u + du]);
+}
+
+// Rows [row_begin, row_end) of the organised normals. Column sums of the window's moments are
+// rebuilt at row_begin, so a block's result does not depend on which blocks ran before it. Per
+// row: the window moments by running sums (double), the depth range of each window, explicit
+// sums with the depth-jump rejection where the range exceeds the tolerance (depth edges), then
+// per chunk the covariance and its eigenvector (SolveChunk, float), and the double solver for
+// the few pixels it leaves.
+void NormalsForRows(const PointCloud& cloud, const OrganizedNormalOptions& options, int row_begin, int row_end,
+                    std::vector<Vec3f>& normals) {
+  const int w = cloud.width, h = cloud.height, r = options.window_radius;
+  const float jump = static_cast<float>(options.max_depth_jump);
+  const double min_neighbors = options.min_neighbors;
+  // Column sums [u][k] for u in [-r - 1, w + r), zero outside the image: no bounds checks.
+  std::vector<double> column_sums(static_cast<std::size_t>(w + 2 * r + 1) * kMoments, 0.0);
+  double* columns = column_sums.data() + static_cast<std::size_t>(r + 1) * kMoments;
+  std::vector<float> column_min(w + 2 * r), column_max(w + 2 * r), zmin(w), zmax(w);
+  Chunk chunk;
+  auto row_at = [&](int v) { return &cloud.points[static_cast<std::size_t>(v) * w]; };
+  for (int v = std::max(0, row_begin - r); v < std::min(h, row_begin + r); ++v)
+    UpdateColumns<true, false>(row_at(v), nullptr, w, columns);
+  for (int v = row_begin; v < row_end; ++v) {
+    const bool add = v + r < h, remove = v > row_begin && v - r - 1 >= 0;
+    if (add && remove) UpdateColumns<true, true>(row_at(v + r), row_at(v - r - 1), w, columns);
+    else if (add) UpdateColumns<true, false>(row_at(v + r), nullptr, w, columns);
+    else if (remove) UpdateColumns<false, true>(nullptr, row_at(v - r - 1), w, columns);
+    WindowRangeRow(cloud, v, r, column_min, column_max, zmin.data(), zmax.data());
+    const Vec3f* centre_row = row_at(v);
+    Vec3f* out = &normals[static_cast<std::size_t>(v) * w];
+    double acc[kMoments] = {};  // the window's sums, running along the row
+    for (int u = -r - 1; u < r; ++u)
+      for (int k = 0; k < kMoments; ++k) acc[k] += columns[u * kMoments + k];
+    for (int u0 = 0; u0 < w; u0 += kChunk) {
+      const int count = std::min(kChunk, w - u0);
+      for (int j = 0; j < count; ++j) {
+        const double* in = columns + (u0 + j + r) * kMoments;
+        const double* gone = columns + (u0 + j - r - 1) * kMoments;
+        for (int k = 0; k < kMoments; ++k) acc[k] += in[k] - gone[k];
+        for (int k = 0; k < kMoments; ++k) chunk.s[k][j] = acc[k];
+      }
+      // Which pixels are valid, and which windows hold a depth jump (edges, a few per cent).
+      const float* lo = zmin.data() + u0;
+      const float* hi = zmax.data() + u0;
+      const Vec3f* p0 = centre_row + u0;
+      int edges = 0;
+      for (int j = 0; j < count; ++j) {
+        const float z0 = p0[j].z(), tolerance = jump * std::abs(z0);
+        const bool smooth = (hi[j] - z0 <= tolerance) & (z0 - lo[j] <= tolerance);
+        const bool valid = Finite(p0[j]);
+        const bool enough = chunk.s[0][j] + 0.5 >= min_neighbors;
+        chunk.fine[j] = valid & smooth & enough;
+        chunk.edge[j] = valid & !smooth;
+        edges += valid & !smooth;
+      }
+      for (int j = 0; j < count && edges > 0; ++j) {
+        if (!chunk.edge[j]) continue;
+        --edges;
+        // A depth edge: sum the neighbours within the tolerance explicitly, relative to p0 (the
+        // covariance does not depend on the origin, and centred sums do not cancel): the 4x4
+        // sums of (q - p0, 1)(q - p0, 1)^T, one vector operation per column, in float along a
+        // row of the window and in double across rows.
+        const int u = u0 + j;
+        const float z0 = p0[j].z(), tolerance = jump * std::abs(z0);
+        const float x0 = p0[j].x(), y0 = p0[j].y();
+        Eigen::Matrix4d sums = Eigen::Matrix4d::Zero();
+        for (int vv = std::max(0, v - r); vv <= std::min(h - 1, v + r); ++vv) {
+          const Vec3f* row = row_at(vv);
+          Eigen::Matrix4f row_sums = Eigen::Matrix4f::Zero();
+          for (int uu = std::max(0, u - r); uu <= std::min(w - 1, u + r); ++uu) {
+            const Vec3f& q = row[uu];
+            const bool use = Finite(q) & (std::abs(q.z() - z0) <= tolerance);
+            const Eigen::Vector4f d(use ? q.x() - x0 : 0.0f, use ? q.y() - y0 : 0.0f, use ? q.z() - z0 : 0.0f,
+                                    use ? 1.0f : 0.0f);
+            row_sums.noalias() += d * d.transpose();
+          }
+          sums += row_sums.cast<double>();
+        }
+        const double kept[kMoments] = {sums(3, 3), sums(0, 3), sums(1, 3), sums(2, 3), sums(0, 0),
+                                       sums(0, 1), sums(0, 2), sums(1, 1), sums(1, 2), sums(2, 2)};
+        for (int k = 0; k < kMoments; ++k) chunk.s[k][j] = kept[k];
+        chunk.fine[j] = kept[0] + 0.5 >= options.min_neighbors;
+      }
+      CovarianceChunk(chunk, count);
+      SolveChunk(chunk, count);
+      for (int j = 0; j < count; ++j) {
+        const int u = u0 + j;
+        if (!chunk.fine[j]) {
+          out[u] = Vec3f::Constant(kNaN);
+          continue;
+        }
+        const Vec3f& p0 = centre_row[u];
+        if (!(chunk.quality[j] <= kFloatTolerance)) {  // not converged, or ill-conditioned: in double
+          Moments m;
+          for (int k = 0; k < kMoments; ++k) m.s[k] = chunk.s[k][j];
+          out[u] = NormalFromMoments(m, p0);
+          continue;
+        }
+        Vec3f n(chunk.normal[0][j], chunk.normal[1][j], chunk.normal[2][j]);
+        if (n.dot(p0) > 0) n = -n;  // towards the camera origin
+        out[u] = n;
+      }
     }
   }
 }
@@ -196,16 +341,13 @@ void EstimateNormalsOrganized(PointCloud& cloud, const OrganizedNormalOptions& o
   RequireValid(options, "EstimateNormalsOrganized");
   Require(cloud.Organized(), "EstimateNormalsOrganized: the cloud is not organised (", cloud.width, "x",
           cloud.height, " for ", cloud.size(), " points); use EstimateNormalsKnn");
-  cloud.normals.assign(cloud.size(), Vec3f::Constant(kNaN));
-  std::vector<float> zmin, zmax;
-  WindowMinMax(cloud, options.window_radius, zmin, zmax);
+  cloud.normals.resize(cloud.size());  // every pixel is written (NaN where invalid)
   // Fixed blocks of rows (independent of the thread count), so serial and parallel runs give
   // identical results.
   constexpr int kBlock = 32;
   const int blocks = (cloud.height + kBlock - 1) / kBlock;
   auto run_block = [&](int b) {
-    NormalsForRows(cloud, zmin, zmax, options, b * kBlock, std::min(cloud.height, (b + 1) * kBlock),
-                   cloud.normals);
+    NormalsForRows(cloud, options, b * kBlock, std::min(cloud.height, (b + 1) * kBlock), cloud.normals);
   };
   if (options.parallel) {
 #pragma omp parallel for schedule(dynamic, 1)

@@ -4,12 +4,17 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <iostream>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
 #include "pickpose/geometry/cloud.h"
 #include "pickpose/geometry/kdtree.h"
 #include "pickpose/core/test_support.h"
+#ifdef PICKPOSE_TEST_WITH_IO
+#include "pickpose/io/mesh_io.h"
+#endif
 
 #include <Eigen/Eigenvalues>
 
@@ -118,6 +123,87 @@ TEST(EstimateNormalsOrganized, ParallelEqualsSerialAndInvalidPixels) {
     }
   }
 }
+
+// Oracle for the organised path: every pixel's window (neighbours within the depth-jump
+// tolerance) through Eigen's SelfAdjointEigenSolver in double. Checks which pixels get a normal
+// and, where the smallest eigenvalue is well separated, its direction and orientation.
+void ExpectMatchesWindowPca(const PointCloud& cloud, const OrganizedNormalOptions& options, const char* what) {
+  const int w = cloud.width, h = cloud.height, r = options.window_radius;
+  double worst = 0;
+  int compared = 0;
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      const Vec3f& p0 = cloud.points[i];
+      const Vec3f& n = cloud.normals[i];
+      if (!p0.allFinite()) {
+        EXPECT_FALSE(n.allFinite()) << what << " " << u << "," << v;
+        continue;
+      }
+      const double tolerance = options.max_depth_jump * std::abs(p0.z());
+      std::vector<Vec3d> kept;
+      for (int vv = std::max(0, v - r); vv <= std::min(h - 1, v + r); ++vv)
+        for (int uu = std::max(0, u - r); uu <= std::min(w - 1, u + r); ++uu) {
+          const Vec3f& q = cloud.points[static_cast<std::size_t>(vv) * w + uu];
+          if (q.allFinite() && std::abs(q.z() - p0.z()) <= static_cast<float>(tolerance)) kept.push_back(q.cast<double>());
+        }
+      if (static_cast<int>(kept.size()) < options.min_neighbors) {
+        EXPECT_FALSE(n.allFinite()) << what << " " << u << "," << v;
+        continue;
+      }
+      Vec3d mean = Vec3d::Zero();
+      for (const Vec3d& q : kept) mean += q;
+      mean /= static_cast<double>(kept.size());
+      Mat3d c = Mat3d::Zero();
+      for (const Vec3d& q : kept) c += (q - mean) * (q - mean).transpose();
+      const Eigen::SelfAdjointEigenSolver<Mat3d> solver(c);
+      // Normals are undefined where the two smallest eigenvalues nearly coincide (lines, points).
+      if (!(solver.eigenvalues()[1] >= 1.5 * solver.eigenvalues()[0] && solver.eigenvalues()[1] > 0)) continue;
+      ASSERT_TRUE(n.allFinite()) << what << " " << u << "," << v;
+      EXPECT_NEAR(n.norm(), 1.0, 1e-5);
+      EXPECT_LE(n.dot(p0), 0.0f) << what << " " << u << "," << v;  // towards the camera
+      const Vec3d truth = solver.eigenvectors().col(0);
+      const Vec3d nd = n.cast<double>();
+      worst = std::max(worst, AngleDeg(nd, truth.dot(nd) > 0 ? truth : -truth));
+      ++compared;
+    }
+  }
+  std::cout << "[ INFO ] " << what << ": " << compared << " normals, worst " << worst << " deg from Eigen\n";
+  EXPECT_GT(compared, 100000);
+  EXPECT_LT(worst, 0.002) << what;  // float solve where well conditioned: 0.0004 deg on the Kinect frame
+}
+
+TEST(EstimateNormalsOrganized, MatchesEigenSolverOnNoisySyntheticFrame) {
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
+  const Scene scene;
+  Rng rng(11);
+  ImageF depth(640, 480, 1, 0.0f);
+  int which = 0;
+  for (int v = 0; v < 480; ++v)
+    for (int u = 0; u < 640; ++u) {
+      depth.At(u, v) = static_cast<float>(scene.Depth(k, u, v, &which) + rng.Normal(0, 0.002));
+      if (rng.Below(10) == 0) depth.At(u, v) = 0;  // holes
+    }
+  PointCloud cloud = CloudFromDepth(depth, k);
+  const OrganizedNormalOptions options;
+  EstimateNormalsOrganized(cloud, options);
+  ExpectMatchesWindowPca(cloud, options, "noisy synthetic frame");
+}
+
+#ifdef PICKPOSE_TEST_WITH_IO
+TEST(EstimateNormalsOrganized, MatchesEigenSolverOnRealKinectFrame) {
+  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/pcl/milk_cartoon_all_small_clorox.pcd";
+  if (!std::ifstream(path)) GTEST_SKIP() << "PCL scene not found: " << path;
+  PointCloud cloud = ReadPcd(path);
+  ASSERT_TRUE(cloud.Organized());
+  OrganizedNormalOptions options;
+  EstimateNormalsOrganized(cloud, options);
+  ExpectMatchesWindowPca(cloud, options, "real Kinect frame");
+  options.window_radius = 4;  // another window size through the same code
+  EstimateNormalsOrganized(cloud, options);
+  ExpectMatchesWindowPca(cloud, options, "real Kinect frame, radius 4");
+}
+#endif
 
 TEST(EstimateNormalsOrganized, RejectsBadInput) {
   PointCloud unorganised;
