@@ -9,6 +9,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/geometry/kdtree.h"
+#include "pickpose/geometry/rounding.h"
 #include "pickpose/geometry/sampling.h"
 
 namespace pickpose {
@@ -99,8 +100,8 @@ int IcpScene::Associate(const Vec3f& p, float max_distance, int window) const {
   // the closest valid scene point in the (2w+1)^2 window around it.
   if (!(p.z() > 0)) return -1;
   const Intrinsics& k = impl_->intrinsics;
-  const int u = static_cast<int>(std::lround(k.fx * p.x() / p.z() + k.cx));
-  const int v = static_cast<int>(std::lround(k.fy * p.y() / p.z() + k.cy));
+  const int u = RoundToInt(k.fx * p.x() / p.z() + k.cx);
+  const int v = RoundToInt(k.fy * p.y() / p.z() + k.cy);
   const int u0 = std::max(0, u - window), u1 = std::min(k.width - 1, u + window);
   const int v0 = std::max(0, v - window), v1 = std::min(k.height - 1, v + window);
   int best = -1;
@@ -174,7 +175,12 @@ struct Pairing {
       const double w = KernelWeight(kernel, residual, kernel_width);
       if (!(w > 0)) continue;
       j << (pd - centre).cross(n), n;
-      eq.ata.selfadjointView<Eigen::Lower>().rankUpdate(j, w);
+      // eq.ata.selfadjointView<Eigen::Lower>().rankUpdate(j, w), written out (the same
+      // products, (w j_c) j_r for r >= c, in the same order; Eigen's generic path is a call).
+      for (int c = 0; c < 6; ++c) {
+        const double wc = w * j[c];
+        for (int r = c; r < 6; ++r) eq.ata(r, c) += wc * j[r];
+      }
       eq.atb -= w * residual * j;
       eq.weighted_r2 += w * residual * residual;
       eq.weights += w;

@@ -5,6 +5,7 @@
 #include <unordered_map>
 
 #include "pickpose/core/error.h"
+#include "pickpose/geometry/rounding.h"
 
 namespace pickpose {
 
@@ -249,8 +250,8 @@ std::vector<int> VisibleModelPoints(const PointCloud& model, const Pose& camera_
       n = r * model.normals[i];
       if (!n.allFinite() || n.dot(p) >= 0) continue;  // back face: the normal points away from the camera
     }
-    const int u = static_cast<int>(std::lround(fx * p.x() / p.z() + cx));
-    const int v = static_cast<int>(std::lround(fy * p.y() / p.z() + cy));
+    const int u = RoundToInt(fx * p.x() / p.z() + cx);
+    const int v = RoundToInt(fy * p.y() / p.z() + cy);
     if (u < 0 || v < 0 || u >= intrinsics.width || v >= intrinsics.height) continue;
     front.push_back({i, u, v, p.z(), p, n, n.dot(p)});
     umin = std::min(umin, u), umax = std::max(umax, u), vmin = std::min(vmin, v), vmax = std::max(vmax, v);
@@ -273,6 +274,11 @@ std::vector<int> VisibleModelPoints(const PointCloud& model, const Pose& camera_
   const int bw = (umax - umin) / cell + 1, bh = (vmax - vmin) / cell + 1;
   std::vector<float> zbuf(static_cast<std::size_t>(bw) * bh, std::numeric_limits<float>::max());
   const float offset = 0.5f * (cell - 1);  // cell centre relative to its first pixel
+  // x / z and y / z of the ray through each column's and row's cell centres.
+  std::vector<float> ray_x(bw), ray_y(bh);
+  for (int u = 0; u < bw; ++u) ray_x[u] = (umin + u * cell + offset - cx) / fx;
+  for (int v = 0; v < bh; ++v) ray_y[v] = (vmin + v * cell + offset - cy) / fy;
+  constexpr float kNothing = std::numeric_limits<float>::max();  // min(z, kNothing) leaves z
   for (const Splat& s : front) {
     const int cu = (s.u - umin) / cell, cv = (s.v - vmin) / cell;
     const int radius = std::min(8, static_cast<int>(std::ceil(rho * focal / s.z / cell)));
@@ -280,27 +286,23 @@ std::vector<int> VisibleModelPoints(const PointCloud& model, const Pose& camera_
     const int v0 = std::max(0, cv - radius), v1 = std::min(bh - 1, cv + radius);
     for (int v = v0; v <= v1; ++v) {
       float* row = zbuf.data() + static_cast<std::size_t>(v) * bw;
-      const float ry = (vmin + v * cell + offset - cy) / fy;
+      if (!normals) {
+        for (int u = u0; u <= u1; ++u) row[u] = std::min(row[u], s.z);
+        continue;
+      }
+      const float ry = ray_y[v], ny_ry = s.n.y() * ry;
+      const bool own_row = v == cv;
+      // The disc's depth along the cell's ray where the ray hits the disc, the point's own depth
+      // in its own cell, nothing elsewhere.
       for (int u = u0; u <= u1; ++u) {
-        const bool own = u == cu && v == cv;
-        if (!normals) {
-          row[u] = std::min(row[u], s.z);
-          continue;
-        }
-        const float rx = (umin + u * cell + offset - cx) / fx;
-        const float denominator = s.n.x() * rx + s.n.y() * ry + s.n.z();
-        float z = s.z;
-        if (denominator < 0) {
-          z = s.nd / denominator;
-          const Vec3f hit(rx * z, ry * z, z);
-          if ((hit - s.p).squaredNorm() > rho2) {
-            if (!own) continue;
-            z = s.z;
-          }
-        } else if (!own) {
-          continue;
-        }
-        row[u] = std::min(row[u], own ? std::min(z, s.z) : z);
+        const float rx = ray_x[u];
+        const float denominator = s.n.x() * rx + ny_ry + s.n.z();
+        const float along_ray = s.nd / denominator;
+        const Vec3f hit(rx * along_ray, ry * along_ray, along_ray);
+        const bool on_disc = denominator < 0 && !((hit - s.p).squaredNorm() > rho2);
+        const bool own = u == cu && own_row;
+        const float z = on_disc ? along_ray : s.z;
+        row[u] = std::min(row[u], own ? std::min(z, s.z) : (on_disc ? z : kNothing));
       }
     }
   }

@@ -7,6 +7,8 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/geometry/kdtree.h"
+#include "pickpose/geometry/rounding.h"
+#include "pickpose/core/random.h"
 #include "pickpose/core/test_support.h"
 
 namespace pickpose {
@@ -192,6 +194,26 @@ TEST(VisibleModelPoints, BackFacesAndOccludedPointsAreHidden) {
   EXPECT_TRUE(VisibleModelPoints(model, MakePose(Mat3d::Identity(), Vec3d(5, 0, 0.5)), k).empty());
   EXPECT_TRUE(VisibleModelPoints(PointCloud{}, camera_from_model, k).empty());
   EXPECT_THROW(VisibleModelPoints(model, camera_from_model, Intrinsics{}), Error);
+}
+
+// The projections' inline rounding must round exactly as static_cast<int>(std::lround(x)).
+TEST(RoundToInt, SameAsLround) {
+  std::vector<double> values = {0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 0.49999999999999994, -0.49999999999999994,
+                                639.5, 479.49999, 1e9, -1e9, 3e9, -3e9, 1e300, std::nan("")};
+  Rng rng(4);
+  for (int i = 0; i < 100000; ++i) values.push_back(rng.Uniform(-2000, 2000));
+  for (int i = -4000; i <= 4000; ++i) values.push_back(i * 0.25);
+  for (double x : values) {
+    if (std::isfinite(x) && std::abs(x) < 1e9) {  // lround is unspecified beyond long; compare where defined
+      EXPECT_EQ(RoundToInt(x), static_cast<int>(std::lround(x))) << x;
+    }
+    const float xf = static_cast<float>(x);
+    if (std::isfinite(xf) && std::abs(xf) < 1e9f) {
+      EXPECT_EQ(RoundToInt(xf), static_cast<int>(std::lround(xf))) << xf;
+      EXPECT_EQ(RoundToInt(std::nextafter(xf, 0.0f)), static_cast<int>(std::lround(std::nextafter(xf, 0.0f)))) << xf;
+    }
+  }
+  EXPECT_EQ(RoundToInt(0.49999997f), 0);  // x + 0.5f would round up to 1 in float
 }
 
 }  // namespace
