@@ -105,8 +105,9 @@ struct Chunk {
 };
 
 inline bool Finite(const Vec3f& p) {
-  // x - x is 0 for finite x and NaN for NaN or infinite x (no -ffast-math here); vectorises.
-  return (p.x() - p.x() == 0.0f) & (p.y() - p.y() == 0.0f) & (p.z() - p.z() == 0.0f);
+  // p.allFinite() in one comparison: x * 0 is +-0 for finite x and NaN for NaN or infinite x
+  // (no -ffast-math here), and the sum of zeros is exactly 0.
+  return p.x() * 0.0f + p.y() * 0.0f + p.z() * 0.0f == 0.0f;
 }
 
 // The 10 moments of p (zero for an invalid point or when use is false).
