@@ -100,4 +100,27 @@ TEST(Cli, ConfigPrintIsAValidConfig) {
   EXPECT_EQ(checked.code, 0) << checked.output;
 }
 
+// A cell's setup lives in a config file; a flag given on the command line overrides it.
+TEST(Cli, SimFlagsOverrideTheConfigFile) {
+  const fs::path dir = TempDir("sim_config");
+  {
+    std::ofstream cfg(dir / "cell.json");
+    cfg << R"({"sim_planks": {"planks": 3}})";
+  }
+  auto instances = [](const fs::path& out) {
+    std::ifstream in(out / "test" / "000000" / "scene_gt.json");
+    if (!in) return -1;
+    const nlohmann::json gt = nlohmann::json::parse(in);
+    return static_cast<int>(gt.at("0").size());
+  };
+  const std::string common = "sim planks --scenes 1 --views 1 --quiet --config " + (dir / "cell.json").string();
+  const CliRun from_file = Pickpose(common + " --out " + (dir / "a").string());
+  ASSERT_EQ(from_file.code, 0) << from_file.output;
+  EXPECT_EQ(instances(dir / "a"), 3) << "the config file sets 3 planks";
+  const CliRun flag = Pickpose(common + " --planks 2 --out " + (dir / "b").string());
+  ASSERT_EQ(flag.code, 0) << flag.output;
+  EXPECT_EQ(instances(dir / "b"), 2) << "--planks 2 must win over the file's 3";
+  fs::remove_all(dir);
+}
+
 }  // namespace

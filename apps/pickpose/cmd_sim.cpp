@@ -47,7 +47,7 @@ void AddCommon(CLI::App& sub, SimArgs& a) {
   sub.add_option("--distractors", a.dataset.distractors, "distractor boxes per scene (default: 0 planks, 2 objects)");
   sub.add_option("--split", a.dataset.split, "BOP split folder")->capture_default_str();
   sub.add_flag("--no-noise", [&a](std::int64_t) { a.dataset.noise = false; }, "ideal renders (no sensor noise)");
-  sub.add_option("--config", a.config, "config file with sections sim, sim_physics, sim_planks/sim_objects");
+  sub.add_option("--config", a.config, "config file with sections sim_physics, sim_planks, plank, wood / sim_objects (flags given override it)");
   sub.add_flag("--quiet", a.quiet, "no progress bar");
 }
 
@@ -59,7 +59,8 @@ void PrintStats(const GenerationStats& s, const DatasetOptions& d) {
               s.render_seconds > 0 ? s.images / s.render_seconds : 0.0, s.total_seconds, s.renderer.c_str());
 }
 
-void ApplyConfig(SimArgs& a, const char* scene_section, bool planks) {
+// The config file first, then every flag given on the command line again: flags win.
+void ApplyConfig(SimArgs& a, const char* scene_section, bool planks, CLI::App& sub) {
   if (a.config.empty()) return;
   const nlohmann::json cfg = ReadConfigFile(a.config);
   ApplyConfigSection(cfg, "sim_physics", a.physics, a.config);
@@ -70,6 +71,8 @@ void ApplyConfig(SimArgs& a, const char* scene_section, bool planks) {
   } else {
     ApplyConfigSection(cfg, scene_section, a.objects, a.config);
   }
+  for (CLI::Option* option : sub.get_options())
+    if (option->count() > 0 && option->get_name() != "--config") option->run_callback();
 }
 
 const RegisterCommand kSim({
@@ -89,8 +92,8 @@ const RegisterCommand kSim({
         AddCommon(*p, *a);
         p->add_option("--planks", a->planks.planks, "planks per scene")->capture_default_str();
         p->add_option("--textures", a->planks.textures_dir, "folder of board photos (default: procedural wood)");
-        p->callback([a]() {
-          ApplyConfig(*a, "sim_planks", true);
+        p->callback([a, p]() {
+          ApplyConfig(*a, "sim_planks", true, *p);
           const auto stats = GeneratePlankDataset(a->dataset, a->planks, a->physics, Bar(a->quiet));
           PrintStats(stats, a->dataset);
         });
@@ -103,8 +106,8 @@ const RegisterCommand kSim({
         o->add_option("--obj-ids", a->objects.obj_ids, "comma-separated object ids (default: all)");
         o->add_option("--photos", a->objects.photos, "printed photos per scene")->capture_default_str();
         o->add_option("--instances", a->objects.instances, "instances of each object")->capture_default_str();
-        o->callback([a]() {
-          ApplyConfig(*a, "sim_objects", false);
+        o->callback([a, o]() {
+          ApplyConfig(*a, "sim_objects", false, *o);
           const auto stats = GenerateObjectDataset(a->dataset, a->objects, a->physics, Bar(a->quiet));
           PrintStats(stats, a->dataset);
         });
