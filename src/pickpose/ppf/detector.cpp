@@ -117,8 +117,59 @@ struct SceneView {
 };
 
 struct Score {
-  double score = 0, fitness = 0;
+  double score = 0, fitness = 0, boundary = 0;
 };
+
+// Silhouette evidence (organised frames): the fraction of the cells just outside the projected
+// outline of the visible model points where the measured surface continues the model's depth
+// (within `gap` metres). A real object ends at its outline: behind it lies background (farther),
+// an occluder (nearer) or no measurement. A pose fitted onto part of a larger surface (a small
+// object on a big face of another) has the surface going on all around it.
+// Cells are 1.5 projected sampling steps wide, so that the outline has no holes.
+double ContradictedOutline(const std::vector<Vec3f>& visible, const SceneView& view, double step, double gap) {
+  if (!view.depth || visible.empty()) return 0;
+  const Intrinsics& k = *view.intrinsics;
+  double zsum = 0;
+  for (const Vec3f& p : visible) zsum += p.z();
+  const double zmean = zsum / static_cast<double>(visible.size());
+  const int cell = std::max(2, static_cast<int>(std::ceil(1.5 * std::max(k.fx, k.fy) * step / zmean)));
+  std::vector<Eigen::Vector2i> cells(visible.size());
+  int cu0 = std::numeric_limits<int>::max(), cv0 = cu0, cu1 = std::numeric_limits<int>::min(), cv1 = cu1;
+  for (std::size_t i = 0; i < visible.size(); ++i) {
+    const Vec2d uv = k.Project(visible[i].cast<double>());
+    cells[i] = {static_cast<int>(std::floor(uv.x() / cell)), static_cast<int>(std::floor(uv.y() / cell))};
+    cu0 = std::min(cu0, cells[i].x()), cu1 = std::max(cu1, cells[i].x());
+    cv0 = std::min(cv0, cells[i].y()), cv1 = std::max(cv1, cells[i].y());
+  }
+  // Grid with a one-cell border; the outline is bounded by the image.
+  cu0 -= 1, cv0 -= 1, cu1 += 1, cv1 += 1;
+  const int gw = cu1 - cu0 + 1, gh = cv1 - cv0 + 1;
+  if (gw <= 0 || gh <= 0 || static_cast<double>(gw) * gh > 4e6) return 0;
+  const float inf = std::numeric_limits<float>::infinity();
+  std::vector<float> zmin(static_cast<std::size_t>(gw) * gh, inf);
+  for (std::size_t i = 0; i < visible.size(); ++i) {
+    float& z = zmin[static_cast<std::size_t>(cells[i].y() - cv0) * gw + (cells[i].x() - cu0)];
+    z = std::min(z, visible[i].z());
+  }
+  int ring = 0, contradicted = 0;
+  for (int gv = 0; gv < gh; ++gv)
+    for (int gu = 0; gu < gw; ++gu) {
+      if (zmin[static_cast<std::size_t>(gv) * gw + gu] < inf) continue;
+      float zm = inf;  // model depth of the adjacent outline cells
+      const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
+      for (int n = 0; n < 4; ++n) {
+        const int uu = gu + du[n], vv = gv + dv[n];
+        if (uu >= 0 && vv >= 0 && uu < gw && vv < gh) zm = std::min(zm, zmin[static_cast<std::size_t>(vv) * gw + uu]);
+      }
+      if (!(zm < inf)) continue;
+      const int u = (gu + cu0) * cell + cell / 2, v = (gv + cv0) * cell + cell / 2;
+      if (!view.depth->Contains(u, v)) continue;
+      ++ring;
+      const float zs = view.depth->At(u, v);
+      if (zs > 0 && std::abs(zs - zm) <= gap) ++contradicted;
+    }
+  return ring > 0 ? static_cast<double>(contradicted) / ring : 0.0;
+}
 
 // Visible model points at the pose: facing the camera and in front in a point-splat z-buffer.
 // Returns the visible points with their normals (camera frame) in `visible_normals`.
@@ -168,18 +219,23 @@ std::vector<Vec3f> VisiblePoints(const PointCloud& model, const Pose& camera_fro
 // Verification: a visible model point is explained when the scene has a point within `distance`
 // whose normal agrees (within 30 degrees); in organised frames the measured depth at its pixel
 // must also agree, and a model point in front of the measured depth by more than `distance` is a
-// free-space violation.
-Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, double distance) {
+// free-space violation. An explained point counts 1 - (r / distance)^2, r its point-to-plane
+// residual (depth difference times the cosine of the viewing angle in organised frames), so a
+// tight fit outranks a loose one of the same extent (a small object fitted onto a larger one).
+Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, double distance,
+                double boundary_gap, double boundary_weight) {
   const double step = model.options().tau_d * model.diameter();
   std::vector<Vec3f> normals;
   const std::vector<Vec3f> visible = VisiblePoints(model.cloud(), pose, view.intrinsics, 0.75 * step, 0.5 * step, normals);
   if (visible.size() < 5) return {};
   int explained = 0, violating = 0, occluded = 0;
+  double soft = 0;  // explained points weighted by 1 - (residual / distance)^2
   const float near = static_cast<float>(std::max(distance, step));
   const float near2 = near * near;
   const float cos_normal = 0.7071f;  // 45 degrees: scene normals are PCA over ~3 voxels
   for (std::size_t i = 0; i < visible.size(); ++i) {
     const Vec3f& p = visible[i];
+    float residual = -1;
     if (view.depth) {
       // Organised frame: compare with the measured depth along the pixel's ray.
       const Vec2d uv = view.intrinsics->Project(p.cast<double>());
@@ -189,17 +245,23 @@ Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, 
       if (!(z > 0)) continue;  // no measurement: neither explained nor violating
       if (p.z() < z - distance) { ++violating; continue; }  // the model would hide what was measured
       if (std::abs(p.z() - z) > distance) { ++occluded; continue; }  // hidden by the scene
+      residual = std::abs(p.z() - z) * std::abs(normals[i].dot(p.normalized()));
     }
     float sq = 0;
     const int j = view.index->Nearest(p, &sq);
-    if (j >= 0 && sq <= near2 && view.points->normals[j].dot(normals[i]) > cos_normal) ++explained;
+    if (j >= 0 && sq <= near2 && view.points->normals[j].dot(normals[i]) > cos_normal) {
+      ++explained;
+      const float r = residual >= 0 ? residual : std::sqrt(sq);
+      soft += std::max(0.0, 1.0 - std::pow(r / distance, 2));
+    }
   }
   // Points hidden behind other measured surfaces are no evidence either way: the score is taken
   // over the points the camera could have seen (at least 30 % of the visible model).
   const double seen = std::max(static_cast<double>(visible.size() - occluded), 0.3 * visible.size());
   Score s;
   s.fitness = static_cast<double>(explained) / visible.size();
-  s.score = std::max(-1.0, std::min(1.0, (explained - violating) / seen));
+  s.boundary = boundary_weight > 0 ? ContradictedOutline(visible, view, step, std::min(distance, boundary_gap)) : 0.0;
+  s.score = std::max(-1.0, std::min(1.0, (soft - violating) / seen - boundary_weight * s.boundary));
   return s;
 }
 
@@ -238,6 +300,8 @@ std::string PpfOptions::Check() const {
   if (max_clusters < 1) return "max_clusters must be >= 1";
   if (!(verify_distance > 0 && verify_distance < 1)) return "verify_distance must be in (0, 1) (fraction of the diameter)";
   if (!(min_score >= -1 && min_score <= 1)) return "min_score must be in [-1, 1]";
+  if (!(boundary_gap > 0 && boundary_gap < 1)) return "boundary_gap must be in (0, 1) metres";
+  if (!(boundary_weight >= 0 && boundary_weight <= 1)) return "boundary_weight must be in [0, 1]";
   if (!(nms_distance >= 0)) return "nms_distance must be >= 0";
   if (max_detections < 1) return "max_detections must be >= 1";
   if (max_refined < 0) return "max_refined must be >= 0";
@@ -497,12 +561,13 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   view.index = &scene_index;
   const double verify = options_.verify_distance * d;
   for (const PoseHypothesis& h : clusters) {
-    const Score s = ScorePose(model, h.camera_from_object, view, verify);
+    const Score s = ScorePose(model, h.camera_from_object, view, verify, options_.boundary_gap, options_.boundary_weight);
     Detection det;
     det.camera_from_object = h.camera_from_object;
     det.votes = h.votes;
     det.score = s.score;
     det.fitness = s.fitness;
+    det.outline = s.boundary;
     detections.push_back(det);
   }
   const Vec3d c = model.center().cast<double>();
@@ -530,10 +595,35 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     // Organised frames: full-resolution points with organised normals and projective
     // association (tighter than the subsampled scene); otherwise the subsampled scene.
     std::unique_ptr<IcpScene> icp_scene_ptr;
+    const int n_refine = std::min<int>(options_.max_refined, static_cast<int>(detections.size()));
     if (organised && options_.refine_full_resolution) {
-      PointCloud full = scene_in;
-      full.normals.clear();
-      full.colors.clear();
+      // Only the pixels near the detections to refine get normals: the projected bounding
+      // sphere of each (about the model centre, plus twice the first ICP distance).
+      PointCloud full;
+      full.width = scene_in.width;
+      full.height = scene_in.height;
+      full.points.assign(scene_in.size(), Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+      double extent = 0;
+      for (const Vec3f& p : model.cloud().points) extent = std::max(extent, (p.cast<double>() - c).norm());
+      const double margin = extent + 2.0 * std::max(verify, options_.scene_step * d);
+      for (int i = 0; i < n_refine; ++i) {
+        const Vec3d center = detections[i].camera_from_object * c;
+        if (!(center.z() > margin)) {  // the sphere reaches the camera: every pixel
+          full.points = scene_in.points;
+          break;
+        }
+        const Vec2d uv = intrinsics->Project(center);
+        const double radius = std::max(intrinsics->fx, intrinsics->fy) * margin / (center.z() - margin);
+        const int u0 = std::max(0, static_cast<int>(std::floor(uv.x() - radius)));
+        const int u1 = std::min(full.width - 1, static_cast<int>(std::ceil(uv.x() + radius)));
+        const int v0 = std::max(0, static_cast<int>(std::floor(uv.y() - radius)));
+        const int v1 = std::min(full.height - 1, static_cast<int>(std::ceil(uv.y() + radius)));
+        for (int v = v0; v <= v1; ++v)
+          for (int u = u0; u <= u1; ++u) {
+            const std::size_t k = static_cast<std::size_t>(v) * full.width + u;
+            full.points[k] = scene_in.points[k];
+          }
+      }
       OrganizedNormalOptions normal_options;
       normal_options.parallel = options_.threads != 1;
       EstimateNormalsOrganized(full, normal_options);
@@ -545,16 +635,16 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     IcpOptions icp;
     const double step = options_.scene_step * d;
     icp.distance_schedule = {std::max(2.0 * verify, 2.0 * step), std::max(verify, step), 0.5 * std::max(verify, step)};
-    const int n = std::min<int>(options_.max_refined, static_cast<int>(detections.size()));
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n_refine; ++i) {
       Detection& det = detections[i];
       const IcpResult r = RefineIcp(model.cloud(), icp_scene, det.camera_from_object, icp, intrinsics);
       if (!r.camera_from_model.matrix().allFinite()) continue;
-      const Score s = ScorePose(model, r.camera_from_model, view, verify);
+      const Score s = ScorePose(model, r.camera_from_model, view, verify, options_.boundary_gap, options_.boundary_weight);
       if (s.score >= det.score - 0.05) {
         det.camera_from_object = r.camera_from_model;
         det.score = s.score;
         det.fitness = s.fitness;
+        det.outline = s.boundary;
       }
     }
     nms(detections);

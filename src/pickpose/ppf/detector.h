@@ -12,7 +12,7 @@
 //  4. hypotheses are clustered (translation of the model centre and rotation thresholds, after
 //     mapping each pose to its symmetry-closest form); a cluster's votes are summed, its pose is
 //     the vote-weighted mean (chordal L2 mean for rotations);
-//  5. the best clusters are verified against the scene: the fraction of visible model points
+//  5. the best clusters are verified against the scene: the (residual-weighted) fraction of visible model points
 //     (back-face culling + z-buffer) explained by the scene within verify_distance, minus those
 //     lying in front of the measured depth (free-space violations, organised frames only);
 //  6. optional ICP refinement (geometry/icp.h), re-scoring, non-maximum suppression, and every
@@ -40,8 +40,10 @@ struct PpfOptions {
   int min_votes = 3;                 // peaks with fewer votes are ignored
   double cluster_translation = 0.1;  // fraction of the diameter: pose clustering distance
   double cluster_rotation = 0.2094;  // radians (12 deg): pose clustering angle
-  int max_clusters = 30;             // best clusters (by votes) verified against the scene
+  int max_clusters = 100;            // best clusters (by votes) verified against the scene
   double verify_distance = 0.05;     // fraction of the diameter: a model point is explained within it
+  double boundary_weight = 0.5;      // score penalty per unit fraction of the outline where the surface goes on
+  double boundary_gap = 0.01;        // metres (at most verify_distance): depth step that ends a surface
   double min_score = 0.6;            // detections with a lower verification score are dropped
   double nms_distance = 0.3;         // fraction of the diameter: closer model centres are one object
   int max_detections = 10;           // at most this many detections
@@ -70,6 +72,8 @@ struct PpfOptions {
     v("cluster_rotation", cluster_rotation, "rad", "pose clustering angle");
     v("max_clusters", max_clusters, "count", "best pose clusters verified against the scene");
     v("verify_distance", verify_distance, "1", "inlier distance of verification as a fraction of the diameter");
+    v("boundary_weight", boundary_weight, "1", "score penalty times the outline fraction where the measured surface continues past the model (organised frames)");
+    v("boundary_gap", boundary_gap, "m", "a depth step larger than this (or verify_distance) ends a surface at the model's outline");
     v("min_score", min_score, "1", "minimum verification score (explained minus violating visible fraction)");
     v("nms_distance", nms_distance, "1", "detections whose centres are closer (fraction of diameter) are one object");
     v("max_detections", max_detections, "count", "most detections returned");
@@ -94,6 +98,7 @@ struct Detection {
   double score = 0;     // verification score in [-1, 1] (explained minus violating fraction)
   int votes = 0;        // summed votes of the pose cluster
   double fitness = 0;   // fraction of visible model points explained by the scene
+  double outline = 0;   // fraction of the outline where the measured surface goes on (organised frames)
 };
 
 // Times of the stages of the last Detect call, seconds.

@@ -98,14 +98,19 @@ TEST(PpfDetector, ClusteringMergesSymmetricPoses) {
   EXPECT_LT(RotationAngle(merged[0].camera_from_object.linear(), Mat3d::Identity()), 1e-9);
 }
 
-// Rendered LM-O scenes with 30-70 % occlusion by other LM-O models; a few per object here,
+// Rendered LM-O scenes with 30-70 % occlusion by other LM-O models; 8 per object here (75 % of
+// both together, 5 of 8 each),
 // 50 per object in the long test (ppf_detector_long_test).
 TEST(PpfDetector, LmoOccludedFewScenes) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found in " << PICKPOSE_SHARED_DATA;
+  int total = 0;
   for (int obj : {1, 9}) {
-    const RecallResult r = RunOccludedScenes(obj, 4, 1000 + obj, PpfOptions{});
-    EXPECT_GE(r.correct, 3) << "object " << obj << ": " << r.correct << " / " << r.scenes;
+    const RecallResult r = RunOccludedScenes(obj, 8, 1000 + obj, PpfOptions{});
+    std::printf("object %d: %d / %d\n", obj, r.correct, r.scenes);
+    EXPECT_GE(r.correct, 5) << "object " << obj << ": " << r.correct << " / " << r.scenes;
+    total += r.correct;
   }
+  EXPECT_GE(total, 12) << "ape and duck together: " << total << " / 16";
 }
 
 TEST(PpfDetector, ParasaurolophusInClutter) {
@@ -171,6 +176,54 @@ TEST(PpfDetector, SupportPlaneIsRemovedAndTheObjectOnItFound) {
   EXPECT_LT(Add(duck.vertices, dets[0].camera_from_object, o.camera_from_object), 0.1 * model->diameter());
 }
 
+// A flat plate's face fits any larger flat surface; only the outline tells a plate in front of a
+// wall from a plate-shaped patch of the wall: around the patch the wall goes on at the same depth.
+TEST(PpfDetector, OutlineRejectsPatchesOfALargerSurface) {
+  const Mesh plate = BoxMesh(Vec3f(0.12f, 0.08f, 0.02f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(plate));
+  Rng rng(8);
+  SceneObject wall, real;
+  wall.surface = DenseSurface(BoxMesh(Vec3f(0.8f, 0.6f, 0.02f)), 0.002, rng);
+  wall.camera_from_object = MakePose(AxisAngle(Vec3d::UnitY(), 0.2), Vec3d(0, 0, 1.0));
+  wall.id = 1;
+  real.surface = DenseSurface(plate, 0.0015, rng);
+  real.camera_from_object = MakePose(AxisAngle(Vec3d(1, 1, 0).normalized(), 0.5), Vec3d(0.1, 0.05, 0.8));
+  real.id = 2;
+  const RenderedScene s = Render({wall, real}, LmoIntrinsics(), 0, true, rng);
+  const std::vector<Pose> symmetries{MakePose(AxisAngle(Vec3d::UnitX(), M_PI), Vec3d::Zero()),
+                                     MakePose(AxisAngle(Vec3d::UnitY(), M_PI), Vec3d::Zero()),
+                                     MakePose(AxisAngle(Vec3d::UnitZ(), M_PI), Vec3d::Zero())};
+  auto on_wall = [&](const Detection& d) {
+    return (d.camera_from_object.translation() - real.camera_from_object.translation()).norm() > 0.1;
+  };
+  PpfOptions options;
+  options.remove_support_plane = false;  // the wall stays in the scene
+  options.reference_stride = 10;         // (fewer reference points: a faster test)
+  auto best_patch = [&](const std::vector<Detection>& list, int* accepted) {
+    double best = -1;
+    *accepted = 0;
+    for (const auto& d : list)
+      if (on_wall(d)) best = std::max(best, d.score), *accepted += d.score >= options.min_score;
+    return best;
+  };
+  const auto dets = PpfDetector(model, options, symmetries).Detect(s.frame);
+  ASSERT_FALSE(dets.empty());
+  EXPECT_FALSE(on_wall(dets[0])) << "best detection at z " << dets[0].camera_from_object.translation().z()
+                                 << ", outline " << dets[0].outline;
+  EXPECT_LT(AddS(plate.vertices, dets[0].camera_from_object, real.camera_from_object), 0.1 * model->diameter());
+  EXPECT_LT(dets[0].outline, 0.3);
+  int accepted = 0, accepted_without = 0;
+  const double with_term = best_patch(dets, &accepted);
+  // The oracle: without the outline term the wall patches score higher and more are accepted.
+  options.boundary_weight = 0;
+  const double without_term = best_patch(PpfDetector(model, options, symmetries).Detect(s.frame), &accepted_without);
+  std::printf("wall patches: best score %.3f (%d accepted), without the outline term %.3f (%d accepted)\n",
+              with_term, accepted, without_term, accepted_without);
+  EXPECT_GT(without_term, 0.9) << "the scene does not test the outline term";
+  EXPECT_LT(with_term, without_term - 0.2);
+  EXPECT_LT(accepted, accepted_without);
+}
+
 TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(LoadLmo(8)));  // driller
@@ -220,7 +273,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 26);
+  EXPECT_EQ(c.n, 28);
 }
 
 }  // namespace
