@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <unordered_map>
+
+#include <Eigen/Eigenvalues>
 
 #include "pickpose/core/error.h"
 
@@ -113,5 +116,122 @@ PointCloud Transformed(const PointCloud& cloud_in_a, const Pose& b_from_a) {
   for (auto& n : out.normals) n = r * n;
   return out;
 }
+
+namespace {
+
+// Sums of one voxel for VoxelDownsampleWithNormals.
+struct VoxelMoments {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d normal_sum = Eigen::Vector3d::Zero();
+  Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
+  int count = 0;
+  int source = -1;
+};
+
+std::uint64_t PackVoxel(int x, int y, int z) {
+  const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v + (1 << 20))) & 0x1FFFFF; };
+  return (u(x) << 42) | (u(y) << 21) | u(z);
+}
+
+}  // namespace
+
+PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, const Vec3f& viewpoint, bool outwards,
+                                      std::vector<int>* source) {
+  Require(voxel > 0 && std::isfinite(voxel), "VoxelDownsampleWithNormals: voxel size must be positive, got ", voxel);
+  const bool has_normals = cloud.HasNormals();
+  const bool has_colors = cloud.HasColors();
+  std::unordered_map<std::uint64_t, int> index;
+  std::vector<VoxelMoments> voxels;
+  std::vector<Eigen::Vector3i> coords;
+  index.reserve(cloud.size() / 4 + 16);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  int finite = 0;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Vec3f& p = cloud.points[i];
+    if (!p.allFinite()) continue;
+    if (has_normals && !cloud.normals[i].allFinite()) continue;
+    const Eigen::Vector3i c((p / voxel).array().floor().cast<int>());
+    Require((c.array().abs() < (1 << 20)).all(), "VoxelDownsampleWithNormals: point ", i,
+            " is too far from the origin for the voxel size");
+    const std::uint64_t key = PackVoxel(c.x(), c.y(), c.z());
+    auto [it, inserted] = index.emplace(key, static_cast<int>(voxels.size()));
+    if (inserted) {
+      voxels.emplace_back();
+      coords.push_back(c);
+      voxels.back().source = static_cast<int>(i);
+    }
+    VoxelMoments& m = voxels[it->second];
+    const Eigen::Vector3d pd = p.cast<double>();
+    m.sum += pd;
+    m.outer += pd * pd.transpose();
+    if (has_normals) m.normal_sum += cloud.normals[i].cast<double>();
+    if (has_colors) m.color_sum += cloud.colors[i].cast<double>();
+    ++m.count;
+    centroid += pd;
+    ++finite;
+  }
+  if (finite > 0) centroid /= finite;
+  // Deterministic output order: sort voxels by coordinates.
+  std::vector<int> order(voxels.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    const auto& ca = coords[a];
+    const auto& cb = coords[b];
+    if (ca.z() != cb.z()) return ca.z() < cb.z();
+    if (ca.y() != cb.y()) return ca.y() < cb.y();
+    return ca.x() < cb.x();
+  });
+  PointCloud out;
+  out.points.reserve(voxels.size());
+  out.normals.reserve(voxels.size());
+  if (source) source->clear();
+  for (int vi : order) {
+    const VoxelMoments& m = voxels[vi];
+    const Eigen::Vector3d mean = m.sum / m.count;
+    Eigen::Vector3d normal;
+    if (has_normals) {
+      if (m.normal_sum.norm() < 1e-9) continue;
+      normal = m.normal_sum.normalized();
+    } else {
+      // PCA over the 3x3x3 neighbourhood (full-resolution moments).
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+      int count = 0;
+      const auto& c = coords[vi];
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            auto it = index.find(PackVoxel(c.x() + dx, c.y() + dy, c.z() + dz));
+            if (it == index.end()) continue;
+            const VoxelMoments& n = voxels[it->second];
+            sum += n.sum;
+            outer += n.outer;
+            count += n.count;
+          }
+      if (count < 3) continue;
+      const Eigen::Vector3d mu = sum / count;
+      const Eigen::Matrix3d cov = outer / count - mu * mu.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      const Eigen::Vector3d ev = eig.eigenvalues();
+      if (!(ev(1) > 1e-3 * ev(2)) || !(ev(2) > 0)) continue;  // line or point: no normal
+      normal = eig.eigenvectors().col(0);
+      const Eigen::Vector3d toward = outwards ? Eigen::Vector3d(mean - centroid)
+                                              : Eigen::Vector3d(viewpoint.cast<double>() - mean);
+      if (normal.dot(toward) < 0) normal = -normal;
+    }
+    out.points.push_back(mean.cast<float>());
+    out.normals.push_back(normal.cast<float>());
+    if (has_colors) {
+      const Eigen::Vector3d c = m.color_sum / m.count;
+      out.colors.push_back(c.array().round().min(255).max(0).cast<std::uint8_t>().matrix());
+    }
+    if (source) source->push_back(m.source);
+  }
+  out.width = static_cast<int>(out.points.size());
+  out.height = 1;
+  return out;
+}
+
 
 }  // namespace pickpose

@@ -1,6 +1,8 @@
 // pickpose/geometry/cloud.h: clouds from depth, voxel downsampling, transforms.
 #pragma once
 
+#include <vector>
+
 #include "pickpose/core/types.h"
 
 namespace pickpose {
@@ -14,6 +16,17 @@ PointCloud CloudFromDepth(const ImageF& depth, const Intrinsics& intrinsics,
 // its points; normals averaged and renormalised, colours averaged. Output unorganised, voxels in
 // a deterministic order (sorted by voxel key). NaN points are dropped.
 PointCloud VoxelDownsample(const PointCloud& cloud, float voxel_size);
+
+// Voxel grid of edge `voxel` over the finite points with a normal for each output point, for
+// scenes subsampled before point pair features (ppf/): one point per occupied voxel (the mean),
+// mean colour when the cloud has colours. Normals by PCA of the full-resolution second moments of
+// the 3x3x3 voxel neighbourhood (radius about 1.5 voxels), oriented towards `viewpoint`, or away
+// from the centroid when `outwards`; the input's normals are averaged instead when it has them.
+// Points whose neighbourhood is degenerate (fewer than 3 points, or a line) are dropped. Output
+// sorted by voxel (z, y, x). `source` (optional) receives, for each output point, the index of an
+// input point in its voxel.
+PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, const Vec3f& viewpoint,
+                                      bool outwards, std::vector<int>* source = nullptr);
 
 // The cloud with points (and normals) mapped by b_from_a.
 PointCloud Transformed(const PointCloud& cloud_in_a, const Pose& b_from_a);

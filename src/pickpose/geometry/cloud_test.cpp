@@ -91,6 +91,41 @@ TEST(VoxelDownsample, CountsAndMeansMatchOracle) {
   EXPECT_TRUE(VoxelDownsample(PointCloud{}, 0.01f).empty());
 }
 
+TEST(VoxelDownsampleWithNormals, PlaneTowardsViewerSphereOutwards) {
+  Rng rng(12);
+  // A tilted plane 1 m in front of the camera: one point per voxel, normals along the plane's,
+  // towards the camera (origin).
+  const Vec3f n = Vec3f(0.2f, -0.3f, -1.0f).normalized();
+  const Vec3f u = n.unitOrthogonal(), v = n.cross(u);
+  PointCloud plane;
+  for (int i = 0; i < 20000; ++i)
+    plane.points.push_back(Vec3f(0, 0, 1) + static_cast<float>(rng.Uniform(-0.1, 0.1)) * u +
+                           static_cast<float>(rng.Uniform(-0.1, 0.1)) * v);
+  std::vector<int> source;
+  const PointCloud down = VoxelDownsampleWithNormals(plane, 0.01f, Vec3f::Zero(), false, &source);
+  ASSERT_GT(down.size(), 300u);
+  ASSERT_EQ(source.size(), down.size());
+  for (std::size_t i = 0; i < down.size(); ++i) {
+    EXPECT_GT(down.normals[i].dot(n), 0.999f) << i;
+    EXPECT_LT((plane.points[source[i]] - down.points[i]).norm(), 0.0174f) << "source in another voxel";
+  }
+  // A sphere: outwards means away from the centroid.
+  PointCloud sphere;
+  for (int i = 0; i < 20000; ++i) {
+    const Vec3f d = Vec3f(rng.Normal(), rng.Normal(), rng.Normal()).normalized();
+    sphere.points.push_back(Vec3f(0.3f, 0.1f, 0.8f) + 0.1f * d);
+  }
+  const PointCloud ball = VoxelDownsampleWithNormals(sphere, 0.01f, Vec3f::Zero(), true);
+  ASSERT_GT(ball.size(), 300u);
+  for (std::size_t i = 0; i < ball.size(); ++i)
+    EXPECT_GT(ball.normals[i].dot((ball.points[i] - Vec3f(0.3f, 0.1f, 0.8f)).normalized()), 0.95f) << i;
+  // A line has no normal: every point is dropped; a bad voxel size is an error.
+  PointCloud line;
+  for (int i = 0; i < 100; ++i) line.points.push_back(Vec3f(0.001f * i, 0, 1));
+  EXPECT_TRUE(VoxelDownsampleWithNormals(line, 0.01f, Vec3f::Zero(), false).empty());
+  EXPECT_THROW(VoxelDownsampleWithNormals(plane, 0.0f, Vec3f::Zero(), false), Error);
+}
+
 TEST(Transformed, MapsPointsAndNormals) {
   PointCloud cloud;
   cloud.points = {Vec3f(1, 0, 0), Vec3f::Constant(std::numeric_limits<float>::quiet_NaN())};

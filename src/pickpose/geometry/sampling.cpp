@@ -131,6 +131,16 @@ PointCloud SampleSurfaceSpacing(const Mesh& mesh, double spacing, Rng& rng) {
   return samples.Select(kept);
 }
 
+double SurfaceArea(const Mesh& mesh) {
+  double area = 0;
+  for (const Vec3i& f : mesh.faces) {
+    const Vec3d a = mesh.vertices[f[0]].cast<double>(), b = mesh.vertices[f[1]].cast<double>(),
+                c = mesh.vertices[f[2]].cast<double>();
+    area += 0.5 * (b - a).cross(c - a).norm();
+  }
+  return area;
+}
+
 double Diameter(const std::vector<Vec3f>& points) {
   std::vector<Vec3d> p;
   p.reserve(points.size());

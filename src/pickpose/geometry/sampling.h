@@ -16,6 +16,9 @@ PointCloud SampleSurface(const Mesh& mesh, int count, Rng& rng);
 // Points at roughly `spacing` metres: sample densely, then keep a Poisson-disk-like subset.
 PointCloud SampleSurfaceSpacing(const Mesh& mesh, double spacing, Rng& rng);
 
+// Total area of the mesh's triangles, square metres (0 without faces).
+double SurfaceArea(const Mesh& mesh);
+
 // Model diameter: the largest distance between two finite points, metres (0 for fewer than 2).
 // Exact (all pairs) up to 3000 points; above, the exact diameter of the extreme points along 512
 // directions refined by farthest-point sweeps: a lower bound within 0.4 % (usually exact).

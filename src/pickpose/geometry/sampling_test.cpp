@@ -45,6 +45,12 @@ Mesh Sphere(int rings, int segments, float radius) {
   return m;
 }
 
+TEST(SurfaceArea, BoxAndEmptyMesh) {
+  const Mesh box = test_support::BoxMesh(Vec3f(0.05f, 0.1f, 0.2f));  // half sizes
+  EXPECT_NEAR(SurfaceArea(box), 8 * (0.05 * 0.1 + 0.05 * 0.2 + 0.1 * 0.2), 1e-6);
+  EXPECT_EQ(SurfaceArea(Mesh{}), 0.0);
+}
+
 TEST(SampleSurface, PointsOnFacesOutwardNormalsAreaWeighted) {
   const Mesh box = Box(0.1f, 0.2f, 0.4f);
   Rng rng(1);

@@ -10,8 +10,9 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
-#include "pickpose/ppf/cloud_ops.h"
+#include "pickpose/geometry/cloud.h"
 #include "pickpose/geometry/icp.h"
+#include "pickpose/geometry/kdtree.h"
 #include "pickpose/geometry/normals.h"
 #include "pickpose/geometry/segmentation.h"
 
@@ -28,7 +29,7 @@ struct Voter {
   const PpfModel& model;
   const PairMatcher& matcher;
   const PpfOptions& options;
-  const ppf::PointIndex& index;
+  const KdTree& index;
   int bins;
   std::vector<int> accumulator;
   std::vector<std::uint32_t> flags;
@@ -37,7 +38,7 @@ struct Voter {
   std::vector<MatchSpan> spans;
   std::vector<std::pair<int, int>> best;  // (votes, cell) of the peaks
 
-  Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const ppf::PointIndex& i)
+  Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const KdTree& i)
       : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
     accumulator.assign(matcher.NumModelReferences() * static_cast<std::size_t>(bins), 0);
     if (options.deduplicate_votes) flags.assign(matcher.NumGroups(), 0);
@@ -49,7 +50,7 @@ struct Voter {
     const Vec3f& nr = scene.normals[r];
     const Eigen::Isometry3f scene_g_from_camera = AlignToX(pr, nr);  // T_{s->g}, Eq. 8
     const float max_distance = static_cast<float>(model.options().max_pair_distance * model.diameter());
-    index.Radius(pr, max_distance, neighbours);
+    index.RadiusUnsorted(pr, max_distance, neighbours);
     ScenePair pair;
     pair.ref = r;
     pair.scene = &scene;
@@ -113,7 +114,7 @@ struct SceneView {
   const ImageF* depth = nullptr;         // organised depth (metres), or null
   const Intrinsics* intrinsics = nullptr;
   const PointCloud* points = nullptr;    // subsampled scene
-  const ppf::PointIndex* index = nullptr;
+  const KdTree* index = nullptr;
 };
 
 struct Score {
@@ -266,7 +267,7 @@ Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, 
 }
 
 // Euclidean clusters of the subsampled scene (breadth-first over radius neighbours).
-std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const ppf::PointIndex& index, float tolerance,
+std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const KdTree& index, float tolerance,
                                        int min_points) {
   std::vector<int> label(cloud.size(), -1);
   std::vector<std::vector<int>> clusters;
@@ -276,7 +277,7 @@ std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const ppf::Point
     std::vector<int> members{static_cast<int>(seed)};
     label[seed] = static_cast<int>(clusters.size());
     for (std::size_t q = 0; q < members.size(); ++q) {
-      index.Radius(cloud.points[members[q]], tolerance, neighbours);
+      index.RadiusUnsorted(cloud.points[members[q]], tolerance, neighbours);
       for (int n : neighbours)
         if (label[n] < 0) { label[n] = label[seed]; members.push_back(n); }
     }
@@ -321,7 +322,7 @@ std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfMod
                                            int* num_references) {
   Require(scene.HasNormals(), "PPF voting: the scene has no normals");
   Require(!matcher.NeedsColor() || scene.HasColors(), "CPPF voting: the scene has no colours");
-  ppf::PointIndex index(scene.points);
+  KdTree index(scene.points);
   std::vector<int> refs;
   for (std::size_t i = 0; i < scene.size(); i += static_cast<std::size_t>(options.reference_stride))
     refs.push_back(static_cast<int>(i));
@@ -467,7 +468,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   PointCloud bare;
   bare.points = scene_in.points;
   bare.colors = scene_in.colors;
-  PointCloud scene = ppf::VoxelSubsample(bare, static_cast<float>(options_.scene_step * d), Vec3f::Zero(), false);
+  PointCloud scene = VoxelDownsampleWithNormals(bare, static_cast<float>(options_.scene_step * d), Vec3f::Zero(), false);
   if (!matcher_->NeedsColor()) scene.colors.clear();
   std::vector<Detection> detections;
   if (scene.size() < 3) {
@@ -514,7 +515,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     }
   }
   if (options_.segment) {
-    ppf::PointIndex index(scene.points);
+    KdTree index(scene.points);
     auto clusters = Clusters(scene, index, static_cast<float>(options_.segment_tolerance), options_.segment_min_points);
     if (clusters.empty()) {
       st.preprocess = Seconds(t0, Clock::now());
@@ -553,7 +554,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   st.clustering = Seconds(t2, t3);
 
   // 5. Verification.
-  ppf::PointIndex scene_index(scene.points);
+  KdTree scene_index(scene.points);
   SceneView view;
   view.depth = organised ? &depth : nullptr;
   view.intrinsics = intrinsics;

@@ -116,7 +116,7 @@ TEST(PpfDetector, LmoOccludedFewScenes) {
 TEST(PpfDetector, ParasaurolophusInClutter) {
   const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/opencv/parasaurolophus_6700.ply";
   if (!std::filesystem::exists(path) || !LmoAvailable()) GTEST_SKIP() << "needs " << path << " and LM-O models";
-  const Mesh para = ReadAsciiPly(path, 0.001);
+  const Mesh para = ReadPly(path, 0.001);
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(para));
   Rng rng(77);
   PpfOptions options;

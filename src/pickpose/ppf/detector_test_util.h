@@ -11,7 +11,8 @@
 #include <vector>
 
 #include "pickpose/core/transform.h"
-#include "pickpose/ppf/cloud_ops.h"
+#include "pickpose/geometry/cloud.h"
+#include "pickpose/io/mesh_io.h"
 #include "pickpose/ppf/detector.h"
 #include "pickpose/ppf/test_scene.h"
 
@@ -32,7 +33,7 @@ inline const Mesh& LoadLmo(int id) {
   if (it != cache.end()) return it->second;
   char name[64];
   std::snprintf(name, sizeof(name), "/models/obj_%06d.ply", id);
-  return cache[id] = ReadAsciiPly(LmoDir() + name, 0.001);
+  return cache[id] = ReadPly(LmoDir() + name, 0.001);
 }
 
 inline const PointCloud& LmoSurface(int id) {
@@ -60,7 +61,7 @@ inline PointCloud SceneForVoting(const RgbdFrame& frame, const PpfModel& model, 
   for (int v = 0; v < frame.depth.height; ++v)
     for (int u = 0; u < frame.depth.width; ++u)
       if (frame.depth.At(u, v) > 0) cloud.points.push_back(frame.intrinsics.Backproject(u, v, frame.depth.At(u, v)).cast<float>());
-  return ppf::VoxelSubsample(cloud, static_cast<float>(step * model.diameter()), Vec3f::Zero(), false);
+  return VoxelDownsampleWithNormals(cloud, static_cast<float>(step * model.diameter()), Vec3f::Zero(), false);
 }
 
 struct OccludedScene {

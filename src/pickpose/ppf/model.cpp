@@ -6,10 +6,13 @@
 #include <fstream>
 #include <unordered_map>
 
+#include <Eigen/Eigenvalues>
+
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/random.h"
-#include "pickpose/ppf/cloud_ops.h"
+#include "pickpose/geometry/cloud.h"
+#include "pickpose/geometry/sampling.h"
 
 namespace pickpose {
 
@@ -49,9 +52,28 @@ PointCloud ThinByVoxelAndNormal(const PointCloud& dense, float step, double angl
   return out;
 }
 
+// lambda_mid / lambda_max of the points' covariance (0 for collinear or coincident points).
+double PlanarityRatio(const std::vector<Vec3f>& points) {
+  Eigen::Vector3d mu = Eigen::Vector3d::Zero();
+  int n = 0;
+  for (const auto& p : points) if (p.allFinite()) { mu += p.cast<double>(); ++n; }
+  if (n < 3) return 0;
+  mu /= n;
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) {
+    if (!p.allFinite()) continue;
+    const Eigen::Vector3d d = p.cast<double>() - mu;
+    cov += d * d.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov / n);
+  const Eigen::Vector3d ev = eig.eigenvalues();
+  if (!(ev(2) > 0)) return 0;
+  return ev(1) / ev(2);
+}
+
 void RequireNotDegenerate(const std::vector<Vec3f>& points, double diameter, const std::string& what) {
   Require(diameter > 0 && std::isfinite(diameter), what, ": all points coincide (diameter 0): no pose can be defined");
-  Require(ppf::PlanarityRatio(points) > 1e-8, what, ": all points are collinear: the rotation about their line is undefined");
+  Require(PlanarityRatio(points) > 1e-8, what, ": all points are collinear: the rotation about their line is undefined");
 }
 
 // ---- binary I/O -------------------------------------------------------------------------------
@@ -179,15 +201,15 @@ PpfModel PpfModel::FromMesh(const Mesh& mesh, const PpfModelOptions& options) {
   Require(!mesh.vertices.empty(), "PPF model: the mesh has no vertices");
   Require(!mesh.faces.empty(), "PPF model: the mesh has no faces (use a point cloud model instead)");
   for (const auto& v : mesh.vertices) Require(v.allFinite(), "PPF model: the mesh has non-finite vertices");
-  const double diameter = ppf::PointsDiameter(mesh.vertices);
+  const double diameter = Diameter(mesh.vertices);
   RequireNotDegenerate(mesh.vertices, diameter, "PPF model mesh");
-  const double area = ppf::MeshArea(mesh);
+  const double area = SurfaceArea(mesh);
   Require(area > 0, "PPF model: the mesh has zero surface area");
   const double step = options.tau_d * diameter;
   const double wanted = area / (step * step) * options.dense_samples_per_step2;
   const int count = static_cast<int>(std::clamp(wanted, 2000.0, 400000.0));
   Rng rng(static_cast<std::uint64_t>(options.seed));
-  const PointCloud dense = ppf::SampleMeshSurface(mesh, count, rng);
+  const PointCloud dense = SampleSurface(mesh, count, rng);
   PpfModel model;
   model.options_ = options;
   model.diameter_ = diameter;
@@ -205,7 +227,7 @@ PpfModel PpfModel::FromCloud(const PointCloud& input, const PpfModelOptions& opt
   RequireValid(options, "PPF model options");
   const PointCloud cloud = input.Finite();
   Require(!cloud.empty(), "PPF model: the cloud has no finite points");
-  const double diameter = ppf::PointsDiameter(cloud.points);
+  const double diameter = Diameter(cloud.points);
   RequireNotDegenerate(cloud.points, diameter, "PPF model cloud");
   const double step = options.tau_d * diameter;
   PpfModel model;
@@ -222,7 +244,7 @@ PpfModel PpfModel::FromCloud(const PointCloud& input, const PpfModelOptions& opt
     model.cloud_ = ThinByVoxelAndNormal(normalised.Select(keep), static_cast<float>(step), options.thin_normal_angle);
   } else {
     // Normals from full-resolution moments around each voxel, oriented away from the centroid.
-    model.cloud_ = ppf::VoxelSubsample(cloud, static_cast<float>(step), Vec3f::Zero(), true);
+    model.cloud_ = VoxelDownsampleWithNormals(cloud, static_cast<float>(step), Vec3f::Zero(), true);
     Require(model.cloud_.size() >= 2, "PPF model: no normals could be estimated from the cloud (",
             cloud.size(), " points, too sparse or degenerate at a step of ", step, " m)");
   }

@@ -7,7 +7,6 @@
 #include <fstream>
 
 #include "pickpose/core/error.h"
-#include "pickpose/ppf/cloud_ops.h"
 #include "pickpose/ppf/test_scene.h"
 
 namespace pickpose {

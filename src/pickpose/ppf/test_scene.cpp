@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "pickpose/core/error.h"
-#include "pickpose/ppf/cloud_ops.h"
+#include "pickpose/geometry/sampling.h"
 #include "pickpose/core/test_support.h"
 
 namespace pickpose::testing_scene {
@@ -22,57 +22,12 @@ Mesh BoxMesh(const Vec3f& s) {
   return m;
 }
 
-Mesh ReadAsciiPly(const std::string& path, double scale) {
-  std::ifstream in(path);
-  Require(in.good(), path, ": cannot open");
-  std::string line, word;
-  long nv = 0, nf = 0;
-  std::vector<std::string> props;
-  bool in_vertex = false;
-  std::getline(in, line);
-  Require(line.rfind("ply", 0) == 0, path, ": not a PLY file");
-  while (std::getline(in, line)) {
-    std::istringstream ls(line);
-    ls >> word;
-    if (word == "format") { ls >> word; Require(word == "ascii", path, ": only ASCII PLY in the test reader"); }
-    if (word == "element") {
-      std::string what; long n; ls >> what >> n;
-      in_vertex = what == "vertex";
-      if (in_vertex) nv = n; else if (what == "face") nf = n;
-    }
-    if (word == "property" && in_vertex) { std::string type, name; ls >> type >> name; props.push_back(name); }
-    if (word == "end_header") break;
-  }
-  Mesh m;
-  const auto find = [&](const std::string& n) {
-    return static_cast<int>(std::find(props.begin(), props.end(), n) - props.begin());
-  };
-  const int ix = find("x"), inx = find("nx"), ir = find("red");
-  const int np = static_cast<int>(props.size());
-  std::vector<double> v(props.size());
-  for (long i = 0; i < nv; ++i) {
-    for (auto& x : v) in >> x;
-    m.vertices.push_back(Vec3f(v[ix], v[ix + 1], v[ix + 2]) * static_cast<float>(scale));
-    if (inx < np) m.normals.push_back(Vec3f(v[inx], v[inx + 1], v[inx + 2]).normalized());
-    if (ir < np) m.colors.push_back(Rgb8(v[ir], v[ir + 1], v[ir + 2]));
-  }
-  for (long i = 0; i < nf; ++i) {
-    int n;
-    in >> n;
-    std::vector<int> idx(n);
-    for (auto& x : idx) in >> x;
-    for (int k = 2; k < n; ++k) m.faces.push_back(Vec3i(idx[0], idx[k - 1], idx[k]));
-  }
-  Require(in.good() || in.eof(), path, ": truncated");
-  return m;
-}
-
 Intrinsics LmoIntrinsics() { return test_support::LmoKinectIntrinsics(); }
 
 PointCloud DenseSurface(const Mesh& mesh, double spacing, Rng& rng) {
-  const double area = ppf::MeshArea(mesh);
+  const double area = SurfaceArea(mesh);
   const int count = static_cast<int>(std::clamp(area / (spacing * spacing), 1000.0, 2000000.0));
-  return ppf::SampleMeshSurface(mesh, count, rng);
+  return SampleSurface(mesh, count, rng);
 }
 
 RenderedScene Render(const std::vector<SceneObject>& objects, const Intrinsics& k, double background_z,
@@ -135,25 +90,6 @@ RenderedScene Render(const std::vector<SceneObject>& objects, const Intrinsics& 
 
 int CountLabel(const Image<int>& labels, int id) {
   return static_cast<int>(std::count(labels.data.begin(), labels.data.end(), id));
-}
-
-double Add(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth) {
-  double sum = 0;
-  for (const auto& p : points) sum += (estimate * p.cast<double>() - truth * p.cast<double>()).norm();
-  return points.empty() ? 0 : sum / points.size();
-}
-
-double AddS(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth) {
-  std::vector<Vec3f> truth_points;
-  for (const auto& p : points) truth_points.push_back((truth * p.cast<double>()).cast<float>());
-  ppf::PointIndex index(truth_points);
-  double sum = 0;
-  for (const auto& p : points) {
-    float d2 = 0;
-    index.Nearest((estimate * p.cast<double>()).cast<float>(), &d2);
-    sum += std::sqrt(d2);
-  }
-  return points.empty() ? 0 : sum / points.size();
 }
 
 Mat3d RandomRotation(Rng& rng) {

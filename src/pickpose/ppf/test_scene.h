@@ -11,14 +11,12 @@
 
 #include "pickpose/core/random.h"
 #include "pickpose/core/types.h"
+#include "pickpose/eval/pose_error.h"
 
 namespace pickpose::testing_scene {
 
 // Axis-aligned box centred at the origin with outward (counter-clockwise) faces.
 Mesh BoxMesh(const Vec3f& size);
-// Minimal ASCII PLY reader (vertices x y z [nx ny nz] [red green blue [alpha]], triangle faces),
-// enough for the LM-O and OpenCV sample files; `scale` multiplies coordinates.
-Mesh ReadAsciiPly(const std::string& path, double scale);
 
 struct SceneObject {
   PointCloud surface;                 // dense samples in the object frame (normals, colours)
@@ -41,9 +39,7 @@ RenderedScene Render(const std::vector<SceneObject>& objects, const Intrinsics& 
 // Number of pixels with the given label.
 int CountLabel(const Image<int>& labels, int id);
 
-// Mean distance of corresponding points (ADD) and of closest points (ADD-S, brute force).
-double Add(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth);
-double AddS(const std::vector<Vec3f>& points, const Pose& estimate, const Pose& truth);
+// ADD and ADD-S: pickpose::Add and pickpose::AddS (eval/pose_error.h).
 // Uniformly random rotation (from a random unit quaternion).
 Mat3d RandomRotation(Rng& rng);
 
