@@ -194,33 +194,47 @@ void JpegMessage(j_common_ptr cinfo, int level) {
   }
 }
 
-bool DecodeJpeg(std::FILE* file, bool grey_ok, ImageU8* out, JpegError* err) {
-  jpeg_decompress_struct cinfo;
-  cinfo.err = jpeg_std_error(&err->mgr);
+void CreateJpeg(jpeg_decompress_struct* cinfo) { jpeg_create_decompress(cinfo); }
+void CreateJpeg(jpeg_compress_struct* cinfo) { jpeg_create_compress(cinfo); }
+
+// The one libjpeg error set-up of every reader and writer: creates `cinfo` with `err` as its error
+// manager, runs body(cinfo) and destroys cinfo. A libjpeg error longjmps back here; then the
+// function returns false with libjpeg's text in err->message (warnings are counted in
+// err->warnings). body must hold no C++ objects with destructors: a longjmp skips them.
+template <class Cinfo, class Body>
+bool RunJpeg(Cinfo* cinfo, JpegError* err, Body body) {
+  cinfo->err = jpeg_std_error(&err->mgr);
   err->mgr.error_exit = JpegExit;
   err->mgr.emit_message = JpegMessage;
   if (setjmp(err->jump)) {
-    jpeg_destroy_decompress(&cinfo);
+    jpeg_destroy(reinterpret_cast<j_common_ptr>(cinfo));
     return false;
   }
-  jpeg_create_decompress(&cinfo);
-  jpeg_stdio_src(&cinfo, file);
-  jpeg_read_header(&cinfo, TRUE);
-  cinfo.out_color_space = (grey_ok && cinfo.num_components == 1) ? JCS_GRAYSCALE : JCS_RGB;
-  jpeg_start_decompress(&cinfo);
-  const int w = static_cast<int>(cinfo.output_width), h = static_cast<int>(cinfo.output_height);
-  const int c = cinfo.output_components;
-  out->width = w;
-  out->height = h;
-  out->channels = c;
-  out->data.assign(static_cast<std::size_t>(w) * h * c, 0);
-  while (cinfo.output_scanline < cinfo.output_height) {
-    JSAMPROW row = out->data.data() + static_cast<std::size_t>(cinfo.output_scanline) * w * c;
-    jpeg_read_scanlines(&cinfo, &row, 1);
-  }
-  jpeg_finish_decompress(&cinfo);
-  jpeg_destroy_decompress(&cinfo);
+  CreateJpeg(cinfo);
+  body(cinfo);
+  jpeg_destroy(reinterpret_cast<j_common_ptr>(cinfo));
   return true;
+}
+
+bool DecodeJpeg(std::FILE* file, bool grey_ok, ImageU8* out, JpegError* err) {
+  jpeg_decompress_struct cinfo;
+  return RunJpeg(&cinfo, err, [&](jpeg_decompress_struct* ci) {
+    jpeg_stdio_src(ci, file);
+    jpeg_read_header(ci, TRUE);
+    ci->out_color_space = (grey_ok && ci->num_components == 1) ? JCS_GRAYSCALE : JCS_RGB;
+    jpeg_start_decompress(ci);
+    const int w = static_cast<int>(ci->output_width), h = static_cast<int>(ci->output_height);
+    const int c = ci->output_components;
+    out->width = w;
+    out->height = h;
+    out->channels = c;
+    out->data.assign(static_cast<std::size_t>(w) * h * c, 0);
+    while (ci->output_scanline < ci->output_height) {
+      JSAMPROW row = out->data.data() + static_cast<std::size_t>(ci->output_scanline) * w * c;
+      jpeg_read_scanlines(ci, &row, 1);
+    }
+    jpeg_finish_decompress(ci);
+  });
 }
 
 ImageU8 ReadJpeg(const std::string& path, bool keep_channels) {
@@ -235,30 +249,22 @@ ImageU8 ReadJpeg(const std::string& path, bool keep_channels) {
 
 bool EncodeJpeg(std::FILE* file, const ImageU8& image, int quality, JpegError* err) {
   jpeg_compress_struct cinfo;
-  cinfo.err = jpeg_std_error(&err->mgr);
-  err->mgr.error_exit = JpegExit;
-  err->mgr.emit_message = JpegMessage;
-  if (setjmp(err->jump)) {
-    jpeg_destroy_compress(&cinfo);
-    return false;
-  }
-  jpeg_create_compress(&cinfo);
-  jpeg_stdio_dest(&cinfo, file);
-  cinfo.image_width = static_cast<JDIMENSION>(image.width);
-  cinfo.image_height = static_cast<JDIMENSION>(image.height);
-  cinfo.input_components = image.channels;
-  cinfo.in_color_space = image.channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
-  jpeg_set_defaults(&cinfo);
-  jpeg_set_quality(&cinfo, quality, TRUE);
-  jpeg_start_compress(&cinfo, TRUE);
-  while (cinfo.next_scanline < cinfo.image_height) {
-    JSAMPROW row = const_cast<JSAMPLE*>(image.data.data()) +
-                   static_cast<std::size_t>(cinfo.next_scanline) * image.width * image.channels;
-    jpeg_write_scanlines(&cinfo, &row, 1);
-  }
-  jpeg_finish_compress(&cinfo);
-  jpeg_destroy_compress(&cinfo);
-  return true;
+  return RunJpeg(&cinfo, err, [&](jpeg_compress_struct* ci) {
+    jpeg_stdio_dest(ci, file);
+    ci->image_width = static_cast<JDIMENSION>(image.width);
+    ci->image_height = static_cast<JDIMENSION>(image.height);
+    ci->input_components = image.channels;
+    ci->in_color_space = image.channels == 1 ? JCS_GRAYSCALE : JCS_RGB;
+    jpeg_set_defaults(ci);
+    jpeg_set_quality(ci, quality, TRUE);
+    jpeg_start_compress(ci, TRUE);
+    while (ci->next_scanline < ci->image_height) {
+      JSAMPROW row = const_cast<JSAMPLE*>(image.data.data()) +
+                     static_cast<std::size_t>(ci->next_scanline) * image.width * image.channels;
+      jpeg_write_scanlines(ci, &row, 1);
+    }
+    jpeg_finish_compress(ci);
+  });
 }
 
 bool IsJpeg(const std::string& path) {
@@ -292,23 +298,15 @@ bool DecodePngInfo(std::FILE* file, ImageInfo* out, PngErrorState* state) {
 
 bool DecodeJpegInfo(std::FILE* file, ImageInfo* out, JpegError* err) {
   jpeg_decompress_struct cinfo;
-  cinfo.err = jpeg_std_error(&err->mgr);
-  err->mgr.error_exit = JpegExit;
-  err->mgr.emit_message = JpegMessage;
-  if (setjmp(err->jump)) {
-    jpeg_destroy_decompress(&cinfo);
-    return false;
-  }
-  jpeg_create_decompress(&cinfo);
-  jpeg_stdio_src(&cinfo, file);
-  jpeg_read_header(&cinfo, TRUE);
-  out->format = "jpeg";
-  out->width = static_cast<int>(cinfo.image_width);
-  out->height = static_cast<int>(cinfo.image_height);
-  out->channels = cinfo.num_components;
-  out->bit_depth = cinfo.data_precision;
-  jpeg_destroy_decompress(&cinfo);
-  return true;
+  return RunJpeg(&cinfo, err, [&](jpeg_decompress_struct* ci) {
+    jpeg_stdio_src(ci, file);
+    jpeg_read_header(ci, TRUE);
+    out->format = "jpeg";
+    out->width = static_cast<int>(ci->image_width);
+    out->height = static_cast<int>(ci->image_height);
+    out->channels = ci->num_components;
+    out->bit_depth = ci->data_precision;
+  });
 }
 
 }  // namespace

@@ -183,6 +183,24 @@ TEST(Jpeg, WriteAndReadBack) {
   EXPECT_ERROR_WITH(ReadImageU16(dir.File("a.jpg")), "16-bit");
 }
 
+// Cut inside the header (libjpeg's error exit, a longjmp), in the scan data and before the end
+// marker (libjpeg's warnings): always a pickpose::Error naming the file, never a crash.
+TEST(Jpeg, TruncatedFileGivesAnErrorNamingIt) {
+  TempDir dir;
+  WriteJpeg(dir.File("ok.jpg"), Pattern(40, 24, 3), 90);
+  const std::string full = testing::ReadText(dir.File("ok.jpg"));
+  const std::string p = dir.File("trunc.jpg");
+  for (std::size_t cut : {std::size_t{3}, std::size_t{20}, std::size_t{100}, full.size() / 2, full.size() - 2}) {
+    WriteText(p, full.substr(0, cut));
+    EXPECT_ERROR_WITH(ReadImageU8(p), "trunc.jpg: ");
+  }
+  WriteText(p, full.substr(0, 20));
+  EXPECT_ERROR_WITH(ReadImageInfo(p), "trunc.jpg: cannot read JPEG header: ");
+  WriteText(p, full.substr(0, full.size() / 2));
+  EXPECT_ERROR_WITH(ReadImageU8(p), "trunc.jpg: corrupt or truncated JPEG: ");
+  EXPECT_EQ(ReadImageInfo(p).width, 40);  // the header alone is intact
+}
+
 TEST(Depth, RawConversionsRoundTrip) {
   ImageU16 raw(3, 1, 1);
   raw.data = {0, 1000, 65535};
