@@ -256,12 +256,17 @@ ImageU8 ProceduralWoodTexture(const Vec3d& size, const PlankAtlas& atlas, const 
   return tex;
 }
 
-Plank MakeProceduralPlank(const PlankOptions& plank, const WoodOptions& wood, Rng& rng) {
+Plank MakeUntexturedPlank(const Vec3d& size, double pixels_per_metre) {
   Plank p;
-  p.size = SamplePlankSize(plank, rng);
-  const PlankAtlas atlas = MakePlankAtlas(p.size, plank.pixels_per_metre);
-  p.mesh = MakeBoxMesh(p.size, atlas);
-  p.mesh.texture = ProceduralWoodTexture(p.size, atlas, wood, rng);
+  p.size = size;
+  p.atlas = MakePlankAtlas(size, pixels_per_metre);
+  p.mesh = MakeBoxMesh(size, p.atlas);
+  return p;
+}
+
+Plank MakeProceduralPlank(const PlankOptions& plank, const WoodOptions& wood, Rng& rng) {
+  Plank p = MakeUntexturedPlank(SamplePlankSize(plank, rng), plank.pixels_per_metre);
+  p.mesh.texture = ProceduralWoodTexture(p.size, p.atlas, wood, rng);
   return p;
 }
 

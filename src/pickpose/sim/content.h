@@ -81,11 +81,16 @@ struct WoodOptions {
 // board's surface. Throws Error for an unknown palette.
 ImageU8 ProceduralWoodTexture(const Vec3d& size, const PlankAtlas& atlas, const WoodOptions& options, Rng& rng);
 
-// A complete plank: mesh of the sampled size with a procedural texture.
+// A plank: its size, its atlas layout and its box mesh with uvs into the atlas.
 struct Plank {
   Vec3d size = Vec3d::Zero();  // m
-  Mesh mesh;                   // textured
+  PlankAtlas atlas;            // layout of mesh.texture
+  Mesh mesh;                   // textured (but by MakeUntexturedPlank)
 };
+// The plank of full size `size` with its atlas at `pixels_per_metre`; texture left empty for the
+// caller to paint (ProceduralWoodTexture, PhotoWoodTexture).
+Plank MakeUntexturedPlank(const Vec3d& size, double pixels_per_metre);
+// A complete plank: mesh of the sampled size with a procedural texture.
 Plank MakeProceduralPlank(const PlankOptions& plank, const WoodOptions& wood, Rng& rng);
 
 // Static scene geometry as boxes (sizes and poses in the world frame, world z up).

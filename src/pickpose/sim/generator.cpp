@@ -371,15 +371,14 @@ GenerationStats GeneratePlankDataset(const DatasetOptions& d, const PlankSceneOp
   {
     Rng model_rng(static_cast<std::uint64_t>(d.seed), 0xB0B0);
     const Vec3d nominal(p.plank.length, p.plank.width, p.plank.thickness);
-    const PlankAtlas atlas = MakePlankAtlas(nominal, p.plank.pixels_per_metre);
-    Mesh model = MakeBoxMesh(nominal, atlas);
-    model.texture = photos.regions.empty() ? ProceduralWoodTexture(nominal, atlas, p.wood, model_rng)
-                                           : PhotoWoodTexture(nominal, atlas, photos, model_rng);
-    WritePly(Join(Join(d.out_dir, "models"), "obj_000001.ply"), model, true, 1000.0);
+    Plank model = MakeUntexturedPlank(nominal, p.plank.pixels_per_metre);
+    model.mesh.texture = photos.regions.empty() ? ProceduralWoodTexture(nominal, model.atlas, p.wood, model_rng)
+                                                : PhotoWoodTexture(nominal, model.atlas, photos, model_rng);
+    WritePly(Join(Join(d.out_dir, "models"), "obj_000001.ply"), model.mesh, true, 1000.0);
     BopObjectInfo info;
     info.obj_id = 1;
     info.diameter = nominal.norm();
-    info.bounds = ComputeBounds(model.vertices);
+    info.bounds = ComputeBounds(model.mesh.vertices);
     info.symmetries_discrete = BoxSymmetries();
     WriteModelsInfo(Join(Join(d.out_dir, "models"), "models_info.json"), {info});
   }

@@ -123,11 +123,8 @@ ImageU8 PhotoWoodTexture(const Vec3d& size, const PlankAtlas& atlas, const WoodP
 }
 
 Plank MakePhotoPlank(const PlankOptions& plank, const WoodPhotoLibrary& library, Rng& rng) {
-  Plank p;
-  p.size = SamplePlankSize(plank, rng);
-  const PlankAtlas atlas = MakePlankAtlas(p.size, plank.pixels_per_metre);
-  p.mesh = MakeBoxMesh(p.size, atlas);
-  p.mesh.texture = PhotoWoodTexture(p.size, atlas, library, rng);
+  Plank p = MakeUntexturedPlank(SamplePlankSize(plank, rng), plank.pixels_per_metre);
+  p.mesh.texture = PhotoWoodTexture(p.size, p.atlas, library, rng);
   return p;
 }
 
