@@ -2,13 +2,11 @@
 // with a kd-tree built per call and prebuilt, MSSD and MSPD with its symmetry.
 #include <benchmark/benchmark.h>
 
-#include <filesystem>
-
 #include "pickpose/core/transform.h"
 #include "pickpose/eval/pose_error.h"
 #include "pickpose/geometry/kdtree.h"
-#include "pickpose/io/mesh_io.h"
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/test_support.h"
 
 namespace {
 
@@ -16,9 +14,8 @@ using namespace pickpose;
 
 const std::vector<Vec3f>& EggboxPoints() {
   static const std::vector<Vec3f> points = [] {
-    const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models_eval/obj_000010.ply";
-    if (!std::filesystem::exists(path)) return std::vector<Vec3f>{};
-    return ReadPly(path, 0.001).vertices;
+    if (!test_support::HasLmoModel(10, /*eval=*/true)) return std::vector<Vec3f>{};
+    return test_support::ReadLmoModel(10, /*eval=*/true).vertices;
   }();
   return points;
 }

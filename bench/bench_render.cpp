@@ -5,7 +5,6 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
-#include <fstream>
 #include <memory>
 #include <string>
 
@@ -14,8 +13,8 @@
 #include "pickpose/render/renderer.h"
 #include "pickpose/render/sensor.h"
 #ifdef PICKPOSE_BENCH_RENDER_HAS_IO
-#include "pickpose/io/mesh_io.h"
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/test_support.h"
 #endif
 
 namespace {
@@ -120,20 +119,18 @@ void BM_RenderLmoModels(benchmark::State& state) {
   return;
 #else
   // Second argument: the full models (0) or BOP's reduced models_eval (1, about half the faces).
-  const std::string dir = std::string(PICKPOSE_SHARED_DATA) + (state.range(1) ? "/lmo/models_eval/" : "/lmo/models/");
+  const bool eval = state.range(1) != 0;
   const int ids[8] = {1, 5, 6, 8, 9, 10, 11, 12};
   Scene s;
   s.renderer = CreateRenderer(Culling(state.range(0) != 0));
   Rng rng(7);
   std::size_t faces = 0;
   for (int i = 0; i < 8; ++i) {
-    char name[32];
-    std::snprintf(name, sizeof(name), "obj_%06d.ply", ids[i]);
-    if (!std::ifstream(dir + name).good()) {
-      state.SkipWithError(("LM-O model absent: " + dir + name).c_str());
+    if (!test_support::HasLmoModel(ids[i], eval)) {
+      state.SkipWithError(("LM-O model absent: " + test_support::LmoModelPath(ids[i], eval)).c_str());
       return;
     }
-    const Mesh mesh = ReadPly(dir + name, 0.001);
+    const Mesh mesh = test_support::ReadLmoModel(ids[i], eval);
     faces += mesh.faces.size();
     RenderInstance r;
     r.mesh = s.renderer->AddMesh(mesh);
@@ -155,29 +152,37 @@ void BM_RenderLmoModels(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderLmoModels)->Args({0, 0})->Args({1, 0})->Args({1, 1})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
-void BM_DepthNoiseXtion(benchmark::State& state) {
+// The input of the sensor-noise benchmarks: the plank pile rendered noise-free at VGA, and the
+// Xtion's noise models.
+struct XtionInput {
+  Intrinsics k = Vga();
+  CameraModel cam = CameraPreset("xtion");
+  RenderOutput ideal;
+};
+XtionInput IdealXtionFrame() {
+  XtionInput in;
   Scene s = PlankPile();
-  const Intrinsics k = Vga();
-  const RenderOutput ideal = s.renderer->Render(s.instances, s.camera_from_world, k);
-  const CameraModel cam = CameraPreset("xtion");
+  in.ideal = s.renderer->Render(s.instances, s.camera_from_world, in.k);
+  return in;
+}
+
+void BM_DepthNoiseXtion(benchmark::State& state) {
+  const XtionInput in = IdealXtionFrame();
   Rng rng(1);
   for (auto _ : state) {
-    ImageF depth = ideal.depth;
-    ApplyDepthNoise(depth, k, cam.depth_noise, rng);
+    ImageF depth = in.ideal.depth;
+    ApplyDepthNoise(depth, in.k, in.cam.depth_noise, rng);
     benchmark::DoNotOptimize(depth.data.data());
   }
 }
 BENCHMARK(BM_DepthNoiseXtion)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 void BM_ColorNoiseXtion(benchmark::State& state) {
-  Scene s = PlankPile();
-  const Intrinsics k = Vga();
-  const RenderOutput ideal = s.renderer->Render(s.instances, s.camera_from_world, k);
-  const CameraModel cam = CameraPreset("xtion");
+  const XtionInput in = IdealXtionFrame();
   Rng rng(1);
   for (auto _ : state) {
-    ImageU8 color = ideal.color;
-    ApplyColorNoise(color, cam.color_noise, rng);
+    ImageU8 color = in.ideal.color;
+    ApplyColorNoise(color, in.cam.color_noise, rng);
     benchmark::DoNotOptimize(color.data.data());
   }
 }

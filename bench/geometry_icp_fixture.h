@@ -13,8 +13,8 @@
 #include "pickpose/geometry/icp.h"
 #include "pickpose/geometry/normals.h"
 #include "pickpose/geometry/sampling.h"
-#include "pickpose/io/mesh_io.h"
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/test_support.h"
 
 namespace pickpose {
 namespace bench {
@@ -32,10 +32,9 @@ struct IcpFixture {
   Pose init;
   std::unique_ptr<IcpScene> scene;
   IcpFixture() {
-    const std::string path = kData + "/lmo/models/obj_000008.ply";
     Mesh mesh;
-    if (Exists(path)) {
-      mesh = ReadPly(path, 0.001);
+    if (test_support::HasLmoModel(8)) {
+      mesh = test_support::ReadLmoModel(8);
     } else {  // a 0.2 x 0.1 x 0.06 m box
       for (int i = 0; i < 8; ++i) mesh.vertices.push_back(Vec3f((i & 1) * 0.2f - 0.1f, ((i >> 1) & 1) * 0.1f - 0.05f, ((i >> 2) & 1) * 0.06f - 0.03f));
       const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};

@@ -2,6 +2,10 @@
 // Not part of the library API: include it only from *_test.cpp, bench/ and test scene helpers.
 #pragma once
 
+#include <cmath>
+
+#include "pickpose/core/random.h"
+#include "pickpose/core/transform.h"
 #include "pickpose/core/types.h"
 
 namespace pickpose::test_support {
@@ -47,6 +51,44 @@ inline Mesh BoxMesh(const Vec3f& h) {
       }
     }
   }
+  return m;
+}
+
+// A uniformly distributed unit vector (rejection sampling in the unit ball, |v| > 0.1).
+inline Vec3d RandomUnit(Rng& rng) {
+  for (;;) {
+    const Vec3d v(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
+    if (v.norm() > 0.1 && v.norm() <= 1.0) return v.normalized();
+  }
+}
+
+// A random camera_from_object: any rotation (random axis, angle 0..pi), the object 0.6-1.2 m in
+// front of the camera within +-0.2 m of the optical axis.
+inline Pose RandomPose(Rng& rng) {
+  return MakePose(AxisAngle(RandomUnit(rng), rng.Uniform(0, M_PI)),
+                  Vec3d(rng.Uniform(-0.2, 0.2), rng.Uniform(-0.2, 0.2), rng.Uniform(0.6, 1.2)));
+}
+
+// A UV sphere of `radius` (metres) centred at the origin: `stacks` rings from pole (+z) to pole,
+// `slices` vertices a ring, faces counter-clockwise from outside, no degenerate faces at the
+// poles, no normals.
+inline Mesh SphereMesh(float radius, int stacks, int slices) {
+  Mesh m;
+  for (int i = 0; i <= stacks; ++i) {
+    const double theta = M_PI * i / stacks;
+    for (int j = 0; j < slices; ++j) {
+      const double phi = 2 * M_PI * j / slices;
+      m.vertices.emplace_back(radius * std::sin(theta) * std::cos(phi), radius * std::sin(theta) * std::sin(phi),
+                              radius * std::cos(theta));
+    }
+  }
+  for (int i = 0; i < stacks; ++i)
+    for (int j = 0; j < slices; ++j) {
+      const int a = i * slices + j, b = i * slices + (j + 1) % slices;
+      const int c = a + slices, d = b + slices;
+      if (i > 0) m.faces.emplace_back(a, c, b);
+      if (i + 1 < stacks) m.faces.emplace_back(b, c, d);
+    }
   return m;
 }
 

@@ -22,17 +22,8 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-Vec3d RandomUnit(Rng& rng) {
-  for (;;) {
-    const Vec3d v(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
-    if (v.norm() > 0.1 && v.norm() <= 1.0) return v.normalized();
-  }
-}
-
-Pose RandomPose(Rng& rng) {
-  return MakePose(AxisAngle(RandomUnit(rng), rng.Uniform(0, M_PI)),
-                  Vec3d(rng.Uniform(-0.2, 0.2), rng.Uniform(-0.2, 0.2), rng.Uniform(0.6, 1.2)));
-}
+using test_support::RandomPose;
+using test_support::RandomUnit;
 
 std::vector<Vec3f> RandomPoints(Rng& rng, int n, double half_size) {
   std::vector<Vec3f> points;

@@ -19,16 +19,12 @@
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/test_support.h"
 
 namespace pickpose {
 namespace {
 
-Vec3d RandomUnit(Rng& rng) {
-  for (;;) {
-    const Vec3d v(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1));
-    if (v.norm() > 0.1 && v.norm() <= 1.0) return v.normalized();
-  }
-}
+using test_support::RandomUnit;
 
 double MeshArea(const Mesh& mesh) {
   double area = 0;
@@ -80,16 +76,13 @@ void AddKinectNoise(ImageF& depth, Rng& rng) {
 class RefineScenes : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const std::string dir = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
     models_ = new std::vector<Model>();
-    if (!std::filesystem::exists(dir)) return;
+    if (!std::filesystem::exists(std::string(PICKPOSE_SHARED_DATA) + "/lmo/models")) return;
     // Diameters from models_info.json (mm).
     const std::map<int, double> diameters = {{1, 102.099}, {5, 201.404}, {6, 154.546},
                                              {8, 261.472}, {9, 108.999}, {12, 145.543}};
     for (const auto& [id, d] : diameters) {
-      char name[32];
-      std::snprintf(name, sizeof name, "/obj_%06d.ply", id);
-      const Mesh mesh = ReadPly(dir + name, 0.001);
+      const Mesh mesh = test_support::ReadLmoModel(id);
       Model m;
       m.obj_id = id;
       m.diameter = d / 1000.0;
@@ -195,30 +188,27 @@ TEST_F(RefineScenes, RefineEstimatesOnADatasetOnDisk) {
   fs::remove_all(dir);
   fs::create_directories(dir / "models");
   const fs::path scene_dir = dir / "test" / "000003";
-  fs::create_directories(scene_dir / "depth");
   Rng rng(77);
   const Scene sc = MakeScene(*models_, rng);
   std::vector<BopObjectInfo> infos;
   for (const Model& m : *models_) {
-    char name[32];
-    std::snprintf(name, sizeof name, "obj_%06d.ply", m.obj_id);
-    fs::copy_file(fs::path(PICKPOSE_SHARED_DATA) / "lmo" / "models" / name, dir / "models" / name);
+    const fs::path source = test_support::LmoModelPath(m.obj_id);
+    fs::copy_file(source, dir / "models" / source.filename());
     BopObjectInfo info;
     info.obj_id = m.obj_id;
     info.diameter = m.diameter;
     info.bounds = ComputeBounds(m.vertices);
     infos.push_back(info);
   }
-  WriteModelsInfo((dir / "models" / "models_info.json").string(), infos);
   const double depth_scale = 0.1;  // raw units of 0.1 mm
-  WriteCameraJson((dir / "camera.json").string(), sc.frame.intrinsics, depth_scale);
   BopImage image;
   image.scene_id = 3;
   image.im_id = 5;
   image.intrinsics = sc.frame.intrinsics;
   image.depth_scale = depth_scale;
   for (std::size_t i = 0; i < sc.placed.size(); ++i) image.gt.push_back({sc.placed[i]->obj_id, sc.truth[i]});
-  WriteSceneJson(scene_dir.string(), {image});
+  test_support::WriteBopIndex(dir.string(), infos, sc.frame.intrinsics, depth_scale, {image});
+  fs::create_directories(scene_dir / "depth");
   WritePng((scene_dir / "depth" / "000005.png").string(), DepthToRaw(sc.frame.depth, depth_scale));
 
   const BopDataset dataset = BopDataset::Open(dir.string());

@@ -15,8 +15,8 @@
 #include "pickpose/geometry/normals.h"
 #include "pickpose/geometry/sampling.h"
 #ifdef PICKPOSE_TEST_WITH_IO
-#include "pickpose/io/mesh_io.h"
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/test_support.h"
 #endif
 
 namespace pickpose {
@@ -50,11 +50,8 @@ class IcpLmo : public ::testing::TestWithParam<int> {};
 // of the mesh; the model (5000 samples) starts 20 mm and 8 degrees off the truth.
 TEST_P(IcpLmo, RecoversPerturbedPoseFromRenderedView) {
   const int obj_id = GetParam();
-  char name[64];
-  std::snprintf(name, sizeof(name), "/lmo/models/obj_%06d.ply", obj_id);
-  const std::string path = std::string(PICKPOSE_SHARED_DATA) + name;
-  if (!std::ifstream(path)) GTEST_SKIP() << path << " not found";
-  const Mesh mesh = ReadPly(path, 0.001);
+  if (!test_support::HasLmoModel(obj_id)) GTEST_SKIP() << test_support::LmoModelPath(obj_id) << " not found";
+  const Mesh mesh = test_support::ReadLmoModel(obj_id);
   Rng model_rng(1), scene_rng(2), pose_rng(100 + obj_id);
   const PointCloud model = SampleSurface(mesh, 5000, model_rng);
   const PointCloud dense = SampleSurface(mesh, 400000, scene_rng);  // a different sampling

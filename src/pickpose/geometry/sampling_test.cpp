@@ -26,25 +26,6 @@ Mesh Box(float sx, float sy, float sz) {
   return m;
 }
 
-Mesh Sphere(int rings, int segments, float radius) {
-  Mesh m;
-  for (int r = 0; r <= rings; ++r) {
-    const double theta = M_PI * r / rings;
-    for (int s = 0; s < segments; ++s) {
-      const double phi = 2 * M_PI * s / segments;
-      m.vertices.push_back(radius * Vec3f(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)));
-    }
-  }
-  for (int r = 0; r < rings; ++r)
-    for (int s = 0; s < segments; ++s) {
-      const int a = r * segments + s, b = r * segments + (s + 1) % segments;
-      const int c = a + segments, d = b + segments;
-      if (r > 0) m.faces.push_back(Vec3i(a, c, b));
-      if (r + 1 < rings) m.faces.push_back(Vec3i(b, c, d));
-    }
-  return m;
-}
-
 TEST(SurfaceArea, BoxAndEmptyMesh) {
   const Mesh box = test_support::BoxMesh(Vec3f(0.05f, 0.1f, 0.2f));  // half sizes
   EXPECT_NEAR(SurfaceArea(box), 8 * (0.05 * 0.1 + 0.05 * 0.2 + 0.1 * 0.2), 1e-6);
@@ -156,7 +137,7 @@ TEST(Diameter, MatchesBruteForce) {
 TEST(VisibleModelPoints, BackFacesAndOccludedPointsAreHidden) {
   const Intrinsics k = test_support::LmoKinectIntrinsics();
   // Two spheres, one behind the other along the optical axis.
-  const Mesh sphere = Sphere(40, 80, 0.05f);
+  const Mesh sphere = test_support::SphereMesh(0.05f, 40, 80);
   Rng rng(7);
   PointCloud front = SampleSurface(sphere, 6000, rng);
   PointCloud model = front;

@@ -8,6 +8,7 @@
 #include "pickpose/core/transform.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/io/test_support.h"
 #include "pickpose/io/test_util.h"
 
 namespace pickpose {
@@ -46,18 +47,9 @@ BopObjectInfo Object(int id) {
 
 // A two-scene dataset written with the library's own writers.
 void WriteDataset(const std::string& dir, bool with_images) {
-  std::filesystem::create_directories(dir + "/models");
   BopObjectInfo a = Object(1), b = Object(12);
   b.symmetries_discrete.push_back(MakePose(AxisAngle(Vec3d::UnitZ(), M_PI), Vec3d(0.001, 0.002, 0)));
   b.symmetries_continuous.push_back({Vec3d::UnitZ(), Vec3d(0, 0, 0.005)});
-  WriteModelsInfo(dir + "/models/models_info.json", {b, a});
-  Mesh m;
-  m.vertices = {{0, 0, 0}, {0.01f, 0, 0}, {0, 0.01f, 0}};
-  m.faces = {{0, 1, 2}};
-  WritePly(dir + "/models/obj_000001.ply", m, true, 1000.0);
-  WritePly(dir + "/models/obj_000012.ply", m, true, 1000.0);
-  WriteCameraJson(dir + "/camera.json", Camera(), 0.1);
-
   std::vector<BopImage> scene1(2);
   for (int i = 0; i < 2; ++i) {
     scene1[i].scene_id = 1;
@@ -76,13 +68,17 @@ void WriteDataset(const std::string& dir, bool with_images) {
   }
   scene1[1].camera_from_world = SomePose(2.0, 0.3);
   scene1[1].photos = {{12, SomePose(0.5, 0.1)}};
-  WriteSceneJson(dir + "/test/000001", scene1);
-  std::vector<BopImage> scene3(1);
-  scene3[0].scene_id = 3;
-  scene3[0].im_id = 7;
-  scene3[0].intrinsics = Camera();
-  scene3[0].depth_scale = 0.1;
-  WriteSceneJson(dir + "/test/000003", scene3);
+  BopImage scene3;
+  scene3.scene_id = 3;
+  scene3.im_id = 7;
+  scene3.intrinsics = Camera();
+  scene3.depth_scale = 0.1;
+  test_support::WriteBopIndex(dir, {b, a}, Camera(), 0.1, {scene1[0], scene1[1], scene3});
+  Mesh m;
+  m.vertices = {{0, 0, 0}, {0.01f, 0, 0}, {0, 0.01f, 0}};
+  m.faces = {{0, 1, 2}};
+  WritePly(dir + "/models/obj_000001.ply", m, true, 1000.0);
+  WritePly(dir + "/models/obj_000012.ply", m, true, 1000.0);
   if (with_images) {
     const std::string s = dir + "/test/000001";
     std::filesystem::create_directories(s + "/rgb");

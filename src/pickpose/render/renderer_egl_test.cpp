@@ -25,28 +25,6 @@ Mesh MakeQuad(float hx, float hy) {
   return m;
 }
 
-// A UV sphere of radius r (no normals: exercises the flat-normal path).
-Mesh MakeSphere(float r, int stacks, int slices) {
-  Mesh m;
-  for (int i = 0; i <= stacks; ++i) {
-    const double theta = M_PI * i / stacks;
-    for (int j = 0; j < slices; ++j) {
-      const double phi = 2 * M_PI * j / slices;
-      m.vertices.emplace_back(r * std::sin(theta) * std::cos(phi), r * std::sin(theta) * std::sin(phi),
-                              r * std::cos(theta));
-    }
-  }
-  for (int i = 0; i < stacks; ++i) {
-    for (int j = 0; j < slices; ++j) {
-      const int a = i * slices + j, b = i * slices + (j + 1) % slices;
-      const int c = a + slices, d = b + slices;
-      m.faces.emplace_back(a, c, b);
-      m.faces.emplace_back(b, c, d);
-    }
-  }
-  return m;
-}
-
 Intrinsics OffCentre() { return Intrinsics{640, 480, 550.0, 545.0, 300.7, 260.2}; }
 
 class RendererTest : public ::testing::Test {
@@ -153,12 +131,13 @@ TEST_F(RendererTest, BoxPixelsBackprojectOntoTheBoxSurface) {
   std::cout << "box: " << good << " of " << total << " pixels within 1 mm of the surface\n";
 }
 
-// Two tessellations: 18k vertices (16-bit index buffer) and 68k vertices (32-bit indices).
+// Two tessellations: 18k vertices (16-bit index buffer) and 68k vertices (32-bit indices); the
+// sphere has no normals, which exercises the flat-normal path.
 TEST_F(RendererTest, SpherePixelsBackprojectOntoTheSphere) {
   const Intrinsics k = OffCentre();
   const double r = 0.1;
   for (const auto& [stacks, slices] : {std::pair<int, int>{96, 192}, std::pair<int, int>{260, 260}}) {
-    const Mesh mesh = MakeSphere(static_cast<float>(r), stacks, slices);
+    const Mesh mesh = test_support::SphereMesh(static_cast<float>(r), stacks, slices);
     RenderInstance sphere;
     sphere.mesh = renderer_->AddMesh(mesh);
     sphere.instance_id = 5;

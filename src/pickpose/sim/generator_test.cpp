@@ -13,7 +13,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
-#include "pickpose/io/mesh_io.h"
+#include "pickpose/io/test_support.h"
 #include "pickpose/sim/physics.h"
 #include "pickpose/render/renderer.h"
 
@@ -150,8 +150,8 @@ TEST(Generator, TwoProcessesWriteByteIdenticalDatasets) {
 }
 
 TEST(Generator, PhotosGoToScenePhotosOnly) {
+  if (!test_support::HasLmoModel(1)) GTEST_SKIP() << test_support::LmoModelPath(1) << " absent";
   const std::string models = PICKPOSE_SHARED_DATA "/lmo/models";
-  if (!fs::exists(models + "/obj_000001.ply")) GTEST_SKIP() << models << " absent";
   std::string why;
   if (!RendererAvailable(&why)) GTEST_SKIP() << "no EGL renderer: " << why;
   DatasetOptions d;
@@ -190,8 +190,7 @@ TEST(Generator, PhotosGoToScenePhotosOnly) {
 // max_hull_points = 0), dropped on the table: the exact hull SAT oracle finds no pair (and no
 // object and table top) interpenetrating by more than 1 mm, and everything at rest.
 TEST(Generator, LmoHullsSettleWithoutInterpenetration) {
-  const std::string models = PICKPOSE_SHARED_DATA "/lmo/models";
-  if (!fs::exists(models + "/obj_000001.ply")) GTEST_SKIP() << models << " absent";
+  if (!test_support::HasLmoModel(1)) GTEST_SKIP() << test_support::LmoModelPath(1) << " absent";
   const auto table = MakeTable(Vec2d(1.0, 0.8), Vec3d(0.5, 0, 0));
   std::vector<PhysicsBody> bodies;
   for (const auto& b : table) {
@@ -203,7 +202,7 @@ TEST(Generator, LmoHullsSettleWithoutInterpenetration) {
   }
   const std::size_t first = bodies.size();
   for (int id : {1, 5, 6, 8, 9, 10, 11, 12}) {
-    const Mesh m = ReadPly(models + "/obj_" + std::string(6 - std::to_string(id).size(), '0') + std::to_string(id) + ".ply", 0.001);
+    const Mesh m = test_support::ReadLmoModel(id);
     PhysicsBody p;
     const std::size_t step = m.vertices.size() / 48;
     for (std::size_t i = 0; i < 48; ++i) p.hull.push_back(m.vertices[i * step]);
