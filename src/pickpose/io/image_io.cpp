@@ -55,10 +55,13 @@ struct PngPixels {
   std::vector<unsigned char> bytes;  // row-major; 16-bit samples in host byte order
 };
 
-// Returns false with state->message set on a libpng error. No C++ object with a destructor is
-// created between setjmp and the end of the function.
-bool DecodePng(std::FILE* file, std::uint64_t file_size, bool keep16, PngPixels* out, PngErrorState* state,
-               std::vector<png_bytep>* rows) {
+// The one libpng read set-up of every PNG reader: creates the read and info structs with `state`
+// as the error handler, reads the header (sides limited to kMaxSide), runs body(png, info) and
+// destroys both. Returns false after a libpng error (a longjmp back here; its text in
+// state->message) or when body returns false. body must hold no C++ objects with destructors: a
+// longjmp skips them.
+template <class Body>
+bool RunPngRead(std::FILE* file, PngErrorState* state, Body body) {
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, state, PngError, PngWarning);
   if (!png) {
     std::snprintf(state->message, sizeof(state->message), "libpng could not start");
@@ -72,42 +75,50 @@ bool DecodePng(std::FILE* file, std::uint64_t file_size, bool keep16, PngPixels*
   png_set_user_limits(png, kMaxSide, kMaxSide);
   png_init_io(png, file);
   png_read_info(png, info);
-  const png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
-  const int color_type = png_get_color_type(png, info);
-  const int depth = png_get_bit_depth(png, info);
-  if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
-  if (color_type == PNG_COLOR_TYPE_GRAY && depth < 8) png_set_expand_gray_1_2_4_to_8(png);
-  if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
-  if (depth == 16) {
-    if (keep16) {
-      if (io_detail::HostIsLittleEndian()) png_set_swap(png);
-    } else {
-      png_set_scale_16(png);
-    }
-  }
-  png_read_update_info(png, info);
-  const int channels = png_get_channels(png, info);
-  const int out_depth = png_get_bit_depth(png, info);
-  const std::uint64_t row_bytes = png_get_rowbytes(png, info);
-  const std::uint64_t total = row_bytes * h;
-  if (total > file_size * kDeflateMaxRatio + 4096) {
-    std::snprintf(state->message, sizeof(state->message),
-                  "header claims %ux%u pixels, more than %llu compressed bytes can hold (size check before allocation)",
-                  static_cast<unsigned>(w), static_cast<unsigned>(h), static_cast<unsigned long long>(file_size));
-    png_destroy_read_struct(&png, &info, nullptr);
-    return false;
-  }
-  out->width = static_cast<int>(w);
-  out->height = static_cast<int>(h);
-  out->channels = channels;
-  out->bit_depth = out_depth;
-  out->bytes.resize(total);
-  rows->resize(h);
-  for (png_uint_32 y = 0; y < h; ++y) (*rows)[y] = out->bytes.data() + y * row_bytes;
-  png_read_image(png, rows->data());
-  png_read_end(png, nullptr);
+  const bool ok = body(png, info);
   png_destroy_read_struct(&png, &info, nullptr);
-  return true;
+  return ok;
+}
+
+// Returns false with state->message set on a libpng error or an implausible header.
+bool DecodePng(std::FILE* file, std::uint64_t file_size, bool keep16, PngPixels* out, PngErrorState* state,
+               std::vector<png_bytep>* rows) {
+  return RunPngRead(file, state, [&](png_structp png, png_infop info) {
+    const png_uint_32 w = png_get_image_width(png, info), h = png_get_image_height(png, info);
+    const int color_type = png_get_color_type(png, info);
+    const int depth = png_get_bit_depth(png, info);
+    if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
+    if (color_type == PNG_COLOR_TYPE_GRAY && depth < 8) png_set_expand_gray_1_2_4_to_8(png);
+    if (png_get_valid(png, info, PNG_INFO_tRNS)) png_set_tRNS_to_alpha(png);
+    if (depth == 16) {
+      if (keep16) {
+        if (io_detail::HostIsLittleEndian()) png_set_swap(png);
+      } else {
+        png_set_scale_16(png);
+      }
+    }
+    png_read_update_info(png, info);
+    const int channels = png_get_channels(png, info);
+    const int out_depth = png_get_bit_depth(png, info);
+    const std::uint64_t row_bytes = png_get_rowbytes(png, info);
+    const std::uint64_t total = row_bytes * h;
+    if (total > file_size * kDeflateMaxRatio + 4096) {
+      std::snprintf(state->message, sizeof(state->message),
+                    "header claims %ux%u pixels, more than %llu compressed bytes can hold (size check before allocation)",
+                    static_cast<unsigned>(w), static_cast<unsigned>(h), static_cast<unsigned long long>(file_size));
+      return false;
+    }
+    out->width = static_cast<int>(w);
+    out->height = static_cast<int>(h);
+    out->channels = channels;
+    out->bit_depth = out_depth;
+    out->bytes.resize(total);
+    rows->resize(h);
+    for (png_uint_32 y = 0; y < h; ++y) (*rows)[y] = out->bytes.data() + y * row_bytes;
+    png_read_image(png, rows->data());
+    png_read_end(png, nullptr);
+    return true;
+  });
 }
 
 PngPixels ReadPngPixels(const std::string& path, bool keep16) {
@@ -274,26 +285,17 @@ bool IsJpeg(const std::string& path) {
 }
 
 bool DecodePngInfo(std::FILE* file, ImageInfo* out, PngErrorState* state) {
-  png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, state, PngError, PngWarning);
-  if (!png) return false;
-  png_infop info = png_create_info_struct(png);
-  if (!info || setjmp(state->jump)) {
-    png_destroy_read_struct(&png, info ? &info : nullptr, nullptr);
-    return false;
-  }
-  png_set_user_limits(png, kMaxSide, kMaxSide);
-  png_init_io(png, file);
-  png_read_info(png, info);
-  out->format = "png";
-  out->width = static_cast<int>(png_get_image_width(png, info));
-  out->height = static_cast<int>(png_get_image_height(png, info));
-  out->bit_depth = png_get_bit_depth(png, info);
-  const int type = png_get_color_type(png, info);
-  out->palette = type == PNG_COLOR_TYPE_PALETTE;
-  const bool trns = png_get_valid(png, info, PNG_INFO_tRNS) != 0;
-  out->channels = out->palette ? (trns ? 4 : 3) : png_get_channels(png, info);
-  png_destroy_read_struct(&png, &info, nullptr);
-  return true;
+  return RunPngRead(file, state, [&](png_structp png, png_infop info) {
+    out->format = "png";
+    out->width = static_cast<int>(png_get_image_width(png, info));
+    out->height = static_cast<int>(png_get_image_height(png, info));
+    out->bit_depth = png_get_bit_depth(png, info);
+    const int type = png_get_color_type(png, info);
+    out->palette = type == PNG_COLOR_TYPE_PALETTE;
+    const bool trns = png_get_valid(png, info, PNG_INFO_tRNS) != 0;
+    out->channels = out->palette ? (trns ? 4 : 3) : png_get_channels(png, info);
+    return true;
+  });
 }
 
 bool DecodeJpegInfo(std::FILE* file, ImageInfo* out, JpegError* err) {
