@@ -42,6 +42,21 @@ struct Scene {
   }
 };
 
+// The Scene's depth image at k (width x height) with Gaussian noise of `sigma` metres and one
+// pixel in `hole_one_in` (at random) a hole (0), from Rng(seed).
+ImageF NoisyDepth(const Intrinsics& k, std::uint64_t seed, double sigma, std::uint32_t hole_one_in) {
+  const Scene scene;
+  Rng rng(seed);
+  ImageF depth(k.width, k.height, 1, 0.0f);
+  int which = 0;
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      depth.At(u, v) = static_cast<float>(scene.Depth(k, u, v, &which) + rng.Normal(0, sigma));
+      if (rng.Below(hole_one_in) == 0) depth.At(u, v) = 0;  // holes
+    }
+  return depth;
+}
+
 double AngleDeg(const Vec3d& a, const Vec3d& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / M_PI;
 }
@@ -93,15 +108,7 @@ TEST(EstimateNormalsOrganized, PlaneAndSphereFromSyntheticDepth) {
 
 TEST(EstimateNormalsOrganized, ParallelEqualsSerialAndInvalidPixels) {
   const Intrinsics k = test_support::LmoKinectIntrinsics();
-  const Scene scene;
-  Rng rng(5);
-  ImageF depth(640, 480, 1, 0.0f);
-  int which = 0;
-  for (int v = 0; v < 480; ++v)
-    for (int u = 0; u < 640; ++u) {
-      depth.At(u, v) = static_cast<float>(scene.Depth(k, u, v, &which) + rng.Normal(0, 0.001));
-      if (rng.Below(20) == 0) depth.At(u, v) = 0;  // holes
-    }
+  ImageF depth = NoisyDepth(k, 5, 0.001, 20);
   // An isolated valid pixel has too few neighbours.
   for (int v = 100; v < 111; ++v)
     for (int u = 100; u < 111; ++u) depth.At(u, v) = 0;
@@ -175,15 +182,7 @@ void ExpectMatchesWindowPca(const PointCloud& cloud, const OrganizedNormalOption
 
 TEST(EstimateNormalsOrganized, MatchesEigenSolverOnNoisySyntheticFrame) {
   const Intrinsics k = test_support::LmoKinectIntrinsics();
-  const Scene scene;
-  Rng rng(11);
-  ImageF depth(640, 480, 1, 0.0f);
-  int which = 0;
-  for (int v = 0; v < 480; ++v)
-    for (int u = 0; u < 640; ++u) {
-      depth.At(u, v) = static_cast<float>(scene.Depth(k, u, v, &which) + rng.Normal(0, 0.002));
-      if (rng.Below(10) == 0) depth.At(u, v) = 0;  // holes
-    }
+  const ImageF depth = NoisyDepth(k, 11, 0.002, 10);
   PointCloud cloud = CloudFromDepth(depth, k);
   const OrganizedNormalOptions options;
   EstimateNormalsOrganized(cloud, options);

@@ -21,6 +21,20 @@
 namespace pickpose {
 namespace {
 
+// The real Kinect scene of the PCL test data (../shared/data/pcl), read once; null, with `why`
+// set, when the io module is not built or the file is absent.
+const PointCloud* RealKinectScene(std::string* why) {
+  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/pcl/milk_cartoon_all_small_clorox.pcd";
+#ifndef PICKPOSE_RENDER_TEST_HAS_IO
+  *why = "the io module (ReadPcd) is not built, cannot read " + path;
+  return nullptr;
+#else
+  static const PointCloud scene = std::ifstream(path).good() ? ReadPcd(path) : PointCloud{};
+  if (scene.empty()) *why = "real scene absent: " + path;
+  return scene.empty() ? nullptr : &scene;
+#endif
+}
+
 // Everything off: the sensor returns its input.
 DepthNoiseOptions Quiet() {
   DepthNoiseOptions o;
@@ -97,12 +111,10 @@ TEST(DepthNoiseTest, QuantisationStepAt144mIs5point9mm) {
 
 // The Xtion preset's steps at 1-1.5 m against the real Kinect scene of the PCL test data.
 TEST(DepthNoiseTest, XtionStepsMatchTheRealKinectScene) {
-  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/pcl/milk_cartoon_all_small_clorox.pcd";
-#ifndef PICKPOSE_RENDER_TEST_HAS_IO
-  GTEST_SKIP() << "the io module (ReadPcd) is not built, cannot read " << path;
-#else
-  if (!std::ifstream(path).good()) GTEST_SKIP() << "real scene absent: " << path;
-  const PointCloud scene = ReadPcd(path);
+  std::string why;
+  const PointCloud* real_scene = RealKinectScene(&why);
+  if (!real_scene) GTEST_SKIP() << why;
+  const PointCloud& scene = *real_scene;
   std::vector<float> real_z;
   for (const Vec3f& p : scene.points)
     if (p.allFinite()) real_z.push_back(p.z());
@@ -133,7 +145,6 @@ TEST(DepthNoiseTest, XtionStepsMatchTheRealKinectScene) {
               << sim_coeff << " z^2 (model " << q << ")\n";
     EXPECT_NEAR(sim_coeff / real_coeff, 1.0, 0.2) << "at z in [" << lo << ", " << lo + 0.1 << ") m";
   }
-#endif
 }
 
 // Residual standard deviation / z^2 of least-squares planes z = a + b u + c v fitted to 15 x 15
@@ -170,12 +181,10 @@ TEST(DepthNoiseTest, XtionStepsMatchTheRealKinectScene) {
 // The Xtion preset's noise against the real Kinect scene: median plane-fit residual / z^2 over
 // 0.6-1.6 m (a table, boxes and a carton in the real scene; a tilted plane in simulation).
 TEST(DepthNoiseTest, XtionNoiseMatchesTheRealKinectScene) {
-  const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/pcl/milk_cartoon_all_small_clorox.pcd";
-#ifndef PICKPOSE_RENDER_TEST_HAS_IO
-  GTEST_SKIP() << "the io module (ReadPcd) is not built, cannot read " << path;
-#else
-  if (!std::ifstream(path).good()) GTEST_SKIP() << "real scene absent: " << path;
-  const PointCloud scene = ReadPcd(path);
+  std::string why;
+  const PointCloud* real_scene = RealKinectScene(&why);
+  if (!real_scene) GTEST_SKIP() << why;
+  const PointCloud& scene = *real_scene;
   ASSERT_EQ(scene.width, 640);
   ASSERT_EQ(scene.height, 480);
   ImageF real(640, 480, 1);
@@ -213,7 +222,6 @@ TEST(DepthNoiseTest, XtionNoiseMatchesTheRealKinectScene) {
   const double sim_value = median_in_range(sim_windows);
   std::cout << "plane-fit residual / z^2: real " << real_value << ", simulated " << sim_value << "\n";
   EXPECT_NEAR(sim_value / real_value, 1.0, 0.2);
-#endif
 }
 
 // Axial noise: the standard deviation of a flat, fronto-parallel plane is sigma = coeff z^2.
