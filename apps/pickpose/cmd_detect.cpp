@@ -96,7 +96,8 @@ nlohmann::json DetectionJson(const Detection& d) {
   return {{"camera_from_object", RowMajor(d.camera_from_object)},
           {"score", d.score},
           {"votes", d.votes},
-          {"fitness", d.fitness}};
+          {"fitness", d.fitness},
+          {"outline", d.outline}};
 }
 
 // --- pickpose model build -------------------------------------------------------------------
@@ -182,6 +183,8 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
   out["stages_s"] = {{"preprocess", stats.preprocess}, {"voting", stats.voting}, {"clustering", stats.clustering},
                      {"verification", stats.verification}, {"refinement", stats.refinement}};
+  out["counts"] = {{"scene_points", stats.scene_points}, {"reference_points", stats.reference_points},
+                   {"hypotheses", stats.hypotheses}, {"clusters", stats.clusters}};
   std::cout << out.dump(2) << std::endl;
   if (!a.overlay.empty()) {
     ImageU8 image = frame.color;

@@ -6,6 +6,7 @@
 #include <deque>
 #include <limits>
 #include <thread>
+#include <unordered_map>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
@@ -294,6 +295,7 @@ std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const KdTree& in
 std::string PpfOptions::Check() const {
   if (!(scene_step > 0.005 && scene_step <= 0.5)) return "scene_step must be in (0.005, 0.5] (fraction of the diameter)";
   if (reference_stride < 1) return "reference_stride must be >= 1";
+  if (!(spread_margin >= 0 && spread_margin < 0.5)) return "spread_margin must be in [0, 0.5) (fraction of a bin)";
   if (peaks_per_reference < 1 || peaks_per_reference > 64) return "peaks_per_reference must be in [1, 64]";
   if (!(peak_fraction >= 0 && peak_fraction <= 1)) return "peak_fraction must be in [0, 1]";
   if (min_votes < 1) return "min_votes must be >= 1";
@@ -308,8 +310,10 @@ std::string PpfOptions::Check() const {
   if (max_refined < 0) return "max_refined must be >= 0";
   if (!(segment_tolerance > 0)) return "segment_tolerance must be positive (metres)";
   if (!(plane_distance > 0 && plane_distance < 0.1)) return "plane_distance must be in (0, 0.1) metres";
+  if (!(plane_noise >= 0 && plane_noise < 0.1)) return "plane_noise must be in [0, 0.1) metres per square metre of depth";
   if (!(plane_min_fraction >= 0 && plane_min_fraction <= 1)) return "plane_min_fraction must be in [0, 1]";
   if (!(plane_min_extent > 0)) return "plane_min_extent must be positive (fraction of the diameter)";
+  if (support_planes < 0 || support_planes > 10) return "support_planes must be in [0, 10]";
   if (segment_min_points < 1) return "segment_min_points must be >= 1";
   if (!up_axis.empty() && (up_axis.size() != 3 || !(Vec3d(up_axis[0], up_axis[1], up_axis[2]).norm() > 0)))
     return "up_axis must be empty or 3 numbers, not all zero";
@@ -368,9 +372,33 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
   };
   std::vector<Cluster> clusters;
   const double t2 = max_translation * max_translation;
+  // Clusters by the grid cell (edge max_translation) of their representative's centre: a
+  // cluster a hypothesis may join lies in the 27 cells around one of its symmetric centres.
+  // Candidates are tried in creation order, so the result equals the plain greedy scan.
+  const double cell = max_translation > 0 ? max_translation : 1.0;
+  auto cell_of = [cell](const Vec3d& p) -> Eigen::Vector3i { return (p / cell).array().floor().cast<int>(); };
+  auto key_of = [](const Eigen::Vector3i& g) {
+    const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v + (1 << 20))) & 0x1FFFFF; };
+    return (u(g.x()) << 42) | (u(g.y()) << 21) | u(g.z());
+  };
+  std::unordered_map<std::uint64_t, std::vector<int>> grid;
+  std::vector<int> candidates;
   for (const PoseHypothesis& h : hypotheses) {
     bool joined = false;
-    for (Cluster& cl : clusters) {
+    candidates.clear();
+    for (const Pose& form : forms) {
+      const Eigen::Vector3i g = cell_of((h.camera_from_object * form) * c);
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            auto it = grid.find(key_of(g + Eigen::Vector3i(dx, dy, dz)));
+            if (it != grid.end()) candidates.insert(candidates.end(), it->second.begin(), it->second.end());
+          }
+    }
+    std::sort(candidates.begin(), candidates.end());
+    candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+    for (int id : candidates) {
+      Cluster& cl = clusters[id];
       // Symmetry-canonical form: the P * S closest to the cluster's representative.
       int best = -1;
       double best_angle = max_rotation;
@@ -397,6 +425,7 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
       cl.weights.push_back(h.votes);
       cl.center_sum = h.votes * cl.center_representative;
       cl.votes = h.votes;
+      grid[key_of(cell_of(cl.center_representative))].push_back(static_cast<int>(clusters.size()));
       clusters.push_back(std::move(cl));
     }
   }
@@ -415,7 +444,7 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
 }
 
 PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, const PpfOptions& options, std::vector<Pose> symmetries)
-    : PpfDetector(model, model ? MakePairMatcher(model, options.spread_keys) : nullptr, options, std::move(symmetries)) {}
+    : PpfDetector(model, model ? MakePairMatcher(model, options.spread_keys, static_cast<float>(options.spread_margin)) : nullptr, options, std::move(symmetries)) {}
 
 PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<PairMatcher> matcher,
                          const PpfOptions& options, std::vector<Pose> symmetries)
@@ -488,26 +517,54 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   if (options_.remove_support_plane) {
     // The support (table, bin floor, pallet) is a plane far larger than the object: it only adds
     // votes for wrong poses and time. A plane no larger than the object (a plank's face) stays.
+    // Planes are removed one after the other (a table, then the floor seen past its edge, or
+    // the walls of a bin) while they qualify, at most `support_planes`.
     PlaneRansacOptions plane_options;
     plane_options.distance_threshold = options_.plane_distance;
-    if (scene.size() >= 50) {
+    const std::size_t full_scene = scene.size();
+    for (int plane = 0; plane < options_.support_planes && scene.size() >= 50; ++plane) {
       const PlaneFit fit = FitPlaneRansac(scene, plane_options);
-      // Plane points: near the plane and with a normal along it (a slice through objects has not).
+      // Plane points: near the plane and with a normal along it (a slice through objects has
+      // not). Near: within plane_distance, or the depth noise band (plane_noise z^2) where the
+      // plane is farther away, so that no noisy residue of the table is left.
       const Vec3f n = fit.plane.head<3>().cast<float>();
+      const float offset = static_cast<float>(fit.plane[3]);
+      const float voxel = static_cast<float>(options_.scene_step * d);
       std::vector<int> plane_points;
-      for (int i : fit.inliers)
-        if (!scene.HasNormals() || std::abs(scene.normals[i].dot(n)) > 0.94f) plane_points.push_back(i);
-      const Bounds b = ComputeBounds(scene.Select(plane_points).points);
-      const double extent = b.Valid() ? (b.max - b.min).cast<double>().norm() : 0.0;
-      if (plane_points.size() >= options_.plane_min_fraction * scene.size() &&
-          extent > options_.plane_min_extent * d) {
-        std::vector<char> on_plane(scene.size(), 0);
-        for (int i : plane_points) on_plane[i] = 1;
-        std::vector<int> keep;
-        for (std::size_t i = 0; i < scene.size(); ++i)
-          if (!on_plane[i]) keep.push_back(static_cast<int>(i));
-        scene = scene.Select(keep);
+      for (std::size_t i = 0; i < scene.size(); ++i) {
+        const Vec3f& p = scene.points[i];
+        const float band = std::max(static_cast<float>(options_.plane_distance),
+                                    static_cast<float>(options_.plane_noise) * p.z() * p.z());
+        if (std::abs(n.dot(p) + offset) > band) continue;
+        // Where the depth noise exceeds two voxels (a far floor) the voxel normals are noise.
+        if (!scene.HasNormals() || band > 2 * voxel || std::abs(scene.normals[i].dot(n)) > 0.94f)
+          plane_points.push_back(static_cast<int>(i));
       }
+      const PointCloud plane_cloud = scene.Select(plane_points);
+      const Bounds b = ComputeBounds(plane_cloud.points);
+      const double extent = b.Valid() ? (b.max - b.min).cast<double>().norm() : 0.0;
+      // The first plane must hold plane_min_fraction of the scene, later ones half of that of
+      // what is left (the floor seen past the table's edge, the walls of a bin).
+      const double fraction = plane == 0 ? options_.plane_min_fraction : 0.5 * options_.plane_min_fraction;
+      if (plane_points.size() < fraction * (plane == 0 ? full_scene : scene.size()) || !(extent > options_.plane_min_extent * d)) break;
+      std::vector<char> on_plane(scene.size(), 0);
+      for (int i : plane_points) on_plane[i] = 1;
+      // Points in the band whose normals are too noisy (a far, grazing table) but that lie next
+      // to the plane's points (within 1.5 voxels) belong to it as well.
+      const KdTree plane_index(plane_cloud.points);
+      const float adjacent2 = static_cast<float>(std::pow(1.5 * options_.scene_step * d, 2));
+      for (std::size_t i = 0; i < scene.size(); ++i) {
+        if (on_plane[i]) continue;
+        const Vec3f& p = scene.points[i];
+        const float band = std::max(static_cast<float>(options_.plane_distance),
+                                    static_cast<float>(options_.plane_noise) * p.z() * p.z());
+        float sq = 0;
+        if (std::abs(n.dot(p) + offset) <= band && plane_index.Nearest(p, &sq) >= 0 && sq <= adjacent2) on_plane[i] = 1;
+      }
+      std::vector<int> keep;
+      for (std::size_t i = 0; i < scene.size(); ++i)
+        if (!on_plane[i]) keep.push_back(static_cast<int>(i));
+      scene = scene.Select(keep);
     }
     if (scene.size() < 3) {
       st.preprocess = Seconds(t0, Clock::now());

@@ -34,6 +34,7 @@ struct PpfOptions {
   double scene_step = 0.05;          // fraction of the diameter: scene voxel size (Drost: tau_d)
   int reference_stride = 5;          // every k-th subsampled scene point is a reference point
   bool spread_keys = true;           // Vidal 2018: look up neighbouring bins near borders
+  double spread_margin = 0.25;       // fraction of a bin: values this close to a border also look up the neighbour
   bool deduplicate_votes = true;     // Vidal 2018: one vote per (feature, alpha_s bin) and reference
   int peaks_per_reference = 3;       // accumulator peaks kept per reference point
   double peak_fraction = 0.8;        // a peak must have this fraction of the reference's best votes
@@ -51,9 +52,11 @@ struct PpfOptions {
   int max_refined = 5;               // refine at most this many best detections
   bool refine_full_resolution = true; // organised frames: ICP on every pixel (else the subsampled scene)
   bool remove_support_plane = true;  // drop the dominant plane when it is much larger than the model
-  double plane_distance = 0.006;     // metres: support-plane inlier distance
+  double plane_distance = 0.006;     // metres: support-plane inlier distance ...
+  double plane_noise = 0.006;        // ... or this times depth^2 (m per m^2: depth noise grows with z^2), if larger
   double plane_min_fraction = 0.2;   // the plane must hold this fraction of the subsampled scene ...
   double plane_min_extent = 2.0;     // ... and span more than this many model diameters
+  int support_planes = 3;            // at most this many such planes are removed, one after the other
   bool segment = false;              // plank paper 4.1: keep only the top Euclidean cluster
   double segment_tolerance = 0.01;   // metres: neighbour distance linking points into a cluster
   int segment_min_points = 30;       // subsampled points: smaller clusters are ignored
@@ -64,6 +67,7 @@ struct PpfOptions {
     v("scene_step", scene_step, "1", "scene voxel size as a fraction of the model diameter");
     v("reference_stride", reference_stride, "count", "every k-th scene point is a reference point");
     v("spread_keys", spread_keys, "-", "also look up neighbouring quantisation bins near borders (Vidal 2018)");
+    v("spread_margin", spread_margin, "1", "fraction of a bin width: feature values this close to a border also look up the neighbouring bin");
     v("deduplicate_votes", deduplicate_votes, "-", "vote once per feature and alpha bin per reference point (Vidal 2018)");
     v("peaks_per_reference", peaks_per_reference, "count", "accumulator peaks kept per reference point");
     v("peak_fraction", peak_fraction, "1", "peaks need this fraction of the reference point's best votes");
@@ -82,8 +86,10 @@ struct PpfOptions {
     v("refine_full_resolution", refine_full_resolution, "-", "organised frames: ICP against every pixel with projective association");
     v("remove_support_plane", remove_support_plane, "-", "remove the dominant plane (table, bin floor) when it is much larger than the model");
     v("plane_distance", plane_distance, "m", "support-plane inlier distance");
+    v("plane_noise", plane_noise, "m/m^2", "support-plane points also lie within this times depth squared (depth noise band)");
     v("plane_min_fraction", plane_min_fraction, "1", "the support plane must hold this fraction of the subsampled scene");
     v("plane_min_extent", plane_min_extent, "diameters", "and span more than this many model diameters");
+    v("support_planes", support_planes, "count", "remove at most this many large planes (table, floor, bin walls), one after the other");
     v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
     v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");
     v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");

@@ -273,7 +273,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 28);
+  EXPECT_EQ(c.n, 31);
 }
 
 }  // namespace

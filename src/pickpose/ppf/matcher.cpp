@@ -68,9 +68,11 @@ void ColorPairMatcher::PairColors(const ScenePair& pair, std::uint32_t* c1, std:
   *c2 = ColorCode(pair.scene->colors[pair.other], model_->options());
 }
 
-std::unique_ptr<PairMatcher> MakePairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys) {
-  if (model->options().UsesColor()) return std::make_unique<ColorPairMatcher>(std::move(model), spread_keys);
-  return std::make_unique<HashPairMatcher>(std::move(model), spread_keys);
+std::unique_ptr<PairMatcher> MakePairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys,
+                                             float spread_margin) {
+  if (model->options().UsesColor())
+    return std::make_unique<ColorPairMatcher>(std::move(model), spread_keys, spread_margin);
+  return std::make_unique<HashPairMatcher>(std::move(model), spread_keys, spread_margin);
 }
 
 }  // namespace pickpose

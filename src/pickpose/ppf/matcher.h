@@ -78,6 +78,7 @@ class ColorPairMatcher : public HashPairMatcher {
 };
 
 // The matcher for the model's method ("ppf" -> HashPairMatcher, "cppf" -> ColorPairMatcher).
-std::unique_ptr<PairMatcher> MakePairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys = true);
+std::unique_ptr<PairMatcher> MakePairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys = true,
+                                             float spread_margin = 0.25f);
 
 }  // namespace pickpose
