@@ -117,6 +117,46 @@ PointCloud Transformed(const PointCloud& cloud_in_a, const Pose& b_from_a) {
   return out;
 }
 
+Intrinsics IntrinsicsFromOrganizedCloud(const PointCloud& cloud, double max_rms) {
+  Require(cloud.Organized() && cloud.width > 0 && cloud.height > 0,
+          "IntrinsicsFromOrganizedCloud: the cloud is not organised (", cloud.width, "x", cloud.height, ")");
+  // Two independent 1-D regressions: u against x / z, v against y / z (normal equations).
+  double su = 0, sa = 0, saa = 0, sau = 0, sv = 0, sb = 0, sbb = 0, sbv = 0;
+  std::size_t n = 0;
+  for (int v = 0; v < cloud.height; ++v)
+    for (int u = 0; u < cloud.width; ++u) {
+      const Vec3f& p = cloud.points[static_cast<std::size_t>(v) * cloud.width + u];
+      if (!p.allFinite() || !(p.z() > 0)) continue;
+      const double a = p.x() / static_cast<double>(p.z()), b = p.y() / static_cast<double>(p.z());
+      su += u, sa += a, saa += a * a, sau += a * u;
+      sv += v, sb += b, sbb += b * b, sbv += b * v;
+      ++n;
+    }
+  Require(n >= 100, "IntrinsicsFromOrganizedCloud: only ", n, " valid points (need 100)");
+  const double dn = static_cast<double>(n);
+  const double det_u = dn * saa - sa * sa, det_v = dn * sbb - sb * sb;
+  Require(det_u > 0 && det_v > 0, "IntrinsicsFromOrganizedCloud: the points span no field of view");
+  Intrinsics k;
+  k.width = cloud.width;
+  k.height = cloud.height;
+  k.fx = (dn * sau - sa * su) / det_u;
+  k.cx = (su - k.fx * sa) / dn;
+  k.fy = (dn * sbv - sb * sv) / det_v;
+  k.cy = (sv - k.fy * sb) / dn;
+  double sq = 0;
+  for (int v = 0; v < cloud.height; ++v)
+    for (int u = 0; u < cloud.width; ++u) {
+      const Vec3f& p = cloud.points[static_cast<std::size_t>(v) * cloud.width + u];
+      if (!p.allFinite() || !(p.z() > 0)) continue;
+      const Vec2d uv = k.Project(p.cast<double>());
+      sq += (uv - Vec2d(u, v)).squaredNorm();
+    }
+  const double rms = std::sqrt(sq / dn);
+  Require(rms <= max_rms && k.Valid(), "IntrinsicsFromOrganizedCloud: the points do not follow a pinhole projection (RMS ",
+          rms, " px, fx ", k.fx, ", fy ", k.fy, ")");
+  return k;
+}
+
 namespace {
 
 // Sums of one voxel for VoxelDownsampleWithNormals.

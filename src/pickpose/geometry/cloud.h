@@ -28,6 +28,12 @@ PointCloud VoxelDownsample(const PointCloud& cloud, float voxel_size);
 PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, const Vec3f& viewpoint,
                                       bool outwards, std::vector<int>* source = nullptr);
 
+// Pinhole intrinsics of an organised cloud in its camera frame (such as a PCL or OpenNI PCD saved
+// without them): least squares of u = fx x / z + cx and v = fy y / z + cy over its valid pixels.
+// Throws Error for unorganised clouds, fewer than 100 valid points, or when the points do not
+// follow a pinhole projection (RMS reprojection error above `max_rms` pixels).
+Intrinsics IntrinsicsFromOrganizedCloud(const PointCloud& cloud, double max_rms = 0.5);
+
 // The cloud with points (and normals) mapped by b_from_a.
 PointCloud Transformed(const PointCloud& cloud_in_a, const Pose& b_from_a);
 

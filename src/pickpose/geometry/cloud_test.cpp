@@ -126,6 +126,29 @@ TEST(VoxelDownsampleWithNormals, PlaneTowardsViewerSphereOutwards) {
   EXPECT_THROW(VoxelDownsampleWithNormals(plane, 0.0f, Vec3f::Zero(), false), Error);
 }
 
+TEST(IntrinsicsFromOrganizedCloud, RecoversTheIntrinsicsOfCloudFromDepth) {
+  Intrinsics k = test_support::LmoKinectIntrinsics();
+  k.cx += 3.3;  // off-centre principal point
+  ImageF depth(k.width, k.height, 1, 0.0f);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u)
+      if ((u + v) % 7) depth.At(u, v) = 0.7f + 0.0004f * u + 0.0002f * v;  // tilted plane with holes
+  const Intrinsics fit = IntrinsicsFromOrganizedCloud(CloudFromDepth(depth, k));
+  EXPECT_EQ(fit.width, k.width);
+  EXPECT_EQ(fit.height, k.height);
+  EXPECT_NEAR(fit.fx, k.fx, 1e-3);
+  EXPECT_NEAR(fit.fy, k.fy, 1e-3);
+  EXPECT_NEAR(fit.cx, k.cx, 1e-3);
+  EXPECT_NEAR(fit.cy, k.cy, 1e-3);
+  // Not organised, empty, or shuffled pixels (not a projection): clear errors.
+  PointCloud bad = CloudFromDepth(depth, k);
+  EXPECT_THROW(IntrinsicsFromOrganizedCloud(bad.Finite()), Error);
+  EXPECT_THROW(IntrinsicsFromOrganizedCloud(CloudFromDepth(ImageF(k.width, k.height, 1, 0.0f), k)), Error);
+  Rng rng(2);
+  for (std::size_t i = 0; i < bad.size(); ++i) std::swap(bad.points[i], bad.points[rng.Below(static_cast<std::uint32_t>(bad.size()))]);
+  EXPECT_THROW(IntrinsicsFromOrganizedCloud(bad), Error);
+}
+
 TEST(Transformed, MapsPointsAndNormals) {
   PointCloud cloud;
   cloud.points = {Vec3f(1, 0, 0), Vec3f::Constant(std::numeric_limits<float>::quiet_NaN())};

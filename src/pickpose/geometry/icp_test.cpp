@@ -16,6 +16,7 @@
 #include "pickpose/geometry/sampling.h"
 #ifdef PICKPOSE_TEST_WITH_IO
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/mesh_io.h"
 #include "pickpose/io/test_support.h"
 #endif
 
@@ -126,6 +127,49 @@ struct BoxScene {
     init.translation() += Vec3d(0.008, -0.005, 0.006);
   }
 };
+
+#ifdef PICKPOSE_TEST_WITH_IO
+// A real Kinect frame with exact ground truth: milk.pcd is a subset of the PCL scene's points, so
+// the carton's true pose is the identity. The model is that view thinned to a 3 mm voxel grid (its
+// points are voxel means, not scene points); ICP from 20 mm / 8 deg perturbations must return to
+// the identity with projective association on the real organised frame.
+TEST(RefineIcp, RealKinectFrameMilkCartonFromPerturbations) {
+  const std::string dir = std::string(PICKPOSE_SHARED_DATA) + "/pcl/";
+  if (!std::ifstream(dir + "milk.pcd") || !std::ifstream(dir + "milk_cartoon_all_small_clorox.pcd"))
+    GTEST_SKIP() << "PCL milk data not found in " << dir;
+  PointCloud frame = ReadPcd(dir + "milk_cartoon_all_small_clorox.pcd");
+  frame.normals.clear();
+  frame.colors.clear();
+  const Intrinsics k = IntrinsicsFromOrganizedCloud(frame);
+  EstimateNormalsOrganized(frame);
+  const IcpScene scene(frame, &k);
+  PointCloud milk = ReadPcd(dir + "milk.pcd").Finite();
+  milk.normals.clear();
+  milk.colors.clear();
+  PointCloud model = VoxelDownsample(milk, 0.003f);
+  EstimateNormalsKnn(model, 16, Vec3f::Zero());  // the camera is at the origin of this view
+  Rng rng(33);
+  double worst_t = 0, worst_r = 0;
+  for (int trial = 0; trial < 10; ++trial) {
+    const Vec3d axis = Vec3d(rng.Normal(), rng.Normal(), rng.Normal()).normalized();
+    const Vec3d shift = Vec3d(rng.Normal(), rng.Normal(), rng.Normal()).normalized() * 0.02;
+    // Perturbed about the carton's centre (a rotation about the camera would move it far away).
+    Vec3d c = Vec3d::Zero();
+    for (const Vec3f& p : model.points) c += p.cast<double>();
+    c /= static_cast<double>(model.size());
+    Pose init = Pose::Identity();
+    init.linear() = AxisAngle(axis, 8 * M_PI / 180);
+    init.translation() = c - init.linear() * c + shift;
+    const IcpResult r = RefineIcp(model, scene, init, IcpOptions{}, &k);
+    worst_t = std::max(worst_t, r.camera_from_model.translation().norm());
+    worst_r = std::max(worst_r, RotationAngle(r.camera_from_model.linear(), Mat3d::Identity()));
+  }
+  std::printf("real Kinect frame (fx %.1f fy %.1f cx %.1f cy %.1f): milk carton from 20 mm / 8 deg, worst %.2f mm / %.2f deg\n",
+              k.fx, k.fy, k.cx, k.cy, 1e3 * worst_t, worst_r * 180 / M_PI);
+  EXPECT_LT(worst_t, 0.002);
+  EXPECT_LT(worst_r, 1.0 * M_PI / 180);
+}
+#endif
 
 TEST(RefineIcp, ParallelEqualsSerial) {
   const BoxScene s;
