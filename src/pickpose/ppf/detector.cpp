@@ -41,7 +41,9 @@ struct Voter {
 
   Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const KdTree& i)
       : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
-    accumulator.assign(matcher.NumModelReferences() * static_cast<std::size_t>(bins), 0);
+    // One row of 32 cells per model reference point (alpha_bins <= 32): the cell of a vote
+    // code (ref << 5) | alpha_bin is the code with its bin replaced, no multiplication.
+    accumulator.assign(matcher.NumModelReferences() * 32, 0);
     if (options.deduplicate_votes) flags.assign(matcher.NumGroups(), 0);
   }
 
@@ -73,10 +75,20 @@ struct Voter {
           if (f == 0) touched.push_back(span.group);
           f |= bit;
         }
-        for (const PpfModel::Entry* e = span.begin; e != span.end; ++e) {
-          int b = static_cast<int>(e->alpha_bin) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
-          b += bins & (b >> 31);                             // modulo bins, without a branch
-          ++accumulator[static_cast<std::size_t>(e->ref) * bins + b];
+        int* acc = accumulator.data();
+        if (span.codes) {
+          const std::uint32_t* code = span.codes;
+          for (const std::uint32_t* end = code + (span.end - span.begin); code != end; ++code) {
+            int b = static_cast<int>(*code & 31u) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
+            b += bins & (b >> 31);                           // modulo bins, without a branch
+            ++acc[(*code & ~31u) | static_cast<std::uint32_t>(b)];
+          }
+        } else {
+          for (const PpfModel::Entry* e = span.begin; e != span.end; ++e) {
+            int b = static_cast<int>(e->alpha_bin) - bin_s;
+            b += bins & (b >> 31);
+            ++acc[(static_cast<std::size_t>(e->ref) << 5) | static_cast<std::size_t>(b)];
+          }
         }
       }
     }
@@ -99,7 +111,7 @@ struct Voter {
                       [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
     best.resize(k);
     for (const auto& [v, cell] : best) {
-      const int ref = cell / bins, bin = cell % bins;
+      const int ref = cell >> 5, bin = cell & 31;
       PoseHypothesis h;
       h.camera_from_object = PoseFromAlignment(scene_g_from_camera, model.reference_frames()[ref],
                                                // bin b of (bin_m - bin_s) is alpha = b * 2 pi / bins

@@ -49,7 +49,8 @@ void HashPairMatcher::Match(const ScenePair& pair, std::vector<MatchSpan>& out) 
           bins[3] = options[3][i3];
           const std::int64_t slot = model_->FindSlot(model_->PairKey(q.KeyOfBins(bins), c1, c2));
           if (slot < 0) continue;
-          out.push_back({static_cast<std::uint32_t>(slot), model_->slot_begin(slot), model_->slot_end(slot)});
+          out.push_back({static_cast<std::uint32_t>(slot), model_->slot_begin(slot), model_->slot_end(slot),
+                         model_->slot_codes(slot)});
         }
       }
     }

@@ -179,6 +179,9 @@ std::uint64_t PpfModel::PairKey(std::uint32_t ppf_key, std::uint32_t c1, std::ui
 }
 
 void PpfModel::BuildDenseIndex() {
+  Require(cloud_.size() < (1u << 27), "PPF model: ", cloud_.size(), " points are too many (at most 2^27)");
+  vote_codes_.resize(entries_.size());
+  for (std::size_t i = 0; i < entries_.size(); ++i) vote_codes_[i] = (entries_[i].ref << 5) | entries_[i].alpha_bin;
   dense_slot_.clear();
   if (options_.UsesColor()) return;
   dense_slot_.assign(quantizer_.NumKeys(), -1);

@@ -97,6 +97,9 @@ class PpfModel {
   std::size_t num_slots() const { return slot_keys_.size(); }
   const Entry* slot_begin(std::int64_t slot) const { return entries_.data() + slot_begin_[slot]; }
   const Entry* slot_end(std::int64_t slot) const { return entries_.data() + slot_begin_[slot + 1]; }
+  // Vote codes of the entries of a slot, (ref << 5) | alpha_bin, parallel to slot_begin..end
+  // (4 bytes per entry instead of 12: what the voting loop streams through).
+  const std::uint32_t* slot_codes(std::int64_t slot) const { return vote_codes_.data() + slot_begin_[slot]; }
   std::size_t num_entries() const { return entries_.size(); }
   std::size_t num_keys() const { return num_keys_; }
 
@@ -116,7 +119,8 @@ class PpfModel {
   std::size_t num_keys_ = 0;
   // PPF (no colour): direct key -> slot table over the dense 4-D key space (no hashing).
   std::vector<std::int32_t> dense_slot_;
-  void BuildDenseIndex();
+  void BuildDenseIndex();  // also fills vote_codes_
+  std::vector<std::uint32_t> vote_codes_;
 };
 
 }  // namespace pickpose
