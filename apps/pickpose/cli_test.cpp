@@ -1,6 +1,7 @@
 // End-to-end tests of the pickpose binary: exit codes, messages and outputs as a user sees them.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -120,6 +121,30 @@ TEST(Cli, SimFlagsOverrideTheConfigFile) {
   const CliRun flag = Pickpose(common + " --planks 2 --out " + (dir / "b").string());
   ASSERT_EQ(flag.code, 0) << flag.output;
   EXPECT_EQ(instances(dir / "b"), 2) << "--planks 2 must win over the file's 3";
+  fs::remove_all(dir);
+}
+
+// One-frame detection on a real organised Kinect PCD (intrinsics fitted to its pixel grid): the
+// milk carton's model is built from milk.pcd, a subset of the scene, so the true pose is identity.
+TEST(Cli, DetectOnAnOrganisedPcdFindsTheMilkCarton) {
+  const std::string pcl = std::string(PICKPOSE_SHARED_DATA) + "/pcl/";
+  if (!fs::exists(pcl + "milk.pcd") || !fs::exists(pcl + "milk_cartoon_all_small_clorox.pcd"))
+    GTEST_SKIP() << "PCL data not found in " << pcl;
+  const fs::path dir = TempDir("detect_cloud");
+  const std::string db = (dir / "milk.ppf").string();
+  const CliRun build = Pickpose("model build --model " + pcl + "milk.pcd --out " + db);
+  ASSERT_EQ(build.code, 0) << build.output;
+  const CliRun run = Pickpose("detect --cloud " + pcl + "milk_cartoon_all_small_clorox.pcd --model " + db);
+  ASSERT_EQ(run.code, 0) << run.output;
+  const nlohmann::json j = nlohmann::json::parse(run.output.substr(run.output.find('{')));
+  ASSERT_FALSE(j.at("detections").empty());
+  const std::vector<double> m = j["detections"][0].at("camera_from_object").get<std::vector<double>>();
+  EXPECT_LT(std::sqrt(m[3] * m[3] + m[7] * m[7] + m[11] * m[11]), 0.005) << run.output;
+  EXPECT_GT(m[0] + m[5] + m[10], 1 + 2 * std::cos(3 * M_PI / 180)) << "rotation above 3 degrees";
+  // An unorganised cloud is refused with the reason.
+  const CliRun bad = Pickpose("detect --cloud " + pcl + "milk.pcd --model " + db);
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("not organised"), std::string::npos) << bad.output;
   fs::remove_all(dir);
 }
 

@@ -20,6 +20,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/geometry/cloud.h"
 #include "pickpose/io/bop.h"
 #include "pickpose/io/config.h"
 #include "pickpose/io/image_io.h"
@@ -123,7 +124,7 @@ void RunBuild(const BuildArgs& a) {
 struct DetectArgs {
   std::string method = "ppf", dataset, split = "test", out, cache_dir, config;
   std::vector<int> obj_ids;
-  std::string rgb, depth, camera, model, overlay;
+  std::string rgb, depth, camera, model, overlay, cloud;
   double scale = 1.0;
 };
 
@@ -164,12 +165,41 @@ void DrawOverlay(ImageU8& image, const PpfModel& model, const std::vector<Detect
   }
 }
 
-void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
-  Require(!a.depth.empty() && !a.camera.empty() && !a.model.empty(),
-          "detect on one frame needs --depth, --camera and --model (and --rgb for cppf or --overlay)");
+// An organised PCD / PLY scene (metres, camera frame) as an RGB-D frame; its intrinsics from
+// --camera or, when absent, fitted to the cloud's pixel grid.
+RgbdFrame FrameFromCloud(const DetectArgs& a) {
+  const PointCloud cloud = ReadCloud(a.cloud);
+  Require(cloud.Organized() && cloud.height > 1, a.cloud, ": the scene cloud is not organised (", cloud.width, "x",
+          cloud.height, "): one-frame detection needs an organised cloud or --depth");
+  RgbdFrame frame;
   double depth_scale = 1.0;
-  const Intrinsics k = ReadCamera(a.camera, &depth_scale);
-  const RgbdFrame frame = ReadRgbdFrame(a.rgb, a.depth, k, depth_scale);
+  frame.intrinsics = a.camera.empty() ? IntrinsicsFromOrganizedCloud(cloud) : ReadCamera(a.camera, &depth_scale);
+  Require(frame.intrinsics.width == cloud.width && frame.intrinsics.height == cloud.height, a.cloud, ": ", cloud.width,
+          "x", cloud.height, " points but the camera is ", frame.intrinsics.width, "x", frame.intrinsics.height);
+  frame.depth = ImageF(cloud.width, cloud.height, 1, 0.0f);
+  if (cloud.HasColors()) frame.color = ImageU8(cloud.width, cloud.height, 3, 0);
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Vec3f& p = cloud.points[i];
+    if (p.allFinite() && p.z() > 0) frame.depth.data[i] = p.z();
+    if (cloud.HasColors())
+      for (int ch = 0; ch < 3; ++ch) frame.color.data[3 * i + ch] = cloud.colors[i][ch];
+  }
+  return frame;
+}
+
+void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
+  Require(!a.model.empty() && (!a.cloud.empty() || (!a.depth.empty() && !a.camera.empty())),
+          "detect on one frame needs --model and either --depth with --camera (and --rgb for cppf or --overlay) "
+          "or an organised --cloud");
+  RgbdFrame frame;
+  if (!a.cloud.empty()) {
+    frame = FrameFromCloud(a);
+  } else {
+    double depth_scale = 1.0;
+    const Intrinsics camera = ReadCamera(a.camera, &depth_scale);
+    frame = ReadRgbdFrame(a.rgb, a.depth, camera, depth_scale);
+  }
+  const Intrinsics& k = frame.intrinsics;
   std::shared_ptr<PpfModel> model;
   if (HasExtension(a.model, ".ppf")) model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
   else model = std::make_shared<PpfModel>(BuildModel(a.model, a.scale, c.model));
@@ -285,6 +315,7 @@ const RegisterCommand kDetect{{
       sub.add_option("--rgb", args->rgb, "colour image (one-frame mode; needed by cppf)");
       sub.add_option("--depth", args->depth, "16-bit depth PNG (one-frame mode)");
       sub.add_option("--camera", args->camera, "BOP camera.json with fx fy cx cy width height depth_scale");
+      sub.add_option("--cloud", args->cloud, "organised scene cloud (PCD/PLY, metres) instead of --depth; intrinsics fitted unless --camera");
       sub.add_option("--model", args->model, "database (.ppf) or mesh / cloud file (one-frame mode)");
       sub.add_option("--scale", args->scale, "mesh coordinate scale when --model is a mesh (0.001 for mm)")->capture_default_str();
       sub.add_option("--overlay", args->overlay, "write the detections drawn on the image to this PNG");
