@@ -140,7 +140,7 @@ const RegisterCommand kRefine{{
       sub.add_option("--results", args->results, "input result CSV")->required();
       sub.add_option("--out", args->out, "output result CSV")->required();
       sub.add_option("--split", args->split, "split folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config file (sections \"icp\", \"refine\", \"normals\")");
+      sub.add_option("--config", args->config, "JSON/YAML config file (sections \"icp\", \"refine\", \"organized_normals\")");
       sub.callback([args] { RunRefine(*args); });
     },
     61}};
