@@ -6,6 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
+#include <cstdio>
+#include <array>
+#include <set>
 #include <filesystem>
 #include <iostream>
 #include <unistd.h>
@@ -15,6 +19,7 @@
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/eval/pose_error.h"
+#include "pickpose/geometry/cloud.h"
 #include "pickpose/geometry/sampling.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
@@ -281,6 +286,87 @@ TEST(RefineInFrame, BadInputIsAnError) {
   RefineOptions bad;
   bad.model_points = 0;
   EXPECT_FALSE(bad.Check().empty());
+}
+
+// A real Kinect frame with exact ground truth, through a BOP dataset as `pickpose refine` reads it:
+// milk.pcd is a subset of the PCL scene's points, so the carton's true pose is the identity. The
+// model mesh is the carton's visible surface triangulated over its pixel grid (the only model
+// there is); the frame's depth is the scene's z in millimetres; intrinsics fitted to the cloud.
+TEST(RefineEstimates, RealKinectFrameMilkCarton) {
+  const std::string pcl = std::string(PICKPOSE_SHARED_DATA) + "/pcl/";
+  if (!std::filesystem::exists(pcl + "milk.pcd") || !std::filesystem::exists(pcl + "milk_cartoon_all_small_clorox.pcd"))
+    GTEST_SKIP() << "PCL milk data not found in " << pcl;
+  const PointCloud scene = ReadPcd(pcl + "milk_cartoon_all_small_clorox.pcd");
+  const PointCloud milk = ReadPcd(pcl + "milk.pcd").Finite();
+  const Intrinsics k = IntrinsicsFromOrganizedCloud(scene);
+  // The carton's pixels: scene points that are milk points (exact coordinates).
+  std::set<std::array<float, 3>> milk_points;
+  for (const Vec3f& p : milk.points) milk_points.insert({p.x(), p.y(), p.z()});
+  const int w = scene.width, h = scene.height;
+  std::vector<int> vertex(scene.size(), -1);
+  Mesh mesh;
+  ImageF depth(w, h, 1, 0.0f);
+  for (std::size_t i = 0; i < scene.size(); ++i) {
+    const Vec3f& p = scene.points[i];
+    if (!p.allFinite()) continue;
+    depth.data[i] = p.z();
+    if (milk_points.count({p.x(), p.y(), p.z()})) {
+      vertex[i] = static_cast<int>(mesh.vertices.size());
+      mesh.vertices.push_back(p);
+    }
+  }
+  ASSERT_GT(mesh.vertices.size(), 10000u);
+  auto add = [&](int a, int b, int c) {  // faces counter-clockwise seen from the camera
+    if (a < 0 || b < 0 || c < 0) return;
+    const Vec3f &pa = mesh.vertices[a], &pb = mesh.vertices[b], &pc = mesh.vertices[c];
+    if (std::max({pa.z(), pb.z(), pc.z()}) - std::min({pa.z(), pb.z(), pc.z()}) > 0.01f) return;  // depth edge
+    if ((pb - pa).cross(pc - pa).dot(pa) < 0) mesh.faces.push_back(Vec3i(a, b, c));
+    else mesh.faces.push_back(Vec3i(a, c, b));
+  };
+  for (int v = 0; v + 1 < h; ++v)
+    for (int u = 0; u + 1 < w; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * w + u;
+      add(vertex[i], vertex[i + 1], vertex[i + w]);
+      add(vertex[i + 1], vertex[i + w + 1], vertex[i + w]);
+    }
+  ASSERT_GT(mesh.faces.size(), 10000u);
+  const std::string dir = (std::filesystem::temp_directory_path() / ("pickpose_refine_real_" + std::to_string(::getpid()))).string();
+  std::filesystem::remove_all(dir);
+  BopObjectInfo info;
+  info.obj_id = 1;
+  info.diameter = Diameter(mesh.vertices);
+  info.bounds = ComputeBounds(mesh.vertices);
+  BopImage image;
+  image.intrinsics = k;
+  image.gt.push_back({1, Pose::Identity()});
+  test_support::WriteBopIndex(dir, {info}, k, 1.0, {image});
+  WritePly(dir + "/models/obj_000001.ply", mesh, true, 1000.0);
+  std::filesystem::create_directories(dir + "/test/000000/depth");
+  WritePng(dir + "/test/000000/depth/000000.png", DepthToRaw(depth, 1.0));
+  const BopDataset dataset = BopDataset::Open(dir);
+  // Five estimates 20 mm / 8 deg off the truth, about the carton's centre.
+  const Vec3d c = (0.5f * (info.bounds.min + info.bounds.max)).cast<double>();
+  Rng rng(5);
+  std::vector<PoseEstimate> estimates;
+  for (int i = 0; i < 5; ++i) {
+    PoseEstimate e;
+    e.obj_id = 1;
+    e.camera_from_object.linear() = AxisAngle(RandomUnit(rng), 8 * M_PI / 180);
+    e.camera_from_object.translation() = c - e.camera_from_object.linear() * c + 0.02 * RandomUnit(rng);
+    estimates.push_back(e);
+  }
+  const std::vector<PoseEstimate> refined = RefineEstimates(dataset, estimates);
+  ASSERT_EQ(refined.size(), estimates.size());
+  double worst_t = 0, worst_r = 0;
+  for (const PoseEstimate& e : refined) {
+    worst_t = std::max(worst_t, e.camera_from_object.translation().norm());
+    worst_r = std::max(worst_r, RotationAngle(e.camera_from_object.linear(), Mat3d::Identity()));
+  }
+  std::printf("real Kinect frame, milk carton (%zu faces): refined from 20 mm / 8 deg, worst %.2f mm / %.2f deg\n",
+              mesh.faces.size(), 1e3 * worst_t, worst_r * 180 / M_PI);
+  EXPECT_LT(worst_t, 0.002);
+  EXPECT_LT(worst_r, 1.0 * M_PI / 180);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
