@@ -302,6 +302,58 @@ std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const KdTree& in
   return kept;
 }
 
+// The scene without its support planes (PpfOptions::remove_support_plane, docs/ppf.md): planes
+// far larger than the model (`d`: its diameter) are removed one after the other, at most
+// `support_planes`: a table, then the floor seen past its edge, or the walls of a bin.
+PointCloud WithoutSupportPlanes(PointCloud scene, const PpfOptions& options, double d) {
+  PlaneRansacOptions plane_options;
+  plane_options.distance_threshold = options.plane_distance;
+  const std::size_t full_scene = scene.size();
+  const float voxel = static_cast<float>(options.scene_step * d);
+  for (int plane = 0; plane < options.support_planes && scene.size() >= 50; ++plane) {
+    const PlaneFit fit = FitPlaneRansac(scene, plane_options);
+    // Plane points: near the plane and with a normal along it (a slice through objects has
+    // not). Near: within plane_distance, or the depth noise band (plane_noise z^2) where the
+    // plane is farther away, so that no noisy residue of the table is left.
+    const Vec3f n = fit.plane.head<3>().cast<float>();
+    const float offset = static_cast<float>(fit.plane[3]);
+    std::vector<char> in_band(scene.size(), 0);
+    std::vector<int> plane_points;
+    for (std::size_t i = 0; i < scene.size(); ++i) {
+      const Vec3f& p = scene.points[i];
+      const float band = std::max(static_cast<float>(options.plane_distance),
+                                  static_cast<float>(options.plane_noise) * p.z() * p.z());
+      if (std::abs(n.dot(p) + offset) > band) continue;
+      in_band[i] = 1;
+      // Where the depth noise exceeds two voxels (a far floor) the voxel normals are noise.
+      if (!scene.HasNormals() || band > 2 * voxel || std::abs(scene.normals[i].dot(n)) > 0.94f)
+        plane_points.push_back(static_cast<int>(i));
+    }
+    const PointCloud plane_cloud = scene.Select(plane_points);
+    const Bounds b = ComputeBounds(plane_cloud.points);
+    const double extent = b.Valid() ? (b.max - b.min).cast<double>().norm() : 0.0;
+    // The first plane must hold plane_min_fraction of the scene, later ones half of that of
+    // what is left (the floor seen past the table's edge, the walls of a bin).
+    const double fraction = plane == 0 ? options.plane_min_fraction : 0.5 * options.plane_min_fraction;
+    if (plane_points.size() < fraction * (plane == 0 ? full_scene : scene.size()) || !(extent > options.plane_min_extent * d)) break;
+    std::vector<char> on_plane(scene.size(), 0);
+    for (int i : plane_points) on_plane[i] = 1;
+    // Points in the band whose normals are too noisy (a far, grazing table) but that lie next
+    // to the plane's points (within 1.5 voxels) belong to it as well.
+    const KdTree plane_index(plane_cloud.points);
+    const float adjacent2 = static_cast<float>(std::pow(1.5 * options.scene_step * d, 2));
+    for (std::size_t i = 0; i < scene.size(); ++i) {
+      float sq = 0;
+      if (!on_plane[i] && in_band[i] && plane_index.Nearest(scene.points[i], &sq) >= 0 && sq <= adjacent2) on_plane[i] = 1;
+    }
+    std::vector<int> keep;
+    for (std::size_t i = 0; i < scene.size(); ++i)
+      if (!on_plane[i]) keep.push_back(static_cast<int>(i));
+    scene = scene.Select(keep);
+  }
+  return scene;
+}
+
 }  // namespace
 
 std::string PpfOptions::Check() const {
@@ -531,53 +583,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     // votes for wrong poses and time. A plane no larger than the object (a plank's face) stays.
     // Planes are removed one after the other (a table, then the floor seen past its edge, or
     // the walls of a bin) while they qualify, at most `support_planes`.
-    PlaneRansacOptions plane_options;
-    plane_options.distance_threshold = options_.plane_distance;
-    const std::size_t full_scene = scene.size();
-    for (int plane = 0; plane < options_.support_planes && scene.size() >= 50; ++plane) {
-      const PlaneFit fit = FitPlaneRansac(scene, plane_options);
-      // Plane points: near the plane and with a normal along it (a slice through objects has
-      // not). Near: within plane_distance, or the depth noise band (plane_noise z^2) where the
-      // plane is farther away, so that no noisy residue of the table is left.
-      const Vec3f n = fit.plane.head<3>().cast<float>();
-      const float offset = static_cast<float>(fit.plane[3]);
-      const float voxel = static_cast<float>(options_.scene_step * d);
-      std::vector<int> plane_points;
-      for (std::size_t i = 0; i < scene.size(); ++i) {
-        const Vec3f& p = scene.points[i];
-        const float band = std::max(static_cast<float>(options_.plane_distance),
-                                    static_cast<float>(options_.plane_noise) * p.z() * p.z());
-        if (std::abs(n.dot(p) + offset) > band) continue;
-        // Where the depth noise exceeds two voxels (a far floor) the voxel normals are noise.
-        if (!scene.HasNormals() || band > 2 * voxel || std::abs(scene.normals[i].dot(n)) > 0.94f)
-          plane_points.push_back(static_cast<int>(i));
-      }
-      const PointCloud plane_cloud = scene.Select(plane_points);
-      const Bounds b = ComputeBounds(plane_cloud.points);
-      const double extent = b.Valid() ? (b.max - b.min).cast<double>().norm() : 0.0;
-      // The first plane must hold plane_min_fraction of the scene, later ones half of that of
-      // what is left (the floor seen past the table's edge, the walls of a bin).
-      const double fraction = plane == 0 ? options_.plane_min_fraction : 0.5 * options_.plane_min_fraction;
-      if (plane_points.size() < fraction * (plane == 0 ? full_scene : scene.size()) || !(extent > options_.plane_min_extent * d)) break;
-      std::vector<char> on_plane(scene.size(), 0);
-      for (int i : plane_points) on_plane[i] = 1;
-      // Points in the band whose normals are too noisy (a far, grazing table) but that lie next
-      // to the plane's points (within 1.5 voxels) belong to it as well.
-      const KdTree plane_index(plane_cloud.points);
-      const float adjacent2 = static_cast<float>(std::pow(1.5 * options_.scene_step * d, 2));
-      for (std::size_t i = 0; i < scene.size(); ++i) {
-        if (on_plane[i]) continue;
-        const Vec3f& p = scene.points[i];
-        const float band = std::max(static_cast<float>(options_.plane_distance),
-                                    static_cast<float>(options_.plane_noise) * p.z() * p.z());
-        float sq = 0;
-        if (std::abs(n.dot(p) + offset) <= band && plane_index.Nearest(p, &sq) >= 0 && sq <= adjacent2) on_plane[i] = 1;
-      }
-      std::vector<int> keep;
-      for (std::size_t i = 0; i < scene.size(); ++i)
-        if (!on_plane[i]) keep.push_back(static_cast<int>(i));
-      scene = scene.Select(keep);
-    }
+    scene = WithoutSupportPlanes(std::move(scene), options_, d);
     if (scene.size() < 3) {
       st.preprocess = Seconds(t0, Clock::now());
       return detections;
