@@ -75,20 +75,13 @@ struct Voter {
           if (f == 0) touched.push_back(span.group);
           f |= bit;
         }
+        Require(span.codes != nullptr, "PPF voting: the pair matcher gave a span without vote codes");
         int* acc = accumulator.data();
-        if (span.codes) {
-          const std::uint32_t* code = span.codes;
-          for (const std::uint32_t* end = code + (span.end - span.begin); code != end; ++code) {
-            int b = static_cast<int>(*code & 31u) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
-            b += bins & (b >> 31);                           // modulo bins, without a branch
-            ++acc[(*code & ~31u) | static_cast<std::uint32_t>(b)];
-          }
-        } else {
-          for (const PpfModel::Entry* e = span.begin; e != span.end; ++e) {
-            int b = static_cast<int>(e->alpha_bin) - bin_s;
-            b += bins & (b >> 31);
-            ++acc[(static_cast<std::size_t>(e->ref) << 5) | static_cast<std::size_t>(b)];
-          }
+        const std::uint32_t* code = span.codes;
+        for (const std::uint32_t* end = code + (span.end - span.begin); code != end; ++code) {
+          int b = static_cast<int>(*code & 31u) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
+          b += bins & (b >> 31);                           // modulo bins, without a branch
+          ++acc[(*code & ~31u) | static_cast<std::uint32_t>(b)];
         }
       }
     }

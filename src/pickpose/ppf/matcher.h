@@ -32,8 +32,8 @@ struct MatchSpan {
   std::uint32_t group = 0;
   const PpfModel::Entry* begin = nullptr;
   const PpfModel::Entry* end = nullptr;
-  // Optional: the entries' vote codes (ref << 5) | alpha_bin, parallel to [begin, end), which the
-  // detector reads instead of the entries when given (PpfModel::slot_codes).
+  // The entries' vote codes (ref << 5) | alpha_bin, parallel to [begin, end): what the detector
+  // votes with (PpfModel::slot_codes for runs of a slot). Required.
   const std::uint32_t* codes = nullptr;
 };
 
