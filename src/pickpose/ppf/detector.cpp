@@ -124,7 +124,7 @@ struct SceneView {
 };
 
 struct Score {
-  double score = 0, fitness = 0, boundary = 0;
+  double score = 0, fitness = 0, outline = 0;
 };
 
 // Silhouette evidence (organised frames): the fraction of the cells just outside the projected
@@ -267,8 +267,8 @@ Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, 
   const double seen = std::max(static_cast<double>(visible.size() - occluded), 0.3 * visible.size());
   Score s;
   s.fitness = static_cast<double>(explained) / visible.size();
-  s.boundary = boundary_weight > 0 ? ContradictedOutline(visible, view, step, std::min(distance, boundary_gap)) : 0.0;
-  s.score = std::max(-1.0, std::min(1.0, (soft - violating) / seen - boundary_weight * s.boundary));
+  s.outline = boundary_weight > 0 ? ContradictedOutline(visible, view, step, std::min(distance, boundary_gap)) : 0.0;
+  s.score = std::max(-1.0, std::min(1.0, (soft - violating) / seen - boundary_weight * s.outline));
   return s;
 }
 
@@ -636,7 +636,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     det.votes = h.votes;
     det.score = s.score;
     det.fitness = s.fitness;
-    det.outline = s.boundary;
+    det.outline = s.outline;
     detections.push_back(det);
   }
   const Vec3d c = model.center().cast<double>();
@@ -713,7 +713,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
         det.camera_from_object = r.camera_from_model;
         det.score = s.score;
         det.fitness = s.fitness;
-        det.outline = s.boundary;
+        det.outline = s.outline;
       }
     }
     nms(detections);
