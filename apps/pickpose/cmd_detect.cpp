@@ -176,12 +176,10 @@ RgbdFrame FrameFromCloud(const DetectArgs& a) {
   frame.intrinsics = a.camera.empty() ? IntrinsicsFromOrganizedCloud(cloud) : ReadCamera(a.camera, &depth_scale);
   Require(frame.intrinsics.width == cloud.width && frame.intrinsics.height == cloud.height, a.cloud, ": ", cloud.width,
           "x", cloud.height, " points but the camera is ", frame.intrinsics.width, "x", frame.intrinsics.height);
-  frame.depth = ImageF(cloud.width, cloud.height, 1, 0.0f);
-  if (cloud.HasColors()) frame.color = ImageU8(cloud.width, cloud.height, 3, 0);
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const Vec3f& p = cloud.points[i];
-    if (p.allFinite() && p.z() > 0) frame.depth.data[i] = p.z();
-    if (cloud.HasColors())
+  frame.depth = DepthFromCloud(cloud);
+  if (cloud.HasColors()) {
+    frame.color = ImageU8(cloud.width, cloud.height, 3, 0);
+    for (std::size_t i = 0; i < cloud.size(); ++i)
       for (int ch = 0; ch < 3; ++ch) frame.color.data[3 * i + ch] = cloud.colors[i][ch];
   }
   return frame;

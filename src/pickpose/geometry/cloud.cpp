@@ -117,6 +117,17 @@ PointCloud Transformed(const PointCloud& cloud_in_a, const Pose& b_from_a) {
   return out;
 }
 
+ImageF DepthFromCloud(const PointCloud& organised) {
+  Require(organised.Organized(), "DepthFromCloud: the cloud is not organised (", organised.width, "x",
+          organised.height, " for ", organised.size(), " points)");
+  ImageF depth(organised.width, organised.height, 1, 0.0f);
+  for (std::size_t i = 0; i < organised.size(); ++i) {
+    const Vec3f& p = organised.points[i];
+    if (p.allFinite() && p.z() > 0) depth.data[i] = p.z();
+  }
+  return depth;
+}
+
 Intrinsics IntrinsicsFromOrganizedCloud(const PointCloud& cloud, double max_rms) {
   Require(cloud.Organized() && cloud.width > 0 && cloud.height > 0,
           "IntrinsicsFromOrganizedCloud: the cloud is not organised (", cloud.width, "x", cloud.height, ")");

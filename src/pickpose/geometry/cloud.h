@@ -12,6 +12,11 @@ namespace pickpose {
 PointCloud CloudFromDepth(const ImageF& depth, const Intrinsics& intrinsics,
                           const ImageU8* color = nullptr);
 
+// The depth image (metres) of an organised cloud in its camera frame: each point's z, 0 where
+// the point is not finite or not in front of the camera (CloudFromDepth's inverse). Throws
+// Error for an unorganised cloud.
+ImageF DepthFromCloud(const PointCloud& organised);
+
 // Voxel-grid downsampling: one point per occupied voxel (edge `voxel_size` metres), the mean of
 // its points; normals averaged and renormalised, colours averaged. Output unorganised, voxels in
 // a deterministic order (sorted by voxel key). NaN points are dropped.

@@ -149,6 +149,19 @@ TEST(IntrinsicsFromOrganizedCloud, RecoversTheIntrinsicsOfCloudFromDepth) {
   EXPECT_THROW(IntrinsicsFromOrganizedCloud(bad), Error);
 }
 
+TEST(DepthFromCloud, InvertsCloudFromDepth) {
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
+  ImageF depth(k.width, k.height, 1, 0.0f);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u)
+      if ((u * 3 + v) % 5) depth.At(u, v) = 0.6f + 0.001f * (u % 17) + 0.0005f * v;  // holes stay 0
+  const ImageF back = DepthFromCloud(CloudFromDepth(depth, k));
+  ASSERT_EQ(back.width, depth.width);
+  ASSERT_EQ(back.height, depth.height);
+  EXPECT_EQ(back.data, depth.data);
+  EXPECT_THROW(DepthFromCloud(CloudFromDepth(depth, k).Finite()), Error);  // unorganised
+}
+
 TEST(Transformed, MapsPointsAndNormals) {
   PointCloud cloud;
   cloud.points = {Vec3f(1, 0, 0), Vec3f::Constant(std::numeric_limits<float>::quiet_NaN())};

@@ -519,6 +519,8 @@ PpfDetector::~PpfDetector() = default;
 std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* stats) const {
   const std::string why = frame.Check();
   Require(why.empty(), "PPF detection: invalid frame: ", why);
+  // Not CloudFromDepth: that back-projects in float, this in double; the measured results in
+  // docs/ppf.md were taken with this conversion.
   PointCloud cloud;
   const int w = frame.depth.width, h = frame.depth.height;
   cloud.width = w;
@@ -564,13 +566,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   ImageF depth;
   const bool organised = intrinsics && scene_in.Organized() && scene_in.width == intrinsics->width &&
                          scene_in.height == intrinsics->height;
-  if (organised) {
-    depth = ImageF(scene_in.width, scene_in.height, 1, 0.0f);
-    for (std::size_t i = 0; i < scene_in.size(); ++i) {
-      const float z = scene_in.points[i].z();
-      depth.data[i] = std::isfinite(z) && z > 0 && scene_in.points[i].allFinite() ? z : 0.0f;
-    }
-  }
+  if (organised) depth = DepthFromCloud(scene_in);
   if (options_.remove_support_plane) {
     // The support (table, bin floor, pallet) is a plane far larger than the object: it only adds
     // votes for wrong poses and time. A plane no larger than the object (a plank's face) stays.
