@@ -224,6 +224,39 @@ TEST(PpfDetector, OutlineRejectsPatchesOfALargerSurface) {
   EXPECT_LT(accepted, accepted_without);
 }
 
+// Plank paper 4.1: with `segment`, only the top Euclidean cluster (nearest to the camera, or
+// highest along `up_axis`) is matched, so of two separate ducks only the top one is returned.
+TEST(PpfDetector, SegmentMatchesOnlyTheTopCluster) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
+  const Mesh duck = LoadLmo(9);
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(duck));
+  Rng rng(31);
+  const PointCloud surface = DenseSurface(duck, 0.0015, rng);
+  std::vector<SceneObject> objects(2);
+  objects[0].camera_from_object = MakePose(RandomRotation(rng), Vec3d(-0.1, 0.0, 0.75));  // near
+  objects[1].camera_from_object = MakePose(RandomRotation(rng), Vec3d(0.1, 0.05, 0.95));  // far
+  for (int i = 0; i < 2; ++i) objects[i].surface = surface, objects[i].id = i + 1;
+  const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
+  auto found = [&](const std::vector<Detection>& dets, int i) {
+    for (const Detection& d : dets)
+      if (Add(duck.vertices, d.camera_from_object, objects[i].camera_from_object) < 0.1 * model->diameter()) return true;
+    return false;
+  };
+  const auto all = PpfDetector(model).Detect(s.frame);
+  EXPECT_TRUE(found(all, 0) && found(all, 1)) << "without segmentation both ducks are found";
+  PpfOptions options;
+  options.segment = true;
+  PpfStats stats;
+  const auto top = PpfDetector(model, options).Detect(s.frame, &stats);
+  EXPECT_TRUE(found(top, 0)) << "the near duck is the top cluster";
+  for (const Detection& d : top) EXPECT_LT(d.camera_from_object.translation().z(), 0.85) << "a detection off the top cluster";
+  // Highest along an up axis pointing away from the camera (+z): the far duck instead.
+  options.up_axis = {0, 0, 1};
+  const auto deepest = PpfDetector(model, options).Detect(s.frame);
+  EXPECT_TRUE(found(deepest, 1));
+  for (const Detection& d : deepest) EXPECT_GT(d.camera_from_object.translation().z(), 0.85);
+}
+
 TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(LoadLmo(8)));  // driller
