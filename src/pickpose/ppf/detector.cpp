@@ -272,29 +272,6 @@ Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, 
   return s;
 }
 
-// Euclidean clusters of the subsampled scene (breadth-first over radius neighbours).
-std::vector<std::vector<int>> Clusters(const PointCloud& cloud, const KdTree& index, float tolerance,
-                                       int min_points) {
-  std::vector<int> label(cloud.size(), -1);
-  std::vector<std::vector<int>> clusters;
-  std::vector<int> neighbours;
-  for (std::size_t seed = 0; seed < cloud.size(); ++seed) {
-    if (label[seed] >= 0) continue;
-    std::vector<int> members{static_cast<int>(seed)};
-    label[seed] = static_cast<int>(clusters.size());
-    for (std::size_t q = 0; q < members.size(); ++q) {
-      index.RadiusUnsorted(cloud.points[members[q]], tolerance, neighbours);
-      for (int n : neighbours)
-        if (label[n] < 0) { label[n] = label[seed]; members.push_back(n); }
-    }
-    std::sort(members.begin(), members.end());
-    clusters.push_back(std::move(members));
-  }
-  std::vector<std::vector<int>> kept;
-  for (auto& c : clusters) if (static_cast<int>(c.size()) >= min_points) kept.push_back(std::move(c));
-  return kept;
-}
-
 // The scene without its support planes (PpfOptions::remove_support_plane, docs/ppf.md): planes
 // far larger than the model (`d`: its diameter) are removed one after the other, at most
 // `support_planes`: a table, then the floor seen past its edge, or the walls of a bin.
@@ -579,8 +556,10 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     }
   }
   if (options_.segment) {
-    KdTree index(scene.points);
-    auto clusters = Clusters(scene, index, static_cast<float>(options_.segment_tolerance), options_.segment_min_points);
+    EuclideanClusterOptions cluster_options;
+    cluster_options.tolerance = options_.segment_tolerance;
+    cluster_options.min_size = options_.segment_min_points;
+    const auto clusters = EuclideanClusters(scene, {}, cluster_options);
     if (clusters.empty()) {
       st.preprocess = Seconds(t0, Clock::now());
       return detections;
