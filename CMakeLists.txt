@@ -22,6 +22,7 @@ include(PickposeHelpers)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
+find_package(absl REQUIRED)  # flat_hash_map for voxel grids and hash indexes
 find_package(PkgConfig REQUIRED)
 
 # Shared data (real captures) lives beside the repository: ../shared/data

@@ -8,6 +8,9 @@
 #ifdef _OPENMP
 #include <omp.h>
 #endif
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 namespace pickpose::app {
 
@@ -21,10 +24,23 @@ int g_threads = 0;
 }
 int RequestedThreads() { return g_threads; }
 
+// Allocator policy, like the thread policy, belongs to the app. Per frame the detectors allocate
+// and free a few MB (voxel grids, accumulators, normals); glibc returns blocks above 128 kB to the
+// kernel at once, and touching fresh pages again costs more than the work on them (a VGA frame's
+// voxel grid: 70 ms with the defaults, 36 ms with memory kept; docs/ppf.md). Keep it: serve
+// blocks up to 32 MB from the heap and trim the heap only beyond 1 GB of free memory.
+void KeepFreedMemory() {
+#ifdef __GLIBC__
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
+}
+
 }  // namespace pickpose::app
 
 int main(int argc, char** argv) {
   using namespace pickpose::app;
+  KeepFreedMemory();
   CLI::App app{"pickpose: 6D pose estimation and grasping for bin picking (PPF, LPPPF, PVNet-style)"};
   app.require_subcommand(1);
   app.add_option("--threads", g_threads, "worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);

@@ -1,6 +1,6 @@
 find_package(nanoflann QUIET)
 find_package(OpenMP)
-set(PICKPOSE_GEOMETRY_PRIVATE_DEPS)
+set(PICKPOSE_GEOMETRY_PRIVATE_DEPS absl::flat_hash_map)
 if(TARGET nanoflann::nanoflann)
   list(APPEND PICKPOSE_GEOMETRY_PRIVATE_DEPS nanoflann::nanoflann)
 endif()

@@ -3,7 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <unordered_map>
+
+#include <absl/container/flat_hash_map.h>
 
 #include <Eigen/Eigenvalues>
 
@@ -170,19 +171,20 @@ Intrinsics IntrinsicsFromOrganizedCloud(const PointCloud& cloud, double max_rms)
 
 namespace {
 
-// Sums of one voxel for VoxelDownsampleWithNormals.
+// Sums of one voxel for VoxelDownsampleWithNormals (the second moments are symmetric: 6 values).
 struct VoxelMoments {
-  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d normal_sum = Eigen::Vector3d::Zero();
-  Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
+  double sum[3] = {0, 0, 0};
+  double outer[6] = {0, 0, 0, 0, 0, 0};  // xx xy xz yy yz zz
   int count = 0;
-  int source = -1;
+  int source = -1;  // first input point in the voxel
 };
 
+// Voxel coordinates biased into 21 bits each, z most significant: the keys' numeric order is the
+// (z, y, x) order of the output; key >> 21 identifies the voxel's row (z, y).
+constexpr int kVoxelBits = 21;
 std::uint64_t PackVoxel(int x, int y, int z) {
   const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v + (1 << 20))) & 0x1FFFFF; };
-  return (u(x) << 42) | (u(y) << 21) | u(z);
+  return (u(z) << (2 * kVoxelBits)) | (u(y) << kVoxelBits) | u(x);
 }
 
 }  // namespace
@@ -192,12 +194,19 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
   Require(voxel > 0 && std::isfinite(voxel), "VoxelDownsampleWithNormals: voxel size must be positive, got ", voxel);
   const bool has_normals = cloud.HasNormals();
   const bool has_colors = cloud.HasColors();
-  std::unordered_map<std::uint64_t, int> index;
+  // 1. Per-voxel sums in input order. Open-addressing map (Abseil); consecutive points of an
+  // organised row mostly share a voxel, so the last voxel is checked first.
+  absl::flat_hash_map<std::uint64_t, int> index;
   std::vector<VoxelMoments> voxels;
-  std::vector<Eigen::Vector3i> coords;
+  std::vector<std::uint64_t> keys;
+  std::vector<Eigen::Vector3d> normal_sums, color_sums;  // only when the input has them
   index.reserve(cloud.size() / 4 + 16);
+  voxels.reserve(cloud.size() / 4 + 16);
+  keys.reserve(cloud.size() / 4 + 16);
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   int finite = 0;
+  std::uint64_t last_key = ~std::uint64_t{0};
+  int last = -1;
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const Vec3f& p = cloud.points[i];
     if (!p.allFinite()) continue;
@@ -206,63 +215,96 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
     Require((c.array().abs() < (1 << 20)).all(), "VoxelDownsampleWithNormals: point ", i,
             " is too far from the origin for the voxel size");
     const std::uint64_t key = PackVoxel(c.x(), c.y(), c.z());
-    auto [it, inserted] = index.emplace(key, static_cast<int>(voxels.size()));
-    if (inserted) {
-      voxels.emplace_back();
-      coords.push_back(c);
-      voxels.back().source = static_cast<int>(i);
+    if (key != last_key) {
+      auto [it, inserted] = index.try_emplace(key, static_cast<int>(voxels.size()));
+      if (inserted) {
+        voxels.emplace_back();
+        keys.push_back(key);
+        voxels.back().source = static_cast<int>(i);
+        if (has_normals) normal_sums.emplace_back(Eigen::Vector3d::Zero());
+        if (has_colors) color_sums.emplace_back(Eigen::Vector3d::Zero());
+      }
+      last_key = key;
+      last = it->second;
     }
-    VoxelMoments& m = voxels[it->second];
-    const Eigen::Vector3d pd = p.cast<double>();
-    m.sum += pd;
-    m.outer += pd * pd.transpose();
-    if (has_normals) m.normal_sum += cloud.normals[i].cast<double>();
-    if (has_colors) m.color_sum += cloud.colors[i].cast<double>();
+    VoxelMoments& m = voxels[last];
+    const double x = p.x(), y = p.y(), z = p.z();
+    m.sum[0] += x, m.sum[1] += y, m.sum[2] += z;
+    m.outer[0] += x * x, m.outer[1] += x * y, m.outer[2] += x * z;
+    m.outer[3] += y * y, m.outer[4] += y * z, m.outer[5] += z * z;
+    if (has_normals) normal_sums[last] += cloud.normals[i].cast<double>();
+    if (has_colors) color_sums[last] += cloud.colors[i].cast<double>();
     ++m.count;
-    centroid += pd;
+    centroid += Eigen::Vector3d(x, y, z);
     ++finite;
   }
   if (finite > 0) centroid /= finite;
-  // Deterministic output order: sort voxels by coordinates.
+  // 2. Deterministic output order: voxels sorted by (z, y, x), their sums in that order.
   std::vector<int> order(voxels.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-  std::sort(order.begin(), order.end(), [&](int a, int b) {
-    const auto& ca = coords[a];
-    const auto& cb = coords[b];
-    if (ca.z() != cb.z()) return ca.z() < cb.z();
-    if (ca.y() != cb.y()) return ca.y() < cb.y();
-    return ca.x() < cb.x();
-  });
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return keys[a] < keys[b]; });
+  std::vector<VoxelMoments> sorted(voxels.size());
+  std::vector<std::uint64_t> sorted_keys(voxels.size());
+  for (std::size_t k = 0; k < order.size(); ++k) sorted[k] = voxels[order[k]], sorted_keys[k] = keys[order[k]];
+  // Rows (z, y) of the sorted voxels: row key -> first voxel; a row's voxels are contiguous.
+  const auto row_of = [](std::uint64_t key) { return key >> kVoxelBits; };
+  absl::flat_hash_map<std::uint64_t, std::pair<int, int>> rows;  // row key -> [first, end)
+  rows.reserve(sorted.size() / 8 + 16);
+  for (std::size_t k = 0; k < sorted.size(); ++k) {
+    auto [it, inserted] = rows.try_emplace(row_of(sorted_keys[k]), static_cast<int>(k), static_cast<int>(k));
+    it->second.second = static_cast<int>(k) + 1;
+  }
+  const auto x_of = [](std::uint64_t key) { return static_cast<std::int64_t>(key & 0x1FFFFF); };
+
   PointCloud out;
   out.points.reserve(voxels.size());
   out.normals.reserve(voxels.size());
   if (source) source->clear();
-  for (int vi : order) {
-    const VoxelMoments& m = voxels[vi];
-    const Eigen::Vector3d mean = m.sum / m.count;
+  // 3. PCA over the 3x3x3 neighbourhood of each voxel: a sweep along each row keeps one cursor
+  // in each of the 9 neighbouring rows (dz, dy), which only move forward. Sums are taken in
+  // (dz, dy, dx) order.
+  int cursor[9], row_end[9];
+  for (std::size_t k = 0; k < sorted.size(); ++k) {
+    const std::uint64_t key = sorted_keys[k];
+    if (k == 0 || row_of(key) != row_of(sorted_keys[k - 1])) {
+      const std::uint64_t row = row_of(key);  // (z << 21) | y, both biased
+      for (int r = 0; r < 9; ++r) {
+        const std::int64_t dz = r / 3 - 1, dy = r % 3 - 1;
+        const std::uint64_t zb = (row >> kVoxelBits) + dz, yb = (row & 0x1FFFFF) + dy;
+        cursor[r] = row_end[r] = 0;
+        if (zb > 0x1FFFFF || yb > 0x1FFFFF) continue;  // off the 21-bit grid
+        auto it = rows.find((zb << kVoxelBits) | yb);
+        if (it == rows.end()) continue;
+        cursor[r] = it->second.first;
+        row_end[r] = it->second.second;
+      }
+    }
+    const int vi = order[k];
+    const VoxelMoments& m = sorted[k];
+    const Eigen::Vector3d mean = Eigen::Vector3d(m.sum[0], m.sum[1], m.sum[2]) / m.count;
     Eigen::Vector3d normal;
     if (has_normals) {
-      if (m.normal_sum.norm() < 1e-9) continue;
-      normal = m.normal_sum.normalized();
+      if (normal_sums[vi].norm() < 1e-9) continue;
+      normal = normal_sums[vi].normalized();
     } else {
-      // PCA over the 3x3x3 neighbourhood (full-resolution moments).
-      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+      double sum[3] = {0, 0, 0}, outer[6] = {0, 0, 0, 0, 0, 0};
       int count = 0;
-      const auto& c = coords[vi];
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            auto it = index.find(PackVoxel(c.x() + dx, c.y() + dy, c.z() + dz));
-            if (it == index.end()) continue;
-            const VoxelMoments& n = voxels[it->second];
-            sum += n.sum;
-            outer += n.outer;
-            count += n.count;
-          }
+      const std::int64_t x = x_of(key);
+      for (int r = 0; r < 9; ++r) {
+        int& q = cursor[r];
+        while (q < row_end[r] && x_of(sorted_keys[q]) < x - 1) ++q;
+        for (int j = q; j < row_end[r] && x_of(sorted_keys[j]) <= x + 1; ++j) {
+          const VoxelMoments& n = sorted[j];
+          for (int t = 0; t < 3; ++t) sum[t] += n.sum[t];
+          for (int t = 0; t < 6; ++t) outer[t] += n.outer[t];
+          count += n.count;
+        }
+      }
       if (count < 3) continue;
-      const Eigen::Vector3d mu = sum / count;
-      const Eigen::Matrix3d cov = outer / count - mu * mu.transpose();
+      const Eigen::Vector3d mu = Eigen::Vector3d(sum[0], sum[1], sum[2]) / count;
+      Eigen::Matrix3d second;
+      second << outer[0], outer[1], outer[2], outer[1], outer[3], outer[4], outer[2], outer[4], outer[5];
+      const Eigen::Matrix3d cov = second / count - mu * mu.transpose();
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
       const Eigen::Vector3d ev = eig.eigenvalues();
       if (!(ev(1) > 1e-3 * ev(2)) || !(ev(2) > 0)) continue;  // line or point: no normal
@@ -274,7 +316,7 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
     out.points.push_back(mean.cast<float>());
     out.normals.push_back(normal.cast<float>());
     if (has_colors) {
-      const Eigen::Vector3d c = m.color_sum / m.count;
+      const Eigen::Vector3d c = color_sums[vi] / m.count;
       out.colors.push_back(c.array().round().min(255).max(0).cast<std::uint8_t>().matrix());
     }
     if (source) source->push_back(m.source);

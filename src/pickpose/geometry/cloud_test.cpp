@@ -6,6 +6,8 @@
 #include <map>
 #include <tuple>
 
+#include <Eigen/Eigenvalues>
+
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
@@ -124,6 +126,68 @@ TEST(VoxelDownsampleWithNormals, PlaneTowardsViewerSphereOutwards) {
   for (int i = 0; i < 100; ++i) line.points.push_back(Vec3f(0.001f * i, 0, 1));
   EXPECT_TRUE(VoxelDownsampleWithNormals(line, 0.01f, Vec3f::Zero(), false).empty());
   EXPECT_THROW(VoxelDownsampleWithNormals(plane, 0.0f, Vec3f::Zero(), false), Error);
+}
+
+// Oracle: a brute-force voxel grid (std::map over voxel coordinates) with the 3x3x3 PCA taken
+// directly from the points of the 27 neighbouring voxels. Points on both sides of the origin,
+// a NaN, isolated voxels (fewer than 3 points around: dropped), colours and `source`.
+TEST(VoxelDownsampleWithNormals, MatchesBruteForceOracle) {
+  Rng rng(31);
+  PointCloud cloud;
+  for (int i = 0; i < 6000; ++i) {
+    const float x = static_cast<float>(rng.Uniform(-0.06, 0.06)), y = static_cast<float>(rng.Uniform(-0.05, 0.07));
+    cloud.points.push_back(Vec3f(x, y, 0.8f + 0.3f * x * x - 0.2f * x * y + static_cast<float>(rng.Normal(0, 0.0005))));
+    cloud.colors.push_back(Rgb8(static_cast<std::uint8_t>(i % 256), 40, static_cast<std::uint8_t>(255 - i % 200)));
+  }
+  for (int i = 0; i < 5; ++i) {  // isolated points far from the surface
+    cloud.points.push_back(Vec3f(0.3f + 0.1f * i, -0.2f, 0.5f));
+    cloud.colors.push_back(Rgb8(1, 2, 3));
+  }
+  cloud.points[17] = Vec3f::Constant(std::numeric_limits<float>::quiet_NaN());
+  const float voxel = 0.004f;
+  std::map<std::tuple<int, int, int>, std::vector<int>> grid;  // (z, y, x): the output order
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Vec3f& p = cloud.points[i];
+    if (!p.allFinite()) continue;
+    grid[{static_cast<int>(std::floor(p.z() / voxel)), static_cast<int>(std::floor(p.y() / voxel)),
+          static_cast<int>(std::floor(p.x() / voxel))}].push_back(static_cast<int>(i));
+  }
+  std::vector<int> source;
+  const PointCloud down = VoxelDownsampleWithNormals(cloud, voxel, Vec3f::Zero(), false, &source);
+  std::size_t k = 0;
+  for (const auto& [cell, members] : grid) {
+    const auto [z, y, x] = cell;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero(), color = Eigen::Vector3d::Zero();
+    for (int i : members) mean += cloud.points[i].cast<double>(), color += cloud.colors[i].cast<double>();
+    mean /= static_cast<double>(members.size());
+    color /= static_cast<double>(members.size());
+    std::vector<Eigen::Vector3d> around;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = grid.find({z + dz, y + dy, x + dx});
+          if (it != grid.end())
+            for (int i : it->second) around.push_back(cloud.points[i].cast<double>());
+        }
+    if (around.size() < 3) continue;  // dropped by both
+    Eigen::Vector3d mu = Eigen::Vector3d::Zero();
+    for (const auto& p : around) mu += p;
+    mu /= static_cast<double>(around.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (const auto& p : around) cov += (p - mu) * (p - mu).transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    if (!(eig.eigenvalues()(1) > 1e-3 * eig.eigenvalues()(2))) continue;
+    Eigen::Vector3d normal = eig.eigenvectors().col(0);
+    if (normal.dot(-mean) < 0) normal = -normal;
+    ASSERT_LT(k, down.size());
+    EXPECT_LT((down.points[k].cast<double>() - mean).norm(), 1e-6) << k;
+    EXPECT_GT(down.normals[k].cast<double>().dot(normal), 0.9999) << k;
+    EXPECT_LE((down.colors[k].cast<double>() - color).cwiseAbs().maxCoeff(), 0.5 + 1e-9) << k;
+    EXPECT_EQ(source[k], members.front()) << "source: the first input point of the voxel";
+    ++k;
+  }
+  EXPECT_EQ(k, down.size());
+  EXPECT_GT(k, 500u);
 }
 
 TEST(IntrinsicsFromOrganizedCloud, RecoversTheIntrinsicsOfCloudFromDepth) {
