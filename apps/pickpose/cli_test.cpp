@@ -141,6 +141,19 @@ TEST(Cli, DetectOnAnOrganisedPcdFindsTheMilkCarton) {
   const std::vector<double> m = j["detections"][0].at("camera_from_object").get<std::vector<double>>();
   EXPECT_LT(std::sqrt(m[3] * m[3] + m[7] * m[7] + m[11] * m[11]), 0.005) << run.output;
   EXPECT_GT(m[0] + m[5] + m[10], 1 + 2 * std::cos(3 * M_PI / 180)) << "rotation above 3 degrees";
+  // Threads: every core by default (0), the config file's count, and --threads over both.
+  EXPECT_EQ(j.at("threads"), 0);
+  {
+    std::ofstream cfg(dir / "one.json");
+    cfg << R"({"ppf": {"threads": 1}})";
+  }
+  const std::string cloud_args = "detect --cloud " + pcl + "milk_cartoon_all_small_clorox.pcd --model " + db;
+  const CliRun one = Pickpose(cloud_args + " --config " + (dir / "one.json").string());
+  ASSERT_EQ(one.code, 0) << one.output;
+  EXPECT_EQ(nlohmann::json::parse(one.output.substr(one.output.find('{'))).at("threads"), 1) << one.output;
+  const CliRun two = Pickpose("--threads 2 " + cloud_args + " --config " + (dir / "one.json").string());
+  ASSERT_EQ(two.code, 0) << two.output;
+  EXPECT_EQ(nlohmann::json::parse(two.output.substr(two.output.find('{'))).at("threads"), 2) << two.output;
   // An unorganised cloud is refused with the reason.
   const CliRun bad = Pickpose("detect --cloud " + pcl + "milk.pcd --model " + db);
   EXPECT_NE(bad.code, 0);

@@ -41,13 +41,14 @@ struct PpfConfig {
 
 PpfConfig LoadConfig(const std::string& path, const std::string& method) {
   PpfConfig c;
+  c.detect.threads = 0;  // the CLI uses every core unless the config or --threads says otherwise
   if (!path.empty()) {
     const nlohmann::json j = ReadConfigFile(path);
     if (j.is_object() && j.contains("ppf_model")) ApplyOptions(j.at("ppf_model"), c.model, path + ": ppf_model");
     if (j.is_object() && j.contains("ppf")) ApplyOptions(j.at("ppf"), c.detect, path + ": ppf");
   }
   if (!method.empty()) c.model.method = method;
-  c.detect.threads = RequestedThreads();
+  if (ThreadsGiven()) c.detect.threads = RequestedThreads();  // flags override the config
   RequireValid(c.model, path.empty() ? "ppf_model options" : path + ": ppf_model");
   RequireValid(c.detect, path.empty() ? "ppf options" : path + ": ppf");
   return c;
@@ -206,7 +207,8 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   const auto t0 = Clock::now();
   const std::vector<Detection> dets = detector.Detect(frame, &stats);
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  nlohmann::json out = {{"model", a.model}, {"method", model->options().method}, {"time_s", seconds}};
+  nlohmann::json out = {{"model", a.model}, {"method", model->options().method}, {"time_s", seconds},
+                        {"threads", c.detect.threads}};
   out["detections"] = nlohmann::json::array();
   for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
   out["stages_s"] = {{"preprocess", stats.preprocess}, {"voting", stats.voting}, {"clustering", stats.clustering},

@@ -28,5 +28,7 @@ struct RegisterCommand {
 
 // Thread count chosen with the global --threads option (0 = library default: all cores).
 int RequestedThreads();
+// Whether --threads was given (it then overrides a config file's thread counts).
+bool ThreadsGiven();
 
 }  // namespace pickpose::app

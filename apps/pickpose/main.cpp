@@ -21,8 +21,10 @@ std::vector<CommandSpec>& CommandRegistry() {
 
 namespace {
 int g_threads = 0;
+bool g_threads_given = false;
 }
 int RequestedThreads() { return g_threads; }
+bool ThreadsGiven() { return g_threads_given; }
 
 // Allocator policy, like the thread policy, belongs to the app. Per frame the detectors allocate
 // and free a few MB (voxel grids, accumulators, normals); glibc returns blocks above 128 kB to the
@@ -43,7 +45,7 @@ int main(int argc, char** argv) {
   KeepFreedMemory();
   CLI::App app{"pickpose: 6D pose estimation and grasping for bin picking (PPF, LPPPF, PVNet-style)"};
   app.require_subcommand(1);
-  app.add_option("--threads", g_threads, "worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
+  CLI::Option* threads = app.add_option("--threads", g_threads, "worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
   auto& registry = CommandRegistry();
   std::stable_sort(registry.begin(), registry.end(),
                    [](const CommandSpec& a, const CommandSpec& b) { return a.order < b.order; });
@@ -53,7 +55,8 @@ int main(int argc, char** argv) {
   }
   // The thread policy lives here, in the app, never in the library (CONVENTIONS.md): --threads
   // sets OpenMP's team size once, before any subcommand runs.
-  app.parse_complete_callback([] {
+  app.parse_complete_callback([threads] {
+    g_threads_given = threads->count() > 0;
 #ifdef _OPENMP
     if (g_threads > 0) omp_set_num_threads(g_threads);
 #endif

@@ -32,7 +32,10 @@ struct Voter {
   const PpfOptions& options;
   const KdTree& index;
   int bins;
-  std::vector<int> accumulator;
+  std::vector<std::uint16_t> counts;   // votes since the last flush, 32 cells per model point
+  std::vector<std::uint32_t> totals;   // flushed votes (only used when a reference overflows 16 bits)
+  std::vector<int> row_max;
+  bool flushed = false;
   std::vector<std::uint32_t> flags;
   std::vector<std::uint32_t> touched;
   std::vector<int> neighbours;
@@ -43,12 +46,22 @@ struct Voter {
       : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
     // One row of 32 cells per model reference point (alpha_bins <= 32): the cell of a vote
     // code (ref << 5) | alpha_bin is the code with its bin replaced, no multiplication.
-    accumulator.assign(matcher.NumModelReferences() * 32, 0);
+    // Votes are counted in 16 bits (half the cache footprint of the scattered increments) and
+    // moved into 32-bit totals before any cell could overflow.
+    counts.assign(matcher.NumModelReferences() * 32, 0);
+    totals.assign(counts.size(), 0);
+    row_max.assign(matcher.NumModelReferences(), 0);
     if (options.deduplicate_votes) flags.assign(matcher.NumGroups(), 0);
   }
 
+  // Adds the 16-bit counts to the 32-bit totals and clears them.
+  void Flush() {
+    for (std::size_t c = 0; c < counts.size(); ++c) totals[c] += counts[c];
+    std::fill(counts.begin(), counts.end(), 0);
+    flushed = true;
+  }
+
   void Vote(int r, std::vector<PoseHypothesis>& out) {
-    std::fill(accumulator.begin(), accumulator.end(), 0);
     const Vec3f& pr = scene.points[r];
     const Vec3f& nr = scene.normals[r];
     const Eigen::Isometry3f scene_g_from_camera = AlignToX(pr, nr);  // T_{s->g}, Eq. 8
@@ -57,6 +70,9 @@ struct Voter {
     ScenePair pair;
     pair.ref = r;
     pair.scene = &scene;
+    // No cell gets more votes than were cast since the last flush.
+    constexpr std::size_t kMaxPending = std::numeric_limits<std::uint16_t>::max();
+    std::size_t pending = 0;
     for (int j : neighbours) {
       if (j == r) continue;
       const Vec3f& pj = scene.points[j];
@@ -76,9 +92,15 @@ struct Voter {
           f |= bit;
         }
         Require(span.codes != nullptr, "PPF voting: the pair matcher gave a span without vote codes");
-        int* acc = accumulator.data();
+        const std::size_t length = static_cast<std::size_t>(span.end - span.begin);
+        if (pending + length > kMaxPending) {
+          Flush();
+          pending = 0;
+        }
+        pending += length;
+        std::uint16_t* acc = counts.data();
         const std::uint32_t* code = span.codes;
-        for (const std::uint32_t* end = code + (span.end - span.begin); code != end; ++code) {
+        for (const std::uint32_t* end = code + length; code != end; ++code) {
           int b = static_cast<int>(*code & 31u) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
           b += bins & (b >> 31);                           // modulo bins, without a branch
           ++acc[(*code & ~31u) | static_cast<std::uint32_t>(b)];
@@ -87,18 +109,39 @@ struct Voter {
     }
     for (std::uint32_t g : touched) flags[g] = 0;
     touched.clear();
-    // Peaks: the best `peaks_per_reference` cells with at least min_votes and peak_fraction of
-    // the maximum (ties: lower cell first). Two passes: the maximum (vectorised), then the few
-    // cells above the limit.
-    const int cells = static_cast<int>(accumulator.size());
-    const int* acc = accumulator.data();
+    if (flushed) {
+      Flush();
+      Peaks(totals.data(), scene_g_from_camera, out);
+      std::fill(totals.begin(), totals.end(), 0);
+      flushed = false;
+    } else {
+      Peaks(counts.data(), scene_g_from_camera, out);
+      std::fill(counts.begin(), counts.end(), 0);
+    }
+  }
+
+  // Peaks: the best `peaks_per_reference` cells with at least min_votes and peak_fraction of
+  // the maximum (ties: lower cell first). Two passes: the maximum of every row (vectorised),
+  // then the cells of the rows that reach the limit.
+  template <class Count>
+  void Peaks(const Count* acc, const Eigen::Isometry3f& scene_g_from_camera, std::vector<PoseHypothesis>& out) {
+    const int rows = static_cast<int>(row_max.size());
     int top = 0;
-    for (int cell = 0; cell < cells; ++cell) top = std::max(top, acc[cell]);
+    for (int row = 0; row < rows; ++row) {
+      const Count* cell = acc + (static_cast<std::size_t>(row) << 5);
+      Count m = 0;
+      for (int b = 0; b < 32; ++b) m = std::max(m, cell[b]);
+      row_max[row] = static_cast<int>(m);
+      top = std::max(top, static_cast<int>(m));
+    }
     if (top < options.min_votes) return;
     const int limit = std::max(options.min_votes, static_cast<int>(std::ceil(options.peak_fraction * top)));
     best.clear();
-    for (int cell = 0; cell < cells; ++cell)
-      if (acc[cell] >= limit) best.push_back({acc[cell], cell});
+    for (int row = 0; row < rows; ++row) {
+      if (row_max[row] < limit) continue;
+      for (int cell = row << 5, end = cell + 32; cell < end; ++cell)
+        if (static_cast<int>(acc[cell]) >= limit) best.push_back({static_cast<int>(acc[cell]), cell});
+    }
     const std::size_t k = std::min<std::size_t>(options.peaks_per_reference, best.size());
     std::partial_sort(best.begin(), best.begin() + k, best.end(),
                       [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });

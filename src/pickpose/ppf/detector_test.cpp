@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <set>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
@@ -81,6 +82,81 @@ TEST(PpfDetector, ParallelVotingEqualsSerial) {
   for (std::size_t i = 0; i < a.size(); ++i) {
     EXPECT_EQ(a[i].votes, b[i].votes);
     EXPECT_TRUE(a[i].camera_from_object.isApprox(b[i].camera_from_object));
+  }
+}
+
+// Oracle for the voting engine: a plain re-implementation (brute-force neighbours, one int per
+// accumulator cell, a std::set for the once-per-(feature, alpha_s) rule) of the votes and peaks.
+std::vector<int> OracleVotes(const PointCloud& scene, const PpfModel& model, const PairMatcher& matcher,
+                             const PpfOptions& options, int* most_votes) {
+  std::vector<int> votes;
+  *most_votes = 0;
+  const float radius = static_cast<float>(model.options().max_pair_distance * model.diameter());
+  const int bins = model.options().alpha_bins;
+  std::vector<int> accumulator(model.cloud().size() * bins);
+  for (std::size_t r = 0; r < scene.size(); r += options.reference_stride) {
+    const Eigen::Isometry3f g = AlignToX(scene.points[r], scene.normals[r]);
+    std::fill(accumulator.begin(), accumulator.end(), 0);
+    std::set<std::pair<std::uint32_t, int>> voted;
+    for (std::size_t j = 0; j < scene.size(); ++j) {
+      if (j == r || (scene.points[j] - scene.points[r]).norm() >= radius) continue;
+      ScenePair pair;
+      pair.feature = ComputePpf(scene.points[r], scene.normals[r], scene.points[j], scene.normals[j]);
+      if (pair.feature.distance <= 0) continue;
+      pair.ref = static_cast<int>(r);
+      pair.other = static_cast<int>(j);
+      pair.scene = &scene;
+      const int bin_s = AlphaBin(PlanarAngle(g * scene.points[j]), bins);
+      std::vector<MatchSpan> spans;
+      matcher.Match(pair, spans);
+      for (const MatchSpan& span : spans) {
+        if (options.deduplicate_votes && !voted.insert({span.group, bin_s}).second) continue;
+        for (const PpfModel::Entry* e = span.begin; e != span.end; ++e)
+          ++accumulator[e->ref * bins + (e->alpha_bin - bin_s + bins) % bins];
+      }
+    }
+    const int top = *std::max_element(accumulator.begin(), accumulator.end());
+    *most_votes = std::max(*most_votes, top);
+    if (top < options.min_votes) continue;
+    const int limit = std::max(options.min_votes, static_cast<int>(std::ceil(options.peak_fraction * top)));
+    std::vector<int> peaks;
+    for (int v : accumulator)
+      if (v >= limit) peaks.push_back(v);
+    std::stable_sort(peaks.begin(), peaks.end(), std::greater<int>());
+    peaks.resize(std::min<std::size_t>(peaks.size(), options.peaks_per_reference));
+    votes.insert(votes.end(), peaks.begin(), peaks.end());
+  }
+  return votes;
+}
+
+// The detector counts votes in 16 bits and moves them into 32-bit totals before a cell could
+// overflow. A thin plate makes every pair nearly coplanar (large hash slots); its points repeated
+// 300 times, without the once-per-feature rule, give one accumulator cell more than 65535 votes.
+TEST(PpfDetector, VotingMatchesAPlainOracle) {
+  const Mesh plate = BoxMesh(Vec3f(0.25f, 0.25f, 0.004f));
+  PpfModelOptions coarse;
+  coarse.tau_d = 0.1;
+  for (const bool dense : {false, true}) {
+    auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(plate, dense ? coarse : PpfModelOptions{}));
+    PointCloud scene;
+    const Eigen::Isometry3f camera_from_plate = MakePose(AxisAngle(Vec3d(1, 2, 0.5), 0.6), Vec3d(0.02, 0, 0.9)).cast<float>();
+    for (int copy = 0; copy < (dense ? 300 : 1); ++copy)
+      for (std::size_t i = 0; i < model->cloud().size(); ++i) {
+        scene.points.push_back(camera_from_plate * model->cloud().points[i]);
+        scene.normals.push_back(camera_from_plate.linear() * model->cloud().normals[i]);
+      }
+    auto matcher = MakePairMatcher(model);
+    PpfOptions options;
+    options.reference_stride = dense ? static_cast<int>(scene.size()) : 37;  // dense: one reference point
+    options.deduplicate_votes = !dense;
+    const auto hypotheses = VoteHypotheses(scene, *model, *matcher, options);
+    int most_votes = 0;
+    const std::vector<int> oracle = OracleVotes(scene, *model, *matcher, options, &most_votes);
+    if (dense) {
+      EXPECT_GT(most_votes, 65535) << "a cell must overflow 16 bits";
+    }
+    ASSERT_EQ(hypotheses.size(), oracle.size()) << (dense ? "dense" : "plate");
+    for (std::size_t i = 0; i < hypotheses.size(); ++i) EXPECT_EQ(hypotheses[i].votes, oracle[i]) << i;
   }
 }
 

@@ -171,15 +171,9 @@ std::uint32_t ColorCode(const Rgb8& rgb, const PpfModelOptions& o) {
   return static_cast<std::uint32_t>((hb * o.saturation_bins + sb) * o.value_bins + vb);
 }
 
-std::uint64_t PpfModel::PairKey(std::uint32_t ppf_key, std::uint32_t c1, std::uint32_t c2) const {
-  if (!options_.UsesColor()) return ppf_key;
-  // Choi & Christensen 2012, Eq. 3: the 4-D feature extended by the colours of both points.
-  const std::uint64_t nc = static_cast<std::uint64_t>(options_.hue_bins) * options_.saturation_bins * options_.value_bins;
-  return (static_cast<std::uint64_t>(ppf_key) * nc + c1) * nc + c2;
-}
-
 void PpfModel::BuildDenseIndex() {
   Require(cloud_.size() < (1u << 27), "PPF model: ", cloud_.size(), " points are too many (at most 2^27)");
+  SetKeyOptions();
   vote_codes_.resize(entries_.size());
   for (std::size_t i = 0; i < entries_.size(); ++i) vote_codes_[i] = (entries_[i].ref << 5) | entries_[i].alpha_bin;
   dense_slot_.clear();
@@ -189,8 +183,7 @@ void PpfModel::BuildDenseIndex() {
     if (slot_keys_[s] != kEmpty && slot_keys_[s] < dense_slot_.size()) dense_slot_[slot_keys_[s]] = static_cast<std::int32_t>(s);
 }
 
-std::int64_t PpfModel::FindSlot(std::uint64_t key) const {
-  if (!dense_slot_.empty()) return key < dense_slot_.size() ? dense_slot_[key] : -1;
+std::int64_t PpfModel::FindHashed(std::uint64_t key) const {
   if (slot_keys_.empty()) return -1;
   const std::size_t mask = slot_keys_.size() - 1;
   for (std::size_t s = Mix(key) & mask;; s = (s + 1) & mask) {
@@ -259,7 +252,13 @@ PpfModel PpfModel::FromCloud(const PointCloud& input, const PpfModelOptions& opt
   return model;
 }
 
+void PpfModel::SetKeyOptions() {
+  uses_color_ = options_.UsesColor();
+  color_codes_ = static_cast<std::uint64_t>(options_.hue_bins) * options_.saturation_bins * options_.value_bins;
+}
+
 void PpfModel::Build() {
+  SetKeyOptions();
   const std::size_t n = cloud_.size();
   Require(n >= 2 && n < (1u << 31), "PPF model: ", n, " sampled points (need at least 2)");
   quantizer_.distance_step = static_cast<float>(options_.tau_d * diameter_);

@@ -90,10 +90,18 @@ class PpfModel {
   // T_{m->g} of every sampled point (Eq. 8).
   const std::vector<Eigen::Isometry3f>& reference_frames() const { return frames_; }
 
-  // Table key of a model or scene pair: PPF key, or CPPF key with the colour codes of both.
-  std::uint64_t PairKey(std::uint32_t ppf_key, std::uint32_t color1, std::uint32_t color2) const;
-  // Slot of a key in the hash table, or -1. Slots are dense in [0, num_slots()).
-  std::int64_t FindSlot(std::uint64_t key) const;
+  // Table key of a model or scene pair: PPF key, or CPPF key with the colour codes of both
+  // (Choi & Christensen 2012, Eq. 3: the 4-D feature extended by the colours of both points).
+  std::uint64_t PairKey(std::uint32_t ppf_key, std::uint32_t color1, std::uint32_t color2) const {
+    if (!uses_color_) return ppf_key;
+    return (static_cast<std::uint64_t>(ppf_key) * color_codes_ + color1) * color_codes_ + color2;
+  }
+  // Slot of a key in the hash table, or -1. Slots are dense in [0, num_slots()). Inline: the
+  // voting loop looks up about 3 keys per scene pair.
+  std::int64_t FindSlot(std::uint64_t key) const {
+    if (!dense_slot_.empty()) return key < dense_slot_.size() ? dense_slot_[key] : -1;
+    return FindHashed(key);
+  }
   std::size_t num_slots() const { return slot_keys_.size(); }
   const Entry* slot_begin(std::int64_t slot) const { return entries_.data() + slot_begin_[slot]; }
   const Entry* slot_end(std::int64_t slot) const { return entries_.data() + slot_begin_[slot + 1]; }
@@ -119,7 +127,11 @@ class PpfModel {
   std::size_t num_keys_ = 0;
   // PPF (no colour): direct key -> slot table over the dense 4-D key space (no hashing).
   std::vector<std::int32_t> dense_slot_;
-  void BuildDenseIndex();  // also fills vote_codes_
+  void BuildDenseIndex();  // also fills vote_codes_, uses_color_, color_codes_
+  std::int64_t FindHashed(std::uint64_t key) const;
+  void SetKeyOptions();  // uses_color_, color_codes_ from options_  // the open-addressing table (CPPF keys)
+  bool uses_color_ = false;           // options_.UsesColor(), not a string compare per lookup
+  std::uint64_t color_codes_ = 1;     // CPPF: colour codes per point
   std::vector<std::uint32_t> vote_codes_;
 };
 
