@@ -26,8 +26,9 @@ find_package(absl REQUIRED)  # flat_hash_map for voxel grids and hash indexes
 find_package(PkgConfig REQUIRED)
 
 # Shared data (real captures) lives beside the repository: ../shared/data
-get_filename_component(PICKPOSE_SHARED_DATA "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" ABSOLUTE)
-set(PICKPOSE_SHARED_DATA "${PICKPOSE_SHARED_DATA}" CACHE PATH "Folder with the shared real data")
+# (-DPICKPOSE_SHARED_DATA=... points a build elsewhere, e.g. a worktree outside the checkout.)
+get_filename_component(PICKPOSE_SHARED_DATA_DEFAULT "${CMAKE_CURRENT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(PICKPOSE_SHARED_DATA "${PICKPOSE_SHARED_DATA_DEFAULT}" CACHE PATH "Folder with the shared real data")
 
 if(PICKPOSE_BUILD_TESTS)
   enable_testing()

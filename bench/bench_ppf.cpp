@@ -2,7 +2,13 @@
 // (30-70 % occlusion, LM-O intrinsics; src/pickpose/ppf/detector_test_util.h). docs/ppf.md.
 #include <benchmark/benchmark.h>
 
+#include <filesystem>
+
 #include "pickpose/ppf/detector_test_util.h"
+#ifdef PICKPOSE_BENCH_WITH_SIM
+#include "pickpose/io/bop.h"
+#include "pickpose/sim/generator.h"
+#endif
 
 namespace {
 
@@ -58,6 +64,57 @@ void BM_PpfDetect(benchmark::State& state) {
 // Args: object, threads, ICP.
 BENCHMARK(BM_PpfDetect)->Args({1, 1, 1})->Args({1, 2, 1})->Args({8, 1, 1})->Args({8, 2, 1})->Args({9, 2, 0})
     ->Unit(benchmark::kMillisecond)->Iterations(8);
+
+#ifdef PICKPOSE_BENCH_WITH_SIM
+// Whole VGA frames as a cell sees them: the simulator's table scene with all 8 LM-O objects and
+// 2 distractor boxes, xtion depth noise, the eye-in-hand camera 0.7 m above the pile (the
+// `pickpose sim objects` defaults). Generated once per run into the temporary folder.
+const BopDataset& TableScenes() {
+  static const BopDataset dataset = [] {
+    const std::string dir = (std::filesystem::temp_directory_path() / "pickpose_bench_ppf_table").string();
+    std::filesystem::remove_all(dir);
+    DatasetOptions d;
+    d.out_dir = dir;
+    d.scenes = 2;
+    d.views = 2;
+    d.seed = 3;
+    ObjectSceneOptions o;
+    o.models_dir = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+    GenerateObjectDataset(d, o, PhysicsOptions{});
+    return BopDataset::Open(dir);
+  }();
+  return dataset;
+}
+
+void BM_PpfDetectTable(benchmark::State& state) {
+  if (!LmoAvailable()) { state.SkipWithError("LM-O models not found"); return; }
+  const int id = static_cast<int>(state.range(0));
+  PpfOptions options;
+  options.threads = static_cast<int>(state.range(1));
+  const auto& model = LmoModel(id);
+  PpfDetector detector(model, options, LmoSymmetries(id));
+  const BopDataset& dataset = TableScenes();
+  std::vector<RgbdFrame> frames;
+  for (const BopImage& image : dataset.images()) frames.push_back(dataset.LoadFrame(image));
+  std::size_t k = 0;
+  PpfStats stats, sum;
+  int n = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(detector.Detect(frames[k++ % frames.size()], &stats));
+    sum.preprocess += stats.preprocess;
+    sum.voting += stats.voting;
+    sum.refinement += stats.refinement;
+    sum.scene_points += stats.scene_points;
+    ++n;
+  }
+  state.counters["pre_ms"] = 1e3 * sum.preprocess / n;
+  state.counters["vote_ms"] = 1e3 * sum.voting / n;
+  state.counters["icp_ms"] = 1e3 * sum.refinement / n;
+  state.counters["scene_pts"] = static_cast<double>(sum.scene_points) / n;
+}
+// Args: object, threads.
+BENCHMARK(BM_PpfDetectTable)->Args({1, 1})->Args({1, 2})->Args({8, 2})->Unit(benchmark::kMillisecond)->Iterations(8);
+#endif
 
 }  // namespace
 

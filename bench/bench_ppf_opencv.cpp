@@ -3,6 +3,9 @@
 // cluttered LM-O scenes (30-70 % occlusion). Prints training time, matching time per frame and
 // ADD(-S) < 0.1 d recall of the best pose before and after ICP. Short on purpose: a few scenes.
 //   bench_ppf_opencv [scenes_per_object=5] [object ids...]
+// With PICKPOSE_OPENCV_BOP=DIR the scenes are instead the first images of a BOP dataset that
+// show the object (e.g. the simulator's table scenes: whole VGA frames with a table, all 8 LM-O
+// objects and distractors), with its ground truth.
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +13,7 @@
 #include <opencv2/surface_matching.hpp>
 #include <opencv2/surface_matching/ppf_helpers.hpp>
 
+#include "pickpose/io/bop.h"
 #include "pickpose/ppf/detector_test_util.h"
 
 using namespace pickpose;
@@ -101,10 +105,29 @@ int main(int argc, char** argv) {
     cv::ppf_match_3d::ICP icp(100, 0.005f, 2.5f, 8);
 
     Rng rng(7000 + id);
+    // The scenes: rendered occlusion scenes, or the BOP dataset's images that show the object.
+    std::vector<OccludedScene> frames;
+    if (const char* bop = std::getenv("PICKPOSE_OPENCV_BOP")) {
+      const BopDataset dataset = BopDataset::Open(bop);
+      for (const BopImage& image : dataset.images()) {
+        if (static_cast<int>(frames.size()) >= scenes) break;
+        for (std::size_t g = 0; g < image.gt.size(); ++g)
+          if (image.gt[g].obj_id == id) {
+            OccludedScene sc;
+            sc.rendered.frame = dataset.LoadFrame(image);
+            sc.truth = image.gt[g].camera_from_object;
+            sc.occlusion = g < image.gt_info.size() ? 1.0 - image.gt_info[g].visib_fract : -1.0;
+            frames.push_back(sc);
+            break;
+          }
+      }
+    } else {
+      for (int s = 0; s < scenes; ++s) frames.push_back(MakeOccludedScene(mesh, d, rng, 0.3, 0.7, id));
+    }
     int ours_before = 0, ours_after = 0, cv_before = 0, cv_after = 0;
     double ours_time = 0, cv_time = 0;
-    for (int s = 0; s < scenes; ++s) {
-      const OccludedScene sc = MakeOccludedScene(mesh, d, rng, 0.3, 0.7, id);
+    for (int s = 0; s < static_cast<int>(frames.size()); ++s) {
+      const OccludedScene& sc = frames[s];
       t0 = Clock::now();
       auto a = ours_raw.Detect(sc.rendered.frame);
       const double t_raw = Since(t0);
@@ -136,10 +159,11 @@ int main(int argc, char** argv) {
                   id, s, sc.occlusion, t_icp, t_raw, match, cv_total - match);
       std::fflush(stdout);
     }
-    std::printf("pickpose    %3d  %7.3f  %13.3f  %17.2f  %16.2f  %6d\n", id, our_train, ours_time / scenes,
-                static_cast<double>(ours_before) / scenes, static_cast<double>(ours_after) / scenes, scenes);
-    std::printf("opencv      %3d  %7.3f  %13.3f  %17.2f  %16.2f  %6d\n", id, cv_train, cv_time / scenes,
-                static_cast<double>(cv_before) / scenes, static_cast<double>(cv_after) / scenes, scenes);
+    const int n = std::max<int>(1, static_cast<int>(frames.size()));
+    std::printf("pickpose    %3d  %7.3f  %13.3f  %17.2f  %16.2f  %6d\n", id, our_train, ours_time / n,
+                static_cast<double>(ours_before) / n, static_cast<double>(ours_after) / n, n);
+    std::printf("opencv      %3d  %7.3f  %13.3f  %17.2f  %16.2f  %6d\n", id, cv_train, cv_time / n,
+                static_cast<double>(cv_before) / n, static_cast<double>(cv_after) / n, n);
     std::fflush(stdout);
   }
   return 0;
