@@ -124,6 +124,38 @@ TEST(Cli, SimFlagsOverrideTheConfigFile) {
   fs::remove_all(dir);
 }
 
+// Dataset mode end to end: a simulated BOP dataset of three LM-O objects on a table, detection
+// of every object (databases cached), BOP CSV, and the cross-object interpretation switch.
+TEST(Cli, DetectDatasetWritesResultsAndResolvesSharedSurfaces) {
+  const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+  if (!fs::exists(models + "/obj_000001.ply")) GTEST_SKIP() << "LM-O models not found in " << models;
+  const fs::path dir = TempDir("detect_dataset");
+  const CliRun sim = Pickpose("sim objects --models " + models + " --obj-ids 1,8,9 --scenes 1 --views 1 --seed 2 --quiet --out " +
+                              (dir / "ds").string());
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  auto summary = [](const CliRun& r) { return nlohmann::json::parse(r.output.substr(r.output.rfind("{\"cache\""))); };
+  const std::string common = "detect --dataset " + (dir / "ds").string() + " --cache-dir " + (dir / "cache").string();
+  const CliRun run = Pickpose(common + " --out " + (dir / "res.csv").string());
+  ASSERT_EQ(run.code, 0) << run.output;
+  const nlohmann::json j = summary(run);
+  EXPECT_EQ(j.at("images"), 1);
+  EXPECT_GE(j.at("dropped_shared").get<int>(), 0);
+  EXPECT_TRUE(fs::exists(dir / "cache" / "obj_000008_ppf.ppf")) << "databases are cached";
+  std::ifstream csv(dir / "res.csv");
+  std::string header, row;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "scene_id,im_id,obj_id,score,R,t,time");
+  int rows = 0;
+  while (std::getline(csv, row)) rows += !row.empty();
+  EXPECT_EQ(rows, j.at("estimates").get<int>());
+  const CliRun alone = Pickpose(common + " --each-alone --out " + (dir / "alone.csv").string());
+  ASSERT_EQ(alone.code, 0) << alone.output;
+  EXPECT_EQ(summary(alone).at("dropped_shared"), 0);
+  EXPECT_EQ(summary(alone).at("estimates").get<int>(), j.at("estimates").get<int>() + j.at("dropped_shared").get<int>());
+  fs::remove_all(dir);
+}
+
 // One-frame detection on a real organised Kinect PCD (intrinsics fitted to its pixel grid): the
 // milk carton's model is built from milk.pcd, a subset of the scene, so the true pose is identity.
 TEST(Cli, DetectOnAnOrganisedPcdFindsTheMilkCarton) {

@@ -22,6 +22,7 @@
 #endif
 #ifdef PICKPOSE_HAS_PPF
 #include "pickpose/ppf/detector.h"
+#include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
 #endif
 #ifdef PICKPOSE_HAS_SIM
@@ -84,6 +85,7 @@ const std::vector<OptionsSection>& Sections() {
 #ifdef PICKPOSE_HAS_PPF
       Section<PpfModelOptions>("ppf_model"),
       Section<PpfOptions>("ppf"),
+      Section<InterpretationOptions>("interpretation"),
 #endif
 #ifdef PICKPOSE_HAS_SIM
       Section<PhysicsOptions>("sim_physics"),

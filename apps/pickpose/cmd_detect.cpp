@@ -26,6 +26,7 @@
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
 #include "pickpose/ppf/detector.h"
+#include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
 
 namespace pickpose::app {
@@ -37,6 +38,7 @@ using Clock = std::chrono::steady_clock;
 struct PpfConfig {
   PpfModelOptions model;
   PpfOptions detect;
+  InterpretationOptions interpretation;
 };
 
 PpfConfig LoadConfig(const std::string& path, const std::string& method) {
@@ -46,11 +48,14 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method) {
     const nlohmann::json j = ReadConfigFile(path);
     if (j.is_object() && j.contains("ppf_model")) ApplyOptions(j.at("ppf_model"), c.model, path + ": ppf_model");
     if (j.is_object() && j.contains("ppf")) ApplyOptions(j.at("ppf"), c.detect, path + ": ppf");
+    if (j.is_object() && j.contains("interpretation"))
+      ApplyOptions(j.at("interpretation"), c.interpretation, path + ": interpretation");
   }
   if (!method.empty()) c.model.method = method;
   if (ThreadsGiven()) c.detect.threads = RequestedThreads();  // flags override the config
   RequireValid(c.model, path.empty() ? "ppf_model options" : path + ": ppf_model");
   RequireValid(c.detect, path.empty() ? "ppf options" : path + ": ppf");
+  RequireValid(c.interpretation, path.empty() ? "interpretation options" : path + ": interpretation");
   return c;
 }
 
@@ -127,6 +132,7 @@ struct DetectArgs {
   std::vector<int> obj_ids;
   std::string rgb, depth, camera, model, overlay, cloud;
   double scale = 1.0;
+  bool each_alone = false;  // dataset mode: no cross-object interpretation
 };
 
 Intrinsics ReadCamera(const std::string& path, double* depth_scale) {
@@ -241,22 +247,33 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   const std::string cache = a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir;
   fs::create_directories(cache);
   std::vector<std::unique_ptr<PpfDetector>> detectors;
+  std::vector<std::shared_ptr<const PpfModel>> models;
   for (int id : ids) {
     char name[64];
     std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
     auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
     detectors.push_back(std::make_unique<PpfDetector>(model, c.detect, dataset.object(id).symmetries_discrete));
+    models.push_back(model);
   }
   std::vector<PoseEstimate> estimates;
   double total = 0;
-  int images = 0;
+  int images = 0, dropped = 0;
   for (const BopImage& image : dataset.images()) {
     const RgbdFrame frame = dataset.LoadFrame(image);
     if (frame.depth.Empty()) continue;
     std::vector<PoseEstimate> rows;
     const auto t0 = Clock::now();
+    std::vector<ObjectDetections> found(ids.size());
     for (std::size_t i = 0; i < ids.size(); ++i) {
-      for (const Detection& d : detectors[i]->Detect(frame)) {
+      found[i].obj_id = ids[i];
+      found[i].model = models[i];
+      found[i].detections = detectors[i]->Detect(frame);
+    }
+    // Each measured surface is one object's: detections fitted onto a larger one of another
+    // object are dropped (ppf/interpretation.h).
+    if (!a.each_alone && ids.size() > 1) dropped += ResolveSharedSurfaces(found, frame, c.interpretation);
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      for (const Detection& d : found[i].detections) {
         PoseEstimate e;
         e.scene_id = image.scene_id;
         e.im_id = image.im_id;
@@ -274,7 +291,8 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   }
   WriteResultsCsv(a.out, estimates);
   std::cout << nlohmann::json{{"images", images}, {"estimates", estimates.size()}, {"out", a.out},
-                              {"mean_time_s", images ? total / images : 0.0}, {"cache", cache}}
+                              {"mean_time_s", images ? total / images : 0.0}, {"cache", cache},
+                              {"dropped_shared", dropped}}
                    .dump()
             << std::endl;
 }
@@ -312,6 +330,7 @@ const RegisterCommand kDetect{{
       sub.add_option("--obj-ids", args->obj_ids, "objects to detect (default: all in models_info.json)")->delimiter(',');
       sub.add_option("--out", args->out, "result CSV (dataset mode)");
       sub.add_option("--cache-dir", args->cache_dir, "where model databases are cached (default: OUT.ppf_cache)");
+      sub.add_flag("--each-alone", args->each_alone, "dataset mode: keep every object's detections, even those fitted onto another object's surface");
       sub.add_option("--rgb", args->rgb, "colour image (one-frame mode; needed by cppf)");
       sub.add_option("--depth", args->depth, "16-bit depth PNG (one-frame mode)");
       sub.add_option("--camera", args->camera, "BOP camera.json with fx fy cx cy width height depth_scale");

@@ -1,6 +1,6 @@
 # ppf: Drost PPF and colour PPF (CPPF) model databases, pair matchers and the voting detector.
 pickpose_library(ppf
-  SOURCES feature.cpp model.cpp matcher.cpp detector.cpp
+  SOURCES feature.cpp model.cpp matcher.cpp detector.cpp interpretation.cpp
   DEPS pickpose::core pickpose::geometry)
 
 pickpose_test(ppf_feature_test SOURCES feature_test.cpp DEPS pickpose::ppf)
@@ -10,6 +10,7 @@ add_library(pickpose_ppf_test_scene STATIC test_scene.cpp)
 target_link_libraries(pickpose_ppf_test_scene PUBLIC pickpose::ppf pickpose::eval pickpose::io)
 target_compile_options(pickpose_ppf_test_scene PRIVATE -Wall -Wextra -Wno-unused-parameter)
 pickpose_test(ppf_model_test SOURCES model_test.cpp DEPS pickpose::ppf pickpose_ppf_test_scene)
+pickpose_test(ppf_interpretation_test SOURCES interpretation_test.cpp DEPS pickpose::ppf pickpose_ppf_test_scene)
 pickpose_test(ppf_detector_test SOURCES detector_test.cpp DEPS pickpose::ppf pickpose_ppf_test_scene nlohmann_json::nlohmann_json)
 if(TARGET pickpose::io)
   pickpose_test(ppf_milk_test SOURCES milk_test.cpp DEPS pickpose::ppf pickpose::io pickpose_ppf_test_scene)

@@ -349,6 +349,16 @@ PointCloud WithoutSupportPlanes(PointCloud scene, const PpfOptions& options, dou
     // what is left (the floor seen past the table's edge, the walls of a bin).
     const double fraction = plane == 0 ? options.plane_min_fraction : 0.5 * options.plane_min_fraction;
     if (plane_points.size() < fraction * (plane == 0 ? full_scene : scene.size()) || !(extent > options.plane_min_extent * d)) break;
+    // A support has (almost) nothing behind it: objects rest on it. A plane through the tops of
+    // several objects of one height, or slicing a pile, has their lower parts behind it (within
+    // a model diameter, outside its band); such a plane is not a support and is kept.
+    std::size_t behind = 0;
+    for (std::size_t i = 0; i < scene.size(); ++i) {
+      if (in_band[i]) continue;
+      const float signed_distance = n.dot(scene.points[i]) + offset;
+      if (std::abs(signed_distance) <= d && (signed_distance > 0) != (offset > 0)) ++behind;  // not the camera's side
+    }
+    if (static_cast<double>(behind) > options.plane_max_behind * static_cast<double>(plane_points.size())) break;
     std::vector<char> on_plane(scene.size(), 0);
     for (int i : plane_points) on_plane[i] = 1;
     // Points in the band whose normals are too noisy (a far, grazing table) but that lie next
@@ -390,6 +400,7 @@ std::string PpfOptions::Check() const {
   if (!(plane_noise >= 0 && plane_noise < 0.1)) return "plane_noise must be in [0, 0.1) metres per square metre of depth";
   if (!(plane_min_fraction >= 0 && plane_min_fraction <= 1)) return "plane_min_fraction must be in [0, 1]";
   if (!(plane_min_extent > 0)) return "plane_min_extent must be positive (fraction of the diameter)";
+  if (!(plane_max_behind >= 0)) return "plane_max_behind must be >= 0 (fraction of the plane's points)";
   if (support_planes < 0 || support_planes > 10) return "support_planes must be in [0, 10]";
   if (segment_min_points < 1) return "segment_min_points must be >= 1";
   if (!up_axis.empty() && (up_axis.size() != 3 || !(Vec3d(up_axis[0], up_axis[1], up_axis[2]).norm() > 0)))

@@ -55,7 +55,8 @@ struct PpfOptions {
   double plane_distance = 0.006;     // metres: support-plane inlier distance ...
   double plane_noise = 0.006;        // ... or this times depth^2 (m per m^2: depth noise grows with z^2), if larger
   double plane_min_fraction = 0.2;   // the plane must hold this fraction of the subsampled scene ...
-  double plane_min_extent = 2.0;     // ... and span more than this many model diameters
+  double plane_min_extent = 2.0;     // ... and span more than this many model diameters ...
+  double plane_max_behind = 0.1;     // ... and have fewer scene points behind it (within a diameter) than this fraction of its own
   int support_planes = 3;            // at most this many such planes are removed, one after the other
   bool segment = false;              // plank paper 4.1: keep only the top Euclidean cluster
   double segment_tolerance = 0.01;   // metres: neighbour distance linking points into a cluster
@@ -89,6 +90,7 @@ struct PpfOptions {
     v("plane_noise", plane_noise, "m/m^2", "support-plane points also lie within this times depth squared (depth noise band)");
     v("plane_min_fraction", plane_min_fraction, "1", "the support plane must hold this fraction of the subsampled scene");
     v("plane_min_extent", plane_min_extent, "diameters", "and span more than this many model diameters");
+    v("plane_max_behind", plane_max_behind, "1", "and have fewer scene points behind it (within a model diameter) than this fraction of its own points: a plane through objects is no support");
     v("support_planes", support_planes, "count", "remove at most this many large planes (table, floor, bin walls), one after the other");
     v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
     v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");

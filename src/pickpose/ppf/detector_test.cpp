@@ -254,6 +254,48 @@ TEST(PpfDetector, SupportPlaneIsRemovedAndTheObjectOnItFound) {
 
 // A flat plate's face fits any larger flat surface; only the outline tells a plate in front of a
 // wall from a plate-shaped patch of the wall: around the patch the wall goes on at the same depth.
+// Four boxes of one height on a table: their tops form a plane spanning several diameters. Only
+// the table is a support (nothing lies behind it); the plane of the tops has the boxes' sides
+// behind it and must stay, or the boxes lose their tops.
+TEST(PpfDetector, APlaneThroughObjectTopsIsNoSupport) {
+  const Mesh box = BoxMesh(Vec3f(0.06f, 0.05f, 0.04f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
+  Rng rng(17);
+  // The renderer's table: z = 0.9 + 0.3 y (camera frame); its normal towards the camera.
+  const Vec3d up = Vec3d(0, 0.3, -1).normalized();
+  std::vector<SceneObject> boxes;
+  const Vec2d at[4] = {{-0.16, -0.08}, {0.14, -0.06}, {-0.12, 0.1}, {0.15, 0.09}};
+  for (int i = 0; i < 4; ++i) {
+    const double y = at[i].y();
+    const Vec3d on_table(at[i].x(), y, 0.9 + 0.3 * y);
+    Mat3d r;  // box z along the table's normal, turned about it
+    r.col(2) = -up;
+    r.col(0) = Vec3d::UnitX().cross(up).normalized();
+    r.col(1) = r.col(2).cross(r.col(0));
+    SceneObject o;
+    o.surface = DenseSurface(box, 0.0015, rng);
+    o.camera_from_object = MakePose(r * AxisAngle(Vec3d::UnitZ(), 0.4 * i), on_table + 0.02 * up);
+    o.id = 1 + i;
+    boxes.push_back(o);
+  }
+  const RenderedScene s = Render(boxes, LmoIntrinsics(), 0.9, true, rng);
+  std::vector<Pose> sym;
+  for (int a = 0; a < 3; ++a) sym.push_back(MakePose(AxisAngle(Vec3d::Unit(a), M_PI), Vec3d::Zero()));
+  PpfOptions table_only, defaults, any_plane;
+  table_only.support_planes = 1;
+  any_plane.plane_max_behind = 1e9;  // the test before: planes behind which lie objects are removed too
+  PpfStats one, now, before;
+  PpfDetector(model, table_only, sym).Detect(s.frame, &one);
+  const auto dets = PpfDetector(model, defaults, sym).Detect(s.frame, &now);
+  PpfDetector(model, any_plane, sym).Detect(s.frame, &before);
+  EXPECT_EQ(now.scene_points, one.scene_points) << "only the table is removed";
+  EXPECT_LT(before.scene_points, now.scene_points * 0.9) << "the scene has no plane through the tops to keep";
+  ASSERT_FALSE(dets.empty());
+  double best = 1e9;
+  for (const auto& b : boxes) best = std::min(best, AddS(box.vertices, dets[0].camera_from_object, b.camera_from_object));
+  EXPECT_LT(best, 0.1 * model->diameter());
+}
+
 TEST(PpfDetector, OutlineRejectsPatchesOfALargerSurface) {
   const Mesh plate = BoxMesh(Vec3f(0.12f, 0.08f, 0.02f));
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(plate));
@@ -382,7 +424,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 31);
+  EXPECT_EQ(c.n, 32);
 }
 
 }  // namespace
