@@ -32,6 +32,29 @@ void BM_PpfTrain(benchmark::State& state) {
 }
 BENCHMARK(BM_PpfTrain)->ArgsProduct({{1, 5, 6, 8, 9, 10, 11, 12}, {0}})->Args({1, 1})->Unit(benchmark::kMillisecond);
 
+// Detects in the frames round-robin, one per iteration, and reports the mean stage times.
+void RunDetections(benchmark::State& state, const PpfDetector& detector, const std::vector<const RgbdFrame*>& frames) {
+  std::size_t k = 0;
+  PpfStats stats, sum;
+  int n = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(detector.Detect(*frames[k++ % frames.size()], &stats));
+    sum.preprocess += stats.preprocess;
+    sum.voting += stats.voting;
+    sum.clustering += stats.clustering;
+    sum.verification += stats.verification;
+    sum.refinement += stats.refinement;
+    sum.scene_points += stats.scene_points;
+    ++n;
+  }
+  state.counters["pre_ms"] = 1e3 * sum.preprocess / n;
+  state.counters["vote_ms"] = 1e3 * sum.voting / n;
+  state.counters["cluster_ms"] = 1e3 * sum.clustering / n;
+  state.counters["verify_ms"] = 1e3 * sum.verification / n;
+  state.counters["icp_ms"] = 1e3 * sum.refinement / n;
+  state.counters["scene_pts"] = static_cast<double>(sum.scene_points) / n;
+}
+
 void BM_PpfDetect(benchmark::State& state) {
   if (!LmoAvailable()) { state.SkipWithError("LM-O models not found"); return; }
   const int id = static_cast<int>(state.range(0));
@@ -43,23 +66,9 @@ void BM_PpfDetect(benchmark::State& state) {
   Rng rng(9000 + id);
   std::vector<OccludedScene> scenes;
   for (int i = 0; i < 8; ++i) scenes.push_back(MakeOccludedScene(LoadLmo(id), model->diameter(), rng, 0.3, 0.7, id));
-  std::size_t k = 0;
-  PpfStats stats, sum;
-  int n = 0;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(detector.Detect(scenes[k++ % scenes.size()].rendered.frame, &stats));
-    sum.preprocess += stats.preprocess;
-    sum.voting += stats.voting;
-    sum.clustering += stats.clustering;
-    sum.verification += stats.verification;
-    sum.refinement += stats.refinement;
-    ++n;
-  }
-  state.counters["pre_ms"] = 1e3 * sum.preprocess / n;
-  state.counters["vote_ms"] = 1e3 * sum.voting / n;
-  state.counters["cluster_ms"] = 1e3 * sum.clustering / n;
-  state.counters["verify_ms"] = 1e3 * sum.verification / n;
-  state.counters["icp_ms"] = 1e3 * sum.refinement / n;
+  std::vector<const RgbdFrame*> frames;
+  for (const auto& s : scenes) frames.push_back(&s.rendered.frame);
+  RunDetections(state, detector, frames);
 }
 // Args: object, threads, ICP.
 BENCHMARK(BM_PpfDetect)->Args({1, 1, 1})->Args({1, 2, 1})->Args({8, 1, 1})->Args({8, 2, 1})->Args({9, 2, 0})
@@ -96,21 +105,9 @@ void BM_PpfDetectTable(benchmark::State& state) {
   const BopDataset& dataset = TableScenes();
   std::vector<RgbdFrame> frames;
   for (const BopImage& image : dataset.images()) frames.push_back(dataset.LoadFrame(image));
-  std::size_t k = 0;
-  PpfStats stats, sum;
-  int n = 0;
-  for (auto _ : state) {
-    benchmark::DoNotOptimize(detector.Detect(frames[k++ % frames.size()], &stats));
-    sum.preprocess += stats.preprocess;
-    sum.voting += stats.voting;
-    sum.refinement += stats.refinement;
-    sum.scene_points += stats.scene_points;
-    ++n;
-  }
-  state.counters["pre_ms"] = 1e3 * sum.preprocess / n;
-  state.counters["vote_ms"] = 1e3 * sum.voting / n;
-  state.counters["icp_ms"] = 1e3 * sum.refinement / n;
-  state.counters["scene_pts"] = static_cast<double>(sum.scene_points) / n;
+  std::vector<const RgbdFrame*> pointers;
+  for (const auto& f : frames) pointers.push_back(&f);
+  RunDetections(state, detector, pointers);
 }
 // Args: object, threads.
 BENCHMARK(BM_PpfDetectTable)->Args({1, 1})->Args({1, 2})->Args({8, 2})->Unit(benchmark::kMillisecond)->Iterations(8);
