@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -256,21 +257,18 @@ void Settle(SceneContent& s, const PhysicsOptions& physics, Rng& rng, Generation
   stats.simulated_seconds += r.simulated_time;
   if (!r.at_rest) ++stats.piles_not_at_rest;
   std::vector<Item> kept;
-  Vec3d sum = Vec3d::Zero();
-  int n = 0;
   for (auto& it : s.items) {
     if (it.body >= 0) {
       if (r.lost[it.body]) continue;
       it.world_from_item = r.world_from_body[it.body] * it.world_from_item;
     }
-    if (it.role == Role::kObject) {
-      sum += it.world_from_item.translation();
-      ++n;
-    }
     kept.push_back(it);
   }
   s.items = std::move(kept);
-  s.target = n > 0 ? Vec3d(sum / n) : s.region.center;
+  std::vector<Vec3d> objects;
+  for (const auto& it : s.items)
+    if (it.role == Role::kObject) objects.push_back(it.world_from_item.translation());
+  s.target = PileTarget(objects, s.region.center);
 }
 
 void PrepareOutput(const DatasetOptions& d) {
@@ -332,6 +330,18 @@ std::string ObjectSceneOptions::Check() const {
   if (!(photo_thickness > 0 && photo_thickness < 0.01)) return "photo_thickness must be in (0, 10) mm";
   if (!(standing_photo_fraction >= 0 && standing_photo_fraction <= 1)) return "standing_photo_fraction must be in [0, 1]";
   return "";
+}
+
+Vec3d PileTarget(const std::vector<Vec3d>& objects, const Vec3d& fallback, double fallen) {
+  // Counting objects that fell onto the floor pulled the target down and put the camera nearer
+  // to the pile than the sensor's minimum range (objects without depth).
+  double top = -std::numeric_limits<double>::infinity();
+  for (const Vec3d& p : objects) top = std::max(top, p.z());
+  Vec3d sum = Vec3d::Zero();
+  int n = 0;
+  for (const Vec3d& p : objects)
+    if (p.z() >= top - fallen) sum += p, ++n;
+  return n > 0 ? Vec3d(sum / n) : fallback;
 }
 
 std::vector<int> ParseIdList(const std::string& text) {

@@ -102,6 +102,11 @@ GenerationStats GeneratePlankDataset(const DatasetOptions& dataset, const PlankS
 GenerationStats GenerateObjectDataset(const DatasetOptions& dataset, const ObjectSceneOptions& objects,
                                       const PhysicsOptions& physics, const ProgressCallback& progress = {});
 
+// What the cameras look at: the mean of the settled objects' positions (world, z up), without
+// those more than `fallen` metres below the highest (fell off the container onto the floor);
+// `fallback` when there are none.
+Vec3d PileTarget(const std::vector<Vec3d>& objects, const Vec3d& fallback, double fallen = 0.4);
+
 // Parses "1,5,6" (throws Error naming the text for anything else; empty gives empty).
 std::vector<int> ParseIdList(const std::string& text);
 

@@ -274,3 +274,23 @@ TEST(Generator, BadArgumentsFailClearly) {
 
 }  // namespace
 }  // namespace pickpose
+
+namespace pickpose {
+namespace {
+
+// Objects that fell off the table onto the floor are not looked at: the cameras aim at the pile.
+TEST(PileTarget, IgnoresObjectsThatFellOffTheContainer) {
+  const std::vector<Vec3d> on_table{{0.5, 0.0, 0.78}, {0.6, 0.1, 0.80}, {0.55, -0.1, 0.76}};
+  std::vector<Vec3d> with_fallen = on_table;
+  with_fallen.push_back({1.2, 0.4, 0.04});  // on the floor
+  const Vec3d expected = (on_table[0] + on_table[1] + on_table[2]) / 3.0;
+  EXPECT_LT((PileTarget(on_table, Vec3d::Zero()) - expected).norm(), 1e-12);
+  EXPECT_LT((PileTarget(with_fallen, Vec3d::Zero()) - expected).norm(), 1e-12);
+  // A pile 0.3 m tall is one pile.
+  const std::vector<Vec3d> tall{{0, 0, 0.1}, {0, 0, 0.4}};
+  EXPECT_LT((PileTarget(tall, Vec3d::Zero()) - Vec3d(0, 0, 0.25)).norm(), 1e-12);
+  EXPECT_EQ(PileTarget({}, Vec3d(1, 2, 3)), Vec3d(1, 2, 3));
+}
+
+}  // namespace
+}  // namespace pickpose
