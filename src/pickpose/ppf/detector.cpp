@@ -158,6 +158,10 @@ struct Voter {
   }
 };
 
+// How far below min_score an unrefined detection may score and still be refined (ICP raises
+// the score of a true pose that clustering left a few millimetres or degrees off).
+constexpr double kRefineSlack = 0.1;
+
 // What verification compares a pose with.
 struct SceneView {
   const ImageF* depth = nullptr;         // organised depth (metres), or null
@@ -669,14 +673,14 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     detections.push_back(det);
   }
   const Vec3d c = model.center().cast<double>();
-  const auto nms = [&](std::vector<Detection>& list) {
+  const auto nms = [&](std::vector<Detection>& list, double min_score) {
     std::stable_sort(list.begin(), list.end(), [](const Detection& a, const Detection& b) {
       return a.score != b.score ? a.score > b.score : a.votes > b.votes;
     });
     std::vector<Detection> kept;
     const double limit2 = std::pow(options_.nms_distance * d, 2);
     for (const Detection& det : list) {
-      if (det.score < options_.min_score) continue;
+      if (det.score < min_score) continue;
       bool overlaps = false;
       for (const Detection& k : kept)
         if ((det.camera_from_object * c - k.camera_from_object * c).squaredNorm() < limit2) { overlaps = true; break; }
@@ -684,7 +688,10 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     }
     list = std::move(kept);
   };
-  nms(detections);
+  // Before ICP the poses are up to a clustering cell off, and their scores a little low: the ones
+  // to be refined need only come within kRefineSlack of min_score; after ICP min_score holds.
+  const bool refining = options_.refine && options_.max_refined > 0;
+  nms(detections, refining ? options_.min_score - kRefineSlack : options_.min_score);
   auto t4 = Clock::now();
   st.verification = Seconds(t3, t4);
 
@@ -745,7 +752,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
         det.outline = s.outline;
       }
     }
-    nms(detections);
+    nms(detections, options_.min_score);
   }
   if (static_cast<int>(detections.size()) > options_.max_detections) detections.resize(options_.max_detections);
   st.refinement = Seconds(t4, Clock::now());
