@@ -33,7 +33,7 @@ std::vector<int> ExplainedCells(const PpfModel& model, const Pose& camera_from_o
     // Each sample stands for a disc of the sample spacing: the cells whose centre pixel lies in
     // its projected square, where the measured depth agrees with the sample's tangent plane
     // (so that a sparsely sampled large model covers its surface like a dense small one).
-    const double radius = 0.5 * std::max(k.fx, k.fy) * step / p.z();
+    const double radius = std::min(64.0, 0.5 * std::max(k.fx, k.fy) * step / p.z());  // pixels (bounded near the camera)
     const int c0 = static_cast<int>(std::floor((uv.x() - radius) / cell)), c1 = static_cast<int>(std::floor((uv.x() + radius) / cell));
     const int r0 = static_cast<int>(std::floor((uv.y() - radius) / cell)), r1 = static_cast<int>(std::floor((uv.y() + radius) / cell));
     for (int r = std::max(r0, 0); r <= r1; ++r)
