@@ -179,14 +179,6 @@ struct VoxelMoments {
   int source = -1;  // first input point in the voxel
 };
 
-// Voxel coordinates biased into 21 bits each, z most significant: the keys' numeric order is the
-// (z, y, x) order of the output; key >> 21 identifies the voxel's row (z, y).
-constexpr int kVoxelBits = 21;
-std::uint64_t PackVoxel(int x, int y, int z) {
-  const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v + (1 << 20))) & 0x1FFFFF; };
-  return (u(z) << (2 * kVoxelBits)) | (u(y) << kVoxelBits) | u(x);
-}
-
 }  // namespace
 
 PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, const Vec3f& viewpoint, bool outwards,
@@ -214,7 +206,7 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
     const Eigen::Vector3i c((p / voxel).array().floor().cast<int>());
     Require((c.array().abs() < (1 << 20)).all(), "VoxelDownsampleWithNormals: point ", i,
             " is too far from the origin for the voxel size");
-    const std::uint64_t key = PackVoxel(c.x(), c.y(), c.z());
+    const std::uint64_t key = VoxelKey(c);
     if (key != last_key) {
       auto [it, inserted] = index.try_emplace(key, static_cast<int>(voxels.size()));
       if (inserted) {
@@ -247,14 +239,15 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
   std::vector<std::uint64_t> sorted_keys(voxels.size());
   for (std::size_t k = 0; k < order.size(); ++k) sorted[k] = voxels[order[k]], sorted_keys[k] = keys[order[k]];
   // Rows (z, y) of the sorted voxels: row key -> first voxel; a row's voxels are contiguous.
-  const auto row_of = [](std::uint64_t key) { return key >> kVoxelBits; };
+  const auto row_of = [](std::uint64_t key) { return key >> kVoxelKeyBits; };
   absl::flat_hash_map<std::uint64_t, std::pair<int, int>> rows;  // row key -> [first, end)
   rows.reserve(sorted.size() / 8 + 16);
   for (std::size_t k = 0; k < sorted.size(); ++k) {
     auto [it, inserted] = rows.try_emplace(row_of(sorted_keys[k]), static_cast<int>(k), static_cast<int>(k));
     it->second.second = static_cast<int>(k) + 1;
   }
-  const auto x_of = [](std::uint64_t key) { return static_cast<std::int64_t>(key & 0x1FFFFF); };
+  constexpr std::uint64_t kMask = (std::uint64_t{1} << kVoxelKeyBits) - 1;  // one coordinate
+  const auto x_of = [](std::uint64_t key) { return static_cast<std::int64_t>(key & kMask); };
 
   PointCloud out;
   out.points.reserve(voxels.size());
@@ -270,10 +263,10 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
       const std::uint64_t row = row_of(key);  // (z << 21) | y, both biased
       for (int r = 0; r < 9; ++r) {
         const std::int64_t dz = r / 3 - 1, dy = r % 3 - 1;
-        const std::uint64_t zb = (row >> kVoxelBits) + dz, yb = (row & 0x1FFFFF) + dy;
+        const std::uint64_t zb = (row >> kVoxelKeyBits) + dz, yb = (row & kMask) + dy;
         cursor[r] = row_end[r] = 0;
-        if (zb > 0x1FFFFF || yb > 0x1FFFFF) continue;  // off the 21-bit grid
-        auto it = rows.find((zb << kVoxelBits) | yb);
+        if (zb > kMask || yb > kMask) continue;  // off the grid
+        auto it = rows.find((zb << kVoxelKeyBits) | yb);
         if (it == rows.end()) continue;
         cursor[r] = it->second.first;
         row_end[r] = it->second.second;
@@ -325,6 +318,5 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
   out.height = 1;
   return out;
 }
-
 
 }  // namespace pickpose

@@ -1,6 +1,7 @@
 // pickpose/geometry/cloud.h: clouds from depth, voxel downsampling, transforms.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "pickpose/core/types.h"
@@ -16,6 +17,17 @@ PointCloud CloudFromDepth(const ImageF& depth, const Intrinsics& intrinsics,
 // the point is not finite or not in front of the camera (CloudFromDepth's inverse). Throws
 // Error for an unorganised cloud.
 ImageF DepthFromCloud(const PointCloud& organised);
+
+// Key of integer voxel coordinates for hash maps and sorting: each coordinate (|c| < 2^20) biased
+// into kVoxelKeyBits bits, z most significant, so that keys sort in (z, y, x) order and
+// key >> kVoxelKeyBits identifies the voxel's row (z, y).
+constexpr int kVoxelKeyBits = 21;
+inline std::uint64_t VoxelKey(const Eigen::Vector3i& c) {
+  const auto biased = [](int v) {
+    return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v + (1 << 20))) & ((std::uint64_t{1} << kVoxelKeyBits) - 1);
+  };
+  return (biased(c.z()) << (2 * kVoxelKeyBits)) | (biased(c.y()) << kVoxelKeyBits) | biased(c.x());
+}
 
 // Voxel-grid downsampling: one point per occupied voxel (edge `voxel_size` metres), the mean of
 // its points; normals averaged and renormalised, colours averaged. Output unorganised, voxels in

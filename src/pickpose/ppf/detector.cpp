@@ -469,10 +469,6 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
   // Candidates are tried in creation order, so the result equals the plain greedy scan.
   const double cell = max_translation > 0 ? max_translation : 1.0;
   auto cell_of = [cell](const Vec3d& p) -> Eigen::Vector3i { return (p / cell).array().floor().cast<int>(); };
-  auto key_of = [](const Eigen::Vector3i& g) {
-    const auto u = [](int v) { return static_cast<std::uint64_t>(static_cast<std::uint32_t>(v + (1 << 20))) & 0x1FFFFF; };
-    return (u(g.x()) << 42) | (u(g.y()) << 21) | u(g.z());
-  };
   std::unordered_map<std::uint64_t, std::vector<int>> grid;
   std::vector<int> candidates;
   for (const PoseHypothesis& h : hypotheses) {
@@ -483,7 +479,7 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
       for (int dz = -1; dz <= 1; ++dz)
         for (int dy = -1; dy <= 1; ++dy)
           for (int dx = -1; dx <= 1; ++dx) {
-            auto it = grid.find(key_of(g + Eigen::Vector3i(dx, dy, dz)));
+            auto it = grid.find(VoxelKey(g + Eigen::Vector3i(dx, dy, dz)));
             if (it != grid.end()) candidates.insert(candidates.end(), it->second.begin(), it->second.end());
           }
     }
@@ -517,7 +513,7 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
       cl.weights.push_back(h.votes);
       cl.center_sum = h.votes * cl.center_representative;
       cl.votes = h.votes;
-      grid[key_of(cell_of(cl.center_representative))].push_back(static_cast<int>(clusters.size()));
+      grid[VoxelKey(cell_of(cl.center_representative))].push_back(static_cast<int>(clusters.size()));
       clusters.push_back(std::move(cl));
     }
   }

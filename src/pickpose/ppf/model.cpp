@@ -37,10 +37,7 @@ PointCloud ThinByVoxelAndNormal(const PointCloud& dense, float step, double angl
   for (std::size_t i = 0; i < dense.size(); ++i) {
     const Vec3f& p = dense.points[i];
     const Eigen::Vector3i c((p / step).array().floor().cast<int>());
-    const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(c.x()) & 0x1FFFFF) << 42) |
-                              (static_cast<std::uint64_t>(static_cast<std::uint32_t>(c.y()) & 0x1FFFFF) << 21) |
-                              (static_cast<std::uint64_t>(static_cast<std::uint32_t>(c.z()) & 0x1FFFFF));
-    auto& list = kept[key];
+    auto& list = kept[VoxelKey(c)];
     bool distinct = true;
     for (int k : list) {
       if (dense.normals[k].dot(dense.normals[i]) > cos_limit) { distinct = false; break; }

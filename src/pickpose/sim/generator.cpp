@@ -3,12 +3,12 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
-#include <limits>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -257,17 +257,16 @@ void Settle(SceneContent& s, const PhysicsOptions& physics, Rng& rng, Generation
   stats.simulated_seconds += r.simulated_time;
   if (!r.at_rest) ++stats.piles_not_at_rest;
   std::vector<Item> kept;
+  std::vector<Vec3d> objects;  // where the settled objects are
   for (auto& it : s.items) {
     if (it.body >= 0) {
       if (r.lost[it.body]) continue;
       it.world_from_item = r.world_from_body[it.body] * it.world_from_item;
     }
+    if (it.role == Role::kObject) objects.push_back(it.world_from_item.translation());
     kept.push_back(it);
   }
   s.items = std::move(kept);
-  std::vector<Vec3d> objects;
-  for (const auto& it : s.items)
-    if (it.role == Role::kObject) objects.push_back(it.world_from_item.translation());
   s.target = PileTarget(objects, s.region.center);
 }
 
