@@ -102,6 +102,7 @@ std::shared_ptr<PpfModel> CachedModel(const std::string& source, double scale, c
 nlohmann::json DetectionJson(const Detection& d) {
   return {{"camera_from_object", RowMajor(d.camera_from_object)},
           {"score", d.score},
+          {"confidence", d.confidence},
           {"votes", d.votes},
           {"fitness", d.fitness},
           {"outline", d.outline}};
@@ -278,7 +279,7 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
         e.scene_id = image.scene_id;
         e.im_id = image.im_id;
         e.obj_id = ids[i];
-        e.score = d.score;
+        e.score = d.confidence;  // the detector's ranking value (score plus the vote term)
         e.camera_from_object = d.camera_from_object;
         rows.push_back(e);
       }

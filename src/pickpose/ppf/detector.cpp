@@ -394,6 +394,7 @@ std::string PpfOptions::Check() const {
   if (max_clusters < 1) return "max_clusters must be >= 1";
   if (!(verify_distance > 0 && verify_distance < 1)) return "verify_distance must be in (0, 1) (fraction of the diameter)";
   if (!(min_score >= -1 && min_score <= 1)) return "min_score must be in [-1, 1]";
+  if (!(vote_weight >= 0 && vote_weight <= 1)) return "vote_weight must be in [0, 1]";
   if (!(boundary_gap > 0 && boundary_gap < 1)) return "boundary_gap must be in (0, 1) metres";
   if (!(boundary_weight >= 0 && boundary_weight <= 1)) return "boundary_weight must be in [0, 1]";
   if (!(nms_distance >= 0)) return "nms_distance must be >= 0";
@@ -669,9 +670,16 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     detections.push_back(det);
   }
   const Vec3d c = model.center().cast<double>();
+  // Ranking (docs/ppf.md, "ranking"): under heavy occlusion the scores of the true pose and of a
+  // wrong one at the same place (a can turned by 180 degrees) or elsewhere tie within a few
+  // hundredths, because both explain the few points that can be seen; the votes still tell
+  // them apart. The vote term is relative to the frame's most-voted cluster, in [0, vote_weight].
+  const double top_votes = std::max(1, clusters.empty() ? 1 : clusters.front().votes);
+  const auto rank = [&](Detection& det) { det.confidence = det.score + options_.vote_weight * det.votes / top_votes; };
   const auto nms = [&](std::vector<Detection>& list, double min_score) {
+    for (Detection& det : list) rank(det);
     std::stable_sort(list.begin(), list.end(), [](const Detection& a, const Detection& b) {
-      return a.score != b.score ? a.score > b.score : a.votes > b.votes;
+      return a.confidence != b.confidence ? a.confidence > b.confidence : a.votes > b.votes;
     });
     std::vector<Detection> kept;
     const double limit2 = std::pow(options_.nms_distance * d, 2);

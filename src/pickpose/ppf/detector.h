@@ -16,7 +16,9 @@
 //     (back-face culling + z-buffer) explained by the scene within verify_distance, minus those
 //     lying in front of the measured depth (free-space violations, organised frames only);
 //  6. optional ICP refinement (geometry/icp.h), re-scoring, non-maximum suppression, and every
-//     detection above min_score is returned, best first.
+//     detection above min_score is returned, best first: ranked by the score plus a small
+//     share (vote_weight) of the votes relative to the frame's most-voted cluster (the vote
+//     ranks poses whose scores tie under heavy occlusion, e.g. a can turned by 180 degrees).
 // Units: metres and radians; fractions are relative to the model diameter.
 #pragma once
 
@@ -46,6 +48,7 @@ struct PpfOptions {
   double boundary_weight = 0.5;      // score penalty per unit fraction of the outline where the surface goes on
   double boundary_gap = 0.01;        // metres (at most verify_distance): depth step that ends a surface
   double min_score = 0.6;            // detections with a lower verification score are dropped
+  double vote_weight = 0.1;          // ranking: score plus this times votes / the frame's most-voted cluster
   double nms_distance = 0.3;         // fraction of the diameter: closer model centres are one object
   int max_detections = 10;           // at most this many detections
   bool refine = true;                // ICP refinement of the verified detections
@@ -80,6 +83,7 @@ struct PpfOptions {
     v("boundary_weight", boundary_weight, "1", "score penalty times the outline fraction where the measured surface continues past the model (organised frames)");
     v("boundary_gap", boundary_gap, "m", "a depth step larger than this (or verify_distance) ends a surface at the model's outline");
     v("min_score", min_score, "1", "minimum verification score (explained minus violating visible fraction)");
+    v("vote_weight", vote_weight, "1", "detections are ranked by score plus this times their votes relative to the frame's most-voted pose cluster");
     v("nms_distance", nms_distance, "1", "detections whose centres are closer (fraction of diameter) are one object");
     v("max_detections", max_detections, "count", "most detections returned");
     v("refine", refine, "-", "refine detections with ICP");
@@ -104,6 +108,7 @@ struct PpfOptions {
 struct Detection {
   Pose camera_from_object = Pose::Identity();  // metres
   double score = 0;     // verification score in [-1, 1] (explained minus violating fraction)
+  double confidence = 0;  // ranking value: score + vote_weight * votes / votes of the frame's best cluster
   int votes = 0;        // summed votes of the pose cluster
   double fitness = 0;   // fraction of visible model points explained by the scene
   double outline = 0;   // fraction of the outline where the measured surface goes on (organised frames)

@@ -189,6 +189,32 @@ TEST(PpfDetector, LmoOccludedFewScenes) {
   EXPECT_GE(total, 12) << "ape and duck together: " << total << " / 16";
 }
 
+// Under heavy occlusion a wrong pose can tie the true one on the verification score: the long
+// test's fifth can scene (60 % hidden) has a pose 96 mm away that explains its few unoccluded
+// points as well (score 0.90 against 0.81 for the truth) but got 118 votes against the truth's
+// 4061. Detections are ranked by score plus vote_weight times their share of the frame's most
+// votes; this test fails with vote_weight 0.
+TEST(PpfDetector, VotesBreakScoreTiesUnderOcclusion) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found in " << PICKPOSE_SHARED_DATA;
+  const int id = 5;
+  const auto& model = LmoModel(id);
+  Rng rng(5000 + id);  // the long test's scenes
+  OccludedScene s;
+  for (int i = 0; i < 5; ++i) s = MakeOccludedScene(LoadLmo(id), model->diameter(), rng, 0.3, 0.7, id);
+  const PpfOptions options;
+  const PpfDetector detector(model, options);
+  const auto dets = detector.Detect(s.rendered.frame);
+  ASSERT_FALSE(dets.empty());
+  EXPECT_LT(Add(LoadLmo(id).vertices, dets[0].camera_from_object, s.truth), 0.1 * model->diameter())
+      << "score " << dets[0].score << ", votes " << dets[0].votes;
+  for (std::size_t k = 0; k < dets.size(); ++k) {
+    EXPECT_GE(dets[k].confidence, dets[k].score);
+    EXPECT_LE(dets[k].confidence, dets[k].score + options.vote_weight + 1e-12);
+    EXPECT_GE(dets[k].score, options.min_score);
+    if (k > 0) EXPECT_LE(dets[k].confidence, dets[k - 1].confidence) << "detections are ordered by confidence";
+  }
+}
+
 TEST(PpfDetector, ParasaurolophusInClutter) {
   const std::string path = std::string(PICKPOSE_SHARED_DATA) + "/opencv/parasaurolophus_6700.ply";
   if (!std::filesystem::exists(path) || !LmoAvailable()) GTEST_SKIP() << "needs " << path << " and LM-O models";
@@ -424,7 +450,10 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 32);
+  EXPECT_EQ(c.n, 33);
+  o = PpfOptions{};
+  o.vote_weight = -0.1;
+  EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);
 }
 
 }  // namespace
