@@ -32,10 +32,11 @@ struct Voter {
   const PpfOptions& options;
   const KdTree& index;
   int bins;
-  std::vector<std::uint16_t> counts;   // votes since the last flush, 32 cells per model point
-  std::vector<std::uint32_t> totals;   // flushed votes (only used when a reference overflows 16 bits)
+  std::vector<std::uint8_t> counts;    // votes modulo 256, 32 cells per model point
+  std::vector<std::uint32_t> carries;  // votes / 256 of the cells that overflowed (rarely touched)
+  std::vector<std::uint32_t> carried;  // cells with a carry at this reference point
+  std::vector<std::uint32_t> totals;   // counts + 256 carries (only for references with carries)
   std::vector<int> row_max;
-  bool flushed = false;
   std::vector<std::uint32_t> flags;
   std::vector<std::uint32_t> touched;
   std::vector<int> neighbours;
@@ -46,19 +47,19 @@ struct Voter {
       : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
     // One row of 32 cells per model reference point (alpha_bins <= 32): the cell of a vote
     // code (ref << 5) | alpha_bin is the code with its bin replaced, no multiplication.
-    // Votes are counted in 16 bits (half the cache footprint of the scattered increments) and
-    // moved into 32-bit totals before any cell could overflow.
+    // Votes are counted in 8 bits: the scattered increments are the voting's cost, and a byte
+    // per cell keeps the accumulator of a 1000-point model (32 KB) in the L1 cache. A cell that
+    // wraps to 0 carries 256 into `carries`; exact counts at any number of votes.
     counts.assign(matcher.NumModelReferences() * 32, 0);
+    carries.assign(counts.size(), 0);
     totals.assign(counts.size(), 0);
     row_max.assign(matcher.NumModelReferences(), 0);
     if (options.deduplicate_votes) flags.assign(matcher.NumGroups(), 0);
   }
 
-  // Adds the 16-bit counts to the 32-bit totals and clears them.
-  void Flush() {
-    for (std::size_t c = 0; c < counts.size(); ++c) totals[c] += counts[c];
-    std::fill(counts.begin(), counts.end(), 0);
-    flushed = true;
+  // A cell's byte wrapped from 255 to 0.
+  void Carry(std::uint32_t cell) {
+    if (carries[cell]++ == 0) carried.push_back(cell);
   }
 
   void Vote(int r, std::vector<PoseHypothesis>& out) {
@@ -67,25 +68,23 @@ struct Voter {
     const Eigen::Isometry3f scene_g_from_camera = AlignToX(pr, nr);  // T_{s->g}, Eq. 8
     const float max_distance = static_cast<float>(model.options().max_pair_distance * model.diameter());
     index.RadiusUnsorted(pr, max_distance, neighbours);
-    ScenePair pair;
-    pair.ref = r;
-    pair.scene = &scene;
-    // No cell gets more votes than were cast since the last flush.
-    constexpr std::size_t kMaxPending = std::numeric_limits<std::uint16_t>::max();
-    std::size_t pending = 0;
-    for (int j : neighbours) {
-      if (j == r) continue;
-      const Vec3f& pj = scene.points[j];
-      pair.feature = ComputePpf(pr, nr, pj, scene.normals[j]);  // Eq. 4-5
-      if (pair.feature.distance <= 0) continue;
-      pair.other = j;
-      const float alpha_s = PlanarAngle(scene_g_from_camera * pj);
-      const int bin_s = AlphaBin(alpha_s, bins);
-      const std::uint32_t bit = 1u << bin_s;
+    // Pairs are matched in batches (the matcher overlaps its table lookups' cache misses), then
+    // vote in pair order: the same votes in the same order as one pair at a time.
+    constexpr int kBatch = HashPairMatcher::kMaxBatch;
+    ScenePair pairs[kBatch];
+    std::uint32_t pair_bin[kBatch];
+    int batch = 0;
+    const auto vote_batch = [&] {
       spans.clear();
-      matcher.Match(pair, spans);
+      matcher.MatchBatch(pairs, batch, spans);
       for (const MatchSpan& span : spans) {
+        if (options.deduplicate_votes) __builtin_prefetch(&flags[span.group]);
+        __builtin_prefetch(span.codes);
+      }
+      for (const MatchSpan& span : spans) {
+        const int bin_s = static_cast<int>(pair_bin[span.pair]);
         if (options.deduplicate_votes) {
+          const std::uint32_t bit = 1u << bin_s;
           std::uint32_t& f = flags[span.group];
           if (f & bit) continue;  // Vidal 2018: this feature already voted at this alpha_s
           if (f == 0) touched.push_back(span.group);
@@ -93,31 +92,41 @@ struct Voter {
         }
         Require(span.codes != nullptr, "PPF voting: the pair matcher gave a span without vote codes");
         const std::size_t length = static_cast<std::size_t>(span.end - span.begin);
-        if (pending + length > kMaxPending) {
-          Flush();
-          pending = 0;
-        }
-        pending += length;
-        std::uint16_t* acc = counts.data();
+        std::uint8_t* acc = counts.data();
         const std::uint32_t* code = span.codes;
         for (const std::uint32_t* end = code + length; code != end; ++code) {
           int b = static_cast<int>(*code & 31u) - bin_s;  // Eq. 9, alpha = alpha_m - alpha_s
           b += bins & (b >> 31);                           // modulo bins, without a branch
-          ++acc[(*code & ~31u) | static_cast<std::uint32_t>(b)];
+          const std::uint32_t cell = (*code & ~31u) | static_cast<std::uint32_t>(b);
+          if (__builtin_expect(++acc[cell] == 0, 0)) Carry(cell);
         }
       }
+      batch = 0;
+    };
+    for (int j : neighbours) {
+      if (j == r) continue;
+      const Vec3f& pj = scene.points[j];
+      ScenePair& pair = pairs[batch];
+      pair.feature = ComputePpf(pr, nr, pj, scene.normals[j]);  // Eq. 4-5
+      if (pair.feature.distance <= 0) continue;
+      pair.ref = r;
+      pair.other = j;
+      pair.scene = &scene;
+      pair_bin[batch] = static_cast<std::uint32_t>(AlphaBin(PlanarAngle(scene_g_from_camera * pj), bins));
+      if (++batch == kBatch) vote_batch();
     }
+    if (batch > 0) vote_batch();
     for (std::uint32_t g : touched) flags[g] = 0;
     touched.clear();
-    if (flushed) {
-      Flush();
+    if (!carried.empty()) {
+      for (std::size_t c = 0; c < counts.size(); ++c) totals[c] = counts[c] + 256u * carries[c];
       Peaks(totals.data(), scene_g_from_camera, out);
-      std::fill(totals.begin(), totals.end(), 0);
-      flushed = false;
+      for (std::uint32_t c : carried) carries[c] = 0;
+      carried.clear();
     } else {
       Peaks(counts.data(), scene_g_from_camera, out);
-      std::fill(counts.begin(), counts.end(), 0);
     }
+    std::fill(counts.begin(), counts.end(), 0);
   }
 
   // Peaks: the best `peaks_per_reference` cells with at least min_votes and peak_fraction of

@@ -129,9 +129,10 @@ std::vector<int> OracleVotes(const PointCloud& scene, const PpfModel& model, con
   return votes;
 }
 
-// The detector counts votes in 16 bits and moves them into 32-bit totals before a cell could
-// overflow. A thin plate makes every pair nearly coplanar (large hash slots); its points repeated
-// 300 times, without the once-per-feature rule, give one accumulator cell more than 65535 votes.
+// The detector counts votes in 8-bit cells that carry into 32-bit counts when they wrap, and
+// matches the pairs in batches. A thin plate makes every pair nearly coplanar (large hash slots);
+// its points repeated 300 times, without the once-per-feature rule, give one accumulator cell
+// more than 65535 votes (many carries). The oracle matches one pair at a time.
 TEST(PpfDetector, VotingMatchesAPlainOracle) {
   const Mesh plate = BoxMesh(Vec3f(0.25f, 0.25f, 0.004f));
   PpfModelOptions coarse;

@@ -6,6 +6,14 @@
 
 namespace pickpose {
 
+void PairMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<MatchSpan>& out) const {
+  for (int p = 0; p < count; ++p) {
+    const std::size_t first = out.size();
+    Match(pairs[p], out);
+    for (std::size_t s = first; s < out.size(); ++s) out[s].pair = static_cast<std::uint32_t>(p);
+  }
+}
+
 HashPairMatcher::HashPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys, float spread_margin)
     : model_(std::move(model)), spread_keys_(spread_keys), spread_margin_(spread_margin) {
   Require(model_ != nullptr, "HashPairMatcher: no model");
@@ -17,7 +25,7 @@ void HashPairMatcher::PairColors(const ScenePair&, std::uint32_t* c1, std::uint3
   *c2 = 0;
 }
 
-void HashPairMatcher::Match(const ScenePair& pair, std::vector<MatchSpan>& out) const {
+int HashPairMatcher::PairKeys(const ScenePair& pair, std::uint64_t* keys) const {
   const PpfQuantizer& q = model_->quantizer();
   std::uint32_t c1 = 0, c2 = 0;
   PairColors(pair, &c1, &c2);
@@ -38,6 +46,7 @@ void HashPairMatcher::Match(const ScenePair& pair, std::vector<MatchSpan>& out) 
       else if (frac > 1.0f - spread_margin_ && b + 1 < limits[d]) options[d][counts[d]++] = b + 1;
     }
   }
+  int n = 0;
   int bins[4];
   for (int i0 = 0; i0 < counts[0]; ++i0) {
     bins[0] = options[0][i0];
@@ -47,12 +56,49 @@ void HashPairMatcher::Match(const ScenePair& pair, std::vector<MatchSpan>& out) 
         bins[2] = options[2][i2];
         for (int i3 = 0; i3 < counts[3]; ++i3) {
           bins[3] = options[3][i3];
-          const std::int64_t slot = model_->FindSlot(model_->PairKey(q.KeyOfBins(bins), c1, c2));
-          if (slot < 0) continue;
-          out.push_back({static_cast<std::uint32_t>(slot), model_->slot_begin(slot), model_->slot_end(slot),
-                         model_->slot_codes(slot)});
+          keys[n++] = model_->PairKey(q.KeyOfBins(bins), c1, c2);
         }
       }
+    }
+  }
+  return n;
+}
+
+void HashPairMatcher::Match(const ScenePair& pair, std::vector<MatchSpan>& out) const {
+  std::uint64_t keys[16];
+  const int n = PairKeys(pair, keys);
+  for (int k = 0; k < n; ++k) {
+    const std::int64_t slot = model_->FindSlot(keys[k]);
+    if (slot < 0) continue;
+    out.push_back({static_cast<std::uint32_t>(slot), model_->slot_begin(slot), model_->slot_end(slot),
+                   model_->slot_codes(slot)});
+  }
+}
+
+void HashPairMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<MatchSpan>& out) const {
+  std::uint64_t keys[kMaxBatch * 16];
+  std::int64_t slots[kMaxBatch * 16];
+  std::uint8_t owner[kMaxBatch * 16];
+  for (int first = 0; first < count; first += kMaxBatch) {
+    const int batch = std::min(kMaxBatch, count - first);
+    int n = 0;
+    for (int p = 0; p < batch; ++p) {
+      const int m = PairKeys(pairs[first + p], keys + n);
+      for (int k = n; k < n + m; ++k) {
+        owner[k] = static_cast<std::uint8_t>(p);
+        model_->PrefetchKey(keys[k]);
+      }
+      n += m;
+    }
+    for (int k = 0; k < n; ++k) {
+      slots[k] = model_->FindSlot(keys[k]);
+      if (slots[k] >= 0) model_->PrefetchSlot(slots[k]);
+    }
+    for (int k = 0; k < n; ++k) {
+      const std::int64_t slot = slots[k];
+      if (slot < 0) continue;
+      out.push_back({static_cast<std::uint32_t>(slot), model_->slot_begin(slot), model_->slot_end(slot),
+                     model_->slot_codes(slot), static_cast<std::uint32_t>(first + owner[k])});
     }
   }
 }

@@ -35,6 +35,7 @@ struct MatchSpan {
   // The entries' vote codes (ref << 5) | alpha_bin, parallel to [begin, end): what the detector
   // votes with (PpfModel::slot_codes for runs of a slot). Required.
   const std::uint32_t* codes = nullptr;
+  std::uint32_t pair = 0;  // MatchBatch: index of the span's scene pair in the batch
 };
 
 class PairMatcher {
@@ -47,6 +48,10 @@ class PairMatcher {
   // Appends the runs of matching model pairs of `pair` to `out` (not cleared). The entries
   // stay valid as long as the matcher lives.
   virtual void Match(const ScenePair& pair, std::vector<MatchSpan>& out) const = 0;
+  // Match() of `count` pairs in order, each span tagged with its pair's index. The spans are
+  // those of Match() in the same order; an implementation may overlap the memory latency of the
+  // pairs' lookups (the hash matcher prefetches). This default calls Match() per pair.
+  virtual void MatchBatch(const ScenePair* pairs, int count, std::vector<MatchSpan>& out) const;
   // Whether the matcher needs scene colours.
   virtual bool NeedsColor() const { return false; }
 };
@@ -59,9 +64,19 @@ class HashPairMatcher : public PairMatcher {
   std::size_t NumModelReferences() const override { return model_->cloud().size(); }
   std::size_t NumGroups() const override { return model_->num_slots(); }
   void Match(const ScenePair& pair, std::vector<MatchSpan>& out) const override;
+  // Three passes over the batch: table keys (prefetching their table cells), slots (prefetching
+  // their entry ranges), spans. The lookups are random reads in tables of several MB; in a
+  // batch their cache misses overlap instead of stalling one after the other.
+  void MatchBatch(const ScenePair* pairs, int count, std::vector<MatchSpan>& out) const override;
   bool NeedsColor() const override { return model_->options().UsesColor(); }
 
+  // The most scene pairs MatchBatch takes at once (its scratch lives on the stack).
+  static constexpr int kMaxBatch = 64;
+
  protected:
+  // Appends the table keys of a pair (its bins, and neighbouring bins near borders) to `keys`;
+  // returns how many.
+  int PairKeys(const ScenePair& pair, std::uint64_t* keys) const;
   // Colour codes of the pair's points (0, 0 for the geometric PPF).
   virtual void PairColors(const ScenePair& pair, std::uint32_t* c1, std::uint32_t* c2) const;
 

@@ -22,11 +22,7 @@ constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
 constexpr char kMagic[8] = {'P', 'I', 'C', 'K', 'P', 'P', 'F', '\0'};
 constexpr std::uint32_t kVersion = 1;
 
-std::uint64_t Mix(std::uint64_t x) {  // splitmix64 finaliser
-  x ^= x >> 30; x *= 0xbf58476d1ce4e5b9ULL;
-  x ^= x >> 27; x *= 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
+std::uint64_t Mix(std::uint64_t x) { return PpfModel::HashKey(x); }
 
 // Keeps points whose normal differs by more than `angle` from every kept point of its voxel
 // (Vidal et al. 2018, Sec. 3.1; Hinterstoisser et al. 2016).

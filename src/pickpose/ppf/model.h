@@ -102,6 +102,22 @@ class PpfModel {
     if (!dense_slot_.empty()) return key < dense_slot_.size() ? dense_slot_[key] : -1;
     return FindHashed(key);
   }
+  // Open-addressing start slot of a key (splitmix64 finaliser).
+  static std::uint64_t HashKey(std::uint64_t x) {
+    x ^= x >> 30; x *= 0xbf58476d1ce4e5b9ULL;
+    x ^= x >> 27; x *= 0x94d049bb133111ebULL;
+    return x ^ (x >> 31);
+  }
+  // Memory hints for batched lookups (matcher.h MatchBatch): start loading what FindSlot(key)
+  // and slot_end(slot) will read, so that the lookups of a batch overlap their cache misses.
+  void PrefetchKey(std::uint64_t key) const {
+    if (!dense_slot_.empty()) {
+      if (key < dense_slot_.size()) __builtin_prefetch(dense_slot_.data() + key);
+    } else if (!slot_keys_.empty()) {
+      __builtin_prefetch(slot_keys_.data() + (HashKey(key) & (slot_keys_.size() - 1)));
+    }
+  }
+  void PrefetchSlot(std::int64_t slot) const { __builtin_prefetch(slot_begin_.data() + slot); }
   std::size_t num_slots() const { return slot_keys_.size(); }
   const Entry* slot_begin(std::int64_t slot) const { return entries_.data() + slot_begin_[slot]; }
   const Entry* slot_end(std::int64_t slot) const { return entries_.data() + slot_begin_[slot + 1]; }
