@@ -53,6 +53,8 @@ struct IcpScene::Impl {
   bool has_intrinsics = false;
   Intrinsics intrinsics;
   bool projective = false;
+  int window_u = 0, window_v = 0;  // camera pixel of the organised cloud's (0, 0)
+  int width = 0, height = 0;       // organised cloud size
   // Points usable for association (finite point and normal); NaN otherwise.
   std::vector<Vec3f> usable;
   std::unique_ptr<KdTree> tree;
@@ -78,9 +80,35 @@ IcpScene::IcpScene(const PointCloud& scene, const Intrinsics* intrinsics) : impl
     Require(scene.width == intrinsics->width && scene.height == intrinsics->height, "IcpScene: the organised cloud is ",
             scene.width, "x", scene.height, " but the camera is ", intrinsics->width, "x", intrinsics->height);
     impl_->projective = true;
+    impl_->width = scene.width;
+    impl_->height = scene.height;
   } else {
     impl_->tree = std::make_unique<KdTree>(impl_->usable);
   }
+}
+
+IcpScene::IcpScene(const PointCloud& window, const Intrinsics& camera, int window_u, int window_v)
+    : IcpScene(PointCloud{}, &camera) {
+  Require(window.Organized() && !window.empty(), "IcpScene: the window cloud is not organised (", window.width, "x",
+          window.height, " for ", window.size(), " points)");
+  Require(window.HasNormals(), "IcpScene: the window cloud has no normals (estimate them first)");
+  Require(window_u >= 0 && window_v >= 0 && window_u + window.width <= camera.width &&
+              window_v + window.height <= camera.height,
+          "IcpScene: the ", window.width, "x", window.height, " window at (", window_u, ", ", window_v,
+          ") leaves the ", camera.width, "x", camera.height, " image");
+  impl_->cloud = window;
+  impl_->usable.resize(window.size());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (std::size_t i = 0; i < window.size(); ++i) {
+    const bool ok = window.points[i].allFinite() && window.normals[i].allFinite();
+    impl_->usable[i] = ok ? window.points[i] : Vec3f::Constant(nan);
+  }
+  impl_->tree.reset();
+  impl_->projective = true;
+  impl_->window_u = window_u;
+  impl_->window_v = window_v;
+  impl_->width = window.width;
+  impl_->height = window.height;
 }
 
 IcpScene::~IcpScene() = default;
@@ -100,18 +128,20 @@ int IcpScene::Associate(const Vec3f& p, float max_distance, int window) const {
   // the closest valid scene point in the (2w+1)^2 window around it.
   if (!(p.z() > 0)) return -1;
   const Intrinsics& k = impl_->intrinsics;
-  const int u = RoundToInt(k.fx * p.x() / p.z() + k.cx);
-  const int v = RoundToInt(k.fy * p.y() / p.z() + k.cy);
-  const int u0 = std::max(0, u - window), u1 = std::min(k.width - 1, u + window);
-  const int v0 = std::max(0, v - window), v1 = std::min(k.height - 1, v + window);
+  const int w = impl_->width, h = impl_->height;
+  // Pixel in the organised cloud (a window of the camera image, or all of it).
+  const int u = RoundToInt(k.fx * p.x() / p.z() + k.cx) - impl_->window_u;
+  const int v = RoundToInt(k.fy * p.y() / p.z() + k.cy) - impl_->window_v;
+  const int u0 = std::max(0, u - window), u1 = std::min(w - 1, u + window);
+  const int v0 = std::max(0, v - window), v1 = std::min(h - 1, v + window);
   int best = -1;
   float best_d2 = max_d2;
   for (int vv = v0; vv <= v1; ++vv) {
-    const Vec3f* row = impl_->usable.data() + static_cast<std::size_t>(vv) * k.width;
+    const Vec3f* row = impl_->usable.data() + static_cast<std::size_t>(vv) * w;
     for (int uu = u0; uu <= u1; ++uu) {
       const float d2 = (row[uu] - p).squaredNorm();  // NaN compares false
       if (d2 <= best_d2) {
-        if (d2 < best_d2 || best < 0) best = vv * k.width + uu;
+        if (d2 < best_d2 || best < 0) best = vv * w + uu;
         best_d2 = d2;
       }
     }

@@ -71,6 +71,10 @@ struct IcpResult {
 class IcpScene {
  public:
   IcpScene(const PointCloud& scene, const Intrinsics* intrinsics = nullptr);
+  // An organised cloud of a window of `camera`'s image whose top-left pixel is (window_u,
+  // window_v), e.g. a crop around the objects to refine: projective association in the camera's
+  // pixels, indices into the window's cloud. Error when the window leaves the image.
+  IcpScene(const PointCloud& window, const Intrinsics& camera, int window_u, int window_v);
   ~IcpScene();
   IcpScene(IcpScene&&) noexcept;
   const PointCloud& cloud() const;

@@ -185,6 +185,44 @@ TEST(RefineIcp, ParallelEqualsSerial) {
   EXPECT_LT((serial.camera_from_model.translation() - s.truth.translation()).norm(), 0.0005);
 }
 
+// A window of the organised frame (a crop around the object, as the PPF detector refines in)
+// gives the same refinement as the whole frame, with indices into the window; windows that
+// leave the image are refused.
+TEST(RefineIcp, WindowOfTheFrameEqualsTheWholeFrame) {
+  const BoxScene s;
+  int u0 = s.k.width, v0 = s.k.height, u1 = -1, v1 = -1;  // bounding box of the measured pixels
+  for (int v = 0; v < s.scene.height; ++v)
+    for (int u = 0; u < s.scene.width; ++u)
+      if (s.scene.points[static_cast<std::size_t>(v) * s.scene.width + u].allFinite())
+        u0 = std::min(u0, u), v0 = std::min(v0, v), u1 = std::max(u1, u), v1 = std::max(v1, v);
+  ASSERT_GT(u1, u0);
+  u0 = std::max(0, u0 - 3), v0 = std::max(0, v0 - 3);
+  u1 = std::min(s.k.width - 1, u1 + 3), v1 = std::min(s.k.height - 1, v1 + 3);
+  PointCloud window;
+  window.width = u1 - u0 + 1;
+  window.height = v1 - v0 + 1;
+  for (int v = v0; v <= v1; ++v)
+    for (int u = u0; u <= u1; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * s.scene.width + u;
+      window.points.push_back(s.scene.points[i]);
+      window.normals.push_back(s.scene.normals[i]);
+    }
+  ASSERT_LT(window.size(), s.scene.size() / 2) << "the test needs a real crop";
+  const IcpScene full(s.scene, &s.k);
+  const IcpScene crop(window, s.k, u0, v0);
+  const IcpResult a = RefineIcp(s.model, full, s.init);
+  const IcpResult b = RefineIcp(s.model, crop, s.init);
+  EXPECT_EQ(a.camera_from_model.matrix(), b.camera_from_model.matrix());
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.inliers, b.inliers);
+  // Association: the window index of a pixel's own point.
+  const int u = (u0 + u1) / 2, v = (v0 + v1) / 2;
+  const Vec3f p = s.scene.points[static_cast<std::size_t>(v) * s.scene.width + u];
+  if (p.allFinite()) EXPECT_EQ(crop.Associate(p, 0.001f, 0), (v - v0) * window.width + (u - u0));
+  EXPECT_THROW(IcpScene(window, s.k, s.k.width - window.width + 1, v0), Error);
+  EXPECT_THROW(IcpScene(window, s.k, -1, v0), Error);
+}
+
 TEST(RefineIcp, UnorganisedSceneUsesKdTree) {
   const BoxScene s;
   const PointCloud finite = s.scene.Finite();

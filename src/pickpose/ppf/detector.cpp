@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <exception>
 #include <limits>
 #include <thread>
 #include <unordered_map>
@@ -15,6 +16,7 @@
 #include "pickpose/geometry/icp.h"
 #include "pickpose/geometry/kdtree.h"
 #include "pickpose/geometry/normals.h"
+#include "pickpose/geometry/sampling.h"
 #include "pickpose/geometry/segmentation.h"
 
 namespace pickpose {
@@ -166,6 +168,34 @@ struct Voter {
     }
   }
 };
+
+// Worker threads for `options.threads` (0: the hardware's), at most `items`, at least 1.
+int WorkerCount(int threads, std::size_t items) {
+  const int n = threads == 0 ? static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) : threads;
+  return std::max(1, static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(n), std::max<std::size_t>(items, 1))));
+}
+
+// Runs work(t) for t in [0, workers), t = 0 on the calling thread. Callers split their items by
+// a fixed rule (t, t + workers, ...) and write each item's result to its own slot, so results do
+// not depend on the number of workers. An exception in any worker is rethrown here (the first
+// by worker index) once all have finished.
+template <class Work>
+void RunWorkers(int workers, const Work& work) {
+  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(std::max(1, workers)));
+  const auto guarded = [&](int t) {
+    try {
+      work(t);
+    } catch (...) {
+      errors[static_cast<std::size_t>(t)] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < workers; ++t) pool.emplace_back(guarded, t);
+  guarded(0);
+  for (auto& th : pool) th.join();
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);
+}
 
 // How far below min_score an unrefined detection may score and still be refined (ICP raises
 // the score of a true pose that clustering left a few millimetres or degrees off).
@@ -433,9 +463,7 @@ std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfMod
   for (std::size_t i = 0; i < scene.size(); i += static_cast<std::size_t>(options.reference_stride))
     refs.push_back(static_cast<int>(i));
   if (num_references) *num_references = static_cast<int>(refs.size());
-  int threads = options.threads == 0 ? static_cast<int>(std::max(1u, std::thread::hardware_concurrency()))
-                                     : options.threads;
-  threads = std::max(1, std::min<int>(threads, static_cast<int>(refs.size())));
+  const int threads = WorkerCount(options.threads, refs.size());
   // Each worker takes an interleaved set of references; results are merged by reference order,
   // so the output does not depend on the number of threads.
   std::vector<std::vector<PoseHypothesis>> per_ref(refs.size());
@@ -444,13 +472,7 @@ std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfMod
     for (std::size_t k = static_cast<std::size_t>(t); k < refs.size(); k += static_cast<std::size_t>(threads))
       voter.Vote(refs[k], per_ref[k]);
   };
-  if (threads == 1) {
-    work(0);
-  } else {
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) pool.emplace_back(work, t);
-    for (auto& th : pool) th.join();
-  }
+  RunWorkers(threads, work);
   std::vector<PoseHypothesis> out;
   for (auto& v : per_ref) out.insert(out.end(), v.begin(), v.end());
   return out;
@@ -553,6 +575,7 @@ PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<
   Require(matcher_->NumModelReferences() == model_->cloud().size(),
           "PpfDetector: the matcher's model has ", matcher_->NumModelReferences(), " reference points, the model ",
           model_->cloud().size());
+  model_spacing_ = PointSpacing(model_->cloud().points);  // ICP's surfel size, once per model
 }
 
 PpfDetector::~PpfDetector() = default;
@@ -668,16 +691,20 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   view.points = &scene;
   view.index = &scene_index;
   const double verify = options_.verify_distance * d;
-  for (const PoseHypothesis& h : clusters) {
-    const Score s = ScorePose(model, h.camera_from_object, view, verify, options_.boundary_gap, options_.boundary_weight);
-    Detection det;
-    det.camera_from_object = h.camera_from_object;
-    det.votes = h.votes;
-    det.score = s.score;
-    det.fitness = s.fitness;
-    det.outline = s.outline;
-    detections.push_back(det);
-  }
+  detections.resize(clusters.size());
+  const int verifiers = WorkerCount(options_.threads, clusters.size());
+  RunWorkers(verifiers, [&](int t) {
+    for (std::size_t i = static_cast<std::size_t>(t); i < clusters.size(); i += static_cast<std::size_t>(verifiers)) {
+      const PoseHypothesis& h = clusters[i];
+      const Score s = ScorePose(model, h.camera_from_object, view, verify, options_.boundary_gap, options_.boundary_weight);
+      Detection& det = detections[i];
+      det.camera_from_object = h.camera_from_object;
+      det.votes = h.votes;
+      det.score = s.score;
+      det.fitness = s.fitness;
+      det.outline = s.outline;
+    }
+  });
   const Vec3d c = model.center().cast<double>();
   // Ranking (docs/ppf.md, "ranking"): under heavy occlusion the scores of the true pose and of a
   // wrong one at the same place (a can turned by 180 degrees) or elsewhere tie within a few
@@ -715,37 +742,47 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     std::unique_ptr<IcpScene> icp_scene_ptr;
     const int n_refine = std::min<int>(options_.max_refined, static_cast<int>(detections.size()));
     if (organised && options_.refine_full_resolution) {
-      // Only the pixels near the detections to refine get normals: the projected bounding
-      // sphere of each (about the model centre, plus twice the first ICP distance).
-      PointCloud full;
-      full.width = scene_in.width;
-      full.height = scene_in.height;
-      full.points.assign(scene_in.size(), Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+      // Only the pixels near the detections to refine take part: the projected bounding sphere
+      // of each (about the model centre, plus twice the first ICP distance). They are copied
+      // into a window (the boxes' bounding rectangle, NaN outside the boxes) that gets organised
+      // normals and projective association in the camera's pixels.
+      const int w = scene_in.width, h = scene_in.height;
       double extent = 0;
       for (const Vec3f& p : model.cloud().points) extent = std::max(extent, (p.cast<double>() - c).norm());
       const double margin = extent + 2.0 * std::max(verify, options_.scene_step * d);
+      std::vector<Eigen::Vector4i> boxes;  // u0, v0, u1, v1 (inclusive)
       for (int i = 0; i < n_refine; ++i) {
         const Vec3d center = detections[i].camera_from_object * c;
         if (!(center.z() > margin)) {  // the sphere reaches the camera: every pixel
-          full.points = scene_in.points;
+          boxes.assign(1, Eigen::Vector4i(0, 0, w - 1, h - 1));
           break;
         }
         const Vec2d uv = intrinsics->Project(center);
         const double radius = std::max(intrinsics->fx, intrinsics->fy) * margin / (center.z() - margin);
-        const int u0 = std::max(0, static_cast<int>(std::floor(uv.x() - radius)));
-        const int u1 = std::min(full.width - 1, static_cast<int>(std::ceil(uv.x() + radius)));
-        const int v0 = std::max(0, static_cast<int>(std::floor(uv.y() - radius)));
-        const int v1 = std::min(full.height - 1, static_cast<int>(std::ceil(uv.y() + radius)));
-        for (int v = v0; v <= v1; ++v)
-          for (int u = u0; u <= u1; ++u) {
-            const std::size_t k = static_cast<std::size_t>(v) * full.width + u;
-            full.points[k] = scene_in.points[k];
-          }
+        const Eigen::Vector4i box(std::max(0, static_cast<int>(std::floor(uv.x() - radius))),
+                                  std::max(0, static_cast<int>(std::floor(uv.y() - radius))),
+                                  std::min(w - 1, static_cast<int>(std::ceil(uv.x() + radius))),
+                                  std::min(h - 1, static_cast<int>(std::ceil(uv.y() + radius))));
+        if (box[0] <= box[2] && box[1] <= box[3]) boxes.push_back(box);
       }
+      Eigen::Vector4i bound(w, h, -1, -1);
+      for (const auto& b : boxes) bound = Eigen::Vector4i(std::min(bound[0], b[0]), std::min(bound[1], b[1]),
+                                                          std::max(bound[2], b[2]), std::max(bound[3], b[3]));
+      if (boxes.empty()) bound = Eigen::Vector4i(0, 0, 0, 0);  // every sphere off the image: one NaN pixel
+      PointCloud window;
+      window.width = bound[2] - bound[0] + 1;
+      window.height = bound[3] - bound[1] + 1;
+      window.points.assign(static_cast<std::size_t>(window.width) * window.height,
+                           Vec3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+      for (const auto& b : boxes)
+        for (int v = b[1]; v <= b[3]; ++v)
+          std::copy(scene_in.points.begin() + static_cast<std::ptrdiff_t>(v) * w + b[0],
+                    scene_in.points.begin() + static_cast<std::ptrdiff_t>(v) * w + b[2] + 1,
+                    window.points.begin() + static_cast<std::ptrdiff_t>(v - bound[1]) * window.width + (b[0] - bound[0]));
       OrganizedNormalOptions normal_options;
       normal_options.parallel = options_.threads != 1;
-      EstimateNormalsOrganized(full, normal_options);
-      icp_scene_ptr = std::make_unique<IcpScene>(full, intrinsics);
+      EstimateNormalsOrganized(window, normal_options);
+      icp_scene_ptr = std::make_unique<IcpScene>(window, *intrinsics, bound[0], bound[1]);
     } else {
       icp_scene_ptr = std::make_unique<IcpScene>(scene, nullptr);
     }
@@ -753,18 +790,23 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     IcpOptions icp;
     const double step = options_.scene_step * d;
     icp.distance_schedule = {std::max(2.0 * verify, 2.0 * step), std::max(verify, step), 0.5 * std::max(verify, step)};
-    for (int i = 0; i < n_refine; ++i) {
-      Detection& det = detections[i];
-      const IcpResult r = RefineIcp(model.cloud(), icp_scene, det.camera_from_object, icp, intrinsics);
-      if (!r.camera_from_model.matrix().allFinite()) continue;
-      const Score s = ScorePose(model, r.camera_from_model, view, verify, options_.boundary_gap, options_.boundary_weight);
-      if (s.score >= det.score - 0.05) {
-        det.camera_from_object = r.camera_from_model;
-        det.score = s.score;
-        det.fitness = s.fitness;
-        det.outline = s.outline;
+    icp.model_spacing = model_spacing_;
+    // The refinements are independent: one per worker at a time, each written to its own slot.
+    const int refiners = WorkerCount(options_.threads, static_cast<std::size_t>(n_refine));
+    RunWorkers(refiners, [&](int t) {
+      for (int i = t; i < n_refine; i += refiners) {
+        Detection& det = detections[i];
+        const IcpResult r = RefineIcp(model.cloud(), icp_scene, det.camera_from_object, icp, intrinsics);
+        if (!r.camera_from_model.matrix().allFinite()) continue;
+        const Score s = ScorePose(model, r.camera_from_model, view, verify, options_.boundary_gap, options_.boundary_weight);
+        if (s.score >= det.score - 0.05) {
+          det.camera_from_object = r.camera_from_model;
+          det.score = s.score;
+          det.fitness = s.fitness;
+          det.outline = s.outline;
+        }
       }
-    }
+    });
     nms(detections, options_.min_score);
   }
   if (static_cast<int>(detections.size()) > options_.max_detections) detections.resize(options_.max_detections);

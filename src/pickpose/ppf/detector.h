@@ -163,6 +163,7 @@ class PpfDetector {
   std::unique_ptr<PairMatcher> matcher_;
   PpfOptions options_;
   std::vector<Pose> symmetries_;
+  double model_spacing_ = 0;  // PointSpacing of the model's points (ICP visibility surfels)
 };
 
 }  // namespace pickpose

@@ -85,6 +85,70 @@ TEST(PpfDetector, ParallelVotingEqualsSerial) {
   }
 }
 
+// Verification and ICP refinement run on the worker threads as well: the detections (poses,
+// scores, order) are identical to the serial run's.
+TEST(PpfDetector, ParallelDetectionEqualsSerial) {
+  const Mesh box = BoxMesh(Vec3f(0.12f, 0.08f, 0.05f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
+  Rng rng(3);
+  std::vector<SceneObject> objects;
+  for (int k = 0; k < 3; ++k) {
+    SceneObject o;
+    o.surface = DenseSurface(box, 0.002, rng);
+    o.camera_from_object = MakePose(AxisAngle(Vec3d(1, k, 2), 0.5 + k), Vec3d(-0.15 + 0.15 * k, 0.02 * k, 0.8));
+    o.id = k + 1;
+    objects.push_back(o);
+  }
+  const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
+  PpfOptions serial, parallel;
+  parallel.threads = 2;
+  const auto a = PpfDetector(model, serial).Detect(s.frame);
+  const auto b = PpfDetector(model, parallel).Detect(s.frame);
+  ASSERT_GE(a.size(), 3u);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].score, b[i].score) << i;
+    EXPECT_EQ(a[i].votes, b[i].votes) << i;
+    EXPECT_TRUE(a[i].camera_from_object.isApprox(b[i].camera_from_object, 1e-12)) << i;
+  }
+}
+
+// A matcher that fails on one scene reference point.
+class FailingMatcher : public PairMatcher {
+ public:
+  FailingMatcher(std::unique_ptr<PairMatcher> inner, int bad_ref) : inner_(std::move(inner)), bad_ref_(bad_ref) {}
+  std::size_t NumModelReferences() const override { return inner_->NumModelReferences(); }
+  std::size_t NumGroups() const override { return inner_->NumGroups(); }
+  void Match(const ScenePair& pair, std::vector<MatchSpan>& out) const override {
+    Require(pair.ref != bad_ref_, "test matcher: reference ", pair.ref);
+    inner_->Match(pair, out);
+  }
+
+ private:
+  std::unique_ptr<PairMatcher> inner_;
+  int bad_ref_;
+};
+
+// An error on a worker thread reaches the caller as the Error it is (it must not terminate the
+// process), whichever worker meets it.
+TEST(PpfDetector, ErrorsOnWorkerThreadsReachTheCaller) {
+  const Mesh box = BoxMesh(Vec3f(0.12f, 0.08f, 0.05f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
+  Rng rng(2);
+  SceneObject o;
+  o.surface = DenseSurface(box, 0.002, rng);
+  o.camera_from_object = MakePose(AxisAngle(Vec3d(0, 1, 1), 0.4), Vec3d(0, 0, 0.7));
+  o.id = 1;
+  const RenderedScene s = Render({o}, LmoIntrinsics(), 0, true, rng);
+  const PointCloud scene = SceneForVoting(s.frame, *model, 0.05);
+  PpfOptions options;
+  options.threads = 2;
+  for (const int bad : {0, options.reference_stride}) {  // on the first and on the second worker
+    const FailingMatcher matcher(MakePairMatcher(model), bad);
+    EXPECT_THROW(VoteHypotheses(scene, *model, matcher, options), Error) << bad;
+  }
+}
+
 // Oracle for the voting engine: a plain re-implementation (brute-force neighbours, one int per
 // accumulator cell, a std::set for the once-per-(feature, alpha_s) rule) of the votes and peaks.
 std::vector<int> OracleVotes(const PointCloud& scene, const PpfModel& model, const PairMatcher& matcher,
