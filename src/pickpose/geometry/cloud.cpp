@@ -26,20 +26,20 @@ PointCloud CloudFromDepth(const ImageF& depth, const Intrinsics& intrinsics, con
   cloud.height = depth.height;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   cloud.points.assign(depth.data.size(), Vec3f::Constant(nan));
-  const bool with_color = color && color->width == depth.width && color->height == depth.height &&
-                          color->channels == 3 && color->data.size() == depth.data.size() * 3;
+  const int channels = color ? color->channels : 0;
+  const bool with_color = color && color->width == depth.width && color->height == depth.height && channels >= 3 &&
+                          color->data.size() == depth.data.size() * static_cast<std::size_t>(channels);
   if (with_color) cloud.colors.assign(depth.data.size(), Rgb8::Zero());
-  const float fx_inv = static_cast<float>(1.0 / intrinsics.fx), fy_inv = static_cast<float>(1.0 / intrinsics.fy);
-  const float cx = static_cast<float>(intrinsics.cx), cy = static_cast<float>(intrinsics.cy);
   for (int v = 0; v < depth.height; ++v) {
     for (int u = 0; u < depth.width; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * depth.width + u;
       const float z = depth.data[i];
       if (with_color) {
-        cloud.colors[i] = Rgb8(color->data[3 * i], color->data[3 * i + 1], color->data[3 * i + 2]);
+        const std::uint8_t* c = &color->data[static_cast<std::size_t>(channels) * i];
+        cloud.colors[i] = Rgb8(c[0], c[1], c[2]);
       }
       if (!(z > 0) || !std::isfinite(z)) continue;  // 0 = no measurement
-      cloud.points[i] = Vec3f((u - cx) * z * fx_inv, (v - cy) * z * fy_inv, z);
+      cloud.points[i] = intrinsics.Backproject(u, v, z).cast<float>();
     }
   }
   return cloud;

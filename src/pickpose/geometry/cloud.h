@@ -9,7 +9,9 @@
 namespace pickpose {
 
 // Organised cloud (width x height of the depth image) in the camera frame; pixels without depth
-// (0) become NaN points. Colours are copied when `color` is given and has the same size.
+// (0) become NaN points. Each point is Intrinsics::Backproject in double, rounded to float once.
+// Colours (the first 3 channels) are copied when `color` is given, has the same size and at least
+// 3 channels.
 PointCloud CloudFromDepth(const ImageF& depth, const Intrinsics& intrinsics,
                           const ImageU8* color = nullptr);
 

@@ -583,23 +583,7 @@ PpfDetector::~PpfDetector() = default;
 std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* stats) const {
   const std::string why = frame.Check();
   Require(why.empty(), "PPF detection: invalid frame: ", why);
-  // Not CloudFromDepth: that back-projects in float, this in double; the measured results in
-  // docs/ppf.md were taken with this conversion.
-  PointCloud cloud;
-  const int w = frame.depth.width, h = frame.depth.height;
-  cloud.width = w;
-  cloud.height = h;
-  cloud.points.resize(static_cast<std::size_t>(w) * h);
-  const bool color = !frame.color.Empty() && frame.color.width == w && frame.color.height == h && frame.color.channels >= 3;
-  if (color) cloud.colors.resize(cloud.points.size());
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  for (int v = 0; v < h; ++v)
-    for (int u = 0; u < w; ++u) {
-      const float z = frame.depth.At(u, v);
-      const std::size_t i = static_cast<std::size_t>(v) * w + u;
-      cloud.points[i] = z > 0 ? frame.intrinsics.Backproject(u, v, z).cast<float>() : Vec3f(nan, nan, nan);
-      if (color) cloud.colors[i] = Rgb8(frame.color.At(u, v, 0), frame.color.At(u, v, 1), frame.color.At(u, v, 2));
-    }
+  const PointCloud cloud = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
   return Detect(cloud, &frame.intrinsics, stats);
 }
 
