@@ -34,6 +34,7 @@ struct Voter {
   const PpfOptions& options;
   const KdTree& index;
   int bins;
+  std::size_t max_span;  // longer spans (the model's most common features) do not vote
   std::vector<std::uint8_t> counts;    // votes modulo 256, 32 cells per model point
   std::vector<std::uint32_t> carries;  // votes / 256 of the cells that overflowed (rarely touched)
   std::vector<std::uint32_t> carried;  // cells with a carry at this reference point
@@ -45,8 +46,9 @@ struct Voter {
   std::vector<MatchSpan> spans;
   std::vector<std::pair<int, int>> best;  // (votes, cell) of the peaks
 
-  Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const KdTree& i)
-      : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins) {
+  Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const KdTree& i,
+        std::size_t longest_span)
+      : scene(s), model(m), matcher(mt), options(o), index(i), bins(m.options().alpha_bins), max_span(longest_span) {
     // One row of 32 cells per model reference point (alpha_bins <= 32): the cell of a vote
     // code (ref << 5) | alpha_bin is the code with its bin replaced, no multiplication.
     // Votes are counted in 8 bits: the scattered increments are the voting's cost, and a byte
@@ -84,6 +86,8 @@ struct Voter {
         __builtin_prefetch(span.codes);
       }
       for (const MatchSpan& span : spans) {
+        const std::size_t length = static_cast<std::size_t>(span.end - span.begin);
+        if (length > max_span) continue;  // a common feature: it votes for much of the model
         const int bin_s = static_cast<int>(pair_bin[span.pair]);
         if (options.deduplicate_votes) {
           const std::uint32_t bit = 1u << bin_s;
@@ -93,7 +97,6 @@ struct Voter {
           f |= bit;
         }
         Require(span.codes != nullptr, "PPF voting: the pair matcher gave a span without vote codes");
-        const std::size_t length = static_cast<std::size_t>(span.end - span.begin);
         std::uint8_t* acc = counts.data();
         const std::uint32_t* code = span.codes;
         for (const std::uint32_t* end = code + length; code != end; ++code) {
@@ -427,6 +430,7 @@ std::string PpfOptions::Check() const {
   if (reference_stride < 1) return "reference_stride must be >= 1";
   if (!(spread_margin >= 0 && spread_margin < 0.5)) return "spread_margin must be in [0, 0.5) (fraction of a bin)";
   if (peaks_per_reference < 1 || peaks_per_reference > 64) return "peaks_per_reference must be in [1, 64]";
+  if (!(common_features >= 0 && common_features < 0.5)) return "common_features must be in [0, 0.5) (fraction of the model's pairs)";
   if (!(peak_fraction >= 0 && peak_fraction <= 1)) return "peak_fraction must be in [0, 1]";
   if (min_votes < 1) return "min_votes must be >= 1";
   if (!(cluster_translation > 0) || !(cluster_rotation > 0)) return "cluster_translation and cluster_rotation must be positive";
@@ -464,11 +468,16 @@ std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfMod
     refs.push_back(static_cast<int>(i));
   if (num_references) *num_references = static_cast<int>(refs.size());
   const int threads = WorkerCount(options.threads, refs.size());
+  // Common features (docs/ppf.md, "common features"): the largest slots, together at most
+  // `common_features` of the model's pairs, each vote for a large part of the model (smooth
+  // surface at short range looks alike everywhere); like stop words they only add noise and time.
+  const std::size_t longest_span = options.common_features > 0 ? model.CommonSlotSize(options.common_features)
+                                                               : std::numeric_limits<std::size_t>::max();
   // Each worker takes an interleaved set of references; results are merged by reference order,
   // so the output does not depend on the number of threads.
   std::vector<std::vector<PoseHypothesis>> per_ref(refs.size());
   auto work = [&](int t) {
-    Voter voter(scene, model, matcher, options, index);
+    Voter voter(scene, model, matcher, options, index, longest_span);
     for (std::size_t k = static_cast<std::size_t>(t); k < refs.size(); k += static_cast<std::size_t>(threads))
       voter.Vote(refs[k], per_ref[k]);
   };

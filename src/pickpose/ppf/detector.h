@@ -38,6 +38,7 @@ struct PpfOptions {
   bool spread_keys = true;           // Vidal 2018: look up neighbouring bins near borders
   double spread_margin = 0.25;       // fraction of a bin: values this close to a border also look up the neighbour
   bool deduplicate_votes = true;     // Vidal 2018: one vote per (feature, alpha_s bin) and reference
+  double common_features = 0.01;     // the model's most common features, at most this fraction of its pairs, do not vote
   int peaks_per_reference = 3;       // accumulator peaks kept per reference point
   double peak_fraction = 0.8;        // a peak must have this fraction of the reference's best votes
   int min_votes = 3;                 // peaks with fewer votes are ignored
@@ -73,6 +74,7 @@ struct PpfOptions {
     v("spread_keys", spread_keys, "-", "also look up neighbouring quantisation bins near borders (Vidal 2018)");
     v("spread_margin", spread_margin, "1", "fraction of a bin width: feature values this close to a border also look up the neighbouring bin");
     v("deduplicate_votes", deduplicate_votes, "-", "vote once per feature and alpha bin per reference point (Vidal 2018)");
+    v("common_features", common_features, "1", "the largest table slots, holding together at most this fraction of the model's pairs, do not vote (0: all vote)");
     v("peaks_per_reference", peaks_per_reference, "count", "accumulator peaks kept per reference point");
     v("peak_fraction", peak_fraction, "1", "peaks need this fraction of the reference point's best votes");
     v("min_votes", min_votes, "votes", "peaks with fewer votes are ignored");

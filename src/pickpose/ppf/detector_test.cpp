@@ -158,6 +158,22 @@ std::vector<int> OracleVotes(const PointCloud& scene, const PpfModel& model, con
   const float radius = static_cast<float>(model.options().max_pair_distance * model.diameter());
   const int bins = model.options().alpha_bins;
   std::vector<int> accumulator(model.cloud().size() * bins);
+  // The common features: the largest slots while together at most common_features of the pairs.
+  std::vector<std::size_t> sizes;
+  for (std::size_t slot = 0; slot < model.num_slots(); ++slot)
+    sizes.push_back(static_cast<std::size_t>(model.slot_end(slot) - model.slot_begin(slot)));
+  std::sort(sizes.begin(), sizes.end(), std::greater<std::size_t>());
+  std::size_t longest = sizes.front();
+  double skipped = 0;
+  for (std::size_t i = 0; i < sizes.size();) {
+    std::size_t j = i;
+    double entries = 0;
+    for (; j < sizes.size() && sizes[j] == sizes[i]; ++j) entries += static_cast<double>(sizes[j]);
+    if (sizes[i] == 0 || skipped + entries > options.common_features * static_cast<double>(model.num_entries())) break;
+    skipped += entries;
+    longest = j < sizes.size() ? sizes[j] : 0;
+    i = j;
+  }
   for (std::size_t r = 0; r < scene.size(); r += options.reference_stride) {
     const Eigen::Isometry3f g = AlignToX(scene.points[r], scene.normals[r]);
     std::fill(accumulator.begin(), accumulator.end(), 0);
@@ -174,6 +190,7 @@ std::vector<int> OracleVotes(const PointCloud& scene, const PpfModel& model, con
       std::vector<MatchSpan> spans;
       matcher.Match(pair, spans);
       for (const MatchSpan& span : spans) {
+        if (static_cast<std::size_t>(span.end - span.begin) > longest) continue;
         if (options.deduplicate_votes && !voted.insert({span.group, bin_s}).second) continue;
         for (const PpfModel::Entry* e = span.begin; e != span.end; ++e)
           ++accumulator[e->ref * bins + (e->alpha_bin - bin_s + bins) % bins];
@@ -201,7 +218,10 @@ TEST(PpfDetector, VotingMatchesAPlainOracle) {
   const Mesh plate = BoxMesh(Vec3f(0.25f, 0.25f, 0.004f));
   PpfModelOptions coarse;
   coarse.tau_d = 0.1;
-  for (const bool dense : {false, true}) {
+  // Cases: the plate's pairs with the defaults; the same with a third of the pairs (the largest
+  // slots) not voting as common features; the dense overflow case.
+  for (const int test_case : {0, 1, 2}) {
+    const bool dense = test_case == 2;
     auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(plate, dense ? coarse : PpfModelOptions{}));
     PointCloud scene;
     const Eigen::Isometry3f camera_from_plate = MakePose(AxisAngle(Vec3d(1, 2, 0.5), 0.6), Vec3d(0.02, 0, 0.9)).cast<float>();
@@ -214,13 +234,20 @@ TEST(PpfDetector, VotingMatchesAPlainOracle) {
     PpfOptions options;
     options.reference_stride = dense ? static_cast<int>(scene.size()) : 37;  // dense: one reference point
     options.deduplicate_votes = !dense;
+    if (test_case == 1) {
+      options.common_features = 0.3;
+      std::size_t largest = 0;
+      for (std::size_t slot = 0; slot < model->num_slots(); ++slot)
+        largest = std::max<std::size_t>(largest, model->slot_end(slot) - model->slot_begin(slot));
+      ASSERT_LT(model->CommonSlotSize(0.3), largest) << "the common-feature cut must act";
+    }
     const auto hypotheses = VoteHypotheses(scene, *model, *matcher, options);
     int most_votes = 0;
     const std::vector<int> oracle = OracleVotes(scene, *model, *matcher, options, &most_votes);
     if (dense) {
       EXPECT_GT(most_votes, 65535) << "a cell must overflow 16 bits";
     }
-    ASSERT_EQ(hypotheses.size(), oracle.size()) << (dense ? "dense" : "plate");
+    ASSERT_EQ(hypotheses.size(), oracle.size()) << "case " << test_case;
     for (std::size_t i = 0; i < hypotheses.size(); ++i) EXPECT_EQ(hypotheses[i].votes, oracle[i]) << i;
   }
 }
@@ -515,7 +542,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 33);
+  EXPECT_EQ(c.n, 34);
   o = PpfOptions{};
   o.vote_weight = -0.1;
   EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);

@@ -185,6 +185,22 @@ std::int64_t PpfModel::FindHashed(std::uint64_t key) const {
   }
 }
 
+std::size_t PpfModel::CommonSlotSize(double fraction) const {
+  Require(fraction >= 0 && fraction < 1, "PpfModel::CommonSlotSize: fraction ", fraction, " is not in [0, 1)");
+  // Entries per slot size, then the sizes from the largest down while their entries fit.
+  std::vector<std::size_t> entries_of_size;
+  for (std::size_t s = 0; s + 1 < slot_begin_.size(); ++s) {
+    const std::size_t n = slot_begin_[s + 1] - slot_begin_[s];
+    if (n >= entries_of_size.size()) entries_of_size.resize(n + 1, 0);
+    entries_of_size[n] += n;
+  }
+  const double budget = fraction * static_cast<double>(entries_.size());
+  double above = 0;  // entries in slots larger than the candidate size
+  std::size_t size = entries_of_size.empty() ? 0 : entries_of_size.size() - 1;
+  while (size > 0 && above + static_cast<double>(entries_of_size[size]) <= budget) above += entries_of_size[size--];
+  return size;
+}
+
 PpfModel PpfModel::FromMesh(const Mesh& mesh, const PpfModelOptions& options) {
   RequireValid(options, "PPF model options");
   Require(!mesh.vertices.empty(), "PPF model: the mesh has no vertices");

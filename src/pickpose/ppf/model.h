@@ -125,6 +125,9 @@ class PpfModel {
   // (4 bytes per entry instead of 12: what the voting loop streams through).
   const std::uint32_t* slot_codes(std::int64_t slot) const { return vote_codes_.data() + slot_begin_[slot]; }
   std::size_t num_entries() const { return entries_.size(); }
+  // The smallest slot size S such that the slots with more than S entries hold at most
+  // `fraction` of all entries (the model's most common quantised features). 0 <= fraction < 1.
+  std::size_t CommonSlotSize(double fraction) const;
   std::size_t num_keys() const { return num_keys_; }
 
  private:
