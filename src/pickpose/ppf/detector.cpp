@@ -761,7 +761,8 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
       Eigen::Vector4i bound(w, h, -1, -1);
       for (const auto& b : boxes) bound = Eigen::Vector4i(std::min(bound[0], b[0]), std::min(bound[1], b[1]),
                                                           std::max(bound[2], b[2]), std::max(bound[3], b[3]));
-      if (boxes.empty()) bound = Eigen::Vector4i(0, 0, 0, 0);  // every sphere off the image: one NaN pixel
+      if (boxes.empty()) bound = Eigen::Vector4i(0, 0, 0, 0);  // every sphere off the image: NaN pixels
+      if (bound[3] == bound[1]) bound[3] + 1 < h ? ++bound[3] : --bound[1];  // an organised cloud has 2+ rows
       PointCloud window;
       window.width = bound[2] - bound[0] + 1;
       window.height = bound[3] - bound[1] + 1;

@@ -62,16 +62,27 @@ TEST(PpfDetector, EmptyAndInvalidScenes) {
   EXPECT_THROW(PpfDetector(model, bad), Error);
 }
 
-TEST(PpfDetector, ParallelVotingEqualsSerial) {
+// A box model and a rendered view of the box, subsampled for voting.
+struct BoxVoting {
+  std::shared_ptr<PpfModel> model;
+  PointCloud scene;
+};
+BoxVoting MakeBoxVoting() {
   const Mesh box = BoxMesh(Vec3f(0.12f, 0.08f, 0.05f));
-  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
+  BoxVoting b;
+  b.model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
   Rng rng(2);
   SceneObject o;
   o.surface = DenseSurface(box, 0.002, rng);
   o.camera_from_object = MakePose(AxisAngle(Vec3d(0, 1, 1), 0.4), Vec3d(0, 0, 0.7));
   o.id = 1;
   const RenderedScene s = Render({o}, LmoIntrinsics(), 0, true, rng);
-  PointCloud scene = SceneForVoting(s.frame, *model, 0.05);
+  b.scene = SceneForVoting(s.frame, *b.model, 0.05);
+  return b;
+}
+
+TEST(PpfDetector, ParallelVotingEqualsSerial) {
+  const auto [model, scene] = MakeBoxVoting();
   auto matcher = MakePairMatcher(model);
   PpfOptions serial, parallel;
   parallel.threads = 2;
@@ -132,15 +143,7 @@ class FailingMatcher : public PairMatcher {
 // An error on a worker thread reaches the caller as the Error it is (it must not terminate the
 // process), whichever worker meets it.
 TEST(PpfDetector, ErrorsOnWorkerThreadsReachTheCaller) {
-  const Mesh box = BoxMesh(Vec3f(0.12f, 0.08f, 0.05f));
-  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(box));
-  Rng rng(2);
-  SceneObject o;
-  o.surface = DenseSurface(box, 0.002, rng);
-  o.camera_from_object = MakePose(AxisAngle(Vec3d(0, 1, 1), 0.4), Vec3d(0, 0, 0.7));
-  o.id = 1;
-  const RenderedScene s = Render({o}, LmoIntrinsics(), 0, true, rng);
-  const PointCloud scene = SceneForVoting(s.frame, *model, 0.05);
+  const auto [model, scene] = MakeBoxVoting();
   PpfOptions options;
   options.threads = 2;
   for (const int bad : {0, options.reference_stride}) {  // on the first and on the second worker
