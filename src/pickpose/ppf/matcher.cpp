@@ -17,6 +17,7 @@ void PairMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Matc
 HashPairMatcher::HashPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys, float spread_margin)
     : model_(std::move(model)), spread_keys_(spread_keys), spread_margin_(spread_margin) {
   Require(model_ != nullptr, "HashPairMatcher: no model");
+  uses_color_ = model_->options().UsesColor();
   Require(spread_margin_ >= 0 && spread_margin_ < 0.5f, "HashPairMatcher: spread_margin must be in [0, 0.5)");
 }
 
@@ -28,39 +29,36 @@ void HashPairMatcher::PairColors(const ScenePair&, std::uint32_t* c1, std::uint3
 int HashPairMatcher::PairKeys(const ScenePair& pair, std::uint64_t* keys) const {
   const PpfQuantizer& q = model_->quantizer();
   std::uint32_t c1 = 0, c2 = 0;
-  PairColors(pair, &c1, &c2);
+  if (uses_color_) PairColors(pair, &c1, &c2);
   float coord[4];
   q.Coordinates(pair.feature, coord);
+  const std::uint32_t a = static_cast<std::uint32_t>(q.angle_bins);
   const int limits[4] = {q.distance_bins, q.angle_bins, q.angle_bins, q.angle_bins};
+  const std::uint32_t strides[4] = {a * a * a, a * a, a, 1};  // PpfQuantizer::KeyOfBins
   // Candidate bins per dimension: the bin itself, plus its neighbour when near a border
-  // (Vidal 2018, Sec. 3.3: the scene value may be quantised differently than the model's).
-  int options[4][2];
+  // (Vidal 2018, Sec. 3.3: the scene value may be quantised differently than the model's);
+  // each as its part of the key, so that a candidate key is a sum of four parts.
+  std::uint32_t parts[4][2];
   int counts[4];
   for (int d = 0; d < 4; ++d) {
     const int b = static_cast<int>(coord[d]);
-    options[d][0] = b;
+    parts[d][0] = static_cast<std::uint32_t>(b) * strides[d];
     counts[d] = 1;
     if (spread_keys_) {
       const float frac = coord[d] - static_cast<float>(b);
-      if (frac < spread_margin_ && b > 0) options[d][counts[d]++] = b - 1;
-      else if (frac > 1.0f - spread_margin_ && b + 1 < limits[d]) options[d][counts[d]++] = b + 1;
+      if (frac < spread_margin_ && b > 0) parts[d][counts[d]++] = static_cast<std::uint32_t>(b - 1) * strides[d];
+      else if (frac > 1.0f - spread_margin_ && b + 1 < limits[d]) parts[d][counts[d]++] = static_cast<std::uint32_t>(b + 1) * strides[d];
     }
   }
   int n = 0;
-  int bins[4];
-  for (int i0 = 0; i0 < counts[0]; ++i0) {
-    bins[0] = options[0][i0];
+  for (int i0 = 0; i0 < counts[0]; ++i0)
     for (int i1 = 0; i1 < counts[1]; ++i1) {
-      bins[1] = options[1][i1];
+      const std::uint32_t k01 = parts[0][i0] + parts[1][i1];
       for (int i2 = 0; i2 < counts[2]; ++i2) {
-        bins[2] = options[2][i2];
-        for (int i3 = 0; i3 < counts[3]; ++i3) {
-          bins[3] = options[3][i3];
-          keys[n++] = model_->PairKey(q.KeyOfBins(bins), c1, c2);
-        }
+        const std::uint32_t k012 = k01 + parts[2][i2];
+        for (int i3 = 0; i3 < counts[3]; ++i3) keys[n++] = model_->PairKey(k012 + parts[3][i3], c1, c2);
       }
     }
-  }
   return n;
 }
 
