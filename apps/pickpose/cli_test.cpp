@@ -153,6 +153,20 @@ TEST(Cli, DetectDatasetWritesResultsAndResolvesSharedSurfaces) {
   ASSERT_EQ(alone.code, 0) << alone.output;
   EXPECT_EQ(summary(alone).at("dropped_shared"), 0);
   EXPECT_EQ(summary(alone).at("estimates").get<int>(), j.at("estimates").get<int>() + j.at("dropped_shared").get<int>());
+  // The objects run on 2 workers with --threads 2 and one after the other with --threads 1: the
+  // same rows (all but the time column).
+  const auto rows_without_time = [](const fs::path& file) {
+    std::ifstream in(file);
+    std::vector<std::string> out;
+    for (std::string line; std::getline(in, line);) out.push_back(line.substr(0, line.rfind(',')));
+    return out;
+  };
+  const CliRun serial = Pickpose("--threads 1 " + common + " --out " + (dir / "serial.csv").string());
+  const CliRun parallel = Pickpose("--threads 2 " + common + " --out " + (dir / "parallel.csv").string());
+  ASSERT_EQ(serial.code, 0) << serial.output;
+  ASSERT_EQ(parallel.code, 0) << parallel.output;
+  EXPECT_EQ(rows_without_time(dir / "serial.csv"), rows_without_time(dir / "parallel.csv"));
+  EXPECT_EQ(rows_without_time(dir / "serial.csv").size(), static_cast<std::size_t>(j.at("estimates").get<int>()) + 1);
   fs::remove_all(dir);
 }
 

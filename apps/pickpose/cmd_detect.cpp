@@ -3,6 +3,7 @@
 //   pickpose detect --dataset DIR --method ppf|cppf [--split test] [--obj-ids 1,5] --out results.csv
 //   pickpose detect --rgb PNG --depth PNG --camera JSON --model FILE [--overlay out.png]
 // Only flags, options structs and library calls here (apps/pickpose/command.h).
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -19,6 +20,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
+#include "pickpose/core/parallel.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/geometry/cloud.h"
 #include "pickpose/io/bop.h"
@@ -247,15 +249,27 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
     for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
   const std::string cache = a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir;
   fs::create_directories(cache);
+  // The objects of an image run in parallel, one per worker, each detector serial: every core
+  // stays busy through the serial stages too (scene voxels, planes). Detections do not depend
+  // on it (each object's go to its own slot; the library's threads give identical results).
+  const int workers = WorkerCount(c.detect.threads, ids.size());
+  PpfOptions per_object = c.detect;
+  if (workers > 1) per_object.threads = 1;
   std::vector<std::unique_ptr<PpfDetector>> detectors;
   std::vector<std::shared_ptr<const PpfModel>> models;
   for (int id : ids) {
     char name[64];
     std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
     auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
-    detectors.push_back(std::make_unique<PpfDetector>(model, c.detect, dataset.object(id).symmetries_discrete));
+    detectors.push_back(std::make_unique<PpfDetector>(model, per_object, dataset.object(id).symmetries_discrete));
     models.push_back(model);
   }
+  // Longest first (balanced workers): the smaller the object, the more scene points its voxel
+  // grid keeps, and the longer its detection.
+  std::vector<std::size_t> order(ids.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t x, std::size_t y) { return models[x]->diameter() < models[y]->diameter(); });
   std::vector<PoseEstimate> estimates;
   double total = 0;
   int images = 0, dropped = 0;
@@ -268,8 +282,11 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
     for (std::size_t i = 0; i < ids.size(); ++i) {
       found[i].obj_id = ids[i];
       found[i].model = models[i];
-      found[i].detections = detectors[i]->Detect(frame);
     }
+    std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
+    RunWorkers(workers, [&](int) {
+      for (std::size_t k = next++; k < ids.size(); k = next++) found[order[k]].detections = detectors[order[k]]->Detect(frame);
+    });
     // Each measured surface is one object's: detections fitted onto a larger one of another
     // object are dropped (ppf/interpretation.h).
     if (!a.each_alone && ids.size() > 1) dropped += ResolveSharedSurfaces(found, frame, c.interpretation);

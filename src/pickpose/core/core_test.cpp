@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/parallel.h"
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/core/types.h"
@@ -10,6 +11,25 @@
 
 namespace pickpose {
 namespace {
+
+TEST(Parallel, EveryWorkerRunsAndErrorsReachTheCaller) {
+  EXPECT_EQ(WorkerCount(3, 10), 3);
+  EXPECT_EQ(WorkerCount(8, 2), 2);   // no more workers than items
+  EXPECT_EQ(WorkerCount(4, 0), 1);
+  EXPECT_GE(WorkerCount(0, 1000), 1);  // 0: the hardware's
+  std::vector<int> ran(4, 0);
+  RunWorkers(4, [&](int t) { ran[static_cast<std::size_t>(t)] += 1; });
+  EXPECT_EQ(ran, std::vector<int>(4, 1));
+  for (const int bad : {0, 2}) {  // the calling thread and another worker
+    std::vector<int> done(3, 0);
+    EXPECT_THROW(RunWorkers(3, [&](int t) {
+                   if (t == bad) throw Error("worker " + std::to_string(t));
+                   done[static_cast<std::size_t>(t)] = 1;
+                 }),
+                 Error);
+    EXPECT_EQ(done[bad == 0 ? 1 : 0], 1) << "the other workers finish";
+  }
+}
 
 TEST(Intrinsics, ProjectInvertsBackproject) {
   const Intrinsics k = test_support::LmoKinectIntrinsics();

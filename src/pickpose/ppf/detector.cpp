@@ -4,13 +4,13 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
-#include <exception>
 #include <limits>
 #include <thread>
 #include <unordered_map>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
+#include "pickpose/core/parallel.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/geometry/cloud.h"
 #include "pickpose/geometry/icp.h"
@@ -171,34 +171,6 @@ struct Voter {
     }
   }
 };
-
-// Worker threads for `options.threads` (0: the hardware's), at most `items`, at least 1.
-int WorkerCount(int threads, std::size_t items) {
-  const int n = threads == 0 ? static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) : threads;
-  return std::max(1, static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(n), std::max<std::size_t>(items, 1))));
-}
-
-// Runs work(t) for t in [0, workers), t = 0 on the calling thread. Callers split their items by
-// a fixed rule (t, t + workers, ...) and write each item's result to its own slot, so results do
-// not depend on the number of workers. An exception in any worker is rethrown here (the first
-// by worker index) once all have finished.
-template <class Work>
-void RunWorkers(int workers, const Work& work) {
-  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(std::max(1, workers)));
-  const auto guarded = [&](int t) {
-    try {
-      work(t);
-    } catch (...) {
-      errors[static_cast<std::size_t>(t)] = std::current_exception();
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < workers; ++t) pool.emplace_back(guarded, t);
-  guarded(0);
-  for (auto& th : pool) th.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
-}
 
 // How far below min_score an unrefined detection may score and still be refined (ICP raises
 // the score of a true pose that clustering left a few millimetres or degrees off).
