@@ -5,7 +5,9 @@
 // colours or per-point codes a matcher may read) and appends runs of the model pairs (reference
 // index, alpha_m) it matches. Each run carries a `group` (a dense id < NumGroups(), e.g. the hash
 // slot): the detector votes at most once per (group, alpha_s bin) and scene reference point
-// (Vidal et al. 2018, Sec. 3.3), so groups should identify "the same quantised feature".
+// (Vidal et al. 2018, Sec. 3.3), so groups should identify "the same quantised feature". Runs
+// longer than the model's PpfModel::CommonSlotSize(PpfOptions::common_features) do not vote (the
+// model's most common features); a matcher whose runs are not table slots sets that option to 0.
 // Implementations: Drost's hash table (PPF) and its colour variant (CPPF, Choi 2012); the
 // learned LPPPF matcher plugs in here with a kd-tree over [PPF, l1, l2] codes.
 #pragma once
