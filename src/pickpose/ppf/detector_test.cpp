@@ -306,7 +306,9 @@ TEST(PpfDetector, VotesBreakScoreTiesUnderOcclusion) {
     EXPECT_GE(dets[k].confidence, dets[k].score);
     EXPECT_LE(dets[k].confidence, dets[k].score + options.vote_weight + 1e-12);
     EXPECT_GE(dets[k].score, options.min_score);
-    if (k > 0) EXPECT_LE(dets[k].confidence, dets[k - 1].confidence) << "detections are ordered by confidence";
+    if (k > 0) {
+      EXPECT_LE(dets[k].confidence, dets[k - 1].confidence) << "detections are ordered by confidence";
+    }
   }
 }
 

@@ -5,20 +5,13 @@
 
 namespace pickpose {
 
-namespace {
-constexpr float kPi = 3.14159265358979323846f;
-}
-
-
-
-
+using feature_detail::kPi;
 
 void PpfQuantizer::Bins(const PpfFeature& f, int out[4]) const {
   float c[4];
   Coordinates(f, c);
   for (int i = 0; i < 4; ++i) out[i] = static_cast<int>(c[i]);
 }
-
 
 std::uint32_t PpfQuantizer::Key(const PpfFeature& f) const {
   int b[4];

@@ -17,7 +17,6 @@ void PairMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Matc
 HashPairMatcher::HashPairMatcher(std::shared_ptr<const PpfModel> model, bool spread_keys, float spread_margin)
     : model_(std::move(model)), spread_keys_(spread_keys), spread_margin_(spread_margin) {
   Require(model_ != nullptr, "HashPairMatcher: no model");
-  uses_color_ = model_->options().UsesColor();
   Require(spread_margin_ >= 0 && spread_margin_ < 0.5f, "HashPairMatcher: spread_margin must be in [0, 0.5)");
 }
 
@@ -29,7 +28,7 @@ void HashPairMatcher::PairColors(const ScenePair&, std::uint32_t* c1, std::uint3
 int HashPairMatcher::PairKeys(const ScenePair& pair, std::uint64_t* keys) const {
   const PpfQuantizer& q = model_->quantizer();
   std::uint32_t c1 = 0, c2 = 0;
-  if (uses_color_) PairColors(pair, &c1, &c2);
+  if (model_->uses_color()) PairColors(pair, &c1, &c2);
   float coord[4];
   q.Coordinates(pair.feature, coord);
   const std::uint32_t a = static_cast<std::uint32_t>(q.angle_bins);

@@ -85,7 +85,6 @@ class HashPairMatcher : public PairMatcher {
   std::shared_ptr<const PpfModel> model_;
   bool spread_keys_;
   float spread_margin_;
-  bool uses_color_ = false;  // the model's keys hold colour codes (PairColors is called)
 };
 
 // CPPF (Choi & Christensen 2012): the hash key includes the HSV codes of both scene points.

@@ -22,8 +22,6 @@ constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
 constexpr char kMagic[8] = {'P', 'I', 'C', 'K', 'P', 'P', 'F', '\0'};
 constexpr std::uint32_t kVersion = 1;
 
-std::uint64_t Mix(std::uint64_t x) { return PpfModel::HashKey(x); }
-
 // Keeps points whose normal differs by more than `angle` from every kept point of its voxel
 // (Vidal et al. 2018, Sec. 3.1; Hinterstoisser et al. 2016).
 PointCloud ThinByVoxelAndNormal(const PointCloud& dense, float step, double angle) {
@@ -166,7 +164,6 @@ std::uint32_t ColorCode(const Rgb8& rgb, const PpfModelOptions& o) {
 
 void PpfModel::BuildDenseIndex() {
   Require(cloud_.size() < (1u << 27), "PPF model: ", cloud_.size(), " points are too many (at most 2^27)");
-  SetKeyOptions();
   vote_codes_.resize(entries_.size());
   for (std::size_t i = 0; i < entries_.size(); ++i) vote_codes_[i] = (entries_[i].ref << 5) | entries_[i].alpha_bin;
   dense_slot_.clear();
@@ -179,7 +176,7 @@ void PpfModel::BuildDenseIndex() {
 std::int64_t PpfModel::FindHashed(std::uint64_t key) const {
   if (slot_keys_.empty()) return -1;
   const std::size_t mask = slot_keys_.size() - 1;
-  for (std::size_t s = Mix(key) & mask;; s = (s + 1) & mask) {
+  for (std::size_t s = HashKey(key) & mask;; s = (s + 1) & mask) {
     if (slot_keys_[s] == key) return static_cast<std::int64_t>(s);
     if (slot_keys_[s] == kEmpty) return -1;
   }
@@ -308,7 +305,7 @@ void PpfModel::Build() {
   while (capacity < 2 * unique.size()) capacity *= 2;
   slot_keys_.assign(capacity, kEmpty);
   for (std::uint64_t k : unique) {
-    for (std::size_t s = Mix(k) & (capacity - 1);; s = (s + 1) & (capacity - 1)) {
+    for (std::size_t s = HashKey(k) & (capacity - 1);; s = (s + 1) & (capacity - 1)) {
       if (slot_keys_[s] == kEmpty) { slot_keys_[s] = k; break; }
     }
   }
@@ -395,6 +392,7 @@ PpfModel PpfModel::Load(const std::string& path) {
             ": point ", i, " is not finite or its normal is not unit length");
     m.frames_[i] = AlignToX(m.cloud_.points[i], m.cloud_.normals[i]);
   }
+  m.SetKeyOptions();
   m.BuildDenseIndex();
   return m;
 }

@@ -119,6 +119,8 @@ class PpfModel {
   }
   void PrefetchSlot(std::int64_t slot) const { __builtin_prefetch(slot_begin_.data() + slot); }
   std::size_t num_slots() const { return slot_keys_.size(); }
+  // Whether keys hold the colour codes of both points (CPPF): options().UsesColor(), cached.
+  bool uses_color() const { return uses_color_; }
   const Entry* slot_begin(std::int64_t slot) const { return entries_.data() + slot_begin_[slot]; }
   const Entry* slot_end(std::int64_t slot) const { return entries_.data() + slot_begin_[slot + 1]; }
   // Vote codes of the entries of a slot, (ref << 5) | alpha_bin, parallel to slot_begin..end
@@ -146,9 +148,9 @@ class PpfModel {
   std::size_t num_keys_ = 0;
   // PPF (no colour): direct key -> slot table over the dense 4-D key space (no hashing).
   std::vector<std::int32_t> dense_slot_;
-  void BuildDenseIndex();  // also fills vote_codes_, uses_color_, color_codes_
+  void BuildDenseIndex();  // also fills vote_codes_ (after SetKeyOptions)
   std::int64_t FindHashed(std::uint64_t key) const;
-  void SetKeyOptions();  // uses_color_, color_codes_ from options_  // the open-addressing table (CPPF keys)
+  void SetKeyOptions();  // uses_color_, color_codes_ from options_ (before any PairKey)
   bool uses_color_ = false;           // options_.UsesColor(), not a string compare per lookup
   std::uint64_t color_codes_ = 1;     // CPPF: colour codes per point
   std::vector<std::uint32_t> vote_codes_;

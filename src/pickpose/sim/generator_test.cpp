@@ -272,12 +272,6 @@ TEST(Generator, BadArgumentsFailClearly) {
   fs::remove_all(models);
 }
 
-}  // namespace
-}  // namespace pickpose
-
-namespace pickpose {
-namespace {
-
 // Objects that fell off the table onto the floor are not looked at: the cameras aim at the pile.
 TEST(PileTarget, IgnoresObjectsThatFellOffTheContainer) {
   const std::vector<Vec3d> on_table{{0.5, 0.0, 0.78}, {0.6, 0.1, 0.80}, {0.55, -0.1, 0.76}};
