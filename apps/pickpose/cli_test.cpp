@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -204,6 +206,73 @@ TEST(Cli, DetectOnAnOrganisedPcdFindsTheMilkCarton) {
   const CliRun bad = Pickpose("detect --cloud " + pcl + "milk.pcd --model " + db);
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("not organised"), std::string::npos) << bad.output;
+  fs::remove_all(dir);
+}
+
+// The real BOP-format sets of ../shared/data/real go through detect and eval end to end: YCB-V
+// (depth unit 0.1 mm, per-image cam_K, test_targets_bop19.json, point-cloud models without
+// faces) and the SyGRID pile (JPEG colour, no camera.json sizes needed). Recall is reported by
+// the benchmark (docs/ppf.md), not asserted: these are two frames, never tuned to.
+TEST(Cli, RealBopSetsDetectAndEvaluate) {
+  const std::string real = std::string(PICKPOSE_SHARED_DATA) + "/real/";
+  if (!fs::exists(real + "ycbv_2frames/models/models_info.json") || !fs::exists(real + "sygrid_pile0/models/models_info.json"))
+    GTEST_SKIP() << "real BOP sets not found in " << real;
+  const fs::path dir = TempDir("real_bop");
+  const auto summary = [](const CliRun& r) { return nlohmann::json::parse(r.output.substr(r.output.rfind("{\"cache\""))); };
+  const auto read_rows = [](const fs::path& file) {
+    std::ifstream in(file);
+    std::vector<std::vector<std::string>> rows;
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::vector<std::string> cells;
+      std::stringstream ss(line);
+      for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+      if (!cells.empty()) rows.push_back(cells);
+    }
+    return rows;
+  };
+  // YCB-V: only the targets of each image are detected, at most inst_count (1) rows per object.
+  const fs::path ycbv_csv = dir / "ycbv.csv";
+  const CliRun ycbv = Pickpose("--threads 2 detect --dataset " + real + "ycbv_2frames --cache-dir " + (dir / "c1").string() +
+                               " --out " + ycbv_csv.string());
+  ASSERT_EQ(ycbv.code, 0) << ycbv.output;
+  EXPECT_EQ(summary(ycbv).at("images"), 2);
+  EXPECT_NE(summary(ycbv).at("targets").get<std::string>().find("test_targets_bop19.json"), std::string::npos);
+  std::map<std::pair<std::string, std::string>, int> per_object;
+  for (const auto& row : read_rows(ycbv_csv)) per_object[{row[1], row[2]}] += 1;
+  const std::set<std::pair<std::string, std::string>> targets = {{"1", "8"}, {"1", "14"}, {"1", "21"}, {"2", "1"},
+                                                                  {"2", "3"}, {"2", "9"},  {"2", "11"}};
+  for (const auto& [key, count] : per_object) {
+    EXPECT_TRUE(targets.count(key)) << "image " << key.first << " object " << key.second << " is not a target";
+    EXPECT_LE(count, 1) << "image " << key.first << " object " << key.second;
+  }
+  const CliRun ycbv_eval = Pickpose("eval --dataset " + real + "ycbv_2frames --results " + ycbv_csv.string());
+  ASSERT_EQ(ycbv_eval.code, 0) << ycbv_eval.output;
+  const nlohmann::json ye = nlohmann::json::parse(ycbv_eval.output.substr(ycbv_eval.output.rfind("RESULT ") + 7));
+  EXPECT_EQ(ye.at("instances"), 7);  // every target instance is scored
+  EXPECT_EQ(ye.at("ignored_rows"), 0);
+
+  // SyGRID: 5 parts, 15 instances, one JPEG frame.
+  const fs::path pile_csv = dir / "pile.csv";
+  const CliRun pile = Pickpose("--threads 2 detect --dataset " + real + "sygrid_pile0 --cache-dir " + (dir / "c2").string() +
+                               " --out " + pile_csv.string());
+  ASSERT_EQ(pile.code, 0) << pile.output;
+  EXPECT_EQ(summary(pile).at("images"), 1);
+  const CliRun pile_eval = Pickpose("eval --dataset " + real + "sygrid_pile0 --results " + pile_csv.string());
+  ASSERT_EQ(pile_eval.code, 0) << pile_eval.output;
+  EXPECT_EQ(nlohmann::json::parse(pile_eval.output.substr(pile_eval.output.rfind("RESULT ") + 7)).at("instances"), 15);
+
+  // One frame with a scene_camera.json camera: --image-id picks the image's cam_K and depth scale.
+  const std::string scene = real + "ycbv_2frames/test/000000/";
+  const std::string one = "detect --depth " + scene + "depth/000001.png --camera " + scene +
+                          "scene_camera.json --model " + (dir / "c1" / "obj_000008_ppf.ppf").string();
+  const CliRun no_id = Pickpose(one);
+  EXPECT_NE(no_id.code, 0);
+  EXPECT_NE(no_id.output.find("needs --image-id"), std::string::npos) << no_id.output;
+  const CliRun with_id = Pickpose(one + " --image-id 1");
+  ASSERT_EQ(with_id.code, 0) << with_id.output;
+  EXPECT_TRUE(nlohmann::json::parse(with_id.output.substr(with_id.output.find('{'))).contains("detections"));
   fs::remove_all(dir);
 }
 

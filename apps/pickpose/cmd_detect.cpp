@@ -136,28 +136,22 @@ struct DetectArgs {
   std::string rgb, depth, camera, model, overlay, cloud;
   double scale = 1.0;
   bool each_alone = false;  // dataset mode: no cross-object interpretation
+  int image_id = -1;        // --image-id: which image of a scene_camera.json --camera
 };
 
-Intrinsics ReadCamera(const std::string& path, double* depth_scale) {
-  std::ifstream in(path);
-  Require(in.good(), path, ": cannot open camera file");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-    Intrinsics k;
-    k.fx = j.at("fx").get<double>();
-    k.fy = j.at("fy").get<double>();
-    k.cx = j.at("cx").get<double>();
-    k.cy = j.at("cy").get<double>();
-    k.width = j.at("width").get<int>();
-    k.height = j.at("height").get<int>();
-    *depth_scale = j.value("depth_scale", 1.0);
-    const std::string why = k.Check();
-    Require(why.empty(), path, ": ", why);
-    return k;
-  } catch (const nlohmann::json::exception& e) {
-    Fail(path, ": expected a BOP camera.json with fx, fy, cx, cy, width, height (", e.what(), ")");
+// --camera: a camera.json, or a scene_camera.json with --image-id (io/bop.h ReadBopCamera).
+// Sizes a scene_camera.json does not give come from the depth image (or the cloud).
+Intrinsics ReadCamera(const DetectArgs& a, double* depth_scale, int width = 0, int height = 0) {
+  const BopCamera cam = ReadBopCamera(a.camera, a.image_id >= 0 ? std::optional<int>(a.image_id) : std::nullopt);
+  Intrinsics k = cam.intrinsics;
+  if (k.width <= 0 || k.height <= 0) {
+    k.width = width;
+    k.height = height;
   }
+  const std::string why = k.Check();
+  Require(why.empty(), a.camera, ": ", why);
+  *depth_scale = cam.depth_scale;
+  return k;
 }
 
 void DrawOverlay(ImageU8& image, const PpfModel& model, const std::vector<Detection>& dets, const Intrinsics& k) {
@@ -183,7 +177,8 @@ RgbdFrame FrameFromCloud(const DetectArgs& a) {
           cloud.height, "): one-frame detection needs an organised cloud or --depth");
   RgbdFrame frame;
   double depth_scale = 1.0;
-  frame.intrinsics = a.camera.empty() ? IntrinsicsFromOrganizedCloud(cloud) : ReadCamera(a.camera, &depth_scale);
+  frame.intrinsics =
+      a.camera.empty() ? IntrinsicsFromOrganizedCloud(cloud) : ReadCamera(a, &depth_scale, cloud.width, cloud.height);
   Require(frame.intrinsics.width == cloud.width && frame.intrinsics.height == cloud.height, a.cloud, ": ", cloud.width,
           "x", cloud.height, " points but the camera is ", frame.intrinsics.width, "x", frame.intrinsics.height);
   frame.depth = DepthFromCloud(cloud);
@@ -204,7 +199,8 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
     frame = FrameFromCloud(a);
   } else {
     double depth_scale = 1.0;
-    const Intrinsics camera = ReadCamera(a.camera, &depth_scale);
+    const ImageU16 raw = ReadImageU16(a.depth);  // its size fills in a scene_camera.json's
+    const Intrinsics camera = ReadCamera(a, &depth_scale, raw.width, raw.height);
     frame = ReadRgbdFrame(a.rgb, a.depth, camera, depth_scale);
   }
   const Intrinsics& k = frame.intrinsics;
@@ -243,7 +239,12 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
 
 void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   Require(!a.out.empty(), "detect --dataset needs --out results.csv");
-  const BopDataset dataset = BopDataset::Open(a.dataset, a.split);
+  // Detection never reads ground truth: the images are those with rgb/ or depth/ files (or the
+  // ones test_targets_bop19.json names), each with its own cam_K and depth_scale.
+  BopReadOptions read;
+  read.split = a.split;
+  read.ground_truth = false;
+  const BopDataset dataset = BopDataset::Open(a.dataset, read);
   std::vector<int> ids = a.obj_ids;
   if (ids.empty())
     for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
@@ -273,25 +274,42 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   std::vector<PoseEstimate> estimates;
   double total = 0;
   int images = 0, dropped = 0;
+  int skipped_no_depth = 0;
   for (const BopImage& image : dataset.images()) {
     const RgbdFrame frame = dataset.LoadFrame(image);
-    if (frame.depth.Empty()) continue;
+    if (frame.depth.Empty()) {
+      ++skipped_no_depth;
+      continue;
+    }
+    // test_targets_bop19.json names the objects of each image (and how many instances): only
+    // those are detected, and at most inst_count estimates per object are written, as the BOP
+    // 6D-localisation task scores them. Without targets every selected object is detected.
+    // (An image without targets, as in test_targets_bop24.json, has every object as a target.)
+    std::vector<int> max_estimates(ids.size(), image.targets.empty() ? -1 : 0);
+    for (const BopTarget& t : image.targets)
+      for (std::size_t i = 0; i < ids.size(); ++i)
+        if (ids[i] == t.obj_id) max_estimates[i] += t.inst_count;
     std::vector<PoseEstimate> rows;
     const auto t0 = Clock::now();
     std::vector<ObjectDetections> found(ids.size());
+    std::vector<std::size_t> todo;  // indices into ids, in `order`
     for (std::size_t i = 0; i < ids.size(); ++i) {
       found[i].obj_id = ids[i];
       found[i].model = models[i];
     }
+    for (std::size_t k : order)
+      if (max_estimates[k] != 0) todo.push_back(k);
     std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
-    RunWorkers(workers, [&](int) {
-      for (std::size_t k = next++; k < ids.size(); k = next++) found[order[k]].detections = detectors[order[k]]->Detect(frame);
+    RunWorkers(std::min<int>(workers, std::max<std::size_t>(todo.size(), 1)), [&](int) {
+      for (std::size_t k = next++; k < todo.size(); k = next++) found[todo[k]].detections = detectors[todo[k]]->Detect(frame);
     });
     // Each measured surface is one object's: detections fitted onto a larger one of another
     // object are dropped (ppf/interpretation.h).
     if (!a.each_alone && ids.size() > 1) dropped += ResolveSharedSurfaces(found, frame, c.interpretation);
     for (std::size_t i = 0; i < ids.size(); ++i) {
-      for (const Detection& d : found[i].detections) {
+      auto& dets = found[i].detections;  // best first
+      if (max_estimates[i] >= 0 && dets.size() > static_cast<std::size_t>(max_estimates[i])) dets.resize(max_estimates[i]);
+      for (const Detection& d : dets) {
         PoseEstimate e;
         e.scene_id = image.scene_id;
         e.im_id = image.im_id;
@@ -310,7 +328,8 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   WriteResultsCsv(a.out, estimates);
   std::cout << nlohmann::json{{"images", images}, {"estimates", estimates.size()}, {"out", a.out},
                               {"mean_time_s", images ? total / images : 0.0}, {"cache", cache},
-                              {"dropped_shared", dropped}}
+                              {"dropped_shared", dropped}, {"skipped_without_depth", skipped_no_depth},
+                              {"targets", dataset.targets_file()}}
                    .dump()
             << std::endl;
 }
@@ -351,7 +370,9 @@ const RegisterCommand kDetect{{
       sub.add_flag("--each-alone", args->each_alone, "dataset mode: keep every object's detections, even those fitted onto another object's surface");
       sub.add_option("--rgb", args->rgb, "colour image (one-frame mode; needed by cppf)");
       sub.add_option("--depth", args->depth, "16-bit depth PNG (one-frame mode)");
-      sub.add_option("--camera", args->camera, "BOP camera.json with fx fy cx cy width height depth_scale");
+      sub.add_option("--camera", args->camera,
+                     "BOP camera.json (fx fy cx cy width height depth_scale) or scene_camera.json (with --image-id)");
+      sub.add_option("--image-id", args->image_id, "which image of a scene_camera.json --camera (its cam_K, depth_scale)");
       sub.add_option("--cloud", args->cloud, "organised scene cloud (PCD/PLY, metres) instead of --depth; intrinsics fitted unless --camera");
       sub.add_option("--model", args->model, "database (.ppf) or mesh / cloud file (one-frame mode)");
       sub.add_option("--scale", args->scale, "mesh coordinate scale when --model is a mesh (0.001 for mm)")->capture_default_str();

@@ -106,7 +106,10 @@ void RunRefine(const RefineArgs& args) {
     icp.parallel = false;
     normals.parallel = false;
   }
-  const BopDataset dataset = BopDataset::Open(args.dataset, args.split);
+  BopReadOptions read;  // refinement needs frames and cameras, never ground truth
+  read.split = args.split;
+  read.ground_truth = false;
+  const BopDataset dataset = BopDataset::Open(args.dataset, read);
   const std::vector<PoseEstimate> estimates = ReadResultsCsv(args.results);
   const std::vector<PoseEstimate> refined = RefineEstimates(dataset, estimates, refine, icp, normals);
   WriteResultsCsv(args.out, refined);

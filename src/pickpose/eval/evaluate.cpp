@@ -162,6 +162,11 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
   for (const BopImage& image : dataset.images()) {
     bool image_counted = false;
     for (int obj_id : selected) {
+      // A targets file (test_targets_bop19.json) says which objects of the image are scored,
+      // as the BOP toolkit does.
+      if (!image.targets.empty() && std::none_of(image.targets.begin(), image.targets.end(),
+                                                 [&](const BopTarget& t) { return t.obj_id == obj_id; }))
+        continue;
       std::vector<int> gts;
       const bool has_info = image.gt_info.size() == image.gt.size();
       for (std::size_t g = 0; g < image.gt.size(); ++g)

@@ -25,9 +25,6 @@ using io_detail::FormatDouble;
 using io_detail::IsFile;
 using io_detail::JoinPath;
 
-// A rotation read from a file must be one: R^T R = I within this and det R > 0.
-constexpr double kRotationTolerance = 1e-3;
-
 json ReadJson(const std::string& path) {
   const std::string text = io_detail::ReadFileBytes(path);
   try {
@@ -68,13 +65,18 @@ double Number(const json& obj, const char* key, const std::string& context) {
   return it->get<double>();
 }
 
-// Rotation from 9 row-major numbers, checked (not just projected) and then re-orthonormalised.
+// Rotation from 9 row-major numbers, checked (not just projected) and then replaced by the
+// nearest rotation: annotation-precision matrices (LINEMOD's, orthonormal to about 1e-2) pass,
+// reflections and scaled or garbage matrices do not (kBopRotationTolerance).
 Mat3d CheckedRotation(const std::vector<double>& r, const std::string& context) {
   Mat3d m;
   m << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
   const double err = (m.transpose() * m - Mat3d::Identity()).cwiseAbs().maxCoeff();
-  Require(err < kRotationTolerance && m.determinant() > 0, context,
-          ": R is not a rotation matrix (|R^T R - I| = ", err, ", det = ", m.determinant(), ")");
+  const double det = m.determinant();
+  Require(det > 0, context, ": R is not a rotation matrix (det = ", det,
+          det < 0 ? ": a reflection)" : ")");
+  Require(err <= kBopRotationTolerance, context, ": R is not a rotation matrix (max |(R^T R - I)_ij| = ", err,
+          " exceeds the tolerance ", kBopRotationTolerance, ", det = ", det, ")");
   return Orthonormalize(m);
 }
 
@@ -119,6 +121,53 @@ std::string FindImageFile(const std::string& scene_dir, const char* folder, int 
     if (IsFile(p)) return p;
   }
   return "";
+}
+
+// Image ids of the files %06d.<ext> in scene_dir/folder (none when the folder is absent).
+std::vector<int> ImageIdsInFolder(const std::string& scene_dir, const char* folder) {
+  std::vector<int> ids;
+  const std::string dir = JoinPath(scene_dir, folder);
+  if (!io_detail::IsDirectory(dir)) return ids;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    if (!entry.is_regular_file()) continue;
+    std::string ext = entry.path().extension().string();
+    for (auto& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    if (ext != ".png" && ext != ".jpg" && ext != ".jpeg" && ext != ".tif" && ext != ".tiff") continue;
+    std::int64_t id = 0;
+    if (io_detail::ParseInt64(entry.path().stem().string(), &id) && id >= 0 && id <= 99999999)
+      ids.push_back(static_cast<int>(id));
+  }
+  Require(!ec, dir, ": cannot list folder (", ec.message(), ")");
+  return ids;
+}
+
+// test_targets_bop19.json: [{"im_id", "inst_count", "obj_id", "scene_id"}, ...];
+// test_targets_bop24.json: [{"im_id", "scene_id"}, ...] (every object of the dataset).
+// Returns (scene_id, im_id) -> targets (an empty list: every object).
+std::map<std::pair<int, int>, std::vector<BopTarget>> ReadTargets(const std::string& path) {
+  const json list = ReadJson(path);
+  Require(list.is_array(), path, ": expected a list of {scene_id, im_id, obj_id, inst_count}");
+  std::map<std::pair<int, int>, std::vector<BopTarget>> out;
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    const std::string c = path + "[" + std::to_string(i) + "]";
+    const json& e = list[i];
+    Require(e.is_object(), c, ": expected an object");
+    auto id = [&](const char* key) {
+      auto it = e.find(key);
+      Require(it != e.end() && it->is_number_integer() && it->get<std::int64_t>() >= 0, c, ": '", key,
+              "' must be a non-negative integer");
+      return static_cast<int>(it->get<std::int64_t>());
+    };
+    auto& targets = out[{id("scene_id"), id("im_id")}];
+    if (!e.contains("obj_id")) continue;  // bop24: every object
+    BopTarget t;
+    t.obj_id = id("obj_id");
+    t.inst_count = e.contains("inst_count") ? id("inst_count") : 1;
+    Require(t.inst_count >= 1, c, ": inst_count must be at least 1");
+    targets.push_back(t);
+  }
+  return out;
 }
 
 BopObjectInfo ParseObjectInfo(int obj_id, const json& j, const std::string& context) {
@@ -179,11 +228,11 @@ std::string BopImage::MaskPath(int gt_index, bool visible) const {
   return IsFile(p) ? p : "";
 }
 
-BopDataset BopDataset::Open(const std::string& dir, const std::string& split) {
+BopDataset BopDataset::Open(const std::string& dir, const BopReadOptions& options) {
   Require(io_detail::IsDirectory(dir), dir, ": not a folder (a BOP dataset folder expected)");
   BopDataset ds;
   ds.dir_ = dir;
-  ds.split_ = split;
+  ds.split_ = options.split;
   const std::string info_path = JoinPath(dir, "models/models_info.json");
   Require(IsFile(info_path), info_path, ": missing (every BOP dataset has models/models_info.json)");
   const json info = ReadJson(info_path);
@@ -211,9 +260,21 @@ BopDataset BopDataset::Open(const std::string& dir, const std::string& split) {
     ds.camera_ = k;
   }
 
+  // test_targets_bop19.json (BOP 2019-2023) or test_targets_bop24.json: the images to detect
+  // and, per image, the objects.
+  std::map<std::pair<int, int>, std::vector<BopTarget>> targets;
+  for (const char* name : {"test_targets_bop19.json", "test_targets_bop24.json"}) {
+    const std::string p = JoinPath(dir, name);
+    if (options.split.rfind("test", 0) == 0 && IsFile(p)) {
+      targets = ReadTargets(p);
+      ds.targets_file_ = p;
+      break;
+    }
+  }
+
   // Scenes: every folder of the split whose name is a number. A dataset without the split
   // folder (models only, like ../shared/data/lmo) has no images.
-  const std::string split_dir = JoinPath(dir, split);
+  const std::string split_dir = JoinPath(dir, options.split);
   if (!io_detail::IsDirectory(split_dir)) return ds;
   std::vector<std::pair<int, std::string>> scenes;
   std::error_code ec;
@@ -228,35 +289,61 @@ BopDataset BopDataset::Open(const std::string& dir, const std::string& split) {
   const int width = ds.camera_ ? ds.camera_->width : 0, height = ds.camera_ ? ds.camera_->height : 0;
   for (const auto& [scene_id, scene_dir] : scenes) {
     const std::string cam_file = JoinPath(scene_dir, "scene_camera.json");
-    Require(IsFile(cam_file), cam_file, ": missing (every scene folder needs scene_camera.json)");
-    const json scene_cam = ReadJson(cam_file);
+    Require(IsFile(cam_file) || ds.camera_, cam_file,
+            ": missing (every scene folder needs scene_camera.json unless the dataset has camera.json)");
+    const json scene_cam = IsFile(cam_file) ? ReadJson(cam_file) : json::object();
     Require(scene_cam.is_object(), cam_file, ": expected an object keyed by image id");
     auto optional = [&](const char* name) {
       const std::string p = JoinPath(scene_dir, name);
-      return IsFile(p) ? std::make_pair(p, ReadJson(p)) : std::make_pair(std::string(), json());
+      return options.ground_truth && IsFile(p) ? std::make_pair(p, ReadJson(p))
+                                               : std::make_pair(std::string(), json());
     };
     const auto [gt_file, scene_gt] = optional("scene_gt.json");
     const auto [info_file, gt_info] = optional("scene_gt_info.json");
     const auto [photo_file, photos] = optional("scene_photos.json");
+
+    // The image ids: evaluation lists scene_camera.json's (the images annotated); detection
+    // lists the images that exist (rgb/ or depth/ files), as the BOP toolkit's inference does.
+    std::vector<int> ids;
+    if (options.ground_truth) {
+      for (auto it = scene_cam.begin(); it != scene_cam.end(); ++it) ids.push_back(ParseId(it.key(), cam_file));
+    } else {
+      ids = ImageIdsInFolder(scene_dir, "rgb");
+      const std::vector<int> depth_ids = ImageIdsInFolder(scene_dir, "depth");
+      ids.insert(ids.end(), depth_ids.begin(), depth_ids.end());
+    }
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    if (!targets.empty())  // only the images the targets file names
+      ids.erase(std::remove_if(ids.begin(), ids.end(), [&, sid = scene_id](int im) { return !targets.count({sid, im}); }),
+                ids.end());
+
     std::vector<BopImage> images;
-    for (auto it = scene_cam.begin(); it != scene_cam.end(); ++it) {
+    for (const int im_id : ids) {
       BopImage im;
       im.scene_id = scene_id;
-      im.im_id = ParseId(it.key(), cam_file);
+      im.im_id = im_id;
       im.scene_dir = scene_dir;
-      const std::string c = cam_file + ": image " + it.key();
-      const json& e = it.value();
-      Require(e.is_object() && e.contains("cam_K"), c, ": missing cam_K");
-      im.intrinsics = IntrinsicsFromK(Numbers(e["cam_K"], 9, c + ".cam_K"), width, height);
-      Require(im.intrinsics.fx > 0 && im.intrinsics.fy > 0, c, ": cam_K has non-positive focal lengths");
-      im.depth_scale = e.contains("depth_scale") ? Number(e, "depth_scale", c) : default_depth_scale;
+      const std::string key = std::to_string(im_id);
+      const std::string c = cam_file + ": image " + key;
+      if (scene_cam.contains(key)) {
+        const json& e = scene_cam[key];
+        Require(e.is_object() && e.contains("cam_K"), c, ": missing cam_K");
+        im.intrinsics = IntrinsicsFromK(Numbers(e["cam_K"], 9, c + ".cam_K"), width, height);
+        Require(im.intrinsics.fx > 0 && im.intrinsics.fy > 0, c, ": cam_K has non-positive focal lengths");
+        im.depth_scale = e.contains("depth_scale") ? Number(e, "depth_scale", c) : default_depth_scale;
+        if (e.contains("cam_R_w2c")) im.camera_from_world = PoseFromBop(e, "cam_R_w2c", "cam_t_w2c", c);
+      } else {
+        // An image file without a scene_camera.json entry: the dataset's camera.json.
+        Require(ds.camera_.has_value(), c, ": no entry, and the dataset has no camera.json");
+        im.intrinsics = *ds.camera_;
+        im.depth_scale = default_depth_scale;
+      }
       Require(im.depth_scale > 0, c, ": depth_scale must be positive");
-      if (e.contains("cam_R_w2c")) im.camera_from_world = PoseFromBop(e, "cam_R_w2c", "cam_t_w2c", c);
-      if (!gt_file.empty() && scene_gt.contains(it.key()))
-        im.gt = ReadInstances(scene_gt[it.key()], gt_file + ": image " + it.key());
-      if (!info_file.empty() && gt_info.contains(it.key())) {
-        const json& list = gt_info[it.key()];
-        const std::string ci = info_file + ": image " + it.key();
+      if (!gt_file.empty() && scene_gt.contains(key)) im.gt = ReadInstances(scene_gt[key], gt_file + ": image " + key);
+      if (!info_file.empty() && gt_info.contains(key)) {
+        const json& list = gt_info[key];
+        const std::string ci = info_file + ": image " + key;
         Require(list.is_array() && list.size() == im.gt.size(), ci, ": expected ", im.gt.size(),
                 " entries (one per ground-truth instance)");
         for (std::size_t g = 0; g < list.size(); ++g) {
@@ -272,18 +359,59 @@ BopDataset BopDataset::Open(const std::string& dir, const std::string& split) {
           im.gt_info.push_back(gi);
         }
       }
-      if (!photo_file.empty() && photos.contains(it.key()))
-        im.photos = ReadInstances(photos[it.key()], photo_file + ": image " + it.key());
+      if (!photo_file.empty() && photos.contains(key))
+        im.photos = ReadInstances(photos[key], photo_file + ": image " + key);
+      if (auto t = targets.find({scene_id, im_id}); t != targets.end()) im.targets = t->second;
       im.rgb_path = FindImageFile(scene_dir, "rgb", im.im_id, {".png", ".jpg", ".jpeg"});
       im.depth_path = FindImageFile(scene_dir, "depth", im.im_id, {".png"});
+      Require(options.ground_truth || !targets.empty() || !im.rgb_path.empty() || !im.depth_path.empty(), c,
+              ": has neither an rgb/ nor a depth/ image");
       images.push_back(std::move(im));
     }
-    std::sort(images.begin(), images.end(), [](const BopImage& a, const BopImage& b) { return a.im_id < b.im_id; });
-    for (std::size_t i = 1; i < images.size(); ++i)
-      Require(images[i].im_id != images[i - 1].im_id, cam_file, ": image id ", images[i].im_id, " appears twice");
     for (auto& im : images) ds.images_.push_back(std::move(im));
   }
   return ds;
+}
+
+BopCamera ReadBopCamera(const std::string& path, std::optional<int> image_id) {
+  const json j = ReadJson(path);
+  Require(j.is_object(), path, ": expected a BOP camera.json (fx, fy, cx, cy, width, height) or a scene_camera.json "
+          "(cam_K per image id)");
+  BopCamera cam;
+  if (j.contains("fx")) {  // camera.json
+    Intrinsics& k = cam.intrinsics;
+    k.fx = Number(j, "fx", path);
+    k.fy = Number(j, "fy", path);
+    k.cx = Number(j, "cx", path);
+    k.cy = Number(j, "cy", path);
+    const double w = Number(j, "width", path), h = Number(j, "height", path);
+    Require(w >= 1 && h >= 1 && w <= 65536 && h <= 65536 && w == std::floor(w) && h == std::floor(h), path,
+            ": width and height must be whole numbers of pixels in [1, 65536], got ", w, " x ", h);
+    k.width = static_cast<int>(w);
+    k.height = static_cast<int>(h);
+    const std::string why = k.Check();
+    Require(why.empty(), path, ": ", why);
+    if (j.contains("depth_scale")) cam.depth_scale = Number(j, "depth_scale", path);
+  } else {  // scene_camera.json
+    std::string key;
+    if (image_id) {
+      key = std::to_string(*image_id);
+      Require(j.contains(key), path, ": no image ", *image_id, " (the file has ", j.size(), " images)");
+    } else {
+      Require(j.size() == 1, path, ": a scene_camera.json with ", j.size(),
+              " images needs --image-id to say which image's camera to use");
+      key = j.begin().key();
+    }
+    ParseId(key, path);
+    const json& e = j[key];
+    const std::string c = path + ": image " + key;
+    Require(e.is_object() && e.contains("cam_K"), c, ": missing cam_K");
+    cam.intrinsics = IntrinsicsFromK(Numbers(e["cam_K"], 9, c + ".cam_K"), 0, 0);
+    Require(cam.intrinsics.fx > 0 && cam.intrinsics.fy > 0, c, ": cam_K has non-positive focal lengths");
+    if (e.contains("depth_scale")) cam.depth_scale = Number(e, "depth_scale", c);
+  }
+  Require(cam.depth_scale > 0, path, ": depth_scale must be positive, got ", cam.depth_scale);
+  return cam;
 }
 
 const BopObjectInfo& BopDataset::object(int obj_id) const {

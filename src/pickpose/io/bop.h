@@ -43,6 +43,13 @@ struct BopInstanceInfo {
   double visib_fract = 0;
 };
 
+// One entry of test_targets_bop19.json: detect `obj_id` in the image; `inst_count` instances
+// are visible (the BOP 6D-localisation task scores the top inst_count estimates).
+struct BopTarget {
+  int obj_id = 0;
+  int inst_count = 1;
+};
+
 struct BopImage {
   int scene_id = 0;
   int im_id = 0;
@@ -52,24 +59,61 @@ struct BopImage {
   std::vector<BopInstance> gt;
   std::vector<BopInstanceInfo> gt_info;   // empty or one per gt
   std::vector<BopInstance> photos;        // printed photos (distractors), never objects
+  // From test_targets_bop19.json (or _bop24) when the dataset has one: the objects to detect.
+  // Empty when the dataset has no targets file (then every object is a target).
+  std::vector<BopTarget> targets;
   // Paths; empty when the file does not exist (optional folders).
   std::string rgb_path, depth_path;
   std::string MaskPath(int gt_index, bool visible) const;  // "" when absent
   std::string scene_dir;
 };
 
+// What BopDataset::Open reads. Detection never reads ground truth (real test sets often ship
+// without it and the BOP challenge hides it): it sets ground_truth = false.
+struct BopReadOptions {
+  std::string split = "test";
+  // true: scene_gt.json, scene_gt_info.json and scene_photos.json are read (when present), and
+  // the images are those of scene_camera.json (evaluation). false: those files are never
+  // opened, and the images are those with a file in rgb/ or depth/ (detection).
+  bool ground_truth = true;
+};
+
+// A camera file given on its own (detect --camera): a BOP camera.json (fx, fy, cx, cy, width,
+// height, optional depth_scale) or a scene_camera.json (cam_K and depth_scale per image id),
+// which needs `image_id` unless it holds a single image. width/height are 0 when the file does
+// not give them (scene_camera.json): the caller takes them from the image. Throws Error naming
+// the file and the problem.
+struct BopCamera {
+  Intrinsics intrinsics;
+  double depth_scale = 1.0;  // raw depth value * depth_scale = mm
+};
+BopCamera ReadBopCamera(const std::string& path, std::optional<int> image_id = std::nullopt);
+
+// Rotations read from any BOP file (scene_gt.json, scene_camera.json, result CSVs) are accepted
+// when max |(R^T R - I)_ij| <= kBopRotationTolerance and det R > 0 (real annotations such as
+// LINEMOD's are orthonormal only to about 1e-2), and replaced by the nearest rotation (SVD).
+// Anything else (reflections, scaled or garbage matrices) is an Error naming file and entry.
+constexpr double kBopRotationTolerance = 2e-2;
+
 class BopDataset {
  public:
-  // Reads the index (models_info.json, camera.json, every scene's JSON files). Images are read
-  // lazily. Throws Error naming the file for missing required files or malformed JSON.
-  // Required: models/models_info.json, and scene_camera.json in every numbered scene folder of
-  // the split. Optional: camera.json (image sizes come from it; without it LoadFrame takes them
-  // from the images), the split folder itself (a models-only dataset has no images),
-  // scene_gt.json (test sets without public ground truth), scene_gt_info.json,
-  // scene_photos.json, rgb/ (.png, .jpg), depth/, mask/, mask_visib/. Rotations in the files
-  // must be rotations (|R^T R - I| < 1e-3, det > 0); they are re-orthonormalised on read.
-  // Images are sorted by (scene_id, im_id).
-  static BopDataset Open(const std::string& dir, const std::string& split = "test");
+  // Reads the index (models_info.json, camera.json, test_targets_bop19.json, every scene's
+  // JSON files). Images are read lazily. Throws Error naming the file for missing required
+  // files or malformed JSON. Required: models/models_info.json, and for every image a camera:
+  // its scene_camera.json entry (cam_K, depth_scale) or else camera.json. Optional: camera.json
+  // (image sizes come from it; without it LoadFrame takes them from the images), the split
+  // folder itself (a models-only dataset has no images), scene_camera.json when camera.json
+  // exists, scene_gt.json (test sets without public ground truth), scene_gt_info.json,
+  // scene_photos.json, rgb/ (.png, .jpg), depth/, mask/, mask_visib/, and
+  // test_targets_bop19.json (or test_targets_bop24.json) in DIR: when present, only its images
+  // are listed, each with its targets. Rotations: see kBopRotationTolerance. Images are sorted
+  // by (scene_id, im_id).
+  static BopDataset Open(const std::string& dir, const BopReadOptions& options);
+  static BopDataset Open(const std::string& dir, const std::string& split = "test") {
+    BopReadOptions options;
+    options.split = split;
+    return Open(dir, options);
+  }
 
   const std::string& dir() const { return dir_; }
   const std::string& split() const { return split_; }
@@ -78,6 +122,8 @@ class BopDataset {
   const std::vector<BopImage>& images() const { return images_; }
   const BopImage* FindImage(int scene_id, int im_id) const;
   const std::optional<Intrinsics>& camera() const { return camera_; }  // camera.json
+  // The targets file read (test_targets_bop19.json or _bop24), empty when there is none.
+  const std::string& targets_file() const { return targets_file_; }
 
   // Path of the model mesh; eval = true prefers models_eval/.
   std::string ModelPath(int obj_id, bool eval = false) const;
@@ -90,6 +136,7 @@ class BopDataset {
   std::map<int, BopObjectInfo> objects_;
   std::vector<BopImage> images_;
   std::optional<Intrinsics> camera_;
+  std::string targets_file_;
 };
 
 // Writes BOP files (used by the simulator). All inputs in metres; files get millimetres rounded
@@ -112,7 +159,7 @@ struct PoseEstimate {
 };
 
 // Reads a result CSV; throws Error naming the file, line and problem (missing columns, bad
-// numbers, a rotation that is not a rotation: |R^T R - I| >= 1e-3 or det <= 0). Blank lines and
+// numbers, a rotation that is not a rotation within kBopRotationTolerance). Blank lines and
 // CRLF line ends are accepted; header columns may come in any order.
 // WriteResultsCsv writes the header and one row per estimate (t in mm, shortest exact numbers).
 std::vector<PoseEstimate> ReadResultsCsv(const std::string& path);

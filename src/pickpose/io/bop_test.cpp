@@ -221,9 +221,202 @@ TEST(Bop, BadDatasetsGiveErrorsNamingTheFile) {
   EXPECT_EQ(BopDataset::Open(dir).images().size(), 3u);  // scene_gt_info.json is optional
 
   std::filesystem::remove(dir + "/test/000003/scene_camera.json");
+  EXPECT_EQ(BopDataset::Open(dir).images().size(), 2u);  // camera.json serves scene 3's images
+  const std::string camera = ReadText(dir + "/camera.json");
+  std::filesystem::remove(dir + "/camera.json");
   EXPECT_ERROR_WITH(BopDataset::Open(dir), "000003/scene_camera.json: missing");
+  WriteText(dir + "/camera.json", camera);
   std::filesystem::remove(info);
   EXPECT_ERROR_WITH(BopDataset::Open(dir), "models_info.json: missing");
+}
+
+// R * (I + E) with |E_ij| about `size`: a rotation to annotation precision (LINEMOD's).
+std::string NearRotationText(const Mat3d& r, double size) {
+  Mat3d e;
+  e << 0.3, -0.8, 0.5, 0.9, -0.2, -0.6, 0.1, 0.7, -0.4;
+  const Mat3d m = r * (Mat3d::Identity() + size * e);
+  std::string out;
+  for (int i = 0; i < 9; ++i) out += (i ? ", " : "") + std::to_string(m(i / 3, i % 3));
+  return out;
+}
+
+TEST(Bop, AnnotationPrecisionRotationsAreOrthonormalised) {
+  TempDir tmp;
+  const std::string dir = tmp.File("ds");
+  WriteDataset(dir, false);
+  const std::string gt = dir + "/test/000001/scene_gt.json";
+  std::filesystem::remove(dir + "/test/000001/scene_gt_info.json");
+  const Mat3d r = AxisAngle(Vec3d(1, 2, 3).normalized(), 0.7);
+  // LM-O's worst annotations: max |(R^T R - I)_ij| about 9e-3, det about 1.014.
+  auto scene_gt = [&](const std::string& second_r) {
+    return "{\"0\": [{\"obj_id\": 1, \"cam_R_m2c\": [1, 0, 0, 0, 1, 0, 0, 0, 1], \"cam_t_m2c\": [0, 0, 700]}, "
+           "{\"obj_id\": 12, \"cam_R_m2c\": [" + second_r + "], \"cam_t_m2c\": [10, 20, 800]}], \"5\": []}";
+  };
+  WriteText(gt, scene_gt(NearRotationText(r, 6e-3)));
+  const BopDataset ds = BopDataset::Open(dir);
+  const Mat3d read = ds.images()[0].gt[1].camera_from_object.linear();
+  EXPECT_LT((read.transpose() * read - Mat3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_NEAR(read.determinant(), 1.0, 1e-12);
+  EXPECT_LT(RotationAngle(read, r), 0.01);  // the nearest rotation is near the intended one
+
+  // A reflection and a scaled matrix are refused, naming file, image and instance.
+  Mat3d reflection = r;
+  reflection.col(2) *= -1;
+  WriteText(gt, scene_gt(NearRotationText(reflection, 0)));
+  EXPECT_ERROR_WITH(BopDataset::Open(dir), "scene_gt.json: image 0[1]: R is not a rotation matrix (det = -");
+  EXPECT_ERROR_WITH(BopDataset::Open(dir), "reflection");
+  WriteText(gt, scene_gt(NearRotationText(1.05 * r, 0)));
+  EXPECT_ERROR_WITH(BopDataset::Open(dir), "scene_gt.json: image 0[1]: R is not a rotation matrix (max |(R^T R - I)_ij|");
+  WriteText(gt, scene_gt(NearRotationText(r, 0.03)));  // beyond the 2e-2 tolerance
+  EXPECT_ERROR_WITH(BopDataset::Open(dir), "exceeds the tolerance 0.02");
+  WriteText(gt, scene_gt("1, 2, 3, 4, 5, 6, 7, 8, 10"));
+  EXPECT_ERROR_WITH(BopDataset::Open(dir), "image 0[1]: R is not a rotation");
+
+  // The same tolerance for scene_camera.json's cam_R_w2c and result CSVs.
+  const std::string csv = tmp.File("r.csv");
+  auto csv_row = [](std::string rotation) {  // the CSV's R is space-separated
+    for (char& c : rotation)
+      if (c == ',') c = ' ';
+    return "scene_id,im_id,obj_id,score,R,t,time\n1,0,1,0.5," + rotation + ",0 0 700,1\n";
+  };
+  WriteText(csv, csv_row(NearRotationText(r, 6e-3)));
+  const std::vector<PoseEstimate> rows = ReadResultsCsv(csv);
+  ASSERT_EQ(rows.size(), 1u);
+  const Mat3d rr = rows[0].camera_from_object.linear();
+  EXPECT_LT((rr.transpose() * rr - Mat3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  WriteText(csv, csv_row(NearRotationText(1.05 * r, 0)));
+  EXPECT_ERROR_WITH(ReadResultsCsv(csv), "r.csv: line 2: R is not a rotation matrix");
+}
+
+BopDataset OpenForDetection(const std::string& dir) {
+  BopReadOptions options;
+  options.ground_truth = false;
+  return BopDataset::Open(dir, options);
+}
+
+TEST(Bop, DetectionNeverReadsGroundTruthAndListsImageFiles) {
+  TempDir tmp;
+  const std::string dir = tmp.File("ds");
+  WriteDataset(dir, true);
+  // Ground truth that would not parse: detection never opens it.
+  WriteText(dir + "/test/000001/scene_gt.json", "{not json");
+  WriteText(dir + "/test/000001/scene_gt_info.json", "{not json");
+  EXPECT_ERROR_WITH(BopDataset::Open(dir), "scene_gt.json: malformed JSON");
+  BopDataset ds = OpenForDetection(dir);
+  // Images with files: scene 1's 0 (rgb + depth) and 5 (jpg); scene 3's image 7 has none.
+  ASSERT_EQ(ds.images().size(), 2u);
+  EXPECT_EQ(ds.images()[0].im_id, 0);
+  EXPECT_EQ(ds.images()[1].im_id, 5);
+  EXPECT_TRUE(ds.images()[0].gt.empty());
+  EXPECT_TRUE(ds.images()[1].photos.empty());
+  // Without scene_gt.json at all (a hidden test set) too.
+  std::filesystem::remove(dir + "/test/000001/scene_gt.json");
+  std::filesystem::remove(dir + "/test/000001/scene_gt_info.json");
+  EXPECT_EQ(OpenForDetection(dir).images().size(), 2u);
+  EXPECT_EQ(BopDataset::Open(dir).images().size(), 3u);  // evaluation lists scene_camera.json's
+  // An image file without a scene_camera.json entry gets camera.json's intrinsics.
+  WritePng(dir + "/test/000001/depth/000009.png", ImageU16(16, 12, 1, 5000));
+  ds = OpenForDetection(dir);
+  ASSERT_EQ(ds.images().size(), 3u);
+  EXPECT_EQ(ds.images()[2].im_id, 9);
+  EXPECT_DOUBLE_EQ(ds.images()[2].intrinsics.fx, Camera().fx);
+  EXPECT_NEAR(ds.LoadFrame(ds.images()[2]).depth.At(3, 3), 0.5, 1e-6);  // camera.json's 0.1 mm
+}
+
+TEST(Bop, TestTargetsSelectImagesAndObjects) {
+  TempDir tmp;
+  const std::string dir = tmp.File("ds");
+  WriteDataset(dir, true);
+  WriteText(dir + "/test_targets_bop19.json",
+            "[{\"im_id\": 5, \"inst_count\": 2, \"obj_id\": 12, \"scene_id\": 1},"
+            " {\"im_id\": 5, \"inst_count\": 1, \"obj_id\": 1, \"scene_id\": 1}]");
+  for (const BopDataset& ds : {OpenForDetection(dir), BopDataset::Open(dir)}) {
+    ASSERT_EQ(ds.images().size(), 1u);
+    const BopImage& im = ds.images()[0];
+    EXPECT_EQ(im.im_id, 5);
+    ASSERT_EQ(im.targets.size(), 2u);
+    EXPECT_EQ(im.targets[0].obj_id, 12);
+    EXPECT_EQ(im.targets[0].inst_count, 2);
+    EXPECT_NE(ds.targets_file().find("test_targets_bop19.json"), std::string::npos);
+  }
+  WriteText(dir + "/test_targets_bop19.json", "[{\"im_id\": 5, \"obj_id\": -1, \"scene_id\": 1}]");
+  EXPECT_ERROR_WITH(OpenForDetection(dir), "test_targets_bop19.json[0]: 'obj_id' must be a non-negative integer");
+  WriteText(dir + "/test_targets_bop19.json", "{}");
+  EXPECT_ERROR_WITH(OpenForDetection(dir), "test_targets_bop19.json: expected a list");
+}
+
+TEST(Bop, PerImageCamerasAndDepthScales) {
+  TempDir tmp;
+  const std::string dir = tmp.File("ds");
+  WriteDataset(dir, true);
+  // Image 0 has its own cam_K and depth_scale 0.25 (camera.json says 0.1).
+  WriteText(dir + "/test/000001/scene_camera.json",
+            "{\"0\": {\"cam_K\": [30, 0, 8, 0, 31, 6, 0, 0, 1], \"depth_scale\": 0.25},"
+            " \"5\": {\"cam_K\": [20.5, 0, 7.5, 0, 21.25, 5.75, 0, 0, 1]}}");
+  const BopDataset ds = OpenForDetection(dir);
+  ASSERT_EQ(ds.images().size(), 2u);
+  EXPECT_DOUBLE_EQ(ds.images()[0].intrinsics.fx, 30);
+  EXPECT_DOUBLE_EQ(ds.images()[0].intrinsics.cy, 6);
+  EXPECT_DOUBLE_EQ(ds.images()[0].depth_scale, 0.25);
+  EXPECT_DOUBLE_EQ(ds.images()[1].depth_scale, 0.1);  // camera.json's default
+  const RgbdFrame frame = ds.LoadFrame(ds.images()[0]);
+  EXPECT_NEAR(frame.depth.At(2, 2), 7000 * 0.25 / 1000, 1e-6);
+  EXPECT_DOUBLE_EQ(frame.intrinsics.fx, 30);
+}
+
+TEST(Bop, ReadBopCameraTakesCameraJsonOrSceneCameraJson) {
+  TempDir tmp;
+  const std::string cam = tmp.File("camera.json");
+  WriteCameraJson(cam, Camera(), 0.1);
+  BopCamera c = ReadBopCamera(cam);
+  EXPECT_EQ(c.intrinsics.width, 16);
+  EXPECT_DOUBLE_EQ(c.depth_scale, 0.1);
+  const std::string scene = tmp.File("scene_camera.json");
+  WriteText(scene, "{\"1\": {\"cam_K\": [1066.778, 0.0, 312.9869, 0.0, 1067.487, 241.3109, 0.0, 0.0, 1.0], "
+                   "\"depth_scale\": 0.1}, \"2\": {\"cam_K\": [500, 0, 320, 0, 500, 240, 0, 0, 1]}}");
+  c = ReadBopCamera(scene, 1);
+  EXPECT_DOUBLE_EQ(c.intrinsics.fx, 1066.778);
+  EXPECT_DOUBLE_EQ(c.intrinsics.cy, 241.3109);
+  EXPECT_EQ(c.intrinsics.width, 0);  // the caller takes the size from the image
+  EXPECT_DOUBLE_EQ(c.depth_scale, 0.1);
+  EXPECT_DOUBLE_EQ(ReadBopCamera(scene, 2).depth_scale, 1.0);
+  EXPECT_ERROR_WITH(ReadBopCamera(scene), "2 images needs --image-id");
+  EXPECT_ERROR_WITH(ReadBopCamera(scene, 3), "no image 3");
+  WriteText(scene, "{\"1\": {\"cam_K\": [0, 0, 312, 0, 1067, 241, 0, 0, 1]}}");
+  EXPECT_ERROR_WITH(ReadBopCamera(scene), "non-positive focal lengths");
+  WriteText(cam, "{\"fx\": 500, \"fy\": 500, \"cx\": 320, \"cy\": 240, \"width\": 640.5, \"height\": 480}");
+  EXPECT_ERROR_WITH(ReadBopCamera(cam), "whole numbers of pixels");
+  WriteText(cam, "[1, 2]");
+  EXPECT_ERROR_WITH(ReadBopCamera(cam), "expected a BOP camera.json");
+}
+
+// The real BOP-format sets of ../shared/data/real read as the BOP toolkit reads them.
+TEST(Bop, SharedRealSetsRead) {
+  const std::string ycbv = kData + "/real/ycbv_2frames";
+  if (!Exists(ycbv + "/models/models_info.json")) GTEST_SKIP() << ycbv << " absent";
+  const BopDataset ds = BopDataset::Open(ycbv);
+  ASSERT_EQ(ds.images().size(), 2u);
+  EXPECT_EQ(ds.images()[0].targets.size(), 3u);
+  EXPECT_EQ(ds.images()[1].targets.size(), 4u);
+  EXPECT_DOUBLE_EQ(ds.images()[0].depth_scale, 0.1);
+  const RgbdFrame frame = ds.LoadFrame(ds.images()[0]);
+  EXPECT_EQ(frame.depth.width, 640);
+  // Depth unit 0.1 mm: the frame's median valid depth is a table scene's, 0.5-1.5 m.
+  std::vector<float> z;
+  for (float d : frame.depth.data)
+    if (d > 0) z.push_back(d);
+  ASSERT_GT(z.size(), 100000u);
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  EXPECT_GT(z[z.size() / 2], 0.5f);
+  EXPECT_LT(z[z.size() / 2], 1.5f);
+  EXPECT_EQ(OpenForDetection(ycbv).images().size(), 2u);
+
+  const std::string sygrid = kData + "/real/sygrid_pile0";
+  const BopDataset pile = OpenForDetection(sygrid);
+  ASSERT_EQ(pile.images().size(), 1u);
+  EXPECT_NE(pile.images()[0].rgb_path.find(".jpg"), std::string::npos);
+  EXPECT_EQ(pile.LoadFrame(pile.images()[0]).color.channels, 3);
+  EXPECT_EQ(BopDataset::Open(sygrid).images()[0].gt.size(), 15u);
 }
 
 TEST(Bop, SharedLmoModelsInfo) {
