@@ -47,7 +47,7 @@ void AddCommon(CLI::App& sub, SimArgs& a) {
   sub.add_option("--distractors", a.dataset.distractors, "distractor boxes per scene (default: 0 planks, 2 objects)");
   sub.add_option("--split", a.dataset.split, "BOP split folder")->capture_default_str();
   sub.add_flag("--no-noise", [&a](std::int64_t) { a.dataset.noise = false; }, "ideal renders (no sensor noise)");
-  sub.add_option("--config", a.config, "config file with sections sim_physics, sim_planks, plank, wood / sim_objects (flags given override it)");
+  sub.add_option("--config", a.config, "config file with sections sim_physics, sim_planks, plank, wood / sim_objects, sim_clutter (flags given override it)");
   sub.add_flag("--quiet", a.quiet, "no progress bar");
 }
 
@@ -70,6 +70,7 @@ void ApplyConfig(SimArgs& a, const char* scene_section, bool planks, CLI::App& s
     ApplyConfigSection(cfg, "wood", a.planks.wood, a.config);
   } else {
     ApplyConfigSection(cfg, scene_section, a.objects, a.config);
+    ApplyConfigSection(cfg, "sim_clutter", a.objects.clutter, a.config);
   }
   for (CLI::Option* option : sub.get_options())
     if (option->count() > 0 && option->get_name() != "--config") option->run_callback();
@@ -85,7 +86,9 @@ const RegisterCommand kSim({
           "  pickpose sim planks --scenes 10 --seed 1 --planks 20 --out planks_ds\n"
           "  pickpose sim planks --scenes 5 --textures ../shared/data/wood --camera xtion --views 3 --out ds\n"
           "  pickpose sim objects --models ../shared/data/lmo/models --obj-ids 1,5,6 --photos 2 --scenes 5 "
-          "--camera kg3 --out objs");
+          "--camera kg3 --out objs\n"
+          "  pickpose sim objects --models ../shared/data/lmo/models --clutter 12 --scenes 100 --views 1 --seed 100 "
+          "--out lmo_clutter");
       {
         auto a = std::make_shared<SimArgs>();
         CLI::App* p = sim.add_subcommand("planks", "piles of wooden planks in a bin (LPPPF paper)");
@@ -106,6 +109,18 @@ const RegisterCommand kSim({
         o->add_option("--obj-ids", a->objects.obj_ids, "comma-separated object ids (default: all)");
         o->add_option("--photos", a->objects.photos, "printed photos per scene")->capture_default_str();
         o->add_option("--instances", a->objects.instances, "instances of each object")->capture_default_str();
+        o->add_option("--clutter", a->objects.clutter.objects,
+                      "clutter mode: N unknown objects dropped among the targets, cluttered surroundings, camera "
+                      "0.8-1.3 m away, structured-light dropouts (default 0: plain scenes)")
+            ->capture_default_str();
+        o->add_option("--distractors-dir", a->objects.clutter.distractors_dir,
+                      "clutter mode: folder of extra unknown meshes (.ply/.obj in mm)");
+        o->add_option("--backgrounds", a->objects.clutter.backgrounds_dir,
+                      "clutter mode: folder of images for printed patterns (optional)");
+        o->add_option("--min-distance", a->objects.clutter.min_distance, "clutter mode: nearest camera distance (m)")
+            ->capture_default_str();
+        o->add_option("--max-distance", a->objects.clutter.max_distance, "clutter mode: farthest camera distance (m)")
+            ->capture_default_str();
         o->callback([a, o]() {
           ApplyConfig(*a, "sim_objects", false, *o);
           const auto stats = GenerateObjectDataset(a->dataset, a->objects, a->physics, Bar(a->quiet));

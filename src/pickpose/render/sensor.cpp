@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "pickpose/core/error.h"
@@ -109,6 +110,102 @@ std::vector<double> GaussianKernel(double sigma) {
   return kernel;
 }
 
+// Integer hash of a pixel-grid cell to [0, 1) (splitmix64 finaliser): per-cell random values
+// without drawing from the Rng for every pixel.
+double CellHash(std::int64_t x, std::int64_t y, std::uint64_t seed) {
+  std::uint64_t h = static_cast<std::uint64_t>(x) * 0x9E3779B97F4A7C15ULL ^ static_cast<std::uint64_t>(y) * 0xC2B2AE3D27D4EB4FULL ^ seed;
+  h ^= h >> 30; h *= 0xBF58476D1CE4E5B9ULL; h ^= h >> 27; h *= 0x94D049BB133111EBULL; h ^= h >> 31;
+  return static_cast<double>(h >> 11) / 9007199254740992.0;
+}
+
+// Smooth 2-D value noise in [0, 1) (bilinear with smoothstep between cell values).
+double SmoothNoise(double x, double y, std::uint64_t seed) {
+  const double fx = std::floor(x), fy = std::floor(y);
+  const auto ix = static_cast<std::int64_t>(fx), iy = static_cast<std::int64_t>(fy);
+  const auto s = [](double t) { return t * t * (3 - 2 * t); };
+  const double tx = s(x - fx), ty = s(y - fy);
+  const double a = CellHash(ix, iy, seed), b = CellHash(ix + 1, iy, seed);
+  const double c = CellHash(ix, iy + 1, seed), d = CellHash(ix + 1, iy + 1, seed);
+  return (a + (b - a) * tx) * (1 - ty) + (c + (d - c) * tx) * ty;
+}
+
+// Far-side edge band (DepthNoiseOptions::far_edge_dropout): pixels of the ideal image up to
+// far_edge_width_px (4-connected steps over the same surface) from a neighbour nearer by more
+// than edge_jump_rel * z lose their depth with probability far_edge_dropout; the band's width
+// varies smoothly along the edge between 1 and far_edge_width_px.
+void FarEdgeBand(ImageF& depth, const ImageF& ideal, const DepthNoiseOptions& o, Rng& rng) {
+  const int w = ideal.width, h = ideal.height;
+  const int max_width = std::max(1, static_cast<int>(std::lround(o.far_edge_width_px)));
+  const std::uint64_t seed = (static_cast<std::uint64_t>(rng.Next()) << 32) | rng.Next();
+  std::vector<int> dist(ideal.data.size(), 0);  // 0 = not in any band
+  std::vector<int> frontier, next;
+  const int du[4] = {1, -1, 0, 0}, dv[4] = {0, 0, 1, -1};
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const float z = ideal.At(u, v);
+      if (z <= 0.0f) continue;
+      for (int i = 0; i < 4; ++i) {
+        const int uu = u + du[i], vv = v + dv[i];
+        if (!ideal.Contains(uu, vv)) continue;
+        const float zz = ideal.At(uu, vv);
+        if (zz > 0.0f && z - zz > o.edge_jump_rel * z) {
+          dist[ideal.Index(u, v)] = 1;
+          frontier.push_back(static_cast<int>(ideal.Index(u, v)));
+          break;
+        }
+      }
+    }
+  }
+  for (int d = 2; d <= max_width && !frontier.empty(); ++d) {
+    next.clear();
+    for (int idx : frontier) {
+      const int u = idx % w, v = idx / w;
+      const float z = ideal.data[idx];
+      for (int i = 0; i < 4; ++i) {
+        const int uu = u + du[i], vv = v + dv[i];
+        if (!ideal.Contains(uu, vv)) continue;
+        const std::size_t j = ideal.Index(uu, vv);
+        const float zz = ideal.data[j];
+        if (dist[j] != 0 || zz <= 0.0f || std::abs(zz - z) > o.edge_jump_rel * z) continue;
+        dist[j] = d;
+        next.push_back(static_cast<int>(j));
+      }
+    }
+    frontier.swap(next);
+  }
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      const int d = dist[ideal.Index(u, v)];
+      if (d == 0) continue;
+      const int band = 1 + std::min(max_width - 1, static_cast<int>(max_width * SmoothNoise(u / 6.0, v / 6.0, seed)));
+      if (d <= band && rng.Uniform() < o.far_edge_dropout) depth.At(u, v) = 0.0f;
+    }
+  }
+}
+
+// Material dropout (DepthNoiseOptions::dark_dropout, specular_dropout): every blob (a cell of
+// about dropout_blob_px pixels, its border jittered per pixel so blobs are ragged) draws one
+// uniform value; a pixel loses its depth when that value is below its probability p, so each
+// pixel is lost with probability p exactly while the holes come in blotches.
+void MaterialDropout(ImageF& depth, const SurfaceMaps& surface, const DepthNoiseOptions& o, Rng& rng) {
+  const std::uint64_t seed = (static_cast<std::uint64_t>(rng.Next()) << 32) | rng.Next();
+  const double cell = std::max(1.0, o.dropout_blob_px);
+  for (int v = 0; v < depth.height; ++v) {
+    for (int u = 0; u < depth.width; ++u) {
+      float& z = depth.At(u, v);
+      if (z <= 0.0f) continue;
+      const double albedo = std::clamp(static_cast<double>(surface.albedo.At(u, v)), 0.0, 1.0);
+      const double spec = std::clamp(static_cast<double>(surface.specularity.At(u, v)), 0.0, 1.0);
+      const double p = o.dark_dropout * std::max(0.0, 1.0 - albedo / o.dark_albedo) + o.specular_dropout * spec;
+      if (p <= 0.0) continue;
+      const double ju = (CellHash(u, v, seed ^ 0x5555) - 0.5) * cell, jv = (CellHash(v, u, seed ^ 0xAAAA) - 0.5) * cell;
+      const auto cu = static_cast<std::int64_t>(std::floor((u + ju) / cell));
+      const auto cv = static_cast<std::int64_t>(std::floor((v + jv) / cell));
+      if (CellHash(cu, cv, seed) < p) z = 0.0f;
+    }
+  }
+}
+
 }  // namespace
 
 std::string DepthNoiseOptions::Check() const {
@@ -128,6 +225,14 @@ std::string DepthNoiseOptions::Check() const {
   if (!(Finite(depth_unit) && depth_unit >= 0)) return "depth_unit must be finite and >= 0 (m)";
   if (!(Finite(min_range) && Finite(max_range) && min_range >= 0 && max_range > min_range))
     return "ranges must satisfy 0 <= min_range < max_range (metres)";
+  if (!Probability(far_edge_dropout)) return "far_edge_dropout must be a probability in [0, 1]";
+  if (!(Finite(far_edge_width_px) && far_edge_width_px >= 1 && far_edge_width_px <= 20))
+    return "far_edge_width_px must be in [1, 20] pixels";
+  if (!Probability(dark_dropout)) return "dark_dropout must be a probability in [0, 1]";
+  if (!(Finite(dark_albedo) && dark_albedo > 0 && dark_albedo <= 1)) return "dark_albedo must be in (0, 1]";
+  if (!Probability(specular_dropout)) return "specular_dropout must be a probability in [0, 1]";
+  if (!(Finite(dropout_blob_px) && dropout_blob_px >= 1 && dropout_blob_px <= 50))
+    return "dropout_blob_px must be in [1, 50] pixels";
   return {};
 }
 
@@ -205,8 +310,23 @@ CameraModel CameraPreset(const std::string& name) {
 }
 
 void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoiseOptions& options, Rng& rng) {
+  ApplyDepthNoise(depth, intrinsics, options, rng, nullptr);
+}
+
+void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoiseOptions& options, Rng& rng,
+                     const SurfaceMaps* surface) {
   RequireIdealDepth(depth, intrinsics, "ApplyDepthNoise");
   RequireValid(options, "ApplyDepthNoise: DepthNoiseOptions");
+  const bool material = options.dark_dropout > 0.0 || options.specular_dropout > 0.0;
+  if (material) {
+    Require(surface != nullptr, "ApplyDepthNoise: dark_dropout or specular_dropout is set but no SurfaceMaps were given");
+    for (const ImageF* m : {&surface->albedo, &surface->specularity}) {
+      Require(m->width == depth.width && m->height == depth.height && m->channels == 1 &&
+                  m->data.size() == depth.data.size(),
+              "ApplyDepthNoise: surface map ", m->width, "x", m->height, "x", m->channels,
+              " does not match the depth image ", depth.width, "x", depth.height, " (one channel expected)");
+    }
+  }
   const ImageF ideal = depth;
   const int w = ideal.width, h = ideal.height;
   const double jump = options.edge_jump_rel;
@@ -310,6 +430,9 @@ void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoi
       out = (z >= options.min_range && z <= options.max_range) ? static_cast<float>(z) : 0.0f;
     }
   }
+
+  if (options.far_edge_dropout > 0.0) FarEdgeBand(depth, ideal, options, rng);
+  if (material) MaterialDropout(depth, *surface, options, rng);
 
   // Random holes: seeds (hole_fraction of the pixels) each clear a disc of random radius.
   const auto seeds = static_cast<std::size_t>(std::llround(options.hole_fraction * w * h));

@@ -27,6 +27,24 @@ struct DepthNoiseOptions {
   double hole_radius_px = 2.0;           // pixels: largest radius of a random hole
   double depth_unit = 0.0;               // m: output rounded to this (0.001 = whole mm as OpenNI); 0 = none
   double min_range = 0.4, max_range = 4.0;  // metres: outside, no depth
+  // Structured-light effects of cluttered scenes (all off by default, so the presets' outputs are
+  // unchanged; the simulator's clutter mode turns them on, docs/simulator.md).
+  // Far-side edge band: the Kinect v1 / PrimeSense matches a correlation window of about 9 x 9 px
+  // of the speckle pattern (Khoshelham & Elberink 2012, Sec. 2.1), so windows straddling a depth
+  // jump fail; the far (background) surface loses a band 1 to far_edge_width_px wide whose width
+  // varies along the edge (missing depth at object boundaries: Mallick, Das & Majumdar 2014,
+  // "Characterizations of noise in Kinect depth images: a review", IEEE Sensors J.).
+  double far_edge_dropout = 0.0;         // probability of losing a far-side band pixel (0 = off)
+  double far_edge_width_px = 3.0;        // px: widest far-side band
+  // Material dropout (Mallick et al. 2014: no depth on dark and on specular surfaces, where the
+  // projected pattern is absorbed or reflected away from the camera). Probability per pixel
+  //   p = dark_dropout * max(0, 1 - albedo / dark_albedo) + specular_dropout * specularity,
+  // drawn per blob of about dropout_blob_px pixels (holes are blotches, not salt noise). Needs the
+  // SurfaceMaps overload of ApplyDepthNoise.
+  double dark_dropout = 0.0;             // probability at albedo 0 (0 = off)
+  double dark_albedo = 0.15;             // albedo (0..1) above which dark dropout vanishes
+  double specular_dropout = 0.0;         // probability at specularity 1 (0 = off)
+  double dropout_blob_px = 3.0;          // px: size of the material dropout blobs
   template <class V> void Visit(V& v) {
     v("quantization_coeff", quantization_coeff, "1/m", "depth step = coeff * z^2");
     v("axial_sigma_coeff", axial_sigma_coeff, "1/m", "axial noise sigma = offset + coeff * z^2");
@@ -42,6 +60,12 @@ struct DepthNoiseOptions {
     v("depth_unit", depth_unit, "m", "output rounded to this unit (0 = none)");
     v("min_range", min_range, "m", "closer gives no depth");
     v("max_range", max_range, "m", "farther gives no depth");
+    v("far_edge_dropout", far_edge_dropout, "1", "probability of losing far-side pixels at a depth jump (0 = off)");
+    v("far_edge_width_px", far_edge_width_px, "px", "widest far-side band lost at a depth jump");
+    v("dark_dropout", dark_dropout, "1", "probability of no depth on a black surface (0 = off)");
+    v("dark_albedo", dark_albedo, "1", "albedo above which dark dropout vanishes");
+    v("specular_dropout", specular_dropout, "1", "probability of no depth at specularity 1 (0 = off)");
+    v("dropout_blob_px", dropout_blob_px, "px", "size of material dropout blobs");
   }
   std::string Check() const;
 };
@@ -80,6 +104,19 @@ CameraModel CameraPreset(const std::string& name);
 // random holes. Throws Error for a size mismatch with the intrinsics, NaN or negative depth.
 // Deterministic for a given Rng state.
 void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoiseOptions& options, Rng& rng);
+
+// What the projector's light meets at each pixel of the depth image (for material dropout).
+struct SurfaceMaps {
+  ImageF albedo;      // 0..1: reflectance (the simulator uses the unlit colour's luminance as a
+                      // stand-in for the near-infrared albedo)
+  ImageF specularity; // 0..1: 0 matte, 1 mirror-like
+};
+// As above, then (when enabled) the far-side edge band and the material dropout, then random
+// holes. With far_edge_dropout, dark_dropout and specular_dropout all 0 the result and the Rng
+// sequence equal the overload above. `surface` may be null unless dark_dropout or
+// specular_dropout is positive (Error otherwise); its maps must have the depth image's size.
+void ApplyDepthNoise(ImageF& depth, const Intrinsics& intrinsics, const DepthNoiseOptions& options, Rng& rng,
+                     const SurfaceMaps* surface);
 // Blur, one exposure gain per frame, per-pixel Gaussian noise; 1 to 4 channels.
 void ApplyColorNoise(ImageU8& color, const ColorNoiseOptions& options, Rng& rng);
 // Re-projects a depth image of the depth sensor into the colour camera (z-buffered splat): each

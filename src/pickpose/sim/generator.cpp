@@ -48,13 +48,14 @@ void MakeDirs(const std::string& dir) {
 }
 
 // What the scene holds, for rendering and annotation.
-enum class Role { kObject, kPhoto, kStatic, kDistractor };
+enum class Role { kObject, kPhoto, kStatic, kDistractor, kClutter };
 struct Item {
   int mesh = -1;          // index into SceneContent::meshes (= renderer handle order)
   int obj_id = 0;         // object id (objects) or photographed object (photos)
   Role role = Role::kStatic;
   int body = -1;          // physics body index
   Pose world_from_item = Pose::Identity();
+  double specularity = 0;  // 0..1, clutter mode's specular dropout
 };
 
 struct SceneContent {
@@ -63,6 +64,10 @@ struct SceneContent {
   std::vector<PhysicsBody> bodies;
   DropRegion region;
   Vec3d target = Vec3d::Zero();  // what the cameras look at
+  // Clutter mode: its options (null = plain scene) and the direction from the targets towards
+  // the cameras (radians about world z; the walls are on the other side).
+  const ClutterOptions* clutter = nullptr;
+  double front_azimuth = 0;
 };
 
 void AddStatic(SceneContent& s, const std::vector<StaticBox>& boxes) {
@@ -111,6 +116,29 @@ void AddDistractors(SceneContent& s, int count, Rng& rng) {
     pb.box_size = size;
     pb.mass = 0.05 + 400 * size.prod();
     s.bodies.push_back(pb);
+    s.items.push_back(it);
+  }
+}
+
+// Clutter mode's static surroundings: the colliding ones become static bodies (mesh in the body
+// frame), the others are drawn only.
+void AddSurroundings(SceneContent& s, std::vector<StaticMesh> meshes) {
+  for (auto& m : meshes) {
+    Item it;
+    it.mesh = static_cast<int>(s.meshes.size());
+    s.meshes.push_back(std::move(m.mesh));
+    it.role = Role::kStatic;
+    it.specularity = m.specularity;
+    if ((m.collision_box.array() > 0).all()) {
+      it.body = static_cast<int>(s.bodies.size());  // world_from_item = world_from_body after Settle
+      PhysicsBody pb;
+      pb.box_size = m.collision_box;
+      pb.mass = 0;
+      pb.world_from_body = m.world_from_mesh;
+      s.bodies.push_back(pb);
+    } else {
+      it.world_from_item = m.world_from_mesh;
+    }
     s.items.push_back(it);
   }
 }
@@ -180,11 +208,51 @@ void RenderScene(const DatasetOptions& d, const Defaults& def, const Rig& rig, i
     ri.instance_id = static_cast<int>(i) + 1;
     instances.push_back(ri);
   }
-  ViewpointOptions vo;
-  vo.views = d.views;
-  vo.distance = d.view_distance > 0 ? d.view_distance : def.distance;
-  vo.max_tilt_deg = d.max_tilt_deg;
-  const auto views = LookAtViews(rig.arm, rig.hand_from_camera, s.target, vo, rng);
+  std::vector<ArmView> views;
+  if (s.clutter) {
+    // A free camera as in LM-O (hand-held Kinect), not the eye-in-hand one: the arm cannot hold
+    // the camera 1.3 m from the targets at 60 degrees.
+    for (const Pose& p : ClutterCameraPoses(s.target, s.front_azimuth, d.views, *s.clutter, rng)) {
+      ArmView v;
+      v.base_from_camera = p;
+      views.push_back(v);
+    }
+  } else {
+    ViewpointOptions vo;
+    vo.views = d.views;
+    vo.distance = d.view_distance > 0 ? d.view_distance : def.distance;
+    vo.max_tilt_deg = d.max_tilt_deg;
+    views = LookAtViews(rig.arm, rig.hand_from_camera, s.target, vo, rng);
+  }
+  DepthNoiseOptions depth_noise = rig.camera.depth_noise;
+  if (s.clutter) {
+    depth_noise.far_edge_dropout = s.clutter->far_edge_dropout;
+    depth_noise.far_edge_width_px = s.clutter->far_edge_width_px;
+    depth_noise.dark_dropout = s.clutter->dark_dropout;
+    depth_noise.dark_albedo = s.clutter->dark_albedo;
+    depth_noise.specular_dropout = s.clutter->specular_dropout;
+  }
+  // Clutter mode: what the projector's light meets (unlit colour, each item's specularity),
+  // rendered from the depth sensor.
+  const auto surface_maps = [&](const Pose& sensor_from_world, const Intrinsics& k) {
+    Light flat;
+    flat.ambient = 1.0;
+    flat.diffuse = 0.0;
+    flat.specular = 0.0;
+    const RenderOutput r = renderer->Render(instances, sensor_from_world, k, flat);
+    SurfaceMaps maps;
+    maps.albedo = ImageF(k.width, k.height, 1, 0.0f);
+    maps.specularity = ImageF(k.width, k.height, 1, 0.0f);
+    for (int v = 0; v < k.height; ++v)
+      for (int u = 0; u < k.width; ++u) {
+        // Rec. 601 luma as the stand-in for the near-infrared albedo.
+        maps.albedo.At(u, v) = static_cast<float>(
+            (0.299 * r.color.At(u, v, 0) + 0.587 * r.color.At(u, v, 1) + 0.114 * r.color.At(u, v, 2)) / 255.0);
+        const int id = r.instance.At(u, v);
+        if (id > 0) maps.specularity.At(u, v) = static_cast<float>(s.items[id - 1].specularity);
+      }
+    return maps;
+  };
 
   const std::string scene_dir = Join(Join(d.out_dir, d.split), Id6(scene_id));
   for (const char* sub : {"rgb", "depth", "mask", "mask_visib"}) MakeDirs(Join(scene_dir, sub));
@@ -200,11 +268,21 @@ void RenderScene(const DatasetOptions& d, const Defaults& def, const Rig& rig, i
       const Pose depth_from_world = cam.color_from_depth.inverse() * camera_from_world;
       RenderOutput dr = renderer->Render(instances, depth_from_world, cam.depth, light);
       depth = std::move(dr.depth);
-      if (d.noise) ApplyDepthNoise(depth, cam.depth, cam.depth_noise, rng);
+      if (d.noise && s.clutter) {
+        const SurfaceMaps maps = surface_maps(depth_from_world, cam.depth);
+        ApplyDepthNoise(depth, cam.depth, depth_noise, rng, &maps);
+      } else if (d.noise) {
+        ApplyDepthNoise(depth, cam.depth, cam.depth_noise, rng);
+      }
       depth = RegisterDepth(depth, cam.depth, cam.color, cam.color_from_depth);
     } else {
       depth = std::move(out.depth);
-      if (d.noise) ApplyDepthNoise(depth, cam.color, cam.depth_noise, rng);
+      if (d.noise && s.clutter) {
+        const SurfaceMaps maps = surface_maps(camera_from_world, cam.color);
+        ApplyDepthNoise(depth, cam.color, depth_noise, rng, &maps);
+      } else if (d.noise) {
+        ApplyDepthNoise(depth, cam.color, cam.depth_noise, rng);
+      }
     }
     if (d.noise) ApplyColorNoise(out.color, cam.color_noise, rng);
     BopImage im;
@@ -328,7 +406,7 @@ std::string ObjectSceneOptions::Check() const {
   if (photos < 0 || photos > 50) return "photos must be in [0, 50]";
   if (!(photo_thickness > 0 && photo_thickness < 0.01)) return "photo_thickness must be in (0, 10) mm";
   if (!(standing_photo_fraction >= 0 && standing_photo_fraction <= 1)) return "standing_photo_fraction must be in [0, 1]";
-  return "";
+  return clutter.Check();
 }
 
 Vec3d PileTarget(const std::vector<Vec3d>& objects, const Vec3d& fallback, double fallen) {
@@ -566,10 +644,21 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
     photo_renderer = CreateRenderer(RendererOptions{});
     for (const auto& m : models) photo_handles.push_back(photo_renderer->AddMesh(m.mesh));
   }
+  const bool clutter = o.clutter.objects > 0;
+  std::vector<Mesh> user_meshes;
+  std::vector<ImageU8> pictures;
+  if (clutter && !o.clutter.distractors_dir.empty()) user_meshes = LoadDistractorMeshes(o.clutter.distractors_dir);
+  if (clutter && !o.clutter.backgrounds_dir.empty()) pictures = LoadBackgroundImages(o.clutter.backgrounds_dir);
   for (int scene = 0; scene < d.scenes; ++scene) {
     Rng rng = Rng::ForItem(static_cast<std::uint64_t>(d.seed), static_cast<std::uint64_t>(scene));
     SceneContent s;
-    AddContainer(s, container, centre, Vec2d(0.5, 0.4), 0.15);
+    if (clutter) {
+      s.clutter = &o.clutter;
+      s.front_azimuth = rng.Uniform(0, 2 * kPi);
+      AddSurroundings(s, MakeClutterSurroundings(centre, s.front_azimuth, o.clutter, pictures, rng));
+    } else {
+      AddContainer(s, container, centre, Vec2d(0.5, 0.4), 0.15);
+    }
     // Photos first, so that they lie under the objects; standing ones are static (on a stand).
     for (int k = 0; k < o.photos; ++k) {
       const std::size_t mi = rng.Below(static_cast<std::uint32_t>(models.size()));
@@ -593,20 +682,57 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
         s.items.push_back(DynamicItem(s, std::move(card), Role::kPhoto, models[mi].obj_id, body));
       }
     }
-    for (int copy = 0; copy < o.instances; ++copy) {
-      for (const auto& m : models) {
+    const auto add_target = [&](const SourceModel& m) {
+      PhysicsBody body;
+      body.hull = Subsample(m.mesh.vertices, 4000);
+      body.mass = 0.2;
+      s.items.push_back(DynamicItem(s, m.mesh, Role::kObject, m.obj_id, body));
+    };
+    if (clutter) {
+      // Targets and unknown objects dropped interleaved into one small region, so that they
+      // land on, against and under each other: sorted by a random key, uniform in [0, 0.7) for
+      // targets and [0.2, 1) for clutter (targets tend to lie lower in the heap, as in LM-O where
+      // the clutter is around and in front of them).
+      const int targets = o.instances * static_cast<int>(models.size());
+      std::vector<std::pair<double, int>> order;  // (key, >= 0: target index, < 0: clutter object)
+      for (int i = 0; i < targets; ++i) order.emplace_back(rng.Uniform(0.0, 0.7), i);
+      for (int k = 0; k < o.clutter.objects; ++k) order.emplace_back(rng.Uniform(0.2, 1.0), -1 - k);
+      std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      for (const auto& [key, e] : order) {
+        if (e >= 0) {
+          add_target(models[static_cast<std::size_t>(e) % models.size()]);
+          continue;
+        }
+        ClutterObject c = (!user_meshes.empty() && rng.Uniform() < o.clutter.mesh_fraction)
+                              ? MakeMeshClutterObject(user_meshes[rng.Below(static_cast<std::uint32_t>(user_meshes.size()))], rng)
+                              : MakeClutterObject(o.clutter, pictures, rng);
+        const Bounds b = ComputeBounds(c.mesh.vertices);
         PhysicsBody body;
-        body.hull = Subsample(m.mesh.vertices, 4000);
-        body.mass = 0.2;
-        s.items.push_back(DynamicItem(s, m.mesh, Role::kObject, m.obj_id, body));
+        body.hull = Subsample(c.mesh.vertices, 4000);
+        body.mass = std::clamp(300.0 * (b.max - b.min).cast<double>().prod(), 0.02, 1.5);  // light plastic to full boxes
+        body.friction = 0.9;
+        body.rolling_friction = 0.01;
+        Item it = DynamicItem(s, std::move(c.mesh), Role::kClutter, 0, body);
+        it.specularity = c.specularity;
+        s.items.push_back(it);
       }
+    } else {
+      for (int copy = 0; copy < o.instances; ++copy)
+        for (const auto& m : models) add_target(m);
     }
     AddDistractors(s, d.distractors < 0 ? def.distractors : d.distractors, rng);
     PhysicsOptions po = physics;
     po.random_orientation = true;
     po.drop_clearance = std::min(po.drop_clearance, 0.05);
     s.region.center = Vec3d(centre.x(), centre.y(), 0.0);
-    s.region.half_extent = Vec2d(0.12, 0.10);
+    s.region.half_extent = clutter ? Vec2d::Constant(o.clutter.drop_half_extent) : Vec2d(0.12, 0.10);
+    if (clutter) {
+      // Into a heap rather than scattered: bodies appear just above the pile and lose energy
+      // faster (the plain scenes' damping lets round clutter roll 0.5 m away).
+      po.drop_clearance = std::min(po.drop_clearance, 0.02);
+      po.linear_damping = std::max(po.linear_damping, 0.5);
+      po.angular_damping = std::max(po.angular_damping, 0.7);
+    }
     Settle(s, po, rng, stats);
     RenderScene(d, def, rig, scene, s, rng, stats, done, total, progress);
     ++stats.scenes;

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "pickpose/sim/clutter.h"
 #include "pickpose/sim/content.h"
 #include "pickpose/sim/physics.h"
 
@@ -73,6 +74,10 @@ struct ObjectSceneOptions {
   int photos = 0;                   // printed photos per scene (distractors, scene_photos.json)
   double photo_thickness = 0.0005;  // m: card thickness
   double standing_photo_fraction = 0.3;  // fraction of photos standing upright (on a stand)
+  // Clutter mode (clutter.objects > 0): unknown objects dropped among the targets, cluttered
+  // surroundings, a free camera 0.8-1.3 m away and the structured-light dropouts (clutter.h,
+  // docs/simulator.md). Config section "sim_clutter". 0 objects: the plain scenes, unchanged.
+  ClutterOptions clutter;
   template <class V> void Visit(V& v) {
     v("models_dir", models_dir, "-", "folder with obj_%06d.ply (mm) and models_info.json");
     v("obj_ids", obj_ids, "-", "comma-separated object ids (empty = all)");
