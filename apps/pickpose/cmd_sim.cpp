@@ -57,6 +57,8 @@ void PrintStats(const GenerationStats& s, const DatasetOptions& d) {
               "total %.2f s\nrenderer: %s\n",
               s.physics_seconds, s.simulated_seconds, s.piles_not_at_rest, s.render_seconds,
               s.render_seconds > 0 ? s.images / s.render_seconds : 0.0, s.total_seconds, s.renderer.c_str());
+  if (s.clutter_objects > 0)
+    std::printf("clutter: %d unknown objects dropped, %d fell off the table\n", s.clutter_objects, s.clutter_lost);
 }
 
 // The config file first, then every flag given on the command line again: flags win.

@@ -317,6 +317,146 @@ TEST(DepthNoiseTest, OcclusionShadowLeftOfForeground) {
   EXPECT_EQ(d.At(405, 240), 0.0f);
 }
 
+// Far-side edge band: with probability 1, exactly the wall pixels within 1..far_edge_width_px
+// (4-connected) of the box are lost; none on the box (the near side), none elsewhere.
+TEST(DepthNoiseTest, FarEdgeBandOnlyOnTheFarSideOfJumps) {
+  const Intrinsics k = Vga();
+  ImageF scene(k.width, k.height, 1, 1.5f);
+  for (int v = 200; v < 280; ++v)
+    for (int u = 300; u < 400; ++u) scene.At(u, v) = 1.0f;
+  DepthNoiseOptions o = Quiet();
+  o.far_edge_dropout = 1.0;
+  o.far_edge_width_px = 3.0;
+  ImageF d = scene;
+  Rng rng(12);
+  ApplyDepthNoise(d, k, o, rng);
+  int lost = 0;
+  std::set<int> widths;
+  for (int v = 0; v < k.height; ++v) {
+    for (int u = 0; u < k.width; ++u) {
+      // 4-connected distance from the wall pixel to the box (1 = touching).
+      const int du = u < 300 ? 300 - u : (u >= 400 ? u - 399 : 0), dv = v < 200 ? 200 - v : (v >= 280 ? v - 279 : 0);
+      const bool box = du == 0 && dv == 0;
+      if (d.At(u, v) == 0.0f) {
+        ++lost;
+        EXPECT_FALSE(box) << "near side lost at " << u << "," << v;
+        EXPECT_LE(du + dv, 3) << u << "," << v;
+      } else {
+        EXPECT_EQ(d.At(u, v), scene.At(u, v));
+        if (!box && du + dv == 1) ADD_FAILURE() << "pixel touching the box kept at " << u << "," << v;
+      }
+    }
+  }
+  // The band's width varies along the edge between 1 and 3 px.
+  for (int v = 210; v < 270; ++v) {
+    int w = 0;
+    while (w < 5 && d.At(299 - w, v) == 0.0f) ++w;
+    widths.insert(w);
+  }
+  EXPECT_GT(widths.size(), 1u);
+  EXPECT_GE(*widths.begin(), 1);
+  EXPECT_LE(*widths.rbegin(), 3);
+  EXPECT_GT(lost, 2 * (100 + 80));
+  // Probability 0.5: about half of the band.
+  o.far_edge_dropout = 0.5;
+  ImageF h = scene;
+  ApplyDepthNoise(h, k, o, rng);
+  int half = 0;
+  for (float z : h.data) half += z == 0.0f;
+  EXPECT_NEAR(half, 0.5 * lost, 0.15 * lost);
+}
+
+SurfaceMaps Maps(int w, int h, float albedo, float specularity) {
+  return SurfaceMaps{ImageF(w, h, 1, albedo), ImageF(w, h, 1, specularity)};
+}
+
+double LostFraction(const ImageF& d, int u0, int u1) {
+  int lost = 0, n = 0;
+  for (int v = 0; v < d.height; ++v)
+    for (int u = u0; u < u1; ++u) ++n, lost += d.At(u, v) == 0.0f;
+  return static_cast<double>(lost) / n;
+}
+
+// Dark-surface dropout: probability dark_dropout at albedo 0, falling linearly to 0 at
+// dark_albedo; specular dropout proportional to the specularity; both in blobs, not single pixels.
+TEST(DepthNoiseTest, DarkAndShinySurfacesLoseDepth) {
+  const Intrinsics k = Vga();
+  const ImageF plane(k.width, k.height, 1, 1.0f);
+  DepthNoiseOptions o = Quiet();
+  o.dark_dropout = 0.9;
+  o.dark_albedo = 0.2;
+  SurfaceMaps maps = Maps(k.width, k.height, 0.9f, 0.0f);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      if (u < 200) maps.albedo.At(u, v) = 0.0f;                  // black
+      else if (u < 400) maps.albedo.At(u, v) = 0.1f;             // dark grey: half of dark_dropout
+    }
+  ImageF d = plane;
+  Rng rng(13);
+  ApplyDepthNoise(d, k, o, rng, &maps);
+  EXPECT_NEAR(LostFraction(d, 0, 200), 0.9, 0.05);
+  EXPECT_NEAR(LostFraction(d, 200, 400), 0.45, 0.06);
+  EXPECT_EQ(LostFraction(d, 400, 640), 0.0);
+  // Blobs: a lost pixel's right neighbour is lost far more often than the base rate.
+  int pairs = 0, both = 0;
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 200; u < 399; ++u)
+      if (d.At(u, v) == 0.0f) ++pairs, both += d.At(u + 1, v) == 0.0f;
+  EXPECT_GT(static_cast<double>(both) / pairs, 0.6);
+  // Specular dropout.
+  DepthNoiseOptions s = Quiet();
+  s.specular_dropout = 0.6;
+  SurfaceMaps shiny = Maps(k.width, k.height, 0.9f, 0.0f);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < 320; ++u) shiny.specularity.At(u, v) = 1.0f;
+  ImageF e = plane;
+  ApplyDepthNoise(e, k, s, rng, &shiny);
+  EXPECT_NEAR(LostFraction(e, 0, 320), 0.6, 0.06);
+  EXPECT_EQ(LostFraction(e, 320, 640), 0.0);
+}
+
+// The new effects are off by default: the overload with surface maps gives the same depth and
+// leaves the Rng in the same state as the old one, for every preset.
+TEST(DepthNoiseTest, ClutterEffectsOffByDefaultAndRngUnchanged) {
+  const DepthNoiseOptions defaults;
+  EXPECT_EQ(defaults.far_edge_dropout, 0.0);
+  EXPECT_EQ(defaults.dark_dropout, 0.0);
+  EXPECT_EQ(defaults.specular_dropout, 0.0);
+  for (const char* name : {"xtion", "kg3"}) {
+    const CameraModel cam = CameraPreset(name);
+    const Intrinsics& k = cam.separate_depth ? cam.depth : cam.color;
+    EXPECT_EQ(cam.depth_noise.far_edge_dropout, 0.0) << name;
+    EXPECT_EQ(cam.depth_noise.dark_dropout, 0.0) << name;
+    EXPECT_EQ(cam.depth_noise.specular_dropout, 0.0) << name;
+    ImageF scene = Ramp(k, 0.8, 1.6);
+    for (int v = k.height / 3; v < k.height / 2; ++v)
+      for (int u = k.width / 3; u < k.width / 2; ++u) scene.At(u, v) = 0.7f;
+    ImageF a = scene, b = scene;
+    Rng ra(5), rb(5);
+    const SurfaceMaps maps = Maps(k.width, k.height, 0.0f, 1.0f);
+    ApplyDepthNoise(a, k, cam.depth_noise, ra);
+    ApplyDepthNoise(b, k, cam.depth_noise, rb, &maps);
+    EXPECT_TRUE(a.data == b.data) << name;
+    EXPECT_EQ(ra.Next(), rb.Next()) << name;
+  }
+}
+
+TEST(DepthNoiseTest, MaterialDropoutNeedsMatchingMaps) {
+  const Intrinsics k = Vga();
+  ImageF d(k.width, k.height, 1, 1.0f);
+  DepthNoiseOptions o = Quiet();
+  o.dark_dropout = 0.5;
+  Rng rng(1);
+  EXPECT_THROW(ApplyDepthNoise(d, k, o, rng), Error);
+  const SurfaceMaps small = Maps(320, 240, 0.0f, 0.0f);
+  EXPECT_THROW(ApplyDepthNoise(d, k, o, rng, &small), Error);
+  o.dark_dropout = 1.5;
+  EXPECT_FALSE(o.Check().empty());
+  o.dark_dropout = 0.5;
+  o.far_edge_width_px = 0.5;
+  EXPECT_FALSE(o.Check().empty());
+}
+
 // A plane seen at 85 degrees gives no depth; at 45 degrees it is kept.
 TEST(DepthNoiseTest, GrazingSurfacesDropOut) {
   const Intrinsics k = Vga();
@@ -565,7 +705,7 @@ TEST(SensorOptionsTest, VisitListsEveryField) {
   DepthNoiseOptions d;
   NameCollector c;
   d.Visit(c);
-  EXPECT_EQ(c.names.size(), 14u);  // one per double field of DepthNoiseOptions
+  EXPECT_EQ(c.names.size(), 20u);  // one per double field of DepthNoiseOptions
   EXPECT_EQ(std::set<std::string>(c.names.begin(), c.names.end()).size(), c.names.size());
   EXPECT_EQ(sizeof(DepthNoiseOptions), c.names.size() * sizeof(double));
   ColorNoiseOptions col;

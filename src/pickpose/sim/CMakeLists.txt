@@ -34,6 +34,7 @@ pickpose_test(sim_arm_test SOURCES arm_test.cpp DEPS pickpose::sim)
 if(PICKPOSE_SIM_GENERATOR)
   pickpose_test(sim_textures_test SOURCES textures_test.cpp DEPS pickpose::sim)
   pickpose_test(sim_generator_test SOURCES generator_test.cpp DEPS pickpose::sim)
+  pickpose_test(sim_clutter_test SOURCES clutter_test.cpp DEPS pickpose::sim)
 endif()
 if(PICKPOSE_SIM_GENERATOR)
   # The picture of docs/simulator.md "Clutter mode" (simulated and real frames side by side).

@@ -457,7 +457,7 @@ std::vector<StaticMesh> MakeClutterSurroundings(const Vec2d& centre, double fron
 
   // Table: from 0.7 m in front of the targets to the wall behind, 1.6-2.2 m wide; its top
   // textured (wood, checker, noise, stripes, print or a picture), tiled at about 1 px / 2 mm.
-  const double wall_x = o.background ? rng.Uniform(0.3, 1.3) : 1.0;
+  const double wall_x = o.background ? rng.Uniform(0.32, 1.3) : 1.0;
   const double table_back = wall_x - 0.01;
   const double front = 0.75, width = rng.Uniform(1.6, 2.2);
   const Vec3d top_size(front + table_back, width, 0.04);
@@ -507,7 +507,7 @@ std::vector<StaticMesh> MakeClutterSurroundings(const Vec2d& centre, double fron
         const Vec3d size(rng.Uniform(0.08, 0.2), rng.Uniform(0.05, 0.2), rng.Uniform(0.05, std::min(0.25, (sh - 0.04) / 2 - 0.02)));
         if (y + size.y() > sy + sw / 2 - 0.02) break;
         textured_box(size, at(Vec3d(sx + rng.Uniform(-0.03, 0.03), y + size.y() / 2, z + 0.01 + size.z() / 2), rng.Uniform(-0.2, 0.2)),
-                     true, 500);
+                     false, 500);
         y += size.y() + rng.Uniform(0.0, 0.06);
       }
     }
@@ -515,7 +515,7 @@ std::vector<StaticMesh> MakeClutterSurroundings(const Vec2d& centre, double fron
   // Monitor-like slab on a stand, facing the targets: black, glossy screen.
   if (rng.Uniform() < 0.6 && wall_x > 0.5) {
     const double mw = rng.Uniform(0.45, 0.65), mh = mw * rng.Uniform(0.55, 0.65);
-    const double mx = std::max(0.35, table_back - 0.15), my = free_y(mw / 2);
+    const double mx = std::max(0.45, table_back - 0.15), my = free_y(mw / 2);
     const double yaw = rng.Uniform(-0.4, 0.4);
     coloured_box(Vec3d(0.2, 0.22, 0.015), at(Vec3d(mx, my, 0.0075), yaw), Vec3d::Constant(30), false);
     coloured_box(Vec3d(0.04, 0.06, 0.12), at(Vec3d(mx + 0.03, my, 0.075), yaw), Vec3d::Constant(30), false);
@@ -552,9 +552,10 @@ std::vector<StaticMesh> MakeClutterSurroundings(const Vec2d& centre, double fron
       path.emplace_back(p.x(), p.y(), radius);
       heading += rng.Uniform(-0.35, 0.35);
       Vec2d next = p + 0.03 * Vec2d(std::cos(heading), std::sin(heading));
-      if (next.norm() < 0.3) {  // turn away from the targets
+      if (next.norm() < 0.3 + radius) {  // turn away from the targets
         heading += kPi / 2;
         next = p + 0.03 * Vec2d(std::cos(heading), std::sin(heading));
+        if (next.norm() < 0.3 + radius) break;
       }
       if (next.x() < -front + 0.02 || next.x() > table_back - 0.02 || std::abs(next.y()) > width / 2 - 0.02) break;
       p = next;

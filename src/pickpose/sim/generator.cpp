@@ -337,8 +337,12 @@ void Settle(SceneContent& s, const PhysicsOptions& physics, Rng& rng, Generation
   std::vector<Item> kept;
   std::vector<Vec3d> objects;  // where the settled objects are
   for (auto& it : s.items) {
+    if (it.role == Role::kClutter) ++stats.clutter_objects;
     if (it.body >= 0) {
-      if (r.lost[it.body]) continue;
+      if (r.lost[it.body]) {
+        if (it.role == Role::kClutter) ++stats.clutter_lost;
+        continue;
+      }
       it.world_from_item = r.world_from_body[it.body] * it.world_from_item;
     }
     if (it.role == Role::kObject) objects.push_back(it.world_from_item.translation());
@@ -686,6 +690,10 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
       PhysicsBody body;
       body.hull = Subsample(m.mesh.vertices, 4000);
       body.mass = 0.2;
+      if (clutter) {  // grippier and slower to roll, so that the heap stays a heap
+        body.friction = 0.9;
+        body.rolling_friction = 0.01;
+      }
       s.items.push_back(DynamicItem(s, m.mesh, Role::kObject, m.obj_id, body));
     };
     if (clutter) {

@@ -96,6 +96,8 @@ struct GenerationStats {
   double total_seconds = 0;
   double simulated_seconds = 0; // physics time simulated, all scenes
   int piles_not_at_rest = 0;    // piles that hit max_time
+  int clutter_objects = 0;      // clutter mode: unknown objects dropped, all scenes
+  int clutter_lost = 0;         // ... of which fell off the table (removed)
   std::string renderer;         // renderer description
 };
 
