@@ -521,14 +521,15 @@ std::vector<StaticMesh> MakeClutterSurroundings(const Vec2d& centre, double fron
     coloured_box(Vec3d(0.04, 0.06, 0.12), at(Vec3d(mx + 0.03, my, 0.075), yaw), Vec3d::Constant(30), false);
     coloured_box(Vec3d(0.03, mw, mh), at(Vec3d(mx, my, 0.11 + mh / 2), yaw), Vec3d::Constant(rng.Uniform(5, 25)), false, 0.9);
   }
-  // Boxes on the table (away from the targets) and on the floor.
+  // Boxes on the table (beside or behind the targets) and on the floor.
   const int boxes = 2 + static_cast<int>(rng.Below(4));
   for (int b = 0; b < boxes; ++b) {
     const Vec3d size(rng.Uniform(0.1, 0.4), rng.Uniform(0.1, 0.4), rng.Uniform(0.06, 0.35));
     const double clear = 0.3 + 0.5 * size.head<2>().norm();
     double x = 0, y = 0;
     for (int tries = 0; tries < 20; ++tries) {
-      x = rng.Uniform(-front + size.x() / 2, table_back - size.x() / 2);
+      // Beside and behind the targets, never between them and the cameras (front is -x).
+      x = rng.Uniform(std::min(-0.1, table_back - size.x() / 2), std::max(-0.1, table_back - size.x() / 2));
       y = rng.Uniform(-width / 2 + size.y() / 2, width / 2 - size.y() / 2);
       if (std::hypot(x, y) > clear) break;
     }
