@@ -40,7 +40,7 @@ fs::path TempDir(const std::string& name) {
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
-  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "sim"}) {
+  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim"}) {
     const CliRun r = Pickpose(std::string(sub) + " --help");
     EXPECT_EQ(r.code, 0) << sub << ": " << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << sub;
@@ -273,6 +273,87 @@ TEST(Cli, RealBopSetsDetectAndEvaluate) {
   const CliRun with_id = Pickpose(one + " --image-id 1");
   ASSERT_EQ(with_id.code, 0) << with_id.output;
   EXPECT_TRUE(nlohmann::json::parse(with_id.output.substr(with_id.output.find('{'))).contains("detections"));
+  fs::remove_all(dir);
+}
+
+// The calibrated score (ppf/calibration.h, the default) against the uncalibrated ranking on
+// simulated clutter scenes that no calibration saw: at least the same recall, fewer wrong poses
+// written, and every written score a probability.
+TEST(Cli, CalibratedScoreOnClutterScenes) {
+  const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+  if (!fs::exists(models + "/obj_000001.ply")) GTEST_SKIP() << "LM-O models not found in " << models;
+  const fs::path dir = TempDir("calibrated_clutter");
+  const CliRun sim = Pickpose("sim objects --models " + models + " --obj-ids 1,5,8,9 --clutter 12 --scenes 2 --views 1 --seed 4242 --quiet --out " +
+                              (dir / "ds").string());
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  {
+    std::ofstream cfg(dir / "uncalibrated.json");
+    cfg << R"({"ppf": {"calibration": [], "max_references": 0, "min_score": 0.6}, "interpretation": {"require_more_likely": false}})";
+  }
+  const auto run = [&](const std::string& name, const std::string& config) {
+    const std::string csv = (dir / (name + ".csv")).string();
+    const CliRun d = Pickpose("--threads 2 detect --dataset " + (dir / "ds").string() + " --cache-dir " + (dir / "cache").string() +
+                              config + " --out " + csv);
+    EXPECT_EQ(d.code, 0) << d.output;
+    const CliRun e = Pickpose("eval --dataset " + (dir / "ds").string() + " --results " + csv);
+    EXPECT_EQ(e.code, 0) << e.output;
+    std::printf("%s: %s", name.c_str(), e.output.c_str());
+    return nlohmann::json::parse(e.output.substr(e.output.rfind("RESULT ") + 7));
+  };
+  const nlohmann::json calibrated = run("calibrated", "");
+  const nlohmann::json plain = run("uncalibrated", " --config " + (dir / "uncalibrated.json").string());
+  EXPECT_GE(calibrated.at("add_recall").get<double>(), plain.at("add_recall").get<double>());
+  EXPECT_LT(calibrated.at("false_positives").get<int>(), plain.at("false_positives").get<int>());
+  std::ifstream in(dir / "calibrated.csv");
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    for (int k = 0; k < 4; ++k) std::getline(ss, cell, ',');
+    const double score = std::stod(cell);
+    EXPECT_GE(score, 0.5) << "the default writes only estimates at or above min_probability: " << line;
+    EXPECT_LE(score, 1.0) << line;
+  }
+  fs::remove_all(dir);
+}
+
+// `calibrate ppf` from a samples CSV: a config file with 7 coefficients comes out, features left
+// out get 0, and a malformed file or an unknown feature is refused with the reason.
+TEST(Cli, CalibrateFitsFromSamples) {
+  const fs::path dir = TempDir("calibrate_samples");
+  {
+    std::ofstream csv(dir / "s.csv");
+    csv << "scene_id,im_id,obj_id,score,fitness,outline,seen,vote_share,vote_density,votes,probability,add_over_d,correct\n";
+    for (int i = 0; i < 200; ++i) {
+      const double share = (i % 20) / 19.0;
+      const int correct = (i % 20) >= 12 || (i % 7 == 0 && share > 0.4);
+      csv << i / 10 << ",0," << 1 + i % 3 << ",0.8,0.7,0.1,0.9," << share << ",0.3,100,0," << (correct ? 0.01 : 2.0) << ","
+          << correct << "\n";
+    }
+  }
+  const std::string out = (dir / "calib.json").string();
+  const CliRun run = Pickpose("calibrate ppf --samples-in " + (dir / "s.csv").string() +
+                              " --features score,vote_share --out " + out);
+  ASSERT_EQ(run.code, 0) << run.output;
+  std::ifstream in(out);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const std::vector<double> w = j.at("ppf").at("calibration").get<std::vector<double>>();
+  ASSERT_EQ(w.size(), 7u);
+  EXPECT_GT(w[5], 1.0) << "the vote share separates the labels";
+  for (int k : {2, 3, 4, 6}) EXPECT_EQ(w[k], 0.0) << "feature " << k << " was left out";
+  EXPECT_EQ(j.at("calibration_report").at("poses"), 200);
+  // The written file is a config: detect and calibrate --test accept it.
+  const CliRun check = Pickpose("config --check " + out);
+  EXPECT_EQ(check.code, 0) << check.output;
+  const CliRun bad_feature = Pickpose("calibrate ppf --samples-in " + (dir / "s.csv").string() + " --features colour --out " + out);
+  EXPECT_NE(bad_feature.code, 0);
+  EXPECT_NE(bad_feature.output.find("unknown feature 'colour'"), std::string::npos) << bad_feature.output;
+  { std::ofstream(dir / "bad.csv") << "a,b\n1,2\n"; }
+  const CliRun bad_file = Pickpose("calibrate ppf --samples-in " + (dir / "bad.csv").string() + " --out " + out);
+  EXPECT_NE(bad_file.code, 0);
+  EXPECT_NE(bad_file.output.find("not a samples CSV"), std::string::npos) << bad_file.output;
   fs::remove_all(dir);
 }
 

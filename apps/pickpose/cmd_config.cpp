@@ -124,6 +124,7 @@ void CheckFile(const std::string& path, std::ostream& out) {
   Require(config.is_object(), path, ": expected sections (an object), got ", config.dump());
   std::set<std::string> known;
   for (const OptionsSection& s : Sections()) known.insert(s.name);
+  known.insert("calibration_report");  // written by `calibrate ppf` beside its "ppf" section; read by nothing
   for (auto it = config.begin(); it != config.end(); ++it) {
     if (!known.count(it.key())) {
       std::string list;

@@ -3,13 +3,19 @@
 //   pickpose detect --dataset DIR --method ppf|cppf [--split test] [--obj-ids 1,5] --out results.csv
 //   pickpose detect --rgb PNG --depth PNG --camera JSON --model FILE [--overlay out.png]
 // Only flags, options structs and library calls here (apps/pickpose/command.h).
+#include <algorithm>
 #include <atomic>
+#include <cmath>
+#include <limits>
+#include <map>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -27,6 +33,10 @@
 #include "pickpose/io/config.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#if defined(PICKPOSE_HAS_EVAL)
+#include "pickpose/eval/pose_error.h"
+#endif
+#include "pickpose/ppf/calibration.h"
 #include "pickpose/ppf/detector.h"
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
@@ -107,7 +117,11 @@ nlohmann::json DetectionJson(const Detection& d) {
           {"confidence", d.confidence},
           {"votes", d.votes},
           {"fitness", d.fitness},
-          {"outline", d.outline}};
+          {"outline", d.outline},
+          {"seen", d.seen},
+          {"vote_share", d.vote_share},
+          {"vote_density", d.vote_density},
+          {"probability", d.probability}};
 }
 
 // --- pickpose model build -------------------------------------------------------------------
@@ -237,6 +251,66 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   }
 }
 
+// Every selected object's detector for a BOP dataset (databases cached in `cache`), and the
+// detection of all of them in one frame.
+struct DatasetDetectors {
+  std::vector<int> ids;
+  std::string cache;
+  int workers = 1;
+  std::vector<std::unique_ptr<PpfDetector>> detectors;
+  std::vector<std::shared_ptr<const PpfModel>> models;
+  std::vector<std::size_t> order;  // the order in which workers take the objects
+
+  DatasetDetectors(const BopDataset& dataset, const std::vector<int>& obj_ids, const PpfConfig& c,
+                   const std::string& cache_dir)
+      : ids(obj_ids), cache(cache_dir) {
+    if (ids.empty())
+      for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
+    fs::create_directories(cache);
+    // The objects of an image run in parallel, one per worker, each detector serial: every core
+    // stays busy through the serial stages too (scene voxels, planes). Detections do not depend
+    // on it (each object's go to its own slot; the library's threads give identical results).
+    workers = WorkerCount(c.detect.threads, ids.size());
+    PpfOptions per_object = c.detect;
+    if (workers > 1) per_object.threads = 1;
+    for (int id : ids) {
+      char name[64];
+      std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
+      auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
+      detectors.push_back(std::make_unique<PpfDetector>(model, per_object, dataset.object(id).symmetries_discrete));
+      models.push_back(model);
+    }
+    // Longest first (balanced workers): the smaller the object, the more scene points its voxel
+    // grid keeps, and the longer its detection.
+    order.resize(ids.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t x, std::size_t y) { return models[x]->diameter() < models[y]->diameter(); });
+  }
+
+  // Detections of every object whose max_estimates entry is not 0 (-1: no limit).
+  std::vector<ObjectDetections> Detect(const RgbdFrame& frame, const std::vector<int>& max_estimates) const {
+    std::vector<ObjectDetections> found(ids.size());
+    std::vector<std::size_t> todo;  // indices into ids, in `order`
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      found[i].obj_id = ids[i];
+      found[i].model = models[i];
+    }
+    for (std::size_t k : order)
+      if (max_estimates[k] != 0) todo.push_back(k);
+    // One back-projection for every object (PpfDetector::Detect(frame) would make one each).
+    const std::string why = frame.Check();
+    Require(why.empty(), "detection: invalid frame: ", why);
+    const PointCloud cloud = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
+    std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
+    RunWorkers(std::min<int>(workers, std::max<std::size_t>(todo.size(), 1)), [&](int) {
+      for (std::size_t k = next++; k < todo.size(); k = next++)
+        found[todo[k]].detections = detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
+    });
+    return found;
+  }
+};
+
 void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   Require(!a.out.empty(), "detect --dataset needs --out results.csv");
   // Detection never reads ground truth: the images are those with rgb/ or depth/ files (or the
@@ -245,32 +319,9 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   read.split = a.split;
   read.ground_truth = false;
   const BopDataset dataset = BopDataset::Open(a.dataset, read);
-  std::vector<int> ids = a.obj_ids;
-  if (ids.empty())
-    for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
-  const std::string cache = a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir;
-  fs::create_directories(cache);
-  // The objects of an image run in parallel, one per worker, each detector serial: every core
-  // stays busy through the serial stages too (scene voxels, planes). Detections do not depend
-  // on it (each object's go to its own slot; the library's threads give identical results).
-  const int workers = WorkerCount(c.detect.threads, ids.size());
-  PpfOptions per_object = c.detect;
-  if (workers > 1) per_object.threads = 1;
-  std::vector<std::unique_ptr<PpfDetector>> detectors;
-  std::vector<std::shared_ptr<const PpfModel>> models;
-  for (int id : ids) {
-    char name[64];
-    std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
-    auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
-    detectors.push_back(std::make_unique<PpfDetector>(model, per_object, dataset.object(id).symmetries_discrete));
-    models.push_back(model);
-  }
-  // Longest first (balanced workers): the smaller the object, the more scene points its voxel
-  // grid keeps, and the longer its detection.
-  std::vector<std::size_t> order(ids.size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t x, std::size_t y) { return models[x]->diameter() < models[y]->diameter(); });
+  DatasetDetectors set(dataset, a.obj_ids, c, a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir);
+  const std::vector<int>& ids = set.ids;
+  const std::string& cache = set.cache;
   std::vector<PoseEstimate> estimates;
   double total = 0;
   int images = 0, dropped = 0;
@@ -291,18 +342,7 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
         if (ids[i] == t.obj_id) max_estimates[i] += t.inst_count;
     std::vector<PoseEstimate> rows;
     const auto t0 = Clock::now();
-    std::vector<ObjectDetections> found(ids.size());
-    std::vector<std::size_t> todo;  // indices into ids, in `order`
-    for (std::size_t i = 0; i < ids.size(); ++i) {
-      found[i].obj_id = ids[i];
-      found[i].model = models[i];
-    }
-    for (std::size_t k : order)
-      if (max_estimates[k] != 0) todo.push_back(k);
-    std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
-    RunWorkers(std::min<int>(workers, std::max<std::size_t>(todo.size(), 1)), [&](int) {
-      for (std::size_t k = next++; k < todo.size(); k = next++) found[todo[k]].detections = detectors[todo[k]]->Detect(frame);
-    });
+    std::vector<ObjectDetections> found = set.Detect(frame, max_estimates);
     // Each measured surface is one object's: detections fitted onto a larger one of another
     // object are dropped (ppf/interpretation.h).
     if (!a.each_alone && ids.size() > 1) dropped += ResolveSharedSurfaces(found, frame, c.interpretation);
@@ -333,6 +373,207 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
                    .dump()
             << std::endl;
 }
+
+#if defined(PICKPOSE_HAS_EVAL)
+// --- pickpose calibrate ppf ------------------------------------------------------------------
+// Fits the score calibration (ppf/calibration.h) on a BOP dataset with ground truth (simulated
+// clutter scenes): every object of every image is detected with the uncalibrated detector, each
+// returned pose is labelled correct when its ADD(-S) to an instance of that object is below
+// 0.1 d (ADD-S for symmetric objects), and a logistic model maps its features to the label.
+// Objects absent from an image are detected too: their poses are the negatives a cell sees.
+struct CalibrateArgs {
+  std::string method = "ppf", split = "test", out, cache_dir, config, samples;
+  std::vector<std::string> datasets;
+  std::vector<int> obj_ids;
+  int per_object = 5;
+  bool test = false;  // measure the configured calibration instead of fitting one
+  std::string samples_in;               // fit from a samples CSV of an earlier run (no detection)
+  std::vector<std::string> features;    // features the fit may use (others get 0); empty: all
+};
+
+bool ParseNumber(const std::string& text, double* value) {
+  char* end = nullptr;
+  *value = std::strtod(text.c_str(), &end);
+  return end != text.c_str() && *end == '\0' && std::isfinite(*value);
+}
+
+// A samples CSV written by `calibrate ppf --samples`: features and labels, in file order.
+void ReadCalibrationSamples(const std::string& path, std::vector<std::vector<double>>& rows, std::vector<int>& labels,
+                            std::vector<int>& images_of, std::vector<std::string>& lines) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open the calibration samples");
+  std::string line;
+  std::getline(in, line);
+  Require(line.rfind("scene_id,im_id,obj_id,score,fitness,outline,seen,vote_share,vote_density,", 0) == 0, path,
+          ": not a samples CSV of this version (header ", line, ")");
+  int image = -1;
+  std::string last_key;
+  for (int n = 2; std::getline(in, line); ++n) {
+    if (line.empty()) continue;
+    std::vector<double> v;
+    std::stringstream ss(line);
+    for (std::string cell; std::getline(ss, cell, ',');) {
+      double x = 0;
+      Require(ParseNumber(cell, &x), path, ": line ", n, ": '", cell, "' is not a number");
+      v.push_back(x);
+    }
+    Require(v.size() == 13, path, ": line ", n, ": ", v.size(), " columns, expected 13");
+    const std::string key = std::to_string(static_cast<long>(v[0])) + "/" + std::to_string(static_cast<long>(v[1]));
+    if (key != last_key) ++image, last_key = key;
+    rows.push_back({1.0, v[3], v[4], v[5], v[6], v[7], v[8]});
+    labels.push_back(v[12] != 0);
+    images_of.push_back(image);
+    lines.push_back(line);
+  }
+}
+
+void RunCalibrate(const CalibrateArgs& a) {
+  PpfConfig c = LoadConfig(a.config, a.method);
+  if (a.test) {  // the detector as configured, every pose kept: is its probability honest?
+    Require(!c.detect.calibration.empty(), "calibrate ppf --test: the configuration has no calibration to test");
+    c.detect.min_probability = 0;
+  } else {
+    c.detect.calibration.clear();  // the features of the uncalibrated detector
+  }
+  c.detect.max_detections = a.per_object;
+  std::vector<std::vector<double>> rows;
+  std::vector<int> labels, images_of;
+  std::vector<std::string> sample_lines;
+  int images = 0;
+  const auto t0 = Clock::now();
+  Require(a.datasets.empty() != a.samples_in.empty(), "calibrate ppf: give --dataset (detect and label) or --samples-in (an earlier run's samples), not both");
+  if (!a.samples_in.empty()) {
+    ReadCalibrationSamples(a.samples_in, rows, labels, images_of, sample_lines);
+    images = images_of.empty() ? 0 : images_of.back() + 1;
+  }
+  for (std::size_t n = 0; n < a.datasets.size(); ++n) {
+    const BopDataset dataset = BopDataset::Open(a.datasets[n], a.split);  // labels need ground truth
+    // One cache folder per dataset: two datasets may hold different meshes under one id.
+    const std::string cache = (a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir) + "/" + std::to_string(n);
+    DatasetDetectors set(dataset, a.obj_ids, c, cache);
+    std::map<int, std::vector<Vec3f>> points;  // evaluation models
+    for (int id : set.ids) points[id] = dataset.LoadModel(id, true).vertices;
+    for (const BopImage& image : dataset.images()) {
+      const RgbdFrame frame = dataset.LoadFrame(image);
+      if (frame.depth.Empty()) continue;
+      const std::vector<ObjectDetections> found = set.Detect(frame, std::vector<int>(set.ids.size(), -1));
+      for (std::size_t i = 0; i < set.ids.size(); ++i) {
+        const int id = set.ids[i];
+        const BopObjectInfo& info = dataset.object(id);
+        for (const Detection& d : found[i].detections) {
+          double error = std::numeric_limits<double>::infinity();
+          for (const BopInstance& g : image.gt)
+            if (g.obj_id == id)
+              error = std::min(error, info.Symmetric() ? AddS(points[id], d.camera_from_object, g.camera_from_object)
+                                                       : Add(points[id], d.camera_from_object, g.camera_from_object));
+          const int correct = error < 0.1 * info.diameter;
+          const auto f = ScoreFeatures(d);
+          rows.emplace_back(f.begin(), f.end());
+          labels.push_back(correct);
+          images_of.push_back(images);
+          char line[256];
+          std::snprintf(line, sizeof line, "%d,%d,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d,%.6f,%.6f,%d",
+                        image.scene_id, image.im_id, id, d.score, d.fitness, d.outline, d.seen, d.vote_share,
+                        d.vote_density, d.votes, d.probability,
+                        std::isfinite(error) ? error / info.diameter : -1.0, correct);
+          sample_lines.push_back(line);
+        }
+      }
+      ++images;
+      std::fprintf(stderr, "\rcalibrate: dataset %zu / %zu, %d images, %zu poses", n + 1, a.datasets.size(), images,
+                   rows.size());
+    }
+  }
+  std::fprintf(stderr, "\n");
+  Require(!rows.empty(), "calibrate: no detections to calibrate on (no depth images, or nothing detected)");
+  if (!a.features.empty() && !a.test) {  // features left out get coefficient 0 (the ridge keeps it there)
+    std::vector<bool> used(kScoreFeatures, false);
+    used[0] = true;
+    for (const std::string& f : a.features) {
+      int k = 1;
+      while (k < kScoreFeatures && f != ScoreFeatureName(k)) ++k;
+      Require(k < kScoreFeatures, "calibrate ppf --features: unknown feature '", f,
+              "' (score, fitness, outline, seen, vote_share, vote_density)");
+      used[k] = true;
+    }
+    for (auto& r : rows)
+      for (int k = 0; k < kScoreFeatures; ++k)
+        if (!used[k]) r[k] = 0;
+  }
+  const auto bins_json = [](const std::vector<ReliabilityBin>& bins) {
+    nlohmann::json j = nlohmann::json::array();
+    for (const auto& b : bins)
+      j.push_back({{"lower", b.lower}, {"upper", b.upper}, {"count", b.count}, {"mean_predicted", b.mean_predicted},
+                   {"observed", b.observed}});
+    return j;
+  };
+  if (!a.samples.empty()) {
+    std::ofstream sf(a.samples);
+    Require(sf.good(), a.samples, ": cannot open for writing");
+    sf << "scene_id,im_id,obj_id,score,fitness,outline,seen,vote_share,vote_density,votes,probability,add_over_d,correct\n";
+    for (const auto& l : sample_lines) sf << l << "\n";
+  }
+  if (a.test) {
+    std::vector<double> predicted;
+    for (const auto& r : rows) {
+      Detection d;
+      d.score = r[1], d.fitness = r[2], d.outline = r[3], d.seen = r[4], d.vote_share = r[5], d.vote_density = r[6];
+      predicted.push_back(CalibratedProbability(d, c.detect.calibration));
+    }
+    const auto bins = Reliability(predicted, labels);
+    int positives = 0;
+    for (int l : labels) positives += l;
+    const nlohmann::json report = {{"datasets", a.datasets}, {"samples_in", a.samples_in}, {"method", c.model.method}, {"images", images},
+                                   {"poses", rows.size()}, {"correct", positives}, {"ece", ExpectedCalibrationError(bins)},
+                                   {"bins", bins_json(bins)}};
+    std::ofstream file(a.out);
+    Require(file.good(), a.out, ": cannot open for writing");
+    file << nlohmann::json{{"calibration_report", report}}.dump(2) << "\n";
+    std::cout << report.dump() << std::endl;
+    return;
+  }
+  // Held-out check: fit on the even images, measure the odd ones; then fit on all.
+  std::vector<std::vector<double>> fit_rows, test_rows;
+  std::vector<int> fit_labels, test_labels;
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    (images_of[k] % 2 == 0 ? fit_rows : test_rows).push_back(rows[k]);
+    (images_of[k] % 2 == 0 ? fit_labels : test_labels).push_back(labels[k]);
+  }
+  nlohmann::json held_out = nullptr;
+  const auto predict = [](const std::vector<std::vector<double>>& x, const std::vector<double>& w) {
+    std::vector<double> p;
+    for (const auto& r : x) {
+      double z = 0;
+      for (std::size_t j = 0; j < r.size(); ++j) z += w[j] * r[j];
+      p.push_back(1 / (1 + std::exp(-z)));
+    }
+    return p;
+  };
+  if (!fit_rows.empty() && !test_rows.empty()) {
+    const std::vector<double> w = FitLogistic(fit_rows, fit_labels);
+    const auto bins = Reliability(predict(test_rows, w), test_labels);
+    held_out = {{"poses", test_rows.size()}, {"ece", ExpectedCalibrationError(bins)}, {"bins", bins_json(bins)}};
+  }
+  const std::vector<double> w = FitLogistic(rows, labels);
+  const auto bins = Reliability(predict(rows, w), labels);
+  int positives = 0;
+  for (int l : labels) positives += l;
+  nlohmann::json names = nlohmann::json::array();
+  for (int k = 0; k < kScoreFeatures; ++k) names.push_back(ScoreFeatureName(k));
+  const nlohmann::json out = {
+      {"ppf", {{"calibration", w}, {"min_probability", c.detect.min_probability}}},
+      {"calibration_report",
+       {{"datasets", a.datasets}, {"samples_in", a.samples_in}, {"method", c.model.method}, {"images", images}, {"poses", rows.size()},
+        {"correct", positives}, {"features", names}, {"ece", ExpectedCalibrationError(bins)},
+        {"bins", bins_json(bins)}, {"held_out", held_out},
+        {"seconds", std::chrono::duration<double>(Clock::now() - t0).count()}}}};
+  std::ofstream file(a.out);
+  Require(file.good(), a.out, ": cannot open for writing");
+  file << out.dump(2) << "\n";
+  Require(file.good(), a.out, ": write failed");
+  std::cout << out["calibration_report"].dump() << "\n" << "calibration -> " << a.out << " (use it with --config)" << std::endl;
+}
+#endif  // PICKPOSE_HAS_EVAL
 
 void RunDetect(const DetectArgs& a) {
   const PpfConfig c = LoadConfig(a.config, a.method);
@@ -381,6 +622,31 @@ const RegisterCommand kDetect{{
       sub.callback([args] { RunDetect(*args); });
     },
     31}};
+
+#if defined(PICKPOSE_HAS_EVAL)
+const RegisterCommand kCalibrate{{
+    "calibrate",
+    "fit the PPF / CPPF score calibration on a BOP dataset with ground truth: `calibrate ppf --dataset DIR --out FILE`",
+    [](CLI::App& sub) {
+      sub.require_subcommand(1);
+      CLI::App* ppf = sub.add_subcommand("ppf", "logistic calibration of the detection score (P(ADD(-S) < 0.1 d))");
+      auto args = std::make_shared<CalibrateArgs>();
+      ppf->add_option("--method", args->method, "ppf or cppf")->check(CLI::IsMember({"ppf", "cppf"}))->capture_default_str();
+      ppf->add_option("--dataset", args->datasets, "BOP dataset with ground truth (simulated clutter scenes); repeat for several");
+      ppf->add_option("--samples-in", args->samples_in, "fit from the --samples CSV of an earlier run instead of detecting");
+      ppf->add_option("--features", args->features, "features the fit uses (default all): score,fitness,outline,seen,vote_share,vote_density")->delimiter(',');
+      ppf->add_option("--split", args->split, "split folder")->capture_default_str();
+      ppf->add_option("--obj-ids", args->obj_ids, "objects (default: all in models_info.json)")->delimiter(',');
+      ppf->add_option("--out", args->out, "config file to write (JSON, section \"ppf\": calibration)")->required();
+      ppf->add_option("--samples", args->samples, "also write every labelled pose's features to this CSV");
+      ppf->add_option("--per-object", args->per_object, "poses kept per object and image")->capture_default_str();
+      ppf->add_option("--cache-dir", args->cache_dir, "where model databases are cached (default: OUT.ppf_cache)");
+      ppf->add_option("--config", args->config, "JSON/YAML config (sections \"ppf\", \"ppf_model\") of the detector to calibrate");
+      ppf->add_flag("--test", args->test, "measure the configured calibration (reliability, ECE) on this dataset instead of fitting");
+      ppf->callback([args] { RunCalibrate(*args); });
+    },
+    32}};
+#endif
 
 }  // namespace
 }  // namespace pickpose::app

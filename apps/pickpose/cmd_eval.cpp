@@ -35,16 +35,16 @@ std::string Fixed(double value, int digits) {
 
 void PrintRow(const std::string& name, const ObjectScores& s) {
   char line[256];
-  std::snprintf(line, sizeof line, "%-8s %9d %7d %9.4f %9.4f %9.4f %9.4f %10s\n", name.c_str(), s.instances,
+  std::snprintf(line, sizeof line, "%-8s %9d %7d %9.4f %9.4f %9.4f %9.4f %10s %10d %6d\n", name.c_str(), s.instances,
                 s.images, s.add_recall, s.pick_rate, s.mssd_recall, s.mspd_recall,
-                s.mean_time < 0 ? "-" : Fixed(s.mean_time, 4).c_str());
+                s.mean_time < 0 ? "-" : Fixed(s.mean_time, 4).c_str(), s.estimates, s.false_positives);
   std::cout << line;
 }
 
 nlohmann::json ScoresJson(const ObjectScores& s) {
   return {{"add_recall", s.add_recall}, {"pick_rate", s.pick_rate},   {"mssd_recall", s.mssd_recall},
           {"mspd_recall", s.mspd_recall}, {"mean_time_s", s.mean_time}, {"instances", s.instances},
-          {"images", s.images}};
+          {"images", s.images}, {"estimates", s.estimates}, {"false_positives", s.false_positives}};
 }
 
 struct EvalArgs {
@@ -65,7 +65,7 @@ void RunEval(const EvalArgs& args) {
   if (report.ignored_estimates > 0)
     std::cout << ", " << report.ignored_estimates << " ignored (image not in the dataset or object not selected)";
   std::cout << "\n";
-  std::cout << "object   instances  images  ADD(-S)  3mm/2deg      MSSD      MSPD  time [s]\n";
+  std::cout << "object   instances  images  ADD(-S)  3mm/2deg      MSSD      MSPD  time [s]  estimates  false\n";
   for (const auto& [id, s] : report.per_object) PrintRow(std::to_string(id), s);
   PrintRow("all", report.overall);
   if (!args.instances_out.empty()) {

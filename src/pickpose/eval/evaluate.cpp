@@ -83,6 +83,7 @@ struct Tally {
   double add_hits = 0, pick_hits = 0, mssd_hits = 0, mspd_hits = 0;
   double time_sum = 0;
   int time_count = 0;
+  int false_positives = 0, estimates = 0;
 };
 
 ObjectScores ScoresFrom(const Tally& t) {
@@ -96,6 +97,8 @@ ObjectScores ScoresFrom(const Tally& t) {
   }
   if (t.images > 0) s.pick_rate = t.pick_hits / t.images;
   s.mean_time = t.time_count > 0 ? t.time_sum / t.time_count : -1;
+  s.false_positives = t.false_positives;
+  s.estimates = t.estimates;
   return s;
 }
 
@@ -173,6 +176,24 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
         if (image.gt[g].obj_id == obj_id &&
             (options.min_visib_fract <= 0 || !has_info || image.gt_info[g].visib_fract >= options.min_visib_fract))
           gts.push_back(static_cast<int>(g));
+      // False positives: every estimate (not only the n best) that matches no instance.
+      if (const auto all_it = by_target.find({image.scene_id, image.im_id, obj_id}); all_it != by_target.end()) {
+        const ObjectModel& model = model_of(obj_id);
+        const std::vector<const PoseEstimate*>& list = all_it->second;
+        ErrorMatrix errors(list.size(), std::vector<double>(gts.size()));
+        for (std::size_t e = 0; e < list.size(); ++e)
+          for (std::size_t g = 0; g < gts.size(); ++g) {
+            const Pose& truth = image.gt[gts[g]].camera_from_object;
+            errors[e][g] = model.use_adds ? AddS(*model.tree, model.points, list[e]->camera_from_object, truth)
+                                          : Add(model.points, list[e]->camera_from_object, truth);
+          }
+        const int matched = gts.empty() ? 0 : GreedyMatches(errors, gts.size(), options.add_threshold * model.diameter);
+        Tally& t = tallies[obj_id];
+        t.estimates += static_cast<int>(list.size());
+        t.false_positives += static_cast<int>(list.size()) - matched;
+        overall.estimates += static_cast<int>(list.size());
+        overall.false_positives += static_cast<int>(list.size()) - matched;
+      }
       if (gts.empty()) continue;
       const ObjectModel& model = model_of(obj_id);
       Tally& tally = tallies[obj_id];

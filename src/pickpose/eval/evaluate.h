@@ -46,6 +46,11 @@ struct ObjectScores {
   double mssd_recall = 0;       // BOP: mean over thresholds 0.05..0.5 d
   double mspd_recall = 0;       // BOP: mean over thresholds 5..50 px (x image width / 640)
   double mean_time = -1;        // seconds per image (-1 when unknown)
+  // Every estimate of the object (not only the n best) that matches no instance within the
+  // ADD(-S) threshold (each instance matched once), in images of the dataset: wrong poses a
+  // cell would act on. Also counted in images without the object.
+  int false_positives = 0;
+  int estimates = 0;            // estimates of the object in images of the dataset
 };
 
 struct EvalReport {

@@ -163,6 +163,30 @@ TEST_F(TinyDataset, GroundTruthScoresOne) {
   EXPECT_EQ(r.ignored_estimates, 0);
 }
 
+TEST_F(TinyDataset, FalsePositivesCountEveryUnmatchedEstimate) {
+  const BopDataset ds = BopDataset::Open(dir_.string());
+  std::vector<PoseEstimate> est = GroundTruthEstimates();
+  EXPECT_EQ(Evaluate(ds, est, {}).overall.false_positives, 0);
+  // A second, wrong obj-2 pose in scene 2 (lower score), a duplicate of a true obj-1 pose in
+  // scene 1 image 3 (one instance: the duplicate is false), and obj 2 where it is absent.
+  PoseEstimate wrong = est.back();  // scene 2, obj 2
+  wrong.score = 0.5;
+  wrong.camera_from_object.translation() += Vec3d(0.2, 0, 0);
+  PoseEstimate duplicate = est[3];  // scene 1 image 3, obj 1
+  duplicate.score = 0.4;
+  PoseEstimate absent = est[3];
+  absent.obj_id = 2;
+  est.push_back(wrong);
+  est.push_back(duplicate);
+  est.push_back(absent);
+  const EvalReport r = Evaluate(ds, est, {});
+  EXPECT_EQ(r.overall.estimates, 8);
+  EXPECT_EQ(r.overall.false_positives, 3);
+  EXPECT_EQ(r.per_object.at(1).false_positives, 1);
+  EXPECT_EQ(r.per_object.at(2).false_positives, 2);
+  ExpectAll(r.overall, 1, 1, 1, 1);  // recall counts only the n best per image
+}
+
 TEST_F(TinyDataset, GroundTruthThroughCsvScoresOne) {
   const BopDataset ds = BopDataset::Open(dir_.string());
   const fs::path csv = dir_ / "gt.csv";

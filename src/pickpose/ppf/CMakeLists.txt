@@ -1,9 +1,10 @@
 # ppf: Drost PPF and colour PPF (CPPF) model databases, pair matchers and the voting detector.
 pickpose_library(ppf
-  SOURCES feature.cpp model.cpp matcher.cpp detector.cpp interpretation.cpp
+  SOURCES feature.cpp model.cpp matcher.cpp detector.cpp interpretation.cpp calibration.cpp
   DEPS pickpose::core pickpose::geometry)
 
 pickpose_test(ppf_feature_test SOURCES feature_test.cpp DEPS pickpose::ppf)
+pickpose_test(ppf_calibration_test SOURCES calibration_test.cpp DEPS pickpose::ppf pickpose::io)
 
 # Synthetic scenes (point-splat renderer) shared by the tests and benchmarks; not installed.
 add_library(pickpose_ppf_test_scene STATIC test_scene.cpp)

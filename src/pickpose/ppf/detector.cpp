@@ -18,6 +18,7 @@
 #include "pickpose/geometry/normals.h"
 #include "pickpose/geometry/sampling.h"
 #include "pickpose/geometry/segmentation.h"
+#include "pickpose/ppf/calibration.h"
 
 namespace pickpose {
 
@@ -108,8 +109,12 @@ struct Voter {
       }
       batch = 0;
     };
+    const int pair_stride = options.pair_stride;
     for (int j : neighbours) {
       if (j == r) continue;
+      // Every pair_stride-th partner, a different subset for each reference (a deterministic
+      // function of both indices, so results do not depend on the thread count).
+      if (pair_stride > 1 && static_cast<unsigned>(j + r) % static_cast<unsigned>(pair_stride) != 0) continue;
       const Vec3f& pj = scene.points[j];
       ScenePair& pair = pairs[batch];
       pair.feature = ComputePpf(pr, nr, pj, scene.normals[j]);  // Eq. 4-5
@@ -185,7 +190,8 @@ struct SceneView {
 };
 
 struct Score {
-  double score = 0, fitness = 0, outline = 0;
+  double score = 0, fitness = 0, outline = 0, seen = 0;
+  int explained = 0;  // visible model points explained by the scene
 };
 
 // Silhouette evidence (organised frames): the fraction of the cells just outside the projected
@@ -328,6 +334,8 @@ Score ScorePose(const PpfModel& model, const Pose& pose, const SceneView& view, 
   const double seen = std::max(static_cast<double>(visible.size() - occluded), 0.3 * visible.size());
   Score s;
   s.fitness = static_cast<double>(explained) / visible.size();
+  s.seen = static_cast<double>(visible.size() - occluded) / visible.size();
+  s.explained = explained;
   s.outline = boundary_weight > 0 ? ContradictedOutline(visible, view, step, std::min(distance, boundary_gap)) : 0.0;
   s.score = std::max(-1.0, std::min(1.0, (soft - violating) / seen - boundary_weight * s.outline));
   return s;
@@ -400,6 +408,8 @@ PointCloud WithoutSupportPlanes(PointCloud scene, const PpfOptions& options, dou
 std::string PpfOptions::Check() const {
   if (!(scene_step > 0.005 && scene_step <= 0.5)) return "scene_step must be in (0.005, 0.5] (fraction of the diameter)";
   if (reference_stride < 1) return "reference_stride must be >= 1";
+  if (max_references < 0) return "max_references must be >= 0 (0: no limit)";
+  if (pair_stride < 1 || pair_stride > 64) return "pair_stride must be in [1, 64]";
   if (!(spread_margin >= 0 && spread_margin < 0.5)) return "spread_margin must be in [0, 0.5) (fraction of a bin)";
   if (peaks_per_reference < 1 || peaks_per_reference > 64) return "peaks_per_reference must be in [1, 64]";
   if (!(common_features >= 0 && common_features < 0.5)) return "common_features must be in [0, 0.5) (fraction of the model's pairs)";
@@ -410,6 +420,11 @@ std::string PpfOptions::Check() const {
   if (!(verify_distance > 0 && verify_distance < 1)) return "verify_distance must be in (0, 1) (fraction of the diameter)";
   if (!(min_score >= -1 && min_score <= 1)) return "min_score must be in [-1, 1]";
   if (!(vote_weight >= 0 && vote_weight <= 1)) return "vote_weight must be in [0, 1]";
+  if (!calibration.empty() && calibration.size() != static_cast<std::size_t>(kScoreFeatures))
+    return "calibration must be empty or 7 coefficients (intercept, score, fitness, outline, seen, vote_share, vote_density)";
+  for (double c : calibration)
+    if (!std::isfinite(c)) return "calibration coefficients must be finite";
+  if (!(min_probability >= 0 && min_probability <= 1)) return "min_probability must be in [0, 1]";
   if (!(boundary_gap > 0 && boundary_gap < 1)) return "boundary_gap must be in (0, 1) metres";
   if (!(boundary_weight >= 0 && boundary_weight <= 1)) return "boundary_weight must be in [0, 1]";
   if (!(nms_distance >= 0)) return "nms_distance must be >= 0";
@@ -436,8 +451,10 @@ std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfMod
   Require(!matcher.NeedsColor() || scene.HasColors(), "CPPF voting: the scene has no colours");
   KdTree index(scene.points);
   std::vector<int> refs;
-  for (std::size_t i = 0; i < scene.size(); i += static_cast<std::size_t>(options.reference_stride))
-    refs.push_back(static_cast<int>(i));
+  std::size_t stride = static_cast<std::size_t>(options.reference_stride);
+  if (options.max_references > 0)  // a budget: the stride grows with the scene
+    stride = std::max(stride, (scene.size() + options.max_references - 1) / static_cast<std::size_t>(options.max_references));
+  for (std::size_t i = 0; i < scene.size(); i += stride) refs.push_back(static_cast<int>(i));
   if (num_references) *num_references = static_cast<int>(refs.size());
   const int threads = WorkerCount(options.threads, refs.size());
   // Common features (docs/ppf.md, "common features"): the largest slots, together at most
@@ -668,6 +685,8 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
       det.score = s.score;
       det.fitness = s.fitness;
       det.outline = s.outline;
+      det.seen = s.seen;
+      det.explained = s.explained;
     }
   });
   const Vec3d c = model.center().cast<double>();
@@ -676,7 +695,26 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   // hundredths, because both explain the few points that can be seen; the votes still tell
   // them apart. The vote term is relative to the frame's most-voted cluster, in [0, vote_weight].
   const double top_votes = std::max(1, clusters.empty() ? 1 : clusters.front().votes);
-  const auto rank = [&](Detection& det) { det.confidence = det.score + options_.vote_weight * det.votes / top_votes; };
+  const double reference_stride =
+      st.reference_points > 0 ? static_cast<double>(st.scene_points) / st.reference_points : options_.reference_stride;
+  const bool calibrated = !options_.calibration.empty();
+  const auto rank = [&](Detection& det) {
+    det.vote_share = det.votes / top_votes;
+    // Votes against what the explained surface could cast: about (explained / stride) reference
+    // points on it, each pairing with about `explained / pair_stride` points of it, so a true
+    // pose gets a roughly fixed fraction of explained^2 / (stride * pair_stride), whatever else
+    // the frame holds (meant to keep a second instance's evidence independent of the first; in
+    // the fitted default it adds little to vote_share, docs/ppf.md).
+    det.vote_density = det.explained > 0 ? std::min(2.0, det.votes * reference_stride * options_.pair_stride /
+                                                               (static_cast<double>(det.explained) * det.explained))
+                                         : 0.0;
+    if (calibrated) {  // calibration.h: P(correct) from the verification evidence and the votes
+      det.probability = CalibratedProbability(det, options_.calibration);
+      det.confidence = det.probability;
+    } else {
+      det.confidence = det.score + options_.vote_weight * det.vote_share;
+    }
+  };
   const auto nms = [&](std::vector<Detection>& list, double min_score) {
     for (Detection& det : list) rank(det);
     std::stable_sort(list.begin(), list.end(), [](const Detection& a, const Detection& b) {
@@ -770,11 +808,17 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
           det.score = s.score;
           det.fitness = s.fitness;
           det.outline = s.outline;
+          det.seen = s.seen;
+          det.explained = s.explained;
         }
       }
     });
     nms(detections, options_.min_score);
   }
+  if (calibrated)
+    detections.erase(std::remove_if(detections.begin(), detections.end(),
+                                    [&](const Detection& det) { return det.probability < options_.min_probability; }),
+                     detections.end());
   if (static_cast<int>(detections.size()) > options_.max_detections) detections.resize(options_.max_detections);
   st.refinement = Seconds(t4, Clock::now());
   return detections;

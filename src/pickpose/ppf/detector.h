@@ -16,9 +16,10 @@
 //     (back-face culling + z-buffer) explained by the scene within verify_distance, minus those
 //     lying in front of the measured depth (free-space violations, organised frames only);
 //  6. optional ICP refinement (geometry/icp.h), re-scoring, non-maximum suppression, and every
-//     detection above min_score is returned, best first: ranked by the score plus a small
-//     share (vote_weight) of the votes relative to the frame's most-voted cluster (the vote
-//     ranks poses whose scores tie under heavy occlusion, e.g. a can turned by 180 degrees).
+//     detection above min_score is returned, best first: ranked by the calibrated probability
+//     that the pose is correct (calibration.h; those under min_probability are dropped), or,
+//     with an empty calibration, by the score plus a small share (vote_weight) of the votes
+//     relative to the frame's most-voted cluster. At most max_references reference points.
 // Units: metres and radians; fractions are relative to the model diameter.
 #pragma once
 
@@ -35,6 +36,8 @@ namespace pickpose {
 struct PpfOptions {
   double scene_step = 0.05;          // fraction of the diameter: scene voxel size (Drost: tau_d)
   int reference_stride = 5;          // every k-th subsampled scene point is a reference point
+  int max_references = 2500;         // at most this many reference points (the stride grows); 0: no limit
+  int pair_stride = 1;               // each reference pairs with every k-th scene point within the diameter
   bool spread_keys = true;           // Vidal 2018: look up neighbouring bins near borders
   double spread_margin = 0.25;       // fraction of a bin: values this close to a border also look up the neighbour
   bool deduplicate_votes = true;     // Vidal 2018: one vote per (feature, alpha_s bin) and reference
@@ -48,8 +51,19 @@ struct PpfOptions {
   double verify_distance = 0.05;     // fraction of the diameter: a model point is explained within it
   double boundary_weight = 0.5;      // score penalty per unit fraction of the outline where the surface goes on
   double boundary_gap = 0.01;        // metres (at most verify_distance): depth step that ends a surface
-  double min_score = 0.6;            // detections with a lower verification score are dropped
+  double min_score = 0.4;            // detections with a lower verification score are dropped (before calibration)
   double vote_weight = 0.1;          // ranking: score plus this times votes / the frame's most-voted cluster
+  // Score calibration (calibration.h): logistic coefficients over ScoreFeatures (intercept,
+  // score, fitness, outline, seen, vote_share, vote_density). Non-empty: detections are ranked by the
+  // probability that the pose is correct (Detection::probability, also in `confidence`) and
+  // those below min_probability are dropped. Empty: the uncalibrated ranking above.
+  // The default is `pickpose calibrate ppf` on 100 simulated scenes of the 8 LM-O objects (40
+  // with 12 unknown objects, 30 with 24, 30 plain tables; docs/ppf.md, "calibrated score") with
+  // these defaults, fitted on score, outline, vote_share and vote_density (fitness and seen
+  // left at 0: they penalise occlusion, which real frames have more of than the simulator);
+  // refit it when changing the options above.
+  std::vector<double> calibration = {-7.0030, 1.1913, 0.0, -2.9306, 0.0, 6.5147, 0.9800};
+  double min_probability = 0.5;      // detections less likely correct are dropped (calibrated only)
   double nms_distance = 0.3;         // fraction of the diameter: closer model centres are one object
   int max_detections = 10;           // at most this many detections
   bool refine = true;                // ICP refinement of the verified detections
@@ -71,6 +85,8 @@ struct PpfOptions {
   template <class V> void Visit(V& v) {
     v("scene_step", scene_step, "1", "scene voxel size as a fraction of the model diameter");
     v("reference_stride", reference_stride, "count", "every k-th scene point is a reference point");
+    v("max_references", max_references, "count", "at most this many reference points per frame: the stride grows with the scene (0: no limit)");
+    v("pair_stride", pair_stride, "count", "each reference point pairs with every k-th scene point within the model diameter");
     v("spread_keys", spread_keys, "-", "also look up neighbouring quantisation bins near borders (Vidal 2018)");
     v("spread_margin", spread_margin, "1", "fraction of a bin width: feature values this close to a border also look up the neighbouring bin");
     v("deduplicate_votes", deduplicate_votes, "-", "vote once per feature and alpha bin per reference point (Vidal 2018)");
@@ -86,6 +102,8 @@ struct PpfOptions {
     v("boundary_gap", boundary_gap, "m", "a depth step larger than this (or verify_distance) ends a surface at the model's outline");
     v("min_score", min_score, "1", "minimum verification score (explained minus violating visible fraction)");
     v("vote_weight", vote_weight, "1", "detections are ranked by score plus this times their votes relative to the frame's most-voted pose cluster");
+    v("calibration", calibration, "-", "logistic coefficients over (1, score, fitness, outline, seen, vote_share, vote_density) giving the probability that a pose is correct; empty: rank by score + vote term");
+    v("min_probability", min_probability, "1", "calibrated: detections with a lower probability of being correct are not returned");
     v("nms_distance", nms_distance, "1", "detections whose centres are closer (fraction of diameter) are one object");
     v("max_detections", max_detections, "count", "most detections returned");
     v("refine", refine, "-", "refine detections with ICP");
@@ -114,6 +132,11 @@ struct Detection {
   int votes = 0;        // summed votes of the pose cluster
   double fitness = 0;   // fraction of visible model points explained by the scene
   double outline = 0;   // fraction of the outline where the measured surface goes on (organised frames)
+  double seen = 0;      // fraction of the visible model points not hidden behind measured surfaces
+  double vote_share = 0;  // votes / votes of the frame's most-voted pose cluster, in (0, 1]
+  double vote_density = 0;  // votes * reference stride * pair stride / explained^2, at most 2
+  int explained = 0;    // visible model points explained by the scene
+  double probability = 0; // calibrated P(pose correct, ADD(-S) < 0.1 d); 0 without calibration
 };
 
 // Times of the stages of the last Detect call, seconds.

@@ -17,7 +17,7 @@ class PpfLmoLong : public ::testing::TestWithParam<int> {};
 TEST_P(PpfLmoLong, RecallOfFiftyOccludedScenes) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found in " << PICKPOSE_SHARED_DATA;
   const int id = GetParam();
-  const RecallResult r = RunOccludedScenes(id, 50, 5000 + id, PpfOptions{});
+  const RecallResult r = RunOccludedScenes(id, 50, 5000 + id, RenderedSceneOptions());
   std::printf("object %d: recall %d / %d (%.1f %%), mean detection time %.3f s\n", id, r.correct, r.scenes,
               100.0 * r.correct / r.scenes, r.seconds / r.scenes);
   EXPECT_GE(r.correct, 45) << "object " << id;

@@ -85,6 +85,7 @@ TEST(PpfDetector, ParallelVotingEqualsSerial) {
   const auto [model, scene] = MakeBoxVoting();
   auto matcher = MakePairMatcher(model);
   PpfOptions serial, parallel;
+  serial.min_probability = parallel.min_probability = 0;  // every verified pose is compared
   parallel.threads = 2;
   const auto a = VoteHypotheses(scene, *model, *matcher, serial);
   const auto b = VoteHypotheses(scene, *model, *matcher, parallel);
@@ -112,6 +113,7 @@ TEST(PpfDetector, ParallelDetectionEqualsSerial) {
   }
   const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
   PpfOptions serial, parallel;
+  serial.min_probability = parallel.min_probability = 0;  // every verified pose is compared
   parallel.threads = 2;
   const auto a = PpfDetector(model, serial).Detect(s.frame);
   const auto b = PpfDetector(model, parallel).Detect(s.frame);
@@ -276,7 +278,7 @@ TEST(PpfDetector, LmoOccludedFewScenes) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found in " << PICKPOSE_SHARED_DATA;
   int total = 0;
   for (int obj : {1, 9}) {
-    const RecallResult r = RunOccludedScenes(obj, 8, 1000 + obj, PpfOptions{});
+    const RecallResult r = RunOccludedScenes(obj, 8, 1000 + obj, RenderedSceneOptions());
     std::printf("object %d: %d / %d\n", obj, r.correct, r.scenes);
     EXPECT_GE(r.correct, 5) << "object " << obj << ": " << r.correct << " / " << r.scenes;
     total += r.correct;
@@ -296,7 +298,9 @@ TEST(PpfDetector, VotesBreakScoreTiesUnderOcclusion) {
   Rng rng(5000 + id);  // the long test's scenes
   OccludedScene s;
   for (int i = 0; i < 5; ++i) s = MakeOccludedScene(LoadLmo(id), model->diameter(), rng, 0.3, 0.7, id);
-  const PpfOptions options;
+  PpfOptions options;
+  options.calibration.clear();  // the uncalibrated ranking (score + vote term) is under test
+  options.min_score = 0.6;
   const PpfDetector detector(model, options);
   const auto dets = detector.Detect(s.rendered.frame);
   ASSERT_FALSE(dets.empty());
@@ -346,7 +350,10 @@ TEST(PpfDetector, KCopiesGiveKDistinctCorrectPoses) {
     objects.push_back(o);
   }
   const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
-  const auto dets = PpfDetector(model).Detect(s.frame);
+  // The uncalibrated ranking: the calibrated default ranks by the share of the frame's votes,
+  // which favours the most-voted copy; it returns one copy here, and with min_probability 0
+  // still misses copy 0 (docs/ppf.md, known weaknesses: piles of identical objects).
+  const auto dets = PpfDetector(model, RenderedSceneOptions()).Detect(s.frame);
   std::vector<bool> found(k, false);
   for (const Detection& d : dets)
     for (int i = 0; i < k; ++i)
@@ -438,6 +445,8 @@ TEST(PpfDetector, OutlineRejectsPatchesOfALargerSurface) {
     return (d.camera_from_object.translation() - real.camera_from_object.translation()).norm() > 0.1;
   };
   PpfOptions options;
+  options.calibration.clear();           // the verification score's outline term is under test
+  options.min_score = 0.6;
   options.remove_support_plane = false;  // the wall stays in the scene
   options.reference_stride = 10;         // (fewer reference points: a faster test)
   auto best_patch = [&](const std::vector<Detection>& list, int* accepted) {
@@ -547,7 +556,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 34);
+  EXPECT_EQ(c.n, 38);
   o = PpfOptions{};
   o.vote_weight = -0.1;
   EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);

@@ -115,6 +115,19 @@ inline OccludedScene MakeOccludedScene(const Mesh& target, double diameter, Rng&
   }
 }
 
+// The options of the recall tests on these rendered scenes: the defaults with the uncalibrated
+// ranking (score + vote term, min_score 0.6). The scenes have no table, background or unknown
+// clutter; the only occluders are other LM-O models, on which wrong poses can gather more votes
+// than the true pose. The calibrated default (fitted on simulated clutter, where the vote share
+// is the best evidence and the score is not) ranks such wrong poses first: 3 / 8 ape and 5 / 8
+// duck in LmoOccludedFewScenes, against 7 / 8 each (docs/ppf.md, "calibrated score").
+inline PpfOptions RenderedSceneOptions() {
+  PpfOptions o;
+  o.calibration.clear();
+  o.min_score = 0.6;
+  return o;
+}
+
 struct RecallResult {
   int scenes = 0;
   int correct = 0;

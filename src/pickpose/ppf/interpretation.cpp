@@ -86,6 +86,11 @@ int ResolveSharedSurfaces(std::vector<ObjectDetections>& objects, const RgbdFram
     if (a.cells.empty()) continue;
     for (const Candidate& b : all) {
       if (b.object == a.object || !b.accepted || b.cells.size() <= a.cells.size()) continue;
+      // Only a more likely explanation takes pixels away: a wrong pose of a large object over
+      // clutter must not remove the true pose of a small one (real frames, docs/ppf.md).
+      const Detection& da = objects[a.object].detections[a.index];
+      const Detection& db = objects[b.object].detections[b.index];
+      if (options.require_more_likely && db.confidence < da.confidence) continue;
       shared.clear();
       std::set_intersection(a.cells.begin(), a.cells.end(), b.cells.begin(), b.cells.end(), std::back_inserter(shared));
       if (static_cast<double>(shared.size()) > options.max_shared * static_cast<double>(a.cells.size())) {

@@ -29,12 +29,14 @@ struct InterpretationOptions {
   double min_score = 0.6;         // ... is explained by a larger detection of another object with this score
   double depth_tolerance = 0.05;  // fraction of the model diameter: a pixel is explained within it
   int cell = 4;                   // pixels: explanations are compared on cells of cell x cell pixels
+  bool require_more_likely = true;  // the larger detection must also rank at least as high (confidence)
 
   template <class V> void Visit(V& v) {
     v("max_shared", max_shared, "1", "a detection whose explained pixels are more than this fraction explained by a larger detection of another object is dropped");
     v("min_score", min_score, "1", "only detections with at least this score explain pixels away");
     v("depth_tolerance", depth_tolerance, "1", "a pixel is explained when its depth is within this fraction of the model diameter of a visible model point");
     v("cell", cell, "px", "explanations are compared on square cells of this many pixels");
+    v("require_more_likely", require_more_likely, "-", "a detection is only explained away by one of another object that ranks at least as high (Detection::confidence)");
   }
   std::string Check() const;
 };
@@ -47,8 +49,8 @@ std::vector<int> ExplainedCells(const PpfModel& model, const Pose& camera_from_o
                                 double depth_tolerance, int cell);
 
 // Drops, from every object's list, the detections whose explained cells are more than
-// max_shared covered by one detection of another object that has more explained cells and a
-// score of at least min_score. Order within each list is kept. Returns how many were dropped.
+// max_shared covered by one detection of another object that has more explained cells, a
+// score of at least min_score and (require_more_likely) at least the same confidence. Order within each list is kept. Returns how many were dropped.
 // Throws Error for an invalid frame or options, or an entry without a model.
 int ResolveSharedSurfaces(std::vector<ObjectDetections>& objects, const RgbdFrame& frame,
                           const InterpretationOptions& options = {});
