@@ -272,6 +272,12 @@ TEST(Cli, RealBopSetsDetectAndEvaluate) {
   EXPECT_NE(no_id.output.find("needs --image-id"), std::string::npos) << no_id.output;
   const CliRun with_id = Pickpose(one + " --image-id 1");
   ASSERT_EQ(with_id.code, 0) << with_id.output;
+  // A region of interest: the pixels outside it are not searched; a bad one is refused.
+  const CliRun roi = Pickpose(one + " --image-id 1 --roi 200,100,500,400");
+  ASSERT_EQ(roi.code, 0) << roi.output;
+  const CliRun bad_roi = Pickpose(one + " --image-id 1 --roi 500,100,200,400");
+  EXPECT_NE(bad_roi.code, 0);
+  EXPECT_NE(bad_roi.output.find("u1 must be >= u0"), std::string::npos) << bad_roi.output;
   EXPECT_TRUE(nlohmann::json::parse(with_id.output.substr(with_id.output.find('{'))).contains("detections"));
   fs::remove_all(dir);
 }

@@ -15,6 +15,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -151,6 +152,7 @@ struct DetectArgs {
   double scale = 1.0;
   bool each_alone = false;  // dataset mode: no cross-object interpretation
   int image_id = -1;        // --image-id: which image of a scene_camera.json --camera
+  std::string roi;          // --roi u0,v0,u1,v1: only these pixels are searched
 };
 
 // --camera: a camera.json, or a scene_camera.json with --image-id (io/bop.h ReadBopCamera).
@@ -217,6 +219,7 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
     const Intrinsics camera = ReadCamera(a, &depth_scale, raw.width, raw.height);
     frame = ReadRgbdFrame(a.rgb, a.depth, camera, depth_scale);
   }
+  if (!a.roi.empty()) MaskDepthOutsideRoi(frame.depth, ParseRoi(a.roi));
   const Intrinsics& k = frame.intrinsics;
   std::shared_ptr<PpfModel> model;
   if (HasExtension(a.model, ".ppf")) model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
@@ -326,8 +329,10 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   double total = 0;
   int images = 0, dropped = 0;
   int skipped_no_depth = 0;
+  const std::optional<PixelRoi> roi = a.roi.empty() ? std::nullopt : std::optional<PixelRoi>(ParseRoi(a.roi));
   for (const BopImage& image : dataset.images()) {
-    const RgbdFrame frame = dataset.LoadFrame(image);
+    RgbdFrame frame = dataset.LoadFrame(image);
+    if (roi && !frame.depth.Empty()) MaskDepthOutsideRoi(frame.depth, *roi);
     if (frame.depth.Empty()) {
       ++skipped_no_depth;
       continue;
@@ -613,6 +618,7 @@ const RegisterCommand kDetect{{
       sub.add_option("--depth", args->depth, "16-bit depth PNG (one-frame mode)");
       sub.add_option("--camera", args->camera,
                      "BOP camera.json (fx fy cx cy width height depth_scale) or scene_camera.json (with --image-id)");
+      sub.add_option("--roi", args->roi, "u0,v0,u1,v1: search only these pixels (inclusive; e.g. the bin)");
       sub.add_option("--image-id", args->image_id, "which image of a scene_camera.json --camera (its cam_K, depth_scale)");
       sub.add_option("--cloud", args->cloud, "organised scene cloud (PCD/PLY, metres) instead of --depth; intrinsics fitted unless --camera");
       sub.add_option("--model", args->model, "database (.ppf) or mesh / cloud file (one-frame mode)");

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 
 #include <absl/container/flat_hash_map.h>
 
@@ -317,6 +318,34 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
   out.width = static_cast<int>(out.points.size());
   out.height = 1;
   return out;
+}
+
+PixelRoi ParseRoi(const std::string& text) {
+  PixelRoi roi;
+  int* fields[4] = {&roi.u0, &roi.v0, &roi.u1, &roi.v1};
+  std::size_t start = 0;
+  for (int k = 0; k < 4; ++k) {
+    const std::size_t comma = text.find(',', start);
+    Require((k < 3) == (comma != std::string::npos), "ROI '", text, "': expected u0,v0,u1,v1 (four pixel numbers)");
+    const std::string cell = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    char* end = nullptr;
+    const long v = std::strtol(cell.c_str(), &end, 10);
+    Require(!cell.empty() && end && *end == '\0' && v >= 0 && v <= 100000, "ROI '", text, "': '", cell,
+            "' is not a pixel coordinate (a whole number >= 0)");
+    *fields[k] = static_cast<int>(v);
+    start = comma + 1;
+  }
+  Require(!roi.Empty(), "ROI '", text, "': u1 must be >= u0 and v1 >= v0");
+  return roi;
+}
+
+void MaskDepthOutsideRoi(ImageF& depth, const PixelRoi& roi) {
+  Require(!roi.Empty(), "ROI ", roi.u0, ",", roi.v0, ",", roi.u1, ",", roi.v1, " is empty");
+  Require(roi.u0 < depth.width && roi.v0 < depth.height, "ROI ", roi.u0, ",", roi.v0, ",", roi.u1, ",", roi.v1,
+          " lies outside the ", depth.width, "x", depth.height, " image");
+  for (int v = 0; v < depth.height; ++v)
+    for (int u = 0; u < depth.width; ++u)
+      if (u < roi.u0 || u > roi.u1 || v < roi.v0 || v > roi.v1) depth.At(u, v) = 0.0f;
 }
 
 }  // namespace pickpose

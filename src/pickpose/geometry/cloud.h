@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "pickpose/core/types.h"
@@ -19,6 +20,17 @@ PointCloud CloudFromDepth(const ImageF& depth, const Intrinsics& intrinsics,
 // the point is not finite or not in front of the camera (CloudFromDepth's inverse). Throws
 // Error for an unorganised cloud.
 ImageF DepthFromCloud(const PointCloud& organised);
+
+// A region of interest in pixels: columns u0..u1 and rows v0..v1, inclusive (the usual way a
+// cell crops its bin). ParseRoi reads "u0,v0,u1,v1" (throws Error naming the text for anything
+// else); MaskDepthOutsideRoi sets every depth pixel outside the region to 0 (no measurement) and
+// throws Error when the region is empty or lies outside the image.
+struct PixelRoi {
+  int u0 = 0, v0 = 0, u1 = -1, v1 = -1;
+  bool Empty() const { return u1 < u0 || v1 < v0; }
+};
+PixelRoi ParseRoi(const std::string& text);
+void MaskDepthOutsideRoi(ImageF& depth, const PixelRoi& roi);
 
 // Key of integer voxel coordinates for hash maps and sorting: each coordinate (|c| < 2^20) biased
 // into kVoxelKeyBits bits, z most significant, so that keys sort in (z, y, x) order and

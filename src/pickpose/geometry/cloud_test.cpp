@@ -237,5 +237,35 @@ TEST(Transformed, MapsPointsAndNormals) {
   EXPECT_FALSE(out.points[1].allFinite());
 }
 
+TEST(PixelRoi, ParsesMasksAndRefusesBadRegions) {
+  const PixelRoi roi = ParseRoi("2,1,4,3");
+  EXPECT_EQ(roi.u0, 2);
+  EXPECT_EQ(roi.v1, 3);
+  ImageF depth(6, 5, 1, 1.0f);
+  MaskDepthOutsideRoi(depth, roi);
+  int kept = 0;
+  for (int v = 0; v < 5; ++v)
+    for (int u = 0; u < 6; ++u) {
+      const bool inside = u >= 2 && u <= 4 && v >= 1 && v <= 3;
+      EXPECT_EQ(depth.At(u, v), inside ? 1.0f : 0.0f) << u << "," << v;
+      kept += depth.At(u, v) > 0;
+    }
+  EXPECT_EQ(kept, 9);
+  for (const char* bad : {"1,2,3", "1,2,3,4,5", "a,0,1,1", "-1,0,4,4", "3,0,1,4", "1,,2,3"}) {
+    try {
+      ParseRoi(bad);
+      ADD_FAILURE() << bad << " parsed";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("ROI"), std::string::npos) << e.what();
+    }
+  }
+  try {
+    MaskDepthOutsideRoi(depth, ParseRoi("10,10,20,20"));
+    ADD_FAILURE() << "a region outside the image was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("outside the 6x5 image"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace pickpose
