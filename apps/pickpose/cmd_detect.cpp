@@ -520,11 +520,7 @@ void RunCalibrate(const CalibrateArgs& a) {
   }
   if (a.test) {
     std::vector<double> predicted;
-    for (const auto& r : rows) {
-      Detection d;
-      d.score = r[1], d.fitness = r[2], d.outline = r[3], d.seen = r[4], d.vote_share = r[5], d.vote_density = r[6];
-      predicted.push_back(CalibratedProbability(d, c.detect.calibration));
-    }
+    for (const auto& r : rows) predicted.push_back(LogisticProbability(c.detect.calibration, r.data()));
     const auto bins = Reliability(predicted, labels);
     int positives = 0;
     for (int l : labels) positives += l;
@@ -547,11 +543,7 @@ void RunCalibrate(const CalibrateArgs& a) {
   nlohmann::json held_out = nullptr;
   const auto predict = [](const std::vector<std::vector<double>>& x, const std::vector<double>& w) {
     std::vector<double> p;
-    for (const auto& r : x) {
-      double z = 0;
-      for (std::size_t j = 0; j < r.size(); ++j) z += w[j] * r[j];
-      p.push_back(1 / (1 + std::exp(-z)));
-    }
+    for (const auto& r : x) p.push_back(LogisticProbability(w, r.data()));
     return p;
   };
   if (!fit_rows.empty() && !test_rows.empty()) {

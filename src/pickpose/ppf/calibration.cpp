@@ -23,8 +23,12 @@ double CalibratedProbability(const Detection& detection, const std::vector<doubl
   Require(coefficients.size() == kScoreFeatures, "score calibration: expected ", kScoreFeatures,
           " coefficients (intercept, score, fitness, outline, seen, vote_share, vote_density), got ", coefficients.size());
   const auto f = ScoreFeatures(detection);
+  return LogisticProbability(coefficients, f.data());
+}
+
+double LogisticProbability(const std::vector<double>& w, const double* x) {
   double z = 0;
-  for (int i = 0; i < kScoreFeatures; ++i) z += coefficients[i] * f[i];
+  for (std::size_t i = 0; i < w.size(); ++i) z += w[i] * x[i];
   return 1.0 / (1.0 + std::exp(-z));
 }
 

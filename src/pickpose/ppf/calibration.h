@@ -28,6 +28,8 @@ const char* ScoreFeatureName(int index);
 
 // sigmoid(w . features); `coefficients` must have kScoreFeatures entries.
 double CalibratedProbability(const Detection& detection, const std::vector<double>& coefficients);
+// sigmoid(w . x) for a row of any length (w and x of equal size; not checked: hot path).
+double LogisticProbability(const std::vector<double>& w, const double* x);
 
 struct LogisticFitOptions {
   double l2 = 1e-3;       // ridge penalty on the coefficients (not the intercept), per sample
