@@ -359,7 +359,7 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
         e.scene_id = image.scene_id;
         e.im_id = image.im_id;
         e.obj_id = ids[i];
-        e.score = d.confidence;  // the detector's ranking value (score plus the vote term)
+        e.score = d.confidence;  // the ranking value: the calibrated probability (or score + vote term)
         e.camera_from_object = d.camera_from_object;
         rows.push_back(e);
       }
