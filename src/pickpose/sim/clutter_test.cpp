@@ -19,6 +19,7 @@
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
 #include "pickpose/render/renderer.h"
+#include "pickpose/sim/test_util.h"
 #include "pickpose/sim/generator.h"
 
 namespace pickpose {
@@ -27,37 +28,12 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kPi = 3.14159265358979323846;
 
-std::string TempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("pickpose_clutter_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
-
-bool RendererAvailable(std::string* why) {
-  try {
-    CreateRenderer();
-    return true;
-  } catch (const Error& e) {
-    *why = e.what();
-    return false;
-  }
-}
-
-std::map<std::string, std::string> ReadTree(const std::string& dir) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    std::ifstream in(e.path(), std::ios::binary);
-    files[fs::relative(e.path(), dir).string()] =
-        std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  return files;
-}
+using sim_test::ReadTree;
+using sim_test::RendererAvailable;
+using sim_test::RunCli;
+std::string TempDir(const std::string& name) { return sim_test::TempDir("pickpose_clutter", name); }
 
 const std::string kBinary = PICKPOSE_BINARY_DIR "/bin/pickpose";
-
-int RunCli(const std::string& args) { return std::system(("\"" + kBinary + "\" " + args + " >/dev/null 2>&1").c_str()); }
 
 // A small BOP models folder of four coloured targets (boxes and a cylinder of 6-10 cm), so the
 // tests need no shared data.

@@ -16,47 +16,19 @@
 #include "pickpose/io/test_support.h"
 #include "pickpose/sim/physics.h"
 #include "pickpose/render/renderer.h"
+#include "pickpose/sim/test_util.h"
 
 namespace pickpose {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string TempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("pickpose_sim_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
-
-bool RendererAvailable(std::string* why) {
-  try {
-    CreateRenderer();
-    return true;
-  } catch (const Error& e) {
-    *why = e.what();
-    return false;
-  }
-}
-
-std::map<std::string, std::string> ReadTree(const std::string& dir) {
-  std::map<std::string, std::string> files;
-  for (const auto& e : fs::recursive_directory_iterator(dir)) {
-    if (!e.is_regular_file()) continue;
-    std::ifstream in(e.path(), std::ios::binary);
-    files[fs::relative(e.path(), dir).string()] =
-        std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  }
-  return files;
-}
+using sim_test::ReadTree;
+using sim_test::RendererAvailable;
+using sim_test::RunCli;
+std::string TempDir(const std::string& name) { return sim_test::TempDir("pickpose_sim", name); }
 
 const std::string kBinary = PICKPOSE_BINARY_DIR "/bin/pickpose";
-
-int RunCli(const std::string& args) {
-  const std::string cmd = "\"" + kBinary + "\" " + args + " >/dev/null 2>&1";
-  const int rc = std::system(cmd.c_str());
-  return rc;
-}
 
 TEST(Generator, PlankDatasetReadsBackWithConsistentAnnotations) {
   std::string why;
