@@ -176,18 +176,20 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
         if (image.gt[g].obj_id == obj_id &&
             (options.min_visib_fract <= 0 || !has_info || image.gt_info[g].visib_fract >= options.min_visib_fract))
           gts.push_back(static_cast<int>(g));
-      // False positives: every estimate (not only the n best) that matches no instance.
+      // ADD(-S) of every estimate (best first) to every instance. False positives: the
+      // estimates (not only the n best) that match no instance; recall uses the n best rows.
+      ErrorMatrix add_all;
       if (const auto all_it = by_target.find({image.scene_id, image.im_id, obj_id}); all_it != by_target.end()) {
         const ObjectModel& model = model_of(obj_id);
         const std::vector<const PoseEstimate*>& list = all_it->second;
-        ErrorMatrix errors(list.size(), std::vector<double>(gts.size()));
+        add_all.assign(list.size(), std::vector<double>(gts.size()));
         for (std::size_t e = 0; e < list.size(); ++e)
           for (std::size_t g = 0; g < gts.size(); ++g) {
             const Pose& truth = image.gt[gts[g]].camera_from_object;
-            errors[e][g] = model.use_adds ? AddS(*model.tree, model.points, list[e]->camera_from_object, truth)
-                                          : Add(model.points, list[e]->camera_from_object, truth);
+            add_all[e][g] = model.use_adds ? AddS(*model.tree, model.points, list[e]->camera_from_object, truth)
+                                           : Add(model.points, list[e]->camera_from_object, truth);
           }
-        const int matched = gts.empty() ? 0 : GreedyMatches(errors, gts.size(), options.add_threshold * model.diameter);
+        const int matched = gts.empty() ? 0 : GreedyMatches(add_all, gts.size(), options.add_threshold * model.diameter);
         Tally& t = tallies[obj_id];
         t.estimates += static_cast<int>(list.size());
         t.false_positives += static_cast<int>(list.size()) - matched;
@@ -236,7 +238,7 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
         const Pose& est = all_ests[e]->camera_from_object;
         for (std::size_t g = 0; g < gts.size(); ++g) {
           const Pose& truth = image.gt[gts[g]].camera_from_object;
-          add[e][g] = model.use_adds ? AddS(*model.tree, model.points, est, truth) : Add(model.points, est, truth);
+          add[e][g] = add_all[e][g];
           mssd[e][g] = Mssd(model.points, est, truth, model.symmetries);
           mspd[e][g] = Mspd(model.points, image.intrinsics, est, truth, model.symmetries);
         }
