@@ -41,6 +41,10 @@
 #include "pickpose/ppf/detector.h"
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
+#if defined(PICKPOSE_HAS_LPPPF)
+#include "pickpose/learn/autoencoder.h"
+#include "pickpose/lpppf/lpppf.h"
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -52,17 +56,47 @@ struct PpfConfig {
   PpfModelOptions model;
   PpfOptions detect;
   InterpretationOptions interpretation;
+  bool lpppf = false;  // --method lpppf: PPF voting with the LPPPF matcher (lpppf/lpppf.h)
+#if defined(PICKPOSE_HAS_LPPPF)
+  LpppfMatchOptions lpppf_match;
+#endif
 };
 
-PpfConfig LoadConfig(const std::string& path, const std::string& method) {
+// The shipped patch autoencoder (data/weights/, found like the demo's data) unless --weights.
+std::string DefaultPatchWeights() { return std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/patch_autoencoder.pae"; }
+
+PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
   PpfConfig c;
+  std::string method = method_in;
   c.detect.threads = 0;  // the CLI uses every core unless the config or --threads says otherwise
+  if (method == "lpppf") {
+#if defined(PICKPOSE_HAS_LPPPF)
+    // LPPPF defaults (docs/planks.md): the plank's geometry sampled at 2.5 % of the diameter (a
+    // 600 mm board: 15 mm), the top cluster only, every pair voting; config sections override.
+    c.lpppf = true;
+    method = "ppf";
+    c.model.tau_d = 0.025;
+    c.detect = LpppfDetectorOptions(c.detect);
+    c.detect.scene_step = 0.025;
+    c.detect.reference_stride = 2;
+    c.detect.segment_tolerance = 0.018;  // just above the scene voxel (2.5 % of a 600 mm board: 15 mm), below a board's 20 mm step
+    c.detect.segment_min_points = 60;
+    c.detect.segment_max_view_angle = 1.05;  // 60 degrees: faces towards the camera, not bin walls
+    c.detect.segment_max_extent = 1.15;  // a board's face spans one diameter; bin walls more
+    c.detect.segment_normal_angle = 0.35;  // 20 degrees: the top board's face, not the pile it lies on
+#else
+    Fail("--method lpppf: this build has no libtorch (the learn module); install libtorch-dev and rebuild");
+#endif
+  }
   if (!path.empty()) {
     const nlohmann::json j = ReadConfigFile(path);
     if (j.is_object() && j.contains("ppf_model")) ApplyOptions(j.at("ppf_model"), c.model, path + ": ppf_model");
     if (j.is_object() && j.contains("ppf")) ApplyOptions(j.at("ppf"), c.detect, path + ": ppf");
     if (j.is_object() && j.contains("interpretation"))
       ApplyOptions(j.at("interpretation"), c.interpretation, path + ": interpretation");
+#if defined(PICKPOSE_HAS_LPPPF)
+    if (j.is_object() && j.contains("lpppf_match")) ApplyOptions(j.at("lpppf_match"), c.lpppf_match, path + ": lpppf_match");
+#endif
   }
   if (!method.empty()) c.model.method = method;
   if (ThreadsGiven()) c.detect.threads = RequestedThreads();  // flags override the config
@@ -146,7 +180,7 @@ void RunBuild(const BuildArgs& a) {
 
 // --- pickpose detect --------------------------------------------------------------------------
 struct DetectArgs {
-  std::string method = "ppf", dataset, split = "test", out, cache_dir, config;
+  std::string method = "ppf", dataset, split = "test", out, cache_dir, config, weights;
   std::vector<int> obj_ids;
   std::string rgb, depth, camera, model, overlay, cloud;
   double scale = 1.0;
@@ -265,7 +299,7 @@ struct DatasetDetectors {
   std::vector<std::size_t> order;  // the order in which workers take the objects
 
   DatasetDetectors(const BopDataset& dataset, const std::vector<int>& obj_ids, const PpfConfig& c,
-                   const std::string& cache_dir)
+                   const std::string& cache_dir, const std::string& weights = "")
       : ids(obj_ids), cache(cache_dir) {
     if (ids.empty())
       for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
@@ -276,7 +310,23 @@ struct DatasetDetectors {
     workers = WorkerCount(c.detect.threads, ids.size());
     PpfOptions per_object = c.detect;
     if (workers > 1) per_object.threads = 1;
-    for (int id : ids) {
+#if defined(PICKPOSE_HAS_LPPPF)
+    if (c.lpppf) {
+      const std::string path = weights.empty() ? DefaultPatchWeights() : weights;
+      auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
+      PatchOptions patch;
+      const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
+      if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
+      for (int id : ids) {
+        auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(dataset.LoadModel(id), c.model, *encoder, patch));
+        models.push_back(lpppf->geometry());
+        detectors.push_back(std::make_unique<PpfDetector>(lpppf->geometry(),
+                                                          std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
+                                                          per_object, dataset.object(id).symmetries_discrete));
+      }
+    }
+#endif
+    for (int id : c.lpppf ? std::vector<int>{} : ids) {
       char name[64];
       std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
       auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
@@ -322,7 +372,7 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   read.split = a.split;
   read.ground_truth = false;
   const BopDataset dataset = BopDataset::Open(a.dataset, read);
-  DatasetDetectors set(dataset, a.obj_ids, c, a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir);
+  DatasetDetectors set(dataset, a.obj_ids, c, a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir, a.weights);
   const std::vector<int>& ids = set.ids;
   const std::string& cache = set.cache;
   std::vector<PoseEstimate> estimates;
@@ -574,6 +624,7 @@ void RunCalibrate(const CalibrateArgs& a) {
 
 void RunDetect(const DetectArgs& a) {
   const PpfConfig c = LoadConfig(a.config, a.method);
+  Require(!c.lpppf || !a.dataset.empty(), "detect --method lpppf works on a BOP dataset (--dataset DIR) so far");
   if (!a.dataset.empty()) RunDetectDataset(a, c);
   else RunDetectFrame(a, c);
 }
@@ -599,7 +650,9 @@ const RegisterCommand kDetect{{
     "PPF / CPPF detection: a BOP dataset (--dataset, BOP CSV) or one frame (--depth --camera --model, JSON)",
     [](CLI::App& sub) {
       auto args = std::make_shared<DetectArgs>();
-      sub.add_option("--method", args->method, "ppf or cppf")->check(CLI::IsMember({"ppf", "cppf"}))->capture_default_str();
+      sub.add_option("--method", args->method, "ppf, cppf or lpppf (planks: patch codes + PPF, dataset mode)")
+          ->check(CLI::IsMember({"ppf", "cppf", "lpppf"}))->capture_default_str();
+      sub.add_option("--weights", args->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
       sub.add_option("--dataset", args->dataset, "BOP dataset folder (every image of the split)");
       sub.add_option("--split", args->split, "split folder")->capture_default_str();
       sub.add_option("--obj-ids", args->obj_ids, "objects to detect (default: all in models_info.json)")->delimiter(',');

@@ -147,6 +147,8 @@ std::vector<std::vector<int>> EuclideanClusters(const PointCloud& cloud, const s
   std::vector<std::vector<int>> clusters;
   std::vector<int> queue, found;
   const float radius = static_cast<float>(options.tolerance);
+  const bool smooth = options.max_normal_angle > 0 && cloud.HasNormals();
+  const float min_cos = static_cast<float>(std::cos(options.max_normal_angle));
   for (std::size_t seed = 0; seed < points.size(); ++seed) {
     if (done[seed]) continue;
     queue.assign(1, static_cast<int>(seed));
@@ -155,6 +157,7 @@ std::vector<std::vector<int>> EuclideanClusters(const PointCloud& cloud, const s
       tree.RadiusUnsorted(points[queue[head]], radius, found);
       for (int j : found) {
         if (done[j]) continue;
+        if (smooth && cloud.normals[selected[queue[head]]].dot(cloud.normals[selected[j]]) < min_cos) continue;
         done[j] = 1;
         queue.push_back(j);
       }

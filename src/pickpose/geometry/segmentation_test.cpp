@@ -157,3 +157,34 @@ TEST(Segmentation, RealKinectSceneMilkCartonIsOneCluster) {
 
 }  // namespace
 }  // namespace pickpose
+
+namespace pickpose {
+namespace {
+
+// Two touching faces of a step (a board lying on another): one distance cluster, but two smooth
+// regions when neighbours must have similar normals.
+TEST(EuclideanClusters, NormalAngleSplitsAFaceFromTheSideItTouches) {
+  PointCloud cloud;
+  for (int i = 0; i < 20; ++i)
+    for (int j = 0; j < 10; ++j) {
+      cloud.points.emplace_back(0.01f * i, 0.01f * j, 0.0f);  // top face, normal +z
+      cloud.normals.emplace_back(0.0f, 0.0f, 1.0f);
+    }
+  for (int i = 0; i < 20; ++i)
+    for (int k = 1; k <= 5; ++k) {
+      cloud.points.emplace_back(0.01f * i, 0.095f, -0.01f * k);  // side face, normal +y
+      cloud.normals.emplace_back(0.0f, 1.0f, 0.0f);
+    }
+  EuclideanClusterOptions o;
+  o.tolerance = 0.012;
+  o.min_size = 10;
+  EXPECT_EQ(EuclideanClusters(cloud, {}, o).size(), 1u);
+  o.max_normal_angle = 0.35;
+  const auto regions = EuclideanClusters(cloud, {}, o);
+  ASSERT_EQ(regions.size(), 2u);
+  EXPECT_EQ(regions[0].size(), 200u);
+  EXPECT_EQ(regions[1].size(), 100u);
+}
+
+}  // namespace
+}  // namespace pickpose

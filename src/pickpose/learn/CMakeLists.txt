@@ -6,8 +6,8 @@ if(NOT Torch_FOUND)
   return()
 endif()
 pickpose_library(learn
-  SOURCES patch.cpp autoencoder.cpp
-  DEPS pickpose::core pickpose::io
+  SOURCES patch.cpp autoencoder.cpp patch_dataset.cpp
+  DEPS pickpose::core pickpose::io pickpose::geometry
   PRIVATE_DEPS ${TORCH_LIBRARIES})
 # libtorch's flags (e.g. -D_GLIBCXX_USE_CXX11_ABI) stay inside this target: the public header
 # has no torch types.

@@ -143,7 +143,7 @@ void PatchPairs::Add(const std::vector<float>& input, const std::vector<float>& 
 struct PatchAutoencoder::Impl {
   AutoencoderOptions options;
   std::shared_ptr<Net> net;
-  std::vector<EpochReport> history;
+  std::string metadata = "{}";
 };
 
 PatchAutoencoder::PatchAutoencoder(const AutoencoderOptions& options, int seed) : impl_(std::make_unique<Impl>()) {
@@ -159,6 +159,15 @@ PatchAutoencoder::PatchAutoencoder(PatchAutoencoder&&) noexcept = default;
 PatchAutoencoder& PatchAutoencoder::operator=(PatchAutoencoder&&) noexcept = default;
 
 const AutoencoderOptions& PatchAutoencoder::options() const { return impl_->options; }
+const std::string& PatchAutoencoder::metadata() const { return impl_->metadata; }
+void PatchAutoencoder::set_metadata(const std::string& json) {
+  try {
+    (void)nlohmann::json::parse(json);
+  } catch (const nlohmann::json::exception& e) {
+    Fail("autoencoder metadata is not JSON (", e.what(), ")");
+  }
+  impl_->metadata = json;
+}
 
 double PatchAutoencoder::EncoderMultiplyAdds() const {
   const double w = impl_->options.width, d = impl_->options.code_dim;
@@ -194,6 +203,7 @@ void PatchAutoencoder::Save(const std::string& path) const {
   file.write(kWeightsMagic, sizeof(kWeightsMagic));
   w.Pod(kVersion);
   w.Blob(OptionsToJson(impl_->options).dump());
+  w.Blob(impl_->metadata);
   const std::string params = SerializeModule(*impl_->net);
   w.Blob(params);
   w.Pod(Fnv1a(params));
@@ -222,6 +232,12 @@ PatchAutoencoder PatchAutoencoder::Load(const std::string& path) {
   }
   ApplyOptions(options_json, impl->options, path + ": options");
   RequireValid(impl->options, path + ": options");
+  impl->metadata = r.Blob();
+  try {
+    (void)nlohmann::json::parse(impl->metadata);
+  } catch (const nlohmann::json::exception& e) {
+    Fail(path, ": corrupt metadata block (", e.what(), ")");
+  }
   const std::string params = r.Blob();
   const auto checksum = r.Pod<std::uint64_t>();
   Require(checksum == Fnv1a(params), path, ": corrupt weights (checksum mismatch)");
@@ -365,6 +381,10 @@ std::vector<EpochReport> PatchAutoencoder::Train(const PatchPairs& data, const T
     if (on_epoch) on_epoch(rep);
   }
   return history;
+}
+
+void SetTorchThreads(int n) {
+  if (n > 0) torch::set_num_threads(n);
 }
 
 void NormalizeRows(Eigen::MatrixXf& codes) {

@@ -16,8 +16,8 @@
 // patch (the same surface point seen from another view, or the clean scan); reported per cell.
 // The code is the encoder's output; LPPPF matches unit-normalised codes (Eq. 7).
 //
-// Weights file: magic "PICKPAE\0", version, options (JSON), the libtorch archive of the
-// parameters and an FNV-1a 64-bit checksum of it; a truncated or corrupt file is refused.
+// Weights file: magic "PICKPAE\0", version, options (JSON), metadata (JSON), the libtorch
+// archive of the parameters and an FNV-1a 64-bit checksum of it; a truncated or corrupt file is refused.
 // The library never sets libtorch's thread count (CONVENTIONS.md): the apps do.
 #pragma once
 
@@ -92,6 +92,10 @@ class PatchAutoencoder {
   void Save(const std::string& path) const;
 
   const AutoencoderOptions& options() const;
+  // Free-form JSON text saved with the weights (the patch options the network was trained on,
+  // and the provenance: command, seed, data, time). "{}" by default.
+  const std::string& metadata() const;
+  void set_metadata(const std::string& json);
   // Codes of `n` patches (n x patch_size^2 floats, row-major): n x code_dim. Thread-safe.
   Eigen::MatrixXf Encode(const float* patches, std::size_t n) const;
   // Reconstructions of `n` patches (n x patch_size^2 floats).
@@ -111,6 +115,10 @@ class PatchAutoencoder {
   std::unique_ptr<Impl> impl_;
   explicit PatchAutoencoder(std::unique_ptr<Impl> impl);
 };
+
+// Sets libtorch's intra-op thread count. For the apps only (CONVENTIONS.md: the library never
+// sets process-wide thread counts); n <= 0 leaves libtorch's default.
+void SetTorchThreads(int n);
 
 // Rows scaled to unit length (zero rows stay zero).
 void NormalizeRows(Eigen::MatrixXf& codes);

@@ -46,6 +46,7 @@ struct Voter {
   std::vector<int> neighbours;
   std::vector<MatchSpan> spans;
   std::vector<std::pair<int, int>> best;  // (votes, cell) of the peaks
+  const MatchContext* context = nullptr;   // the matcher's per-frame data
 
   Voter(const PointCloud& s, const PpfModel& m, const PairMatcher& mt, const PpfOptions& o, const KdTree& i,
         std::size_t longest_span)
@@ -122,6 +123,7 @@ struct Voter {
       pair.ref = r;
       pair.other = j;
       pair.scene = &scene;
+      pair.context = context;
       pair_bin[batch] = static_cast<std::uint32_t>(AlphaBin(PlanarAngle(scene_g_from_camera * pj), bins));
       if (++batch == kBatch) vote_batch();
     }
@@ -431,6 +433,9 @@ std::string PpfOptions::Check() const {
   if (max_detections < 1) return "max_detections must be >= 1";
   if (max_refined < 0) return "max_refined must be >= 0";
   if (!(segment_tolerance > 0)) return "segment_tolerance must be positive (metres)";
+  if (!(segment_normal_angle >= 0 && segment_normal_angle < M_PI)) return "segment_normal_angle must be in [0, pi) radians (0: off)";
+  if (!(segment_max_view_angle >= 0 && segment_max_view_angle <= M_PI)) return "segment_max_view_angle must be in [0, pi] radians (0: off)";
+  if (!(segment_max_extent >= 0)) return "segment_max_extent must be >= 0 diameters (0: off)";
   if (!(plane_distance > 0 && plane_distance < 0.1)) return "plane_distance must be in (0, 0.1) metres";
   if (!(plane_noise >= 0 && plane_noise < 0.1)) return "plane_noise must be in [0, 0.1) metres per square metre of depth";
   if (!(plane_min_fraction >= 0 && plane_min_fraction <= 1)) return "plane_min_fraction must be in [0, 1]";
@@ -446,7 +451,7 @@ std::string PpfOptions::Check() const {
 
 std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfModel& model,
                                            const PairMatcher& matcher, const PpfOptions& options,
-                                           int* num_references) {
+                                           int* num_references, const MatchContext* context) {
   Require(scene.HasNormals(), "PPF voting: the scene has no normals");
   Require(!matcher.NeedsColor() || scene.HasColors(), "CPPF voting: the scene has no colours");
   KdTree index(scene.points);
@@ -467,6 +472,7 @@ std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfMod
   std::vector<std::vector<PoseHypothesis>> per_ref(refs.size());
   auto work = [&](int t) {
     Voter voter(scene, model, matcher, options, index, longest_span);
+    voter.context = context;
     for (std::size_t k = static_cast<std::size_t>(t); k < refs.size(); k += static_cast<std::size_t>(threads))
       voter.Vote(refs[k], per_ref[k]);
   };
@@ -628,6 +634,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     EuclideanClusterOptions cluster_options;
     cluster_options.tolerance = options_.segment_tolerance;
     cluster_options.min_size = options_.segment_min_points;
+    cluster_options.max_normal_angle = options_.segment_normal_angle;
     const auto clusters = EuclideanClusters(scene, {}, cluster_options);
     if (clusters.empty()) {
       st.preprocess = Seconds(t0, Clock::now());
@@ -636,23 +643,47 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     // Plank paper 4.1: the top cluster (highest along up, else nearest to the camera).
     double best = -std::numeric_limits<double>::infinity();
     std::size_t best_i = 0;
+    bool any = false;
     for (std::size_t c = 0; c < clusters.size(); ++c) {
-      Vec3d mean = Vec3d::Zero();
-      for (int i : clusters[c]) mean += scene.points[i].cast<double>();
+      Vec3d mean = Vec3d::Zero(), normal = Vec3d::Zero();
+      Bounds box;
+      for (int i : clusters[c]) {
+        mean += scene.points[i].cast<double>();
+        if (scene.HasNormals()) normal += scene.normals[i].cast<double>();
+        box.Extend(scene.points[i]);
+      }
       mean /= static_cast<double>(clusters[c].size());
+      // Not a top object: a surface turned away from the camera (a bin wall seen from above) or
+      // a region far larger than the object.
+      if (options_.segment_max_view_angle > 0 && normal.norm() > 0 &&
+          normal.normalized().dot(-mean.normalized()) < std::cos(options_.segment_max_view_angle))
+        continue;
+      if (options_.segment_max_extent > 0 && (box.max - box.min).norm() > options_.segment_max_extent * d) continue;
+      any = true;
       const double height = options_.up_axis.empty()
                                 ? -mean.z()
                                 : mean.dot(Vec3d(options_.up_axis[0], options_.up_axis[1], options_.up_axis[2]).normalized());
       if (height > best) { best = height; best_i = c; }
+    }
+    if (!any) {
+      st.preprocess = Seconds(t0, Clock::now());
+      return detections;
     }
     scene = scene.Select(clusters[best_i]);
   }
   st.scene_points = static_cast<int>(scene.size());
   auto t1 = Clock::now();
   st.preprocess = Seconds(t0, t1);
+  // The matcher's per-frame data (LPPPF: patch codes of the scene points).
+  const std::unique_ptr<MatchContext> context =
+      matcher_->Prepare(scene, scene_in.Organized() ? &scene_in : nullptr, organised ? &depth : nullptr, intrinsics);
+  const auto t1b = Clock::now();
+  st.describe = Seconds(t1, t1b);
+  t1 = t1b;
 
   // 2-3. Voting.
-  std::vector<PoseHypothesis> hypotheses = VoteHypotheses(scene, model, *matcher_, options_, &st.reference_points);
+  std::vector<PoseHypothesis> hypotheses =
+      VoteHypotheses(scene, model, *matcher_, options_, &st.reference_points, context.get());
   st.hypotheses = static_cast<int>(hypotheses.size());
   auto t2 = Clock::now();
   st.voting = Seconds(t1, t2);

@@ -79,6 +79,9 @@ struct PpfOptions {
   bool segment = false;              // plank paper 4.1: keep only the top Euclidean cluster
   double segment_tolerance = 0.01;   // metres: neighbour distance linking points into a cluster
   int segment_min_points = 30;       // subsampled points: smaller clusters are ignored
+  double segment_normal_angle = 0.0; // radians: > 0 grows smooth regions (a plank's top face) instead of distance clusters
+  double segment_max_view_angle = 0.0; // radians: > 0 skips clusters whose mean normal turns further from the camera (bin walls)
+  double segment_max_extent = 0.0;   // diameters: > 0 skips clusters whose bounding box diagonal is larger
   std::vector<double> up_axis;       // camera frame; empty: top cluster = smallest mean depth
   int threads = 1;                   // worker threads for voting (results do not depend on it)
 
@@ -119,6 +122,9 @@ struct PpfOptions {
     v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
     v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");
     v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");
+    v("segment_max_view_angle", segment_max_view_angle, "rad", "> 0: clusters whose mean normal is further than this from the direction to the camera are not the top (bin walls)");
+    v("segment_max_extent", segment_max_extent, "diameters", "> 0: clusters larger than this (bounding box diagonal) are not the top");
+    v("segment_normal_angle", segment_normal_angle, "rad", "> 0: clusters are smooth regions whose neighbouring normals differ by less than this (a plank's top face)");
     v("up_axis", up_axis, "camera frame", "direction of up; empty: the top cluster has the smallest mean depth");
     v("threads", threads, "count", "worker threads for voting (the result does not depend on it)");
   }
@@ -141,7 +147,7 @@ struct Detection {
 
 // Times of the stages of the last Detect call, seconds.
 struct PpfStats {
-  double preprocess = 0, voting = 0, clustering = 0, verification = 0, refinement = 0;
+  double preprocess = 0, describe = 0, voting = 0, clustering = 0, verification = 0, refinement = 0;  // describe: PairMatcher::Prepare (LPPPF codes)
   int scene_points = 0, reference_points = 0, hypotheses = 0, clusters = 0;
 };
 
@@ -153,9 +159,10 @@ struct PoseHypothesis {
 
 // Step 2-3: voting over every `reference_stride`-th point of `scene` (subsampled, with normals).
 // Serial for threads <= 1; the parallel version gives identical hypotheses in the same order.
+// `context` is the matcher's Prepare() result for this scene (may be null).
 std::vector<PoseHypothesis> VoteHypotheses(const PointCloud& scene, const PpfModel& model,
                                            const PairMatcher& matcher, const PpfOptions& options,
-                                           int* num_references = nullptr);
+                                           int* num_references = nullptr, const MatchContext* context = nullptr);
 
 // Step 4: greedy clustering of hypotheses (sorted by votes) with symmetry-canonical poses.
 // `symmetries` are object_from_object transforms S (P and P * S are the same physical pose).

@@ -556,10 +556,13 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 38);
+  EXPECT_EQ(c.n, 41);
   o = PpfOptions{};
   o.vote_weight = -0.1;
   EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);
+  o = PpfOptions{};
+  o.segment_normal_angle = -1;
+  EXPECT_NE(o.Check().find("segment_normal_angle"), std::string::npos);
 }
 
 }  // namespace

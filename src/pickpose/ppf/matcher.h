@@ -22,11 +22,18 @@
 
 namespace pickpose {
 
+// Per-frame data a matcher derives once from the frame before voting (LPPPF: the patch codes of
+// the subsampled scene points); handed back in every ScenePair.
+struct MatchContext {
+  virtual ~MatchContext() = default;
+};
+
 struct ScenePair {
   PpfFeature feature;
   int ref = 0;      // index of the reference point in the subsampled scene
   int other = 0;    // index of the second point
   const PointCloud* scene = nullptr;  // subsampled scene (points, normals, optional colours)
+  const MatchContext* context = nullptr;  // PairMatcher::Prepare's result for this frame, or null
 };
 
 // A run of matching model pairs (reference index, alpha_m and its bin), stored by the matcher.
@@ -51,11 +58,18 @@ class PairMatcher {
   // stay valid as long as the matcher lives.
   virtual void Match(const ScenePair& pair, std::vector<MatchSpan>& out) const = 0;
   // Match() of `count` pairs in order, each span tagged with its pair's index. The spans are
-  // those of Match() in the same order; an implementation may overlap the memory latency of the
+  // those of Match() in the same order (valid until the next call on the same thread); an implementation may overlap the memory latency of the
   // pairs' lookups (the hash matcher prefetches). This default calls Match() per pair.
   virtual void MatchBatch(const ScenePair* pairs, int count, std::vector<MatchSpan>& out) const;
   // Whether the matcher needs scene colours.
   virtual bool NeedsColor() const { return false; }
+  // Per-frame preparation from the subsampled scene that will vote and the full frame (the
+  // organised cloud with colours, its depth and intrinsics; either may be null for bare clouds).
+  // Default: nothing.
+  virtual std::unique_ptr<MatchContext> Prepare(const PointCloud& subsampled, const PointCloud* organised,
+                                                const ImageF* depth, const Intrinsics* intrinsics) const {
+    return nullptr;
+  }
 };
 
 // Drost 2010 hash lookup. With `spread_keys` (Vidal 2018, Sec. 3.3) a feature value close to a

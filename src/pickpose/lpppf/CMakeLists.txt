@@ -1,0 +1,9 @@
+# lpppf: the plank paper's local patch point pair feature (codes from learn/, voting from ppf/)
+# and the LPI baseline. Needs the learn module (libtorch).
+if(NOT TARGET pickpose::learn)
+  return()
+endif()
+pickpose_library(lpppf
+  SOURCES lpppf.cpp
+  DEPS pickpose::core pickpose::ppf pickpose::learn)
+pickpose_test(lpppf_test SOURCES lpppf_test.cpp DEPS pickpose::lpppf)
