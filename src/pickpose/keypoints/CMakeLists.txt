@@ -1,0 +1,19 @@
+# keypoints: PVNet's geometric stages (seed 001 Sec. 3.2): model keypoints with the mesh's sha256,
+# RANSAC voting in a vector field (Eq. 2-3), uncertainty PnP (Eq. 4), mask check (Eq. 5).
+# OpenCV (solvePnP) and Ceres appear only in pnp.cpp, OpenSSL only in keypoints.cpp
+# (scripts/install-deps installs all three).
+find_package(OpenCV QUIET COMPONENTS core calib3d)
+find_package(Ceres QUIET)
+find_package(OpenSSL QUIET)
+if(NOT OpenCV_FOUND OR NOT Ceres_FOUND OR NOT OpenSSL_FOUND)
+  message(STATUS "keypoints module not built: needs OpenCV calib3d (${OpenCV_FOUND}), Ceres (${Ceres_FOUND}) "
+                 "and OpenSSL libcrypto (${OPENSSL_FOUND}); run scripts/install-deps")
+  return()
+endif()
+
+pickpose_library(keypoints
+  SOURCES keypoints.cpp
+  DEPS pickpose::core pickpose::geometry
+  PRIVATE_DEPS OpenSSL::Crypto)
+
+pickpose_test(keypoints_keypoints_test SOURCES keypoints_test.cpp DEPS pickpose::keypoints pickpose::io)
