@@ -12,8 +12,9 @@ if(NOT OpenCV_FOUND OR NOT Ceres_FOUND OR NOT OpenSSL_FOUND)
 endif()
 
 pickpose_library(keypoints
-  SOURCES keypoints.cpp
+  SOURCES keypoints.cpp voting.cpp
   DEPS pickpose::core pickpose::geometry
   PRIVATE_DEPS OpenSSL::Crypto)
 
 pickpose_test(keypoints_keypoints_test SOURCES keypoints_test.cpp DEPS pickpose::keypoints pickpose::io)
+pickpose_test(keypoints_voting_test SOURCES voting_test.cpp DEPS pickpose::keypoints)
