@@ -12,7 +12,7 @@ if(NOT OpenCV_FOUND OR NOT Ceres_FOUND OR NOT OpenSSL_FOUND)
 endif()
 
 pickpose_library(keypoints
-  SOURCES keypoints.cpp voting.cpp pnp.cpp mask_check.cpp
+  SOURCES keypoints.cpp voting.cpp pnp.cpp mask_check.cpp keypoint_pose.cpp
   DEPS pickpose::core pickpose::geometry
   PRIVATE_DEPS opencv_core opencv_calib3d Ceres::ceres OpenSSL::Crypto)
 
@@ -20,3 +20,4 @@ pickpose_test(keypoints_keypoints_test SOURCES keypoints_test.cpp DEPS pickpose:
 pickpose_test(keypoints_voting_test SOURCES voting_test.cpp DEPS pickpose::keypoints)
 pickpose_test(keypoints_pnp_test SOURCES pnp_test.cpp DEPS pickpose::keypoints)
 pickpose_test(keypoints_mask_check_test SOURCES mask_check_test.cpp DEPS pickpose::keypoints pickpose::io)
+pickpose_test(keypoints_pose_test SOURCES keypoint_pose_test.cpp DEPS pickpose::keypoints pickpose::io)
