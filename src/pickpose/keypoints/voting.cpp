@@ -87,7 +87,12 @@ bool DrawHypothesis(const VotingPixels& all, double min_sine, int tries, Rng& rn
 }
 
 // Step 2: pixels whose vector agrees with the direction to (hx, hy): v . e > c |e| with e = h - p,
-// tested without a square root as v . e > 0 and (v . e)^2 > c^2 |e|^2 (v is unit).
+// tested without a square root as v . e > 0 and (v . e)^2 > c^2 |e|^2 (v is unit). The hot loop of
+// voting: on x86-64 GCC also compiles an AVX2 version, chosen at load time (no -march leaks out);
+// the same IEEE operations in either, so the counts are the same.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 int CountInliers(const VotingPixels& pixels, float hx, float hy, float cosine_squared) {
   const std::size_t n = pixels.size();
   const float* x = pixels.x.data();
