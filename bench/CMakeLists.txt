@@ -72,3 +72,12 @@ if(TARGET pickpose::ppf AND TARGET pickpose_ppf_test_scene)
     endif()
   endif()
 endif()
+
+# keypoints: voting, uncertainty PnP and the mask check at a 100 x 100-pixel object (bench_keypoints,
+# docs/keypoints.md).
+if(TARGET pickpose::keypoints AND TARGET pickpose::io)
+  add_executable(bench_keypoints bench_keypoints.cpp)
+  target_link_libraries(bench_keypoints PRIVATE pickpose::keypoints pickpose::io benchmark::benchmark)
+  target_compile_definitions(bench_keypoints PRIVATE PICKPOSE_SHARED_DATA="${PICKPOSE_SHARED_DATA}")
+  target_compile_options(bench_keypoints PRIVATE -Wall -Wextra -Wno-unused-parameter)
+endif()
