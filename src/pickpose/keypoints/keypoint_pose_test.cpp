@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"

@@ -11,8 +11,8 @@
 //     weighted covariance (Eq. 3), in pixels and square pixels, over the top_hypotheses with the
 //     most inliers (PVNet's code keeps a top k too). Over all hypotheses (0, the paper's letter)
 //     the heavy tail of nearly parallel ray pairs biases keypoints outside the mask: a keypoint
-//     80 px beyond a 40 px disc with 0.05 rad vector noise came out 9.9 px off over all 512,
-//     1.4 px off over the best 128 (docs/keypoints.md).
+//     67 px beyond a 40 px disc with 0.05 rad vector noise came out 8.5 px off over all 512,
+//     2.4 px off over the best 128 (voting_test, docs/keypoints.md).
 // The pixels that count inliers may be an evenly spaced subset (max_inlier_pixels), which makes
 // the cost independent of the mask's size. Hypothesis i of keypoint k draws its pixel pairs from
 // its own random stream Rng::ForItem(seed, k * N + i), and the sums of Eq. 2-3 run in hypothesis

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 
 #include "pickpose/core/error.h"
@@ -101,7 +102,7 @@ TEST(VoteKeypoints, ResultDoesNotDependOnTheThreadCount) {
 }
 
 TEST(VoteKeypoints, TopHypothesesResistTheFarTail) {
-  // Keypoint 1 lies 80 px beyond the disc: nearly parallel ray pairs give hypotheses far along
+  // Keypoint 1 lies 67 px beyond the disc: nearly parallel ray pairs give hypotheses far along
   // its direction, which pull the mean over all hypotheses (Eq. 2 over all) off the keypoint.
   const ImageU8 mask = DiscMask(100, 100, 50, 50, 40);
   double top_error = 0, all_error = 0;
@@ -117,6 +118,8 @@ TEST(VoteKeypoints, TopHypothesesResistTheFarTail) {
     top_error += (t[1].mean - kKeypoints[1]).norm() / 5;
     all_error += (a[1].mean - kKeypoints[1]).norm() / 5;
   }
+  std::printf("keypoint 67 px outside the mask, 0.05 rad noise: mean error %.2f px over the best 128, %.2f px over all\n",
+              top_error, all_error);
   EXPECT_LT(top_error, 3.0);
   EXPECT_LT(top_error, 0.5 * all_error);
 }
