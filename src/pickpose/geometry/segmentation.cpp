@@ -157,7 +157,15 @@ std::vector<std::vector<int>> EuclideanClusters(const PointCloud& cloud, const s
       tree.RadiusUnsorted(points[queue[head]], radius, found);
       for (int j : found) {
         if (done[j]) continue;
-        if (smooth && cloud.normals[selected[queue[head]]].dot(cloud.normals[selected[j]]) < min_cos) continue;
+        if (smooth) {
+          // Near-planar regions: normals within the angle of the seed's (a slow turn over many
+          // neighbours does not leak over a board's rounded edge onto the board below) and
+          // neighbours near the current point's tangent plane (a depth step ends the region).
+          const Vec3f& n = cloud.normals[selected[queue[head]]];
+          if (cloud.normals[selected[seed]].dot(cloud.normals[selected[j]]) < min_cos) continue;
+          if (options.max_plane_distance > 0 && std::abs(n.dot(points[j] - points[queue[head]])) > options.max_plane_distance)
+            continue;
+        }
         done[j] = 1;
         queue.push_back(j);
       }

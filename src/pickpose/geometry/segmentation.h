@@ -32,11 +32,16 @@ struct EuclideanClusterOptions {
   double tolerance = 0.02;  // metres: points closer than this join a cluster (plank paper ref. [41])
   int min_size = 100;
   int max_size = 10000000;
-  // Radians; > 0 and the cloud has normals: neighbours join only when their normals differ by
-  // less (region growing on smooth surfaces, as PCL's RegionGrowing): a plank's top face
-  // becomes its own cluster, apart from its sides and the boards it lies on. 0: distance only.
+  // Radians; > 0 and the cloud has normals: a point joins only when its normal differs from the
+  // region's seed normal by less (near-planar region growing): a plank's top face becomes its
+  // own cluster, apart from its sides and the boards it lies on. 0: distance only.
   double max_normal_angle = 0.0;
+  // Metres; > 0 with max_normal_angle: neighbours also lie within this of the point's tangent
+  // plane (a depth step such as a board's edge stops the region even where smoothed normals
+  // turn gradually).
+  double max_plane_distance = 0.0;
   template <class V> void Visit(V& v) {
+    v("max_plane_distance", max_plane_distance, "m", "with max_normal_angle: neighbours lie within this of the tangent plane (0: no limit)");
     v("tolerance", tolerance, "m", "neighbour distance that links points into one cluster");
     v("max_normal_angle", max_normal_angle, "rad", "neighbours join only when their normals differ by less (0: no limit)");
     v("min_size", min_size, "points", "smaller clusters are dropped");

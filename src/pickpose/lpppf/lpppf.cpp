@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
@@ -11,13 +12,13 @@
 namespace pickpose {
 namespace {
 
-constexpr std::uint32_t kFar = 0xFFFFFFFFu;
-
-// Candidate model points of every subsampled scene point (-1 padded), from the codes.
+// Per subsampled scene point, which model points its code may match (a bit per model point).
 struct LpppfContext : MatchContext {
-  int k = 0;
-  std::vector<std::int32_t> candidates;  // scene points x k
-  const std::int32_t* Of(int i) const { return candidates.data() + static_cast<std::size_t>(i) * k; }
+  std::size_t words = 0;                 // 64-bit words per scene point
+  std::vector<std::uint64_t> candidates;  // scene points x words
+  bool Allows(int scene_point, std::uint32_t model_point) const {
+    return (candidates[static_cast<std::size_t>(scene_point) * words + (model_point >> 6)] >> (model_point & 63)) & 1u;
+  }
 };
 
 // Per-thread scratch of matched entries (spans point into it until the next MatchBatch).
@@ -31,9 +32,9 @@ thread_local Scratch scratch;
 }  // namespace
 
 std::string LpppfMatchOptions::Check() const {
-  if (code_neighbors < 1 || code_neighbors > 256) return "code_neighbors must be in [1, 256]";
+  if (!(candidate_fraction > 0 && candidate_fraction <= 1)) return "candidate_fraction must be in (0, 1]";
   if (!(max_code_distance > 0 && max_code_distance <= 2)) return "max_code_distance must be in (0, 2] (unit codes)";
-  if (!(ppf_tolerance >= 0.5 && ppf_tolerance <= 4)) return "ppf_tolerance must be in [0.5, 4] bins";
+  if (!(spread_margin >= 0 && spread_margin < 0.5)) return "spread_margin must be in [0, 0.5)";
   return "";
 }
 
@@ -84,26 +85,29 @@ LpppfMatcher::LpppfMatcher(std::shared_ptr<const LpppfModel> model, std::shared_
   const PpfModel& g = *model_->geometry();
   const PointCloud& cloud = g.cloud();
   const std::size_t n = cloud.size();
-  Require(n * n <= (1ull << 28), "LPPPF matcher: ", n, " model points are too many for the pair table");
-  pair_bins_.assign(n * n, kFar);
-  pair_alpha_.assign(n * n, 0);
-  pair_alpha_value_.assign(n * n, 0.0f);
   const float max_d2 = static_cast<float>(std::pow(g.options().max_pair_distance * g.diameter(), 2));
   const PpfQuantizer& q = g.quantizer();
-  Require(q.distance_bins < 256 && q.angle_bins < 256, "LPPPF matcher: at most 255 bins per feature dimension");
+  const std::uint32_t num_keys = q.NumKeys();
+  Require(num_keys < (1u << 28), "LPPPF matcher: ", num_keys, " feature keys are too many for a dense table");
+  std::vector<std::uint32_t> keys;
+  std::vector<Pair> pairs;
   for (std::size_t i = 0; i < n; ++i)
     for (std::size_t j = 0; j < n; ++j) {
       if (i == j || (cloud.points[j] - cloud.points[i]).squaredNorm() > max_d2) continue;
       const PpfFeature f = ComputePpf(cloud.points[i], cloud.normals[i], cloud.points[j], cloud.normals[j]);  // Eq. 4-5
       if (f.distance <= 0) continue;
-      int bins[4];
-      q.Bins(f, bins);
-      pair_bins_[i * n + j] = static_cast<std::uint32_t>(bins[0]) | (static_cast<std::uint32_t>(bins[1]) << 8) |
-                              (static_cast<std::uint32_t>(bins[2]) << 16) | (static_cast<std::uint32_t>(bins[3]) << 24);
       const float alpha = PlanarAngle(g.reference_frames()[i] * cloud.points[j]);  // alpha_m, Eq. 8
-      pair_alpha_[i * n + j] = static_cast<std::uint8_t>(AlphaBin(alpha, g.options().alpha_bins));
-      pair_alpha_value_[i * n + j] = alpha;
+      keys.push_back(q.Key(f));
+      pairs.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j),
+                       static_cast<std::uint16_t>(AlphaBin(alpha, g.options().alpha_bins)), alpha});
     }
+  // Counting sort by key: the pairs of one key are contiguous, in pair order.
+  key_begin_.assign(static_cast<std::size_t>(num_keys) + 1, 0);
+  for (std::uint32_t k : keys) ++key_begin_[k + 1];
+  for (std::size_t k = 0; k < num_keys; ++k) key_begin_[k + 1] += key_begin_[k];
+  pairs_.resize(pairs.size());
+  std::vector<std::uint32_t> fill(key_begin_.begin(), key_begin_.end() - 1);
+  for (std::size_t p = 0; p < pairs.size(); ++p) pairs_[fill[keys[p]]++] = pairs[p];
 }
 
 std::size_t LpppfMatcher::NumModelReferences() const { return model_->geometry()->cloud().size(); }
@@ -125,30 +129,34 @@ std::unique_ptr<MatchContext> LpppfMatcher::Prepare(const PointCloud& subsampled
     patches.insert(patches.end(), one.begin(), one.end());
     which.push_back(static_cast<int>(i));
   }
+  const std::size_t n_model = model_->geometry()->cloud().size();
   auto ctx = std::make_unique<LpppfContext>();
-  ctx->k = options_.code_neighbors;
-  ctx->candidates.assign(subsampled.size() * static_cast<std::size_t>(ctx->k), -1);
+  ctx->words = (n_model + 63) / 64;
+  ctx->candidates.assign(subsampled.size() * ctx->words, 0);
   if (which.empty()) return ctx;
   Eigen::MatrixXf codes = encoder_->Encode(patches.data(), which.size());
   NormalizeRows(codes);
   // Eq. 7 on unit codes: |a - b|^2 = 2 - 2 a.b; the nearer of each model point's two codes.
   const Eigen::MatrixXf dots = codes * model_->codes().transpose();  // scene x (2 x model)
-  const std::size_t n_model = model_->geometry()->cloud().size();
   const float min_dot = static_cast<float>(1.0 - 0.5 * options_.max_code_distance * options_.max_code_distance);
-  std::vector<std::pair<float, int>> best;
+  std::vector<float> sim(n_model), sorted;
+  std::size_t n_valid = 0;
+  for (std::size_t m = 0; m < n_model; ++m) n_valid += model_->valid()[m] ? 1 : 0;
+  const std::size_t keep = std::max<std::size_t>(1, static_cast<std::size_t>(std::ceil(options_.candidate_fraction * n_valid)));
   for (std::size_t w = 0; w < which.size(); ++w) {
-    best.clear();
+    sorted.clear();
     for (std::size_t m = 0; m < n_model; ++m) {
-      if (!model_->valid()[m]) continue;
-      const float d = std::max(dots(static_cast<Eigen::Index>(w), static_cast<Eigen::Index>(2 * m)),
-                               dots(static_cast<Eigen::Index>(w), static_cast<Eigen::Index>(2 * m + 1)));
-      if (d >= min_dot) best.emplace_back(d, static_cast<int>(m));
+      sim[m] = model_->valid()[m] ? std::max(dots(static_cast<Eigen::Index>(w), static_cast<Eigen::Index>(2 * m)),
+                                             dots(static_cast<Eigen::Index>(w), static_cast<Eigen::Index>(2 * m + 1)))
+                                  : -2.0f;
+      if (model_->valid()[m]) sorted.push_back(sim[m]);
     }
-    const std::size_t k = std::min<std::size_t>(best.size(), static_cast<std::size_t>(ctx->k));
-    std::partial_sort(best.begin(), best.begin() + static_cast<std::ptrdiff_t>(k), best.end(),
-                      [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
-    std::int32_t* out = ctx->candidates.data() + static_cast<std::size_t>(which[w]) * ctx->k;
-    for (std::size_t c = 0; c < k; ++c) out[c] = best[c].second;
+    // The scene point's threshold: its keep-th best similarity, and at least min_dot.
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(keep - 1), sorted.end(), std::greater<float>());
+    const float threshold = std::max(min_dot, sorted[keep - 1]);
+    std::uint64_t* bits = ctx->candidates.data() + static_cast<std::size_t>(which[w]) * ctx->words;
+    for (std::size_t m = 0; m < n_model; ++m)
+      if (sim[m] >= threshold) bits[m >> 6] |= 1ull << (m & 63);
   }
   return ctx;
 }
@@ -162,35 +170,45 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
   s.ranges.clear();
   const PpfModel& g = *model_->geometry();
   const PpfQuantizer& q = g.quantizer();
-  const std::size_t n = g.cloud().size();
-  const float tol = static_cast<float>(options_.ppf_tolerance);
+  const std::uint32_t a = static_cast<std::uint32_t>(q.angle_bins);
+  const int limits[4] = {q.distance_bins, q.angle_bins, q.angle_bins, q.angle_bins};
+  const std::uint32_t strides[4] = {a * a * a, a * a, a, 1};  // PpfQuantizer::KeyOfBins
+  const float margin = static_cast<float>(options_.spread_margin);
   for (int p = 0; p < count; ++p) {
     const ScenePair& pair = pairs[p];
     const auto begin = static_cast<std::uint32_t>(s.entries.size());
     const auto* ctx = static_cast<const LpppfContext*>(pair.context);
     if (ctx != nullptr) {
+      // The 4-D key and its neighbours near bin borders (Vidal 2018, as HashPairMatcher).
       float coord[4];
       q.Coordinates(pair.feature, coord);
-      const std::int32_t* cr = ctx->Of(pair.ref);
-      const std::int32_t* ci = ctx->Of(pair.other);
-      for (int a = 0; a < ctx->k && cr[a] >= 0; ++a) {
-        const std::size_t row = static_cast<std::size_t>(cr[a]) * n;
-        for (int b = 0; b < ctx->k && ci[b] >= 0; ++b) {
-          const std::size_t cell = row + static_cast<std::size_t>(ci[b]);
-          const std::uint32_t bins = pair_bins_[cell];
-          if (bins == kFar) continue;
-          bool near = true;
-          for (int d = 0; d < 4 && near; ++d)
-            near = std::abs(coord[d] - (static_cast<float>((bins >> (8 * d)) & 0xFFu) + 0.5f)) <= tol;
-          if (!near) continue;
-          PpfModel::Entry e;
-          e.ref = static_cast<std::uint32_t>(cr[a]);
-          e.alpha_bin = pair_alpha_[cell];
-          e.alpha = pair_alpha_value_[cell];
-          s.entries.push_back(e);
-          s.codes.push_back((e.ref << 5) | e.alpha_bin);
-        }
+      std::uint32_t parts[4][2];
+      int counts[4];
+      for (int d = 0; d < 4; ++d) {
+        const int b = static_cast<int>(coord[d]);
+        parts[d][0] = static_cast<std::uint32_t>(b) * strides[d];
+        counts[d] = 1;
+        const float frac = coord[d] - static_cast<float>(b);
+        if (frac < margin && b > 0) parts[d][counts[d]++] = static_cast<std::uint32_t>(b - 1) * strides[d];
+        else if (frac > 1.0f - margin && b + 1 < limits[d]) parts[d][counts[d]++] = static_cast<std::uint32_t>(b + 1) * strides[d];
       }
+      for (int i0 = 0; i0 < counts[0]; ++i0)
+        for (int i1 = 0; i1 < counts[1]; ++i1)
+          for (int i2 = 0; i2 < counts[2]; ++i2)
+            for (int i3 = 0; i3 < counts[3]; ++i3) {
+              const std::uint32_t key = parts[0][i0] + parts[1][i1] + parts[2][i2] + parts[3][i3];
+              for (std::uint32_t k = key_begin_[key]; k < key_begin_[key + 1]; ++k) {
+                const Pair& mp = pairs_[k];
+                // Eq. 7's code part: both points' codes near the scene points' codes.
+                if (!ctx->Allows(pair.ref, mp.ref) || !ctx->Allows(pair.other, mp.other)) continue;
+                PpfModel::Entry e;
+                e.ref = mp.ref;
+                e.alpha_bin = mp.alpha_bin;
+                e.alpha = mp.alpha;
+                s.entries.push_back(e);
+                s.codes.push_back((e.ref << 5) | e.alpha_bin);
+              }
+            }
     }
     s.ranges.emplace_back(begin, static_cast<std::uint32_t>(s.entries.size()));
   }

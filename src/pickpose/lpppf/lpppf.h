@@ -7,10 +7,12 @@
 // point: the patch and the patch turned by 180 degrees, as the grain's sign is unknown).
 // Online (Sec. 4.2), the matcher (a PairMatcher for the PPF voting engine, ppf/detector.h)
 // matches a scene pair (s_r, s_i) to the model pairs (m_r, m_i) near it in F_l (Eq. 7). A 68-D
-// kd-tree over all model pairs is slow (issue 12); instead, per scene point the model points
-// whose codes are nearest (the `code_neighbors` nearest within `max_code_distance`) are found
-// once per frame (one matrix product), and a pair matches when both points' model candidates
-// form a model pair whose 4-D feature lies within `ppf_tolerance` bins of the scene pair's.
+// kd-tree over all model pairs is slow (issue 12); instead the 4-D part is looked up in a hash
+// table of the model pairs (Drost's, with Vidal's neighbouring bins near borders), and a model
+// pair is kept only when both of its points' codes are near the scene points' codes: within
+// `max_code_distance`, and among the `candidate_fraction` of model points nearest in code to
+// that scene point (per scene point, found once per frame with one matrix product). So the
+// codes weigh as a hard gate on the geometric match (docs/planks.md measures the gate).
 // Votes then go through Drost's alpha = alpha_m - alpha_s (Eq. 8-9), pose clustering and ICP as
 // for PPF, on the top cluster of the scene (Sec. 4.1, PpfOptions::segment).
 #pragma once
@@ -31,14 +33,14 @@
 namespace pickpose {
 
 struct LpppfMatchOptions {
-  int code_neighbors = 12;         // model points per scene point (nearest codes)
-  double max_code_distance = 0.6;  // unit codes: larger Euclidean distances never match (Eq. 7)
-  double ppf_tolerance = 1.0;      // bins: the scene feature within this of the model pair's bin centre, per dimension
+  double candidate_fraction = 0.25;  // a scene point matches this fraction of the model points nearest in code
+  double max_code_distance = 1.0;    // unit codes: larger Euclidean distances never match (Eq. 7)
+  double spread_margin = 0.25;       // fraction of a bin: the 4-D feature near a border also looks up the neighbour
 
   template <class V> void Visit(V& v) {
-    v("code_neighbors", code_neighbors, "count", "model points a scene point may match (nearest texture codes)");
+    v("candidate_fraction", candidate_fraction, "1", "fraction of the model points (nearest texture codes) a scene point may match");
     v("max_code_distance", max_code_distance, "1", "largest distance between unit texture codes that matches (Eq. 7)");
-    v("ppf_tolerance", ppf_tolerance, "bins", "a model pair matches when the scene pair's 4-D feature lies within this many bins of its own");
+    v("spread_margin", spread_margin, "1", "4-D feature values this close to a bin border also look up the neighbouring bin");
   }
   std::string Check() const;
 };
@@ -86,11 +88,15 @@ class LpppfMatcher : public PairMatcher {
   std::shared_ptr<const LpppfModel> model_;
   std::shared_ptr<const PatchAutoencoder> encoder_;
   LpppfMatchOptions options_;
-  // Model pair table (N x N): 4-D bins packed in 4 bytes (0xFFFFFFFF: beyond the diameter) and
-  // the alpha_m bin.
-  std::vector<std::uint32_t> pair_bins_;
-  std::vector<std::uint8_t> pair_alpha_;
-  std::vector<float> pair_alpha_value_;
+  // Model pairs by quantised 4-D key (dense key space): pairs_[key_begin_[k] .. key_begin_[k+1]).
+  struct Pair {
+    std::uint32_t ref;
+    std::uint32_t other;
+    std::uint16_t alpha_bin;
+    float alpha;
+  };
+  std::vector<std::uint32_t> key_begin_;
+  std::vector<Pair> pairs_;
 };
 
 // PpfOptions for LPPPF on a pile: the top cluster only (Sec. 4.1), every pair votes (no common

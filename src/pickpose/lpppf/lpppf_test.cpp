@@ -100,7 +100,7 @@ TEST(Lpppf, WithoutAFrameNothingMatches) {
   matcher.Match(pair, spans);
   EXPECT_TRUE(spans.empty());
   LpppfMatchOptions bad;
-  bad.code_neighbors = 0;
+  bad.candidate_fraction = 0;
   EXPECT_THROW(LpppfMatcher(model, encoder, bad), Error);
 }
 

@@ -1,5 +1,7 @@
 #include "pickpose/ppf/detector.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -436,6 +438,9 @@ std::string PpfOptions::Check() const {
   if (!(segment_normal_angle >= 0 && segment_normal_angle < M_PI)) return "segment_normal_angle must be in [0, pi) radians (0: off)";
   if (!(segment_max_view_angle >= 0 && segment_max_view_angle <= M_PI)) return "segment_max_view_angle must be in [0, pi] radians (0: off)";
   if (!(segment_max_extent >= 0)) return "segment_max_extent must be >= 0 diameters (0: off)";
+  if (!(segment_margin >= 0 && segment_margin < 1)) return "segment_margin must be in [0, 1) m";
+  if (!(segment_plane_distance >= 0)) return "segment_plane_distance must be >= 0 m";
+  if (!(segment_min_width >= 0)) return "segment_min_width must be >= 0";
   if (!(plane_distance > 0 && plane_distance < 0.1)) return "plane_distance must be in (0, 0.1) metres";
   if (!(plane_noise >= 0 && plane_noise < 0.1)) return "plane_noise must be in [0, 0.1) metres per square metre of depth";
   if (!(plane_min_fraction >= 0 && plane_min_fraction <= 1)) return "plane_min_fraction must be in [0, 1]";
@@ -635,6 +640,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     cluster_options.tolerance = options_.segment_tolerance;
     cluster_options.min_size = options_.segment_min_points;
     cluster_options.max_normal_angle = options_.segment_normal_angle;
+    cluster_options.max_plane_distance = options_.segment_plane_distance;
     const auto clusters = EuclideanClusters(scene, {}, cluster_options);
     if (clusters.empty()) {
       st.preprocess = Seconds(t0, Clock::now());
@@ -644,6 +650,13 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     double best = -std::numeric_limits<double>::infinity();
     std::size_t best_i = 0;
     bool any = false;
+    double model_middle_side = 0;
+    {
+      const Bounds mb = ComputeBounds(model.cloud().points);
+      Vec3d side = (mb.max - mb.min).cast<double>();
+      std::sort(side.data(), side.data() + 3);
+      model_middle_side = side[1];
+    }
     for (std::size_t c = 0; c < clusters.size(); ++c) {
       Vec3d mean = Vec3d::Zero(), normal = Vec3d::Zero();
       Bounds box;
@@ -659,6 +672,17 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
           normal.normalized().dot(-mean.normalized()) < std::cos(options_.segment_max_view_angle))
         continue;
       if (options_.segment_max_extent > 0 && (box.max - box.min).norm() > options_.segment_max_extent * d) continue;
+      if (options_.segment_min_width > 0) {
+        // Second principal extent of the cluster (uniform spread: 2 sqrt(3) sigma).
+        Mat3d cov = Mat3d::Zero();
+        for (int i : clusters[c]) {
+          const Vec3d q = scene.points[i].cast<double>() - mean;
+          cov += q * q.transpose();
+        }
+        cov /= static_cast<double>(clusters[c].size());
+        const Vec3d ev = Eigen::SelfAdjointEigenSolver<Mat3d>(cov).eigenvalues();  // ascending
+        if (2.0 * std::sqrt(3.0 * std::max(ev[1], 0.0)) < options_.segment_min_width * model_middle_side) continue;
+      }
       any = true;
       const double height = options_.up_axis.empty()
                                 ? -mean.z()
@@ -669,7 +693,23 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
       st.preprocess = Seconds(t0, Clock::now());
       return detections;
     }
-    scene = scene.Select(clusters[best_i]);
+    std::vector<int> keep = clusters[best_i];
+    if (options_.segment_margin > 0) {
+      // The region's surroundings within the margin: a board's sides and edges, which a smooth
+      // region leaves out but which tell where the board ends.
+      const KdTree all(scene.points);
+      std::vector<std::uint8_t> in(scene.size(), 0);
+      for (int i : keep) in[i] = 1;
+      std::vector<int> near;
+      const std::size_t core = keep.size();
+      for (std::size_t k = 0; k < core; ++k) {
+        all.RadiusUnsorted(scene.points[keep[k]], static_cast<float>(options_.segment_margin), near);
+        for (int j : near)
+          if (!in[j]) { in[j] = 1; keep.push_back(j); }
+      }
+      std::sort(keep.begin(), keep.end());
+    }
+    scene = scene.Select(keep);
   }
   st.scene_points = static_cast<int>(scene.size());
   auto t1 = Clock::now();
