@@ -44,6 +44,7 @@
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/lpppf/lpppf.h"
+#include "pickpose/lpppf/outline.h"
 #endif
 
 namespace pickpose::app {
@@ -59,6 +60,8 @@ struct PpfConfig {
   bool lpppf = false;  // --method lpppf: PPF voting with the LPPPF matcher (lpppf/lpppf.h)
 #if defined(PICKPOSE_HAS_LPPPF)
   LpppfMatchOptions lpppf_match;
+  OutlineRefineOptions outline;
+  int outline_refined = 1;  // best detections whose pose the outline refinement adjusts (0: off)
 #endif
 };
 
@@ -82,7 +85,10 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
     c.detect.segment_tolerance = 0.018;  // just above the scene voxel (2.5 % of a 600 mm board: 15 mm), below a board's 20 mm step
     c.detect.segment_min_points = 60;
     c.detect.segment_max_view_angle = 1.05;  // 60 degrees: faces towards the camera, not bin walls
-    c.detect.segment_max_extent = 1.15;  // a board's face spans one diameter; bin walls more
+    c.detect.segment_max_extent = 1.15;
+    c.detect.segment_margin = 0.025;  // with the board's sides
+    c.detect.segment_plane_distance = 0.005;  // a board's 20 mm edge ends its face's region
+    c.detect.segment_min_width = 0.5;         // not a bin's rim  // a board's face spans one diameter; bin walls more
     c.detect.segment_normal_angle = 0.35;  // 20 degrees: the top board's face, not the pile it lies on
 #else
     Fail("--method lpppf: this build has no libtorch (the learn module); install libtorch-dev and rebuild");
@@ -96,6 +102,8 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
       ApplyOptions(j.at("interpretation"), c.interpretation, path + ": interpretation");
 #if defined(PICKPOSE_HAS_LPPPF)
     if (j.is_object() && j.contains("lpppf_match")) ApplyOptions(j.at("lpppf_match"), c.lpppf_match, path + ": lpppf_match");
+    if (j.is_object() && j.contains("lpppf_outline")) ApplyOptions(j.at("lpppf_outline"), c.outline, path + ": lpppf_outline");
+    if (j.is_object() && j.contains("lpppf_outline_refined")) c.outline_refined = j.at("lpppf_outline_refined").get<int>();
 #endif
   }
   if (!method.empty()) c.model.method = method;
@@ -255,20 +263,38 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   }
   if (!a.roi.empty()) MaskDepthOutsideRoi(frame.depth, ParseRoi(a.roi));
   const Intrinsics& k = frame.intrinsics;
-  std::shared_ptr<PpfModel> model;
-  if (HasExtension(a.model, ".ppf")) model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
-  else model = std::make_shared<PpfModel>(BuildModel(a.model, a.scale, c.model));
-  PpfDetector detector(model, c.detect);
+  std::shared_ptr<const PpfModel> model;
+  std::unique_ptr<PpfDetector> detector_ptr;
+#if defined(PICKPOSE_HAS_LPPPF)
+  if (c.lpppf) {
+    const std::string path = a.weights.empty() ? DefaultPatchWeights() : a.weights;
+    auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
+    PatchOptions patch;
+    const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
+    if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
+    auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(ReadMesh(a.model, a.scale), c.model, *encoder, patch));
+    model = lpppf->geometry();
+    detector_ptr = std::make_unique<PpfDetector>(model, std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
+                                                 c.detect);
+  }
+#endif
+  if (!model) {
+    if (HasExtension(a.model, ".ppf")) model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
+    else model = std::make_shared<PpfModel>(BuildModel(a.model, a.scale, c.model));
+    detector_ptr = std::make_unique<PpfDetector>(model, c.detect);
+  }
+  const PpfDetector& detector = *detector_ptr;
   PpfStats stats;
   const auto t0 = Clock::now();
   const std::vector<Detection> dets = detector.Detect(frame, &stats);
+  const double describe_seconds = stats.describe;
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   nlohmann::json out = {{"model", a.model}, {"method", model->options().method}, {"time_s", seconds},
                         {"threads", c.detect.threads}};
   out["detections"] = nlohmann::json::array();
   for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
-  out["stages_s"] = {{"preprocess", stats.preprocess}, {"voting", stats.voting}, {"clustering", stats.clustering},
-                     {"verification", stats.verification}, {"refinement", stats.refinement}};
+  out["stages_s"] = {{"preprocess", stats.preprocess}, {"describe", describe_seconds}, {"voting", stats.voting},
+                     {"clustering", stats.clustering}, {"verification", stats.verification}, {"refinement", stats.refinement}};
   out["counts"] = {{"scene_points", stats.scene_points}, {"reference_points", stats.reference_points},
                    {"hypotheses", stats.hypotheses}, {"clusters", stats.clusters}};
   std::cout << out.dump(2) << std::endl;
@@ -297,6 +323,12 @@ struct DatasetDetectors {
   std::vector<std::unique_ptr<PpfDetector>> detectors;
   std::vector<std::shared_ptr<const PpfModel>> models;
   std::vector<std::size_t> order;  // the order in which workers take the objects
+  bool lpppf = false;
+#if defined(PICKPOSE_HAS_LPPPF)
+  std::vector<Mesh> meshes;  // LPPPF: the textured models, for the outline refinement
+  OutlineRefineOptions outline;
+  int outline_refined = 0;
+#endif
 
   DatasetDetectors(const BopDataset& dataset, const std::vector<int>& obj_ids, const PpfConfig& c,
                    const std::string& cache_dir, const std::string& weights = "")
@@ -317,8 +349,12 @@ struct DatasetDetectors {
       PatchOptions patch;
       const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
       if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
+      lpppf = true;
+      outline = c.outline;
+      outline_refined = c.outline_refined;
       for (int id : ids) {
-        auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(dataset.LoadModel(id), c.model, *encoder, patch));
+        meshes.push_back(dataset.LoadModel(id));
+        auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(meshes.back(), c.model, *encoder, patch));
         models.push_back(lpppf->geometry());
         detectors.push_back(std::make_unique<PpfDetector>(lpppf->geometry(),
                                                           std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
@@ -357,8 +393,17 @@ struct DatasetDetectors {
     const PointCloud cloud = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
     std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
     RunWorkers(std::min<int>(workers, std::max<std::size_t>(todo.size(), 1)), [&](int) {
-      for (std::size_t k = next++; k < todo.size(); k = next++)
+      for (std::size_t k = next++; k < todo.size(); k = next++) {
         found[todo[k]].detections = detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
+#if defined(PICKPOSE_HAS_LPPPF)
+        // Boards slide along their length under ICP: the outline fixes them (lpppf/outline.h).
+        if (lpppf)
+          for (int d = 0; d < std::min<int>(outline_refined, static_cast<int>(found[todo[k]].detections.size())); ++d) {
+            Detection& det = found[todo[k]].detections[d];
+            det.camera_from_object = RefineOutline(meshes[todo[k]], det.camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
+          }
+#endif
+      }
     });
     return found;
   }
@@ -624,7 +669,6 @@ void RunCalibrate(const CalibrateArgs& a) {
 
 void RunDetect(const DetectArgs& a) {
   const PpfConfig c = LoadConfig(a.config, a.method);
-  Require(!c.lpppf || !a.dataset.empty(), "detect --method lpppf works on a BOP dataset (--dataset DIR) so far");
   if (!a.dataset.empty()) RunDetectDataset(a, c);
   else RunDetectFrame(a, c);
 }

@@ -4,6 +4,10 @@ if(NOT TARGET pickpose::learn)
   return()
 endif()
 pickpose_library(lpppf
-  SOURCES lpppf.cpp
+  SOURCES lpppf.cpp outline.cpp
   DEPS pickpose::core pickpose::ppf pickpose::learn)
 pickpose_test(lpppf_test SOURCES lpppf_test.cpp DEPS pickpose::lpppf)
+if(TARGET pickpose::sim)
+  pickpose_test(lpppf_shipped_weights_test SOURCES shipped_weights_test.cpp DEPS pickpose::lpppf pickpose::sim)
+endif()
+pickpose_test(lpppf_outline_test SOURCES outline_test.cpp DEPS pickpose::lpppf)

@@ -1,0 +1,68 @@
+// pickpose/lpppf/outline.h: outline refinement of a board's pose against the measured depth.
+//
+// Seen from above, a board is a plane whose pose ICP fixes except in the plane: the end faces
+// are a few grazing pixels, so point-to-plane ICP lets the board slide along its length (the
+// measured piles: 83 % of LPPPF's chosen boards within 20 mm and 3 degrees, 23 % within 3 mm
+// and 2 degrees before this step; docs/planks.md). What does fix it is the outline: where the
+// measured surface at the board's depth ends. This step renders the model's depth at poses
+// shifted along the object's x and y axes and turned about its z axis, and keeps the pose whose
+// rendering agrees best with the measured depth:
+//   agreement = (pixels of the rendering whose measured depth is within `depth_tolerance`)
+//             - (pixels of the rendering where the measurement lies behind it: free space)
+//             - (pixels in a band of `band` pixels outside the rendering where the measured
+//                surface continues at the rendering's edge depth: the board goes on),
+// coarse to fine (a grid of `coarse_step` over +-`search_x` / +-`search_y`, then `fine_step`
+// around the best, with turns of +-`search_turn`), and the centre of the plateau of shifts that
+// agree about as well (a board a little shorter than the model). Planks: x is the long axis,
+// z the normal.
+#pragma once
+
+#include <string>
+
+#include "pickpose/core/types.h"
+
+namespace pickpose {
+
+struct OutlineRefineOptions {
+  double search_x = 0.030;         // m: shifts along the object's x axis, +-
+  double search_y = 0.010;         // m: shifts along its y axis, +-
+  double coarse_step = 0.004;      // m
+  double fine_step = 0.001;        // m
+  double search_turn = 0.0175;     // rad: turns about the object's z axis in the fine stage, +- (1 degree)
+  double turn_step = 0.0044;       // rad (0.25 degree)
+  double depth_tolerance = 0.008;  // m: a measured pixel this close to the rendered depth agrees
+  int band = 3;                    // pixels outside the rendering checked for a continuing surface
+  double plateau = 0.01;           // shifts whose agreement is within this of the best form the plateau whose centre is kept
+
+  template <class V> void Visit(V& v) {
+    v("search_x", search_x, "m", "shifts along the object's x axis searched, +-");
+    v("search_y", search_y, "m", "shifts along the object's y axis searched, +-");
+    v("coarse_step", coarse_step, "m", "coarse grid step");
+    v("fine_step", fine_step, "m", "fine grid step around the coarse best");
+    v("search_turn", search_turn, "rad", "turns about the object's z axis searched in the fine stage, +-");
+    v("turn_step", turn_step, "rad", "turn step");
+    v("depth_tolerance", depth_tolerance, "m", "measured depth this close to the rendered depth agrees");
+    v("band", band, "pixels", "band outside the rendered outline where a continuing surface counts against the pose");
+    v("plateau", plateau, "1", "fine shifts within this of the best agreement form a plateau; its centre is kept (size tolerance)");
+  }
+  std::string Check() const;
+};
+
+struct OutlineFit {
+  Pose camera_from_object = Pose::Identity();
+  double agreement = 0;   // (agree - free space - continuing) / rendered pixels, at the best pose
+  double initial = 0;     // the same at the input pose
+  int rendered = 0;       // pixels of the rendering at the best pose
+};
+
+// Depth (metres, 0 where the mesh does not cover) of `mesh` (metres) at `camera_from_object`,
+// rendered with a z-buffer over the triangles, within the pixel window [u0, u1] x [v0, v1].
+ImageF RenderMeshDepth(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& intrinsics);
+
+// The best pose near `camera_from_object` (see above). Throws Error for invalid options or a
+// depth image that does not match the intrinsics; returns the input pose with rendered = 0 when
+// the model does not project into the image.
+OutlineFit RefineOutline(const Mesh& mesh, const Pose& camera_from_object, const ImageF& depth,
+                         const Intrinsics& intrinsics, const OutlineRefineOptions& options = {});
+
+}  // namespace pickpose
