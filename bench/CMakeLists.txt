@@ -81,3 +81,9 @@ if(TARGET pickpose::keypoints AND TARGET pickpose::io)
   target_compile_definitions(bench_keypoints PRIVATE PICKPOSE_SHARED_DATA="${PICKPOSE_SHARED_DATA}")
   target_compile_options(bench_keypoints PRIVATE -Wall -Wextra -Wno-unused-parameter)
 endif()
+
+# bench_learn (learn module): patch encoder codes per second by width (docs/planks.md).
+if(TARGET pickpose::learn)
+  add_executable(bench_learn bench_learn.cpp)
+  target_link_libraries(bench_learn PRIVATE pickpose::learn benchmark::benchmark)
+endif()

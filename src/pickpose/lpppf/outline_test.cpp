@@ -1,0 +1,87 @@
+// Tests of the outline refinement (outline.h): the rendered depth is the box's, and a board
+// slid along its length (what ICP leaves from above) comes back to the measured outline.
+#include "pickpose/lpppf/outline.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "pickpose/core/error.h"
+
+namespace pickpose {
+namespace {
+
+Mesh Box(float lx, float ly, float lz) {
+  Mesh m;
+  const float x = lx / 2, y = ly / 2, z = lz / 2;
+  m.vertices = {{-x, -y, -z}, {x, -y, -z}, {x, y, -z}, {-x, y, -z}, {-x, -y, z}, {x, -y, z}, {x, y, z}, {-x, y, z}};
+  m.faces = {{0, 2, 1}, {0, 3, 2}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4},
+             {2, 3, 7}, {2, 7, 6}, {1, 2, 6}, {1, 6, 5}, {3, 0, 4}, {3, 4, 7}};
+  return m;
+}
+
+Intrinsics Camera() {
+  Intrinsics K;
+  K.width = 640; K.height = 480; K.fx = K.fy = 570; K.cx = 319.5; K.cy = 239.5;
+  return K;
+}
+
+// A board 0.6 x 0.1 x 0.02 m lying on a floor 1 m from a camera looking down, turned 30 degrees.
+Pose BoardPose() {
+  Pose p = Pose::Identity();
+  p.linear() = (Eigen::AngleAxisd(M_PI, Vec3d::UnitX()) * Eigen::AngleAxisd(0.52, Vec3d::UnitZ())).toRotationMatrix();
+  p.translation() = Vec3d(0.02, -0.01, 0.97);
+  return p;
+}
+
+ImageF Scene(const Mesh& board, const Pose& pose) {
+  ImageF depth = RenderMeshDepth(board, pose, Camera());
+  for (float& z : depth.data)
+    if (z <= 0) z = 0.99f;  // the floor under the board
+  return depth;
+}
+
+TEST(Outline, RenderedDepthIsTheBoardsTopFace) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  const ImageF depth = RenderMeshDepth(board, BoardPose(), Camera());
+  const Vec2d centre = Camera().Project(BoardPose().translation());
+  EXPECT_NEAR(depth.At(static_cast<int>(std::lround(centre.x())), static_cast<int>(std::lround(centre.y()))), 0.96, 1e-3);
+  EXPECT_EQ(depth.At(5, 5), 0.0f);
+  int covered = 0;
+  for (float z : depth.data) covered += z > 0;
+  // About 0.6 x 0.1 m at 0.96 m: (570 / 0.96)^2 * 0.06 = 21k pixels.
+  EXPECT_NEAR(covered, 21150, 1500);
+}
+
+TEST(Outline, ABoardSlidAlongItsLengthComesBack) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  const Pose truth = BoardPose();
+  const ImageF depth = Scene(board, truth);
+  for (double slide : {-0.022, 0.027}) {
+    Pose start = truth;
+    start.translation() += truth.linear() * Vec3d(slide, 0.004, 0);
+    const OutlineFit fit = RefineOutline(board, start, depth, Camera());
+    const Vec3d error = truth.linear().transpose() * (fit.camera_from_object.translation() - truth.translation());
+    EXPECT_LT(std::abs(error.x()), 0.0015) << slide;
+    EXPECT_LT(std::abs(error.y()), 0.0015) << slide;
+    EXPECT_GT(fit.agreement, fit.initial) << slide;
+  }
+}
+
+TEST(Outline, BadInputIsRefused) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  ImageF small(320, 240, 1, 1.0f);
+  EXPECT_THROW(RefineOutline(board, BoardPose(), small, Camera()), Error);
+  OutlineRefineOptions o;
+  o.fine_step = 0;
+  EXPECT_THROW(RefineOutline(board, BoardPose(), Scene(board, BoardPose()), Camera(), o), Error);
+  // Behind the camera: the input pose comes back untouched.
+  Pose behind = BoardPose();
+  behind.translation().z() = -1;
+  const OutlineFit fit = RefineOutline(board, behind, Scene(board, BoardPose()), Camera());
+  EXPECT_EQ(fit.rendered, 0);
+  EXPECT_TRUE(fit.camera_from_object.isApprox(behind));
+}
+
+}  // namespace
+}  // namespace pickpose
