@@ -397,6 +397,10 @@ std::string PlankSceneOptions::Check() const {
     std::error_code ec;
     if (!fs::is_directory(textures_dir, ec)) return "texture folder '" + textures_dir + "' does not exist";
   }
+  if (!model_texture.empty()) {
+    std::error_code ec;
+    if (!fs::is_regular_file(model_texture, ec)) return "model texture '" + model_texture + "' is not a file";
+  }
   std::string why = plank.Check();
   if (!why.empty()) return why;
   return wood.Check();
@@ -455,16 +459,19 @@ GenerationStats GeneratePlankDataset(const DatasetOptions& d, const PlankSceneOp
   const Defaults def{"ur10", "bin", 0.95, 0};
   const Rig rig = MakeRig(d, def);
   PrepareOutput(d);
-  WoodPhotoLibrary photos;
-  if (!p.textures_dir.empty()) photos = LoadWoodPhotos(p.textures_dir);
+  WoodPhotoLibrary photos, model_photos;
+  if (!p.textures_dir.empty()) photos = HoldOutFirstRegion(LoadWoodPhotos(p.textures_dir), &model_photos);
+  if (!p.model_texture.empty()) model_photos = LoadWoodPhoto(p.model_texture);
 
-  // BOP model: one object for the nominal plank size (procedural texture from a fixed seed).
+  // BOP model: one object for the nominal plank size. Its texture is a board the pile never
+  // uses (plank paper: the model's codes come from another board): --model-texture, else the
+  // library's held-out first region, else procedural from a fixed seed.
   {
     Rng model_rng(static_cast<std::uint64_t>(d.seed), 0xB0B0);
     const Vec3d nominal(p.plank.length, p.plank.width, p.plank.thickness);
     Plank model = MakeUntexturedPlank(nominal, p.plank.pixels_per_metre);
-    model.mesh.texture = photos.regions.empty() ? ProceduralWoodTexture(nominal, model.atlas, p.wood, model_rng)
-                                                : PhotoWoodTexture(nominal, model.atlas, photos, model_rng);
+    model.mesh.texture = model_photos.regions.empty() ? ProceduralWoodTexture(nominal, model.atlas, p.wood, model_rng)
+                                                      : PhotoWoodTexture(nominal, model.atlas, model_photos, model_rng);
     WritePly(Join(Join(d.out_dir, "models"), "obj_000001.ply"), model.mesh, true, 1000.0);
     BopObjectInfo info;
     info.obj_id = 1;

@@ -55,6 +55,9 @@ struct DatasetOptions {
 struct PlankSceneOptions {
   int planks = 10;                  // planks per scene
   std::string textures_dir;         // photos of boards; empty = procedural wood
+  // The model's board photo (plank paper: a board the pile never uses). Empty: with
+  // textures_dir, the library's first region (then never used by the pile); else procedural.
+  std::string model_texture;
   PlankOptions plank;
   WoodOptions wood;
   // The palette alternates per scene when true ("red pine", "camphor pine").
@@ -62,6 +65,7 @@ struct PlankSceneOptions {
   template <class V> void Visit(V& v) {
     v("planks", planks, "-", "planks per scene");
     v("textures_dir", textures_dir, "-", "folder of board photos (empty = procedural wood)");
+    v("model_texture", model_texture, "-", "photo of the model's board (empty: the first photo region, held out from the pile; procedural without textures_dir)");
     v("mix_palettes", mix_palettes, "-", "alternate red pine / camphor pine per scene");
   }
   std::string Check() const;

@@ -87,6 +87,26 @@ WoodPhotoLibrary LoadWoodPhotos(const std::string& dir) {
   return lib;
 }
 
+WoodPhotoLibrary LoadWoodPhoto(const std::string& path) {
+  ImageU8 img = ReadImageU8(path);  // throws naming the file
+  Require(img.width >= 64 && img.height >= 64, path, ": a board photo needs at least 64 x 64 pixels, got ", img.width,
+          " x ", img.height);
+  WoodPhotoLibrary lib;
+  lib.regions.push_back({0, {{0, 0, img.width, img.height}}, img.height > img.width});
+  lib.paths.push_back(path);
+  lib.images.push_back(std::move(img));
+  return lib;
+}
+
+WoodPhotoLibrary HoldOutFirstRegion(const WoodPhotoLibrary& library, WoodPhotoLibrary* held_out) {
+  WoodPhotoLibrary pile = library;
+  *held_out = library;
+  if (library.regions.size() < 2) return pile;
+  held_out->regions.assign(1, library.regions.front());
+  pile.regions.erase(pile.regions.begin());
+  return pile;
+}
+
 ImageU8 PhotoWoodTexture(const Vec3d& size, const PlankAtlas& atlas, const WoodPhotoLibrary& lib, Rng& rng) {
   Require(!lib.regions.empty(), "PhotoWoodTexture: empty texture library");
   const WoodPhotoRegion& region = lib.regions[rng.Below(static_cast<std::uint32_t>(lib.regions.size()))];

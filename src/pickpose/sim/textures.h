@@ -36,6 +36,13 @@ std::vector<std::array<int, 4>> VsbPosterCleanRegions();
 
 // Throws Error when DIR is not a folder, an image cannot be read, or no usable image is found.
 WoodPhotoLibrary LoadWoodPhotos(const std::string& dir);
+// One board photo as a library of one region (the whole image; grain along its longer side).
+// Throws Error naming the file when it is unreadable or smaller than 64 x 64 pixels.
+WoodPhotoLibrary LoadWoodPhoto(const std::string& path);
+// Splits a library of several regions into the first region (the model's board) and the rest
+// (the pile's boards), so that the model's texture is never a pile board's. A library of one
+// region is returned whole as the pile's and `held_out` gets the same region.
+WoodPhotoLibrary HoldOutFirstRegion(const WoodPhotoLibrary& library, WoodPhotoLibrary* held_out);
 
 // Fills the atlas of a plank of `size` from one randomly chosen region of the library.
 ImageU8 PhotoWoodTexture(const Vec3d& size, const PlankAtlas& atlas, const WoodPhotoLibrary& library, Rng& rng);

@@ -63,3 +63,32 @@ TEST(Textures, MissingOrEmptyFolderThrows) {
 
 }  // namespace
 }  // namespace pickpose
+
+namespace pickpose {
+namespace {
+
+// The model's board is held out of the pile's library (plank paper: the model's codes come
+// from a board the pile never uses).
+TEST(WoodPhotos, FirstRegionIsHeldOutForTheModel) {
+  WoodPhotoLibrary lib;
+  lib.images.push_back(ImageU8(100, 100, 3));
+  lib.paths.push_back("a.png");
+  lib.regions.push_back({0, {{0, 0, 50, 100}}, true});
+  lib.regions.push_back({0, {{50, 0, 50, 100}}, true});
+  lib.regions.push_back({0, {{0, 0, 100, 50}}, false});
+  WoodPhotoLibrary model;
+  const WoodPhotoLibrary pile = HoldOutFirstRegion(lib, &model);
+  ASSERT_EQ(model.regions.size(), 1u);
+  EXPECT_EQ(model.regions[0].rect[0], 0);
+  EXPECT_EQ(model.regions[0].rect[2], 50);
+  ASSERT_EQ(pile.regions.size(), 2u);
+  for (const auto& r : pile.regions) EXPECT_FALSE(r.rect == model.regions[0].rect);
+  WoodPhotoLibrary one;
+  one.images = lib.images;
+  one.regions.assign(1, lib.regions[0]);
+  EXPECT_EQ(HoldOutFirstRegion(one, &model).regions.size(), 1u);
+  EXPECT_THROW(LoadWoodPhoto("/nonexistent/board.png"), Error);
+}
+
+}  // namespace
+}  // namespace pickpose
