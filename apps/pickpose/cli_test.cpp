@@ -364,3 +364,40 @@ TEST(Cli, CalibrateFitsFromSamples) {
 }
 
 }  // namespace
+
+// LPPPF end to end on simulated piles (issue 12): `sim planks` then `detect --method lpppf`
+// with the shipped weights, evaluated at the plank paper's 3 mm / 2 degrees; one frame with an
+// overlay; a corrupt --weights file is refused by name.
+TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
+  const fs::path dir = TempDir("lpppf");
+  const CliRun sim = Pickpose("sim planks --scenes 4 --views 1 --seed 77 --quiet --out " + (dir / "piles").string());
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  const CliRun det = Pickpose("--threads 2 detect --dataset " + (dir / "piles").string() + " --method lpppf --out " +
+                              (dir / "res.csv").string());
+  ASSERT_EQ(det.code, 0) << det.output;
+  const CliRun ev = Pickpose("eval --dataset " + (dir / "piles").string() + " --results " + (dir / "res.csv").string());
+  ASSERT_EQ(ev.code, 0) << ev.output;
+  const auto at = ev.output.rfind("RESULT ");
+  ASSERT_NE(at, std::string::npos) << ev.output;
+  const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
+  // On 60 piles the rate is 0.63-0.70 (docs/planks.md); PPF's is 0. At least 2 of these 4.
+  EXPECT_GE(result.at("pick_rate").get<double>(), 0.5) << ev.output;
+  const fs::path scene = dir / "piles" / "test" / "000000";
+  const std::string frame = "detect --method lpppf --rgb " + (scene / "rgb" / "000000.png").string() + " --depth " +
+                            (scene / "depth" / "000000.png").string() + " --camera " +
+                            (scene / "scene_camera.json").string() + " --image-id 0 --model " +
+                            (dir / "piles" / "models" / "obj_000001.ply").string() + " --scale 0.001";
+  const CliRun one = Pickpose(frame + " --overlay " + (dir / "overlay.png").string());
+  ASSERT_EQ(one.code, 0) << one.output;
+  EXPECT_NE(one.output.find("\"method\": \"lpppf\""), std::string::npos) << one.output;
+  EXPECT_TRUE(fs::exists(dir / "overlay.png"));
+  {
+    std::ofstream bad(dir / "bad.pae", std::ios::binary);
+    bad << "PICKPAE";
+  }
+  const CliRun refused = Pickpose(frame + " --weights " + (dir / "bad.pae").string());
+  EXPECT_NE(refused.code, 0);
+  EXPECT_NE(refused.output.find("bad.pae"), std::string::npos) << refused.output;
+  fs::remove_all(dir);
+}

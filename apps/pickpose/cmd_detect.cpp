@@ -266,13 +266,15 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   std::shared_ptr<const PpfModel> model;
   std::unique_ptr<PpfDetector> detector_ptr;
 #if defined(PICKPOSE_HAS_LPPPF)
+  Mesh board;  // LPPPF: the textured model, for the outline refinement
   if (c.lpppf) {
     const std::string path = a.weights.empty() ? DefaultPatchWeights() : a.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     PatchOptions patch;
     const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
     if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
-    auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(ReadMesh(a.model, a.scale), c.model, *encoder, patch));
+    board = ReadMesh(a.model, a.scale);
+    auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(board, c.model, *encoder, patch));
     model = lpppf->geometry();
     detector_ptr = std::make_unique<PpfDetector>(model, std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
                                                  c.detect);
@@ -286,15 +288,25 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   const PpfDetector& detector = *detector_ptr;
   PpfStats stats;
   const auto t0 = Clock::now();
-  const std::vector<Detection> dets = detector.Detect(frame, &stats);
+  std::vector<Detection> dets = detector.Detect(frame, &stats);
   const double describe_seconds = stats.describe;
+  double outline_seconds = 0;
+#if defined(PICKPOSE_HAS_LPPPF)
+  if (c.lpppf) {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
+    const auto t_outline = Clock::now();
+    for (int d = 0; d < std::min<int>(c.outline_refined, static_cast<int>(dets.size())); ++d)
+      dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, c.outline).camera_from_object;
+    outline_seconds = std::chrono::duration<double>(Clock::now() - t_outline).count();
+  }
+#endif
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  nlohmann::json out = {{"model", a.model}, {"method", model->options().method}, {"time_s", seconds},
+  nlohmann::json out = {{"model", a.model}, {"method", c.lpppf ? std::string("lpppf") : model->options().method}, {"time_s", seconds},
                         {"threads", c.detect.threads}};
   out["detections"] = nlohmann::json::array();
   for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
   out["stages_s"] = {{"preprocess", stats.preprocess}, {"describe", describe_seconds}, {"voting", stats.voting},
-                     {"clustering", stats.clustering}, {"verification", stats.verification}, {"refinement", stats.refinement}};
+                     {"clustering", stats.clustering}, {"verification", stats.verification}, {"refinement", stats.refinement},
+                     {"outline", outline_seconds}};
   out["counts"] = {{"scene_points", stats.scene_points}, {"reference_points", stats.reference_points},
                    {"hypotheses", stats.hypotheses}, {"clusters", stats.clusters}};
   std::cout << out.dump(2) << std::endl;

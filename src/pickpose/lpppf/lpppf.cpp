@@ -108,6 +108,14 @@ LpppfMatcher::LpppfMatcher(std::shared_ptr<const LpppfModel> model, std::shared_
   pairs_.resize(pairs.size());
   std::vector<std::uint32_t> fill(key_begin_.begin(), key_begin_.end() - 1);
   for (std::size_t p = 0; p < pairs.size(); ++p) pairs_[fill[keys[p]]++] = pairs[p];
+  run_end_.resize(pairs_.size());
+  for (std::size_t k = 0; k < num_keys; ++k) {
+    const std::uint32_t b = key_begin_[k], e = key_begin_[k + 1];
+    for (std::uint32_t i = e; i > b; --i) {
+      const std::uint32_t p = i - 1;
+      run_end_[p] = (p + 1 < e && pairs_[p + 1].ref == pairs_[p].ref) ? run_end_[p + 1] : p + 1;
+    }
+  }
 }
 
 std::size_t LpppfMatcher::NumModelReferences() const { return model_->geometry()->cloud().size(); }
@@ -199,8 +207,13 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
               const std::uint32_t key = parts[0][i0] + parts[1][i1] + parts[2][i2] + parts[3][i3];
               for (std::uint32_t k = key_begin_[key]; k < key_begin_[key + 1]; ++k) {
                 const Pair& mp = pairs_[k];
-                // Eq. 7's code part: both points' codes near the scene points' codes.
-                if (!ctx->Allows(pair.ref, mp.ref) || !ctx->Allows(pair.other, mp.other)) continue;
+                // Eq. 7's code part: both points' codes near the scene points' codes (a
+                // reference ruled out skips its whole run).
+                if (!ctx->Allows(pair.ref, mp.ref)) {
+                  k = run_end_[k] - 1;
+                  continue;
+                }
+                if (!ctx->Allows(pair.other, mp.other)) continue;
                 PpfModel::Entry e;
                 e.ref = mp.ref;
                 e.alpha_bin = mp.alpha_bin;

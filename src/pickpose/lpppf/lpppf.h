@@ -97,6 +97,9 @@ class LpppfMatcher : public PairMatcher {
   };
   std::vector<std::uint32_t> key_begin_;
   std::vector<Pair> pairs_;
+  // Pairs of one key are ordered by their reference point: run_end_[k] is the end of the run of
+  // pair k's reference (a reference the scene point's code rules out is skipped as a whole).
+  std::vector<std::uint32_t> run_end_;
 };
 
 // PpfOptions for LPPPF on a pile: the top cluster only (Sec. 4.1), every pair votes (no common
