@@ -67,6 +67,7 @@ Window Render(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics
 struct Agreement {
   double value = -1e9;
   int rendered = 0;
+  double residual = 1e9;  // mean |measured - rendered| depth over the agreeing pixels, metres
 };
 
 Agreement Score(const Mesh& mesh, const Pose& pose, const ImageF& depth, const Intrinsics& K,
@@ -76,6 +77,7 @@ Agreement Score(const Mesh& mesh, const Pose& pose, const ImageF& depth, const I
   if (win.z.empty()) return out;
   const float tol = static_cast<float>(o.depth_tolerance);
   int agree = 0, free_space = 0, continuing = 0, rendered = 0;
+  double residual = 0;
   thread_local std::vector<std::uint8_t> visited;
   visited.assign(win.z.size(), 0);
   for (int y = 0; y < win.h; ++y)
@@ -86,8 +88,12 @@ Agreement Score(const Mesh& mesh, const Pose& pose, const ImageF& depth, const I
       const int u = win.u0 + x, v = win.v0 + y;
       const float zm = depth.At(u, v);
       if (zm > 0) {
-        if (std::abs(zm - zr) < tol) ++agree;
-        else if (zm > zr + tol) ++free_space;  // the camera sees past the model
+        if (std::abs(zm - zr) < tol) {
+          ++agree;
+          residual += std::abs(zm - zr);
+        } else if (zm > zr + tol) {
+          ++free_space;  // the camera sees past the model
+        }
       }
       // An outline pixel: do the measured pixels just outside continue its surface?
       const bool edge = x == 0 || y == 0 || x == win.w - 1 || y == win.h - 1 ||
@@ -110,12 +116,13 @@ Agreement Score(const Mesh& mesh, const Pose& pose, const ImageF& depth, const I
   if (rendered == 0) return out;
   out.rendered = rendered;
   out.value = static_cast<double>(agree - free_space - continuing) / rendered;
+  out.residual = agree > 0 ? residual / agree : 1e9;
   return out;
 }
 
-Pose Shifted(const Pose& camera_from_object, double dx, double dy, double turn) {
+Pose Shifted(const Pose& camera_from_object, double dx, double dy, double turn, double roll = 0) {
   Pose object_delta = Pose::Identity();
-  object_delta.linear() = Eigen::AngleAxisd(turn, Vec3d::UnitZ()).toRotationMatrix();
+  object_delta.linear() = (Eigen::AngleAxisd(turn, Vec3d::UnitZ()) * Eigen::AngleAxisd(roll, Vec3d::UnitX())).toRotationMatrix();
   object_delta.translation() = Vec3d(dx, dy, 0);
   return camera_from_object * object_delta;
 }
@@ -131,6 +138,7 @@ std::string OutlineRefineOptions::Check() const {
   if (!(depth_tolerance > 0 && depth_tolerance < 0.5)) return "depth_tolerance must be in (0, 0.5) m";
   if (band < 1 || band > 20) return "band must be in [1, 20] pixels";
   if (!(plateau >= 0 && plateau < 1)) return "plateau must be in [0, 1)";
+  if (!(search_roll >= 0 && search_roll < 0.5 && roll_step > 0)) return "search_roll must be in [0, 0.5) rad and roll_step positive";
   return "";
 }
 
@@ -202,7 +210,21 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& camera_from_object, const
       best = Score(mesh, Shifted(camera_from_object, bx, by, bt), depth, intrinsics, options);
     }
   }
-  fit.camera_from_object = Shifted(camera_from_object, bx, by, bt);
+  // Roll about the long axis: the agreement's tolerance cannot sense it; the depth residual of
+  // the agreeing pixels can. Among rolls that agree about as well, the smallest residual.
+  double br = 0;
+  if (options.search_roll > 0) {
+    const int nr = static_cast<int>(std::floor(options.search_roll / options.roll_step + 1e-9));
+    Agreement best_roll = best;
+    for (int r = -nr; r <= nr; ++r) {
+      if (r == 0) continue;
+      const double roll = r * options.roll_step;
+      const Agreement a = Score(mesh, Shifted(camera_from_object, bx, by, bt, roll), depth, intrinsics, options);
+      if (a.value >= best.value - options.plateau && a.residual < best_roll.residual) { best_roll = a; br = roll; }
+    }
+    best = best_roll;
+  }
+  fit.camera_from_object = Shifted(camera_from_object, bx, by, bt, br);
   fit.agreement = best.value;
   fit.rendered = best.rendered;
   return fit;

@@ -13,8 +13,8 @@
 //                surface continues at the rendering's edge depth: the board goes on),
 // coarse to fine (a grid of `coarse_step` over +-`search_x` / +-`search_y`, then `fine_step`
 // around the best, with turns of +-`search_turn`), and the centre of the plateau of shifts that
-// agree about as well (a board a little shorter than the model). Planks: x is the long axis,
-// z the normal.
+// agree about as well (a board a little shorter than the model), then the roll about x whose
+// agreeing pixels have the smallest depth residual. Planks: x is the long axis, z the normal.
 #pragma once
 
 #include <string>
@@ -32,6 +32,8 @@ struct OutlineRefineOptions {
   double turn_step = 0.0044;       // rad (0.25 degree)
   double depth_tolerance = 0.008;  // m: a measured pixel this close to the rendered depth agrees
   int band = 3;                    // pixels outside the rendering checked for a continuing surface
+  double search_roll = 0.07;       // rad: rolls about the object's x axis (4 degrees), +-, by the depth residual
+  double roll_step = 0.0087;       // rad (0.5 degree)
   double plateau = 0.01;           // shifts whose agreement is within this of the best form the plateau whose centre is kept
 
   template <class V> void Visit(V& v) {
@@ -43,6 +45,8 @@ struct OutlineRefineOptions {
     v("turn_step", turn_step, "rad", "turn step");
     v("depth_tolerance", depth_tolerance, "m", "measured depth this close to the rendered depth agrees");
     v("band", band, "pixels", "band outside the rendered outline where a continuing surface counts against the pose");
+    v("search_roll", search_roll, "rad", "rolls about the object's x axis searched last, +-, chosen by the depth residual (0: none)");
+    v("roll_step", roll_step, "rad", "roll step");
     v("plateau", plateau, "1", "fine shifts within this of the best agreement form a plateau; its centre is kept (size tolerance)");
   }
   std::string Check() const;
