@@ -78,6 +78,8 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
     // 600 mm board: 15 mm), the top cluster only, every pair voting; config sections override.
     c.lpppf = true;
     method = "ppf";
+    // The encoder's libtorch threads follow --threads (CONVENTIONS.md: the apps set them).
+    if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
     c.model.tau_d = 0.025;
     c.detect = LpppfDetectorOptions(c.detect);
     c.detect.scene_step = 0.025;
