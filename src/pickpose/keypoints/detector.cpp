@@ -1,0 +1,96 @@
+// pickpose/keypoints/detector.cpp: the two-pass keypoint pipeline (detector.h).
+#include "pickpose/keypoints/detector.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/keypoints/keypoint_pose.h"
+
+namespace pickpose {
+namespace {
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+ImageU8 Threshold(const ImageF& p, double t) {
+  ImageU8 m(p.width, p.height, 1);
+  for (std::size_t i = 0; i < p.data.size(); ++i) m.data[i] = p.data[i] > t ? 255 : 0;
+  return m;
+}
+}  // namespace
+
+std::string KeypointDetectorOptions::Check() const {
+  if (!(coarse_scale > 0 && coarse_scale <= 1)) return "coarse_scale must be in (0, 1]";
+  if (!(crop_pad >= 1 && crop_pad < 5)) return "crop_pad must be in [1, 5)";
+  if (!(foreground_threshold > 0 && foreground_threshold < 1)) return "foreground_threshold must be in (0, 1)";
+  if (min_coarse_pixels < 1 || min_crop_pixels < 2) return "min_coarse_pixels >= 1 and min_crop_pixels >= 2";
+  for (const std::string& p : {voting.Check(), pnp.Check(), mask_check.Check()})
+    if (!p.empty()) return p;
+  return "";
+}
+
+double InlierFraction(const KeypointVote& vote, int foreground_pixels, const VotingOptions& voting) {
+  if (!vote.Valid()) return 0;
+  const int counting = voting.max_inlier_pixels > 0 ? std::min(foreground_pixels, voting.max_inlier_pixels) : foreground_pixels;
+  return std::clamp(vote.weight / (static_cast<double>(vote.hypotheses) * std::max(counting, 1)), 0.0, 1.0);
+}
+
+KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8& rgb, const Intrinsics& intrinsics,
+                                      const Mesh& mesh, const KeypointDetectorOptions& options) {
+  RequireValid(options, "keypoint detector options");
+  Require(rgb.channels == 3 && rgb.width == intrinsics.width && rgb.height == intrinsics.height,
+          "keypoint detection: an RGB image of the camera's size is needed (image ", rgb.width, " x ", rgb.height, " x ",
+          rgb.channels, ", camera ", intrinsics.width, " x ", intrinsics.height, ")");
+  KeypointDetection d;
+  // 1. Coarse pass on the downscaled frame.
+  auto t0 = Clock::now();
+  d.coarse_window = ScaledFrameWindow(rgb.width, rgb.height, options.coarse_scale, 8);
+  const KeypointNetOutput coarse =
+      net.Predict(SampleWindow(rgb, d.coarse_window), d.coarse_window.width, d.coarse_window.height);
+  const Blob blob = LargestBlob(Threshold(coarse.foreground, options.foreground_threshold));
+  d.coarse_seconds = Since(t0);
+  if (blob.pixels < options.min_coarse_pixels) {
+    d.reason = "no object in the coarse segmentation";
+    return d;
+  }
+  // The blob's box in full-frame pixels (output pixel j spans 1 / s full pixels around FromWindow(j)).
+  const CropWindow grid = HalfWindow(d.coarse_window);
+  const Vec2d a = FromWindow(grid, Vec2d(blob.box[0] - 0.5, blob.box[1] - 0.5));
+  const Vec2d b = FromWindow(grid, Vec2d(blob.box[0] + blob.box[2] - 0.5, blob.box[1] + blob.box[3] - 0.5));
+  // 2. Crop pass.
+  t0 = Clock::now();
+  const int S = net.options().crop_size;
+  d.crop_window = SquareWindowAround({a.x(), a.y(), b.x() - a.x(), b.y() - a.y()}, options.crop_pad, S);
+  const KeypointNetOutput crop = net.Predict(SampleWindow(rgb, d.crop_window), S, S);
+  d.crop_seconds = Since(t0);
+  // 3-4. Voting, PnP and the mask check in the crop's output grid.
+  t0 = Clock::now();
+  d.crop_intrinsics = CropIntrinsics(intrinsics, HalfWindow(d.crop_window));
+  d.crop_mask = KeepLargestBlob(Threshold(crop.foreground, options.foreground_threshold));
+  const int fg = static_cast<int>(std::count_if(d.crop_mask.data.begin(), d.crop_mask.data.end(), [](std::uint8_t v) { return v != 0; }));
+  if (fg < options.min_crop_pixels) {
+    d.reason = "the crop's mask has " + std::to_string(fg) + " pixels";
+    d.pose_seconds = Since(t0);
+    return d;
+  }
+  try {
+    const KeypointPose kp = EstimateKeypointPose(d.crop_mask, crop.field, net.keypoints(), d.crop_intrinsics, options.voting, options.pnp);
+    d.camera_from_object = kp.camera_from_object;
+    d.votes = kp.votes;
+  } catch (const Error& e) {
+    d.reason = std::string("no pose: ") + e.what();
+    d.pose_seconds = Since(t0);
+    return d;
+  }
+  double fraction = 0;
+  for (const KeypointVote& v : d.votes) fraction += InlierFraction(v, fg, options.voting);
+  d.inlier_fraction = d.votes.empty() ? 0 : fraction / static_cast<double>(d.votes.size());
+  d.mask_check = CheckMaskReprojection(d.crop_mask, mesh, d.camera_from_object, d.crop_intrinsics, options.mask_check);
+  d.score = std::clamp(d.mask_check.overlap * d.inlier_fraction, 0.0, 1.0);
+  d.found = true;
+  d.pose_seconds = Since(t0);
+  return d;
+}
+
+}  // namespace pickpose

@@ -1,0 +1,69 @@
+// pickpose/keypoints/detector.h: one object's pose in a colour frame with the keypoint network
+// (network.h), PVNet's pipeline (seed 001 Sec. 3.2) in two passes for 2 CPU cores:
+//  1. coarse: the network on the whole frame downscaled by coarse_scale (640 x 480 -> 160 x 120,
+//     sides rounded up to a multiple of 8); its segmentation's largest blob is the object;
+//  2. crop: a square window around the blob (crop_pad times its longer side) resampled to the
+//     network's crop_size; the network again, for the mask and the vectors (Eq. 1);
+//  3. RANSAC voting (Eq. 2-3) and uncertainty PnP (Eq. 4) in the crop's output grid, whose
+//     intrinsics are the camera's shifted and scaled (crop.h: exact, no correction);
+//  4. the mask check (Eq. 5) of the pose against the crop's mask, in the same grid.
+// score = the mask check's overlap |M_S n M_P| / |M_S| times the mean over keypoints of the
+// fraction of counting pixels that are inliers of the chosen hypotheses, both in [0, 1]; it
+// ranks estimates, it is not yet calibrated to P(ADD(-S) < 0.1 d) (docs/keypoints.md).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pickpose/core/types.h"
+#include "pickpose/keypoints/crop.h"
+#include "pickpose/keypoints/mask_check.h"
+#include "pickpose/keypoints/network.h"
+#include "pickpose/keypoints/pnp.h"
+#include "pickpose/keypoints/voting.h"
+
+namespace pickpose {
+
+struct KeypointDetectorOptions {
+  double coarse_scale = 0.25;        // downscale of the coarse pass
+  double crop_pad = 1.3;             // crop side / the coarse blob's longer side
+  double foreground_threshold = 0.5; // P(object) above which an output pixel is the object
+  int min_coarse_pixels = 3;         // smallest coarse blob (output pixels at 1/8 of the frame)
+  int min_crop_pixels = 30;          // smallest crop mask (output pixels)
+  VotingOptions voting;
+  PnpOptions pnp;
+  MaskCheckOptions mask_check;
+
+  template <class V> void Visit(V& v) {
+    v("coarse_scale", coarse_scale, "1", "downscale of the whole frame for the coarse segmentation");
+    v("crop_pad", crop_pad, "1", "crop side over the coarse blob's longer side");
+    v("foreground_threshold", foreground_threshold, "1", "an output pixel is the object when P(object) exceeds this");
+    v("min_coarse_pixels", min_coarse_pixels, "pixels", "smallest coarse blob that is searched");
+    v("min_crop_pixels", min_crop_pixels, "pixels", "smallest mask in the crop that is voted on");
+  }
+  std::string Check() const;
+};
+
+struct KeypointDetection {
+  bool found = false;
+  std::string reason;                           // why not found
+  Pose camera_from_object = Pose::Identity();   // metres
+  double score = 0;                             // [0, 1], header
+  double inlier_fraction = 0;                   // mean over keypoints, [0, 1]
+  MaskCheckResult mask_check;
+  CropWindow coarse_window, crop_window;        // input windows of both passes
+  Intrinsics crop_intrinsics;                   // of the crop's output grid
+  ImageU8 crop_mask;                            // the crop's largest blob (output grid)
+  std::vector<KeypointVote> votes;              // output-grid pixels
+  double coarse_seconds = 0, crop_seconds = 0, pose_seconds = 0;
+};
+
+// The object of `network` in `rgb` (3 channels) seen by a camera with `intrinsics` (the image's
+// size); `mesh` is the object's model (metres) for the mask check. Throws Error for bad input.
+KeypointDetection DetectWithKeypoints(const KeypointNetwork& network, const ImageU8& rgb, const Intrinsics& intrinsics,
+                                      const Mesh& mesh, const KeypointDetectorOptions& options = {});
+
+// The fraction of inliers of a vote: weight / (hypotheses * counting pixels), in [0, 1].
+double InlierFraction(const KeypointVote& vote, int foreground_pixels, const VotingOptions& voting);
+
+}  // namespace pickpose
