@@ -364,3 +364,72 @@ TEST(Cli, CalibrateFitsFromSamples) {
 }
 
 }  // namespace
+
+// The last line of a command's output that is a JSON object (log lines may come before it).
+nlohmann::json LastJsonLine(const std::string& output) {
+  std::size_t end = output.size();
+  while (end > 0) {
+    const std::size_t start = output.rfind('\n', end - 1);
+    const std::size_t b = start == std::string::npos ? 0 : start + 1;
+    if (b < output.size() && output[b] == '{') return nlohmann::json::parse(output.substr(b, end - b));
+    if (start == std::string::npos) break;
+    end = start;
+  }
+  return nlohmann::json::parse(output);  // throws, showing what came
+}
+
+// `train keypoints` (progress, loss CSV, checkpoint, resume) and `keypoints detect` (dataset
+// and one-frame modes) on one simulated scene with a tiny network; another mesh is refused.
+TEST(Cli, KeypointsTrainResumeAndDetect) {
+  const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+  if (!fs::exists(models + "/obj_000006.ply")) GTEST_SKIP() << "LM-O models not found in " << models;
+  if (Pickpose("keypoints --help").code != 0) GTEST_SKIP() << "built without the keypoint network (libtorch)";
+  const fs::path dir = TempDir("keypoints");
+  const std::string ds = (dir / "ds").string();
+  const CliRun sim = Pickpose("sim objects --models " + models + " --obj-ids 6,8 --clutter 4 --scenes 1 --views 2 --seed 4343 --split train --quiet --out " + ds);
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  const std::string w = (dir / "cat.pkw").string();
+  const std::string train = "--threads 1 train keypoints --dataset " + ds + " --obj-ids 6 --models " + models +
+                            " --width 4 --blocks 1 --crop-size 32 --batch 4 --out " + w;
+  const CliRun t = Pickpose(train + " --epochs 1");
+  ASSERT_EQ(t.code, 0) << t.output;
+  EXPECT_NE(t.output.find("epoch 1/1"), std::string::npos) << t.output;
+  const CliRun r = Pickpose(train + " --epochs 2 --resume " + w + ".ckpt");
+  ASSERT_EQ(r.code, 0) << r.output;
+  const nlohmann::json report = LastJsonLine(r.output);
+  EXPECT_EQ(report.at("epochs").get<int>(), 2);
+  std::ifstream loss(w + ".loss.csv");
+  std::string line;
+  int rows = 0;
+  while (std::getline(loss, line)) ++rows;
+  EXPECT_EQ(rows, 3) << "header + 2 epochs";
+  const std::string csv = (dir / "kp.csv").string();
+  const CliRun d = Pickpose("--threads 2 keypoints detect --dataset " + ds + " --split train --obj-ids 6 --weights " + w +
+                            " --models " + models + " --out " + csv);
+  ASSERT_EQ(d.code, 0) << d.output;
+  EXPECT_EQ(LastJsonLine(d.output).at("images").get<int>(), 2) << d.output;
+  std::ifstream in(csv);
+  std::getline(in, line);
+  EXPECT_EQ(line, "scene_id,im_id,obj_id,score,R,t,time");
+  // One frame, with an overlay.
+  const std::string rgb = ds + "/train/000000/rgb/000000.png", overlay = (dir / "overlay.png").string();
+  const CliRun one = Pickpose("keypoints detect --rgb " + rgb + " --camera " + ds + "/camera.json --model " + models +
+                              "/obj_000006.ply --weights " + w + " --overlay " + overlay);
+  ASSERT_EQ(one.code, 0) << one.output;
+  const nlohmann::json j = LastJsonLine(one.output);  // after any Ceres log line
+  EXPECT_GE(j.at("score").get<double>(), 0.0);
+  EXPECT_LE(j.at("score").get<double>(), 1.0);
+  EXPECT_EQ(j.at("obj_id").get<int>(), 6);
+  if (j.at("found").get<bool>()) {
+    EXPECT_TRUE(j.contains("mask_check"));
+  }
+  EXPECT_TRUE(fs::exists(overlay));
+  // The simulator's re-exported mesh, and the driller, are other meshes: refused, naming them.
+  const CliRun other = Pickpose("keypoints detect --rgb " + rgb + " --camera " + ds + "/camera.json --model " + models +
+                                "/obj_000008.ply --weights " + w);
+  EXPECT_EQ(other.code, 1);
+  EXPECT_NE(other.output.find("sha256"), std::string::npos) << other.output;
+  EXPECT_NE(other.output.find("obj_000008.ply"), std::string::npos) << other.output;
+  fs::remove_all(dir);
+}

@@ -27,6 +27,12 @@
 #include "pickpose/sim/content.h"
 #include "pickpose/sim/generator.h"
 #include "pickpose/sim/textures.h"
+#ifdef PICKPOSE_HAS_KEYPOINTS_NET
+#include "pickpose/io/mesh_io.h"
+#include "pickpose/keypoints/keypoints.h"
+#include "pickpose/keypoints/network.h"
+#include "pickpose/keypoints/training_data.h"
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -144,6 +150,83 @@ void RunTrainPatches(TrainArgs a) {
   std::cout << report.dump() << std::endl;
 }
 
+#ifdef PICKPOSE_HAS_KEYPOINTS_NET
+// `pickpose train keypoints`: the keypoint network (docs/keypoints.md) on a BOP dataset with
+// rgb, mask_visib and scene_gt, e.g. one `pickpose sim objects --clutter N --split train` wrote.
+struct TrainKeypointsArgs {
+  std::string dataset, out, resume, loss_csv, models, split = "train";
+  std::vector<int> obj_ids;
+  KeypointNetOptions network;
+  KeypointTrainOptions training;
+  KeypointDataOptions data;
+  bool quiet = false;
+};
+
+void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
+  Require(a.obj_ids.size() == 1, "train keypoints: one network per object: give exactly one --obj-ids (got ", a.obj_ids.size(), ")");
+  RequireValid(a.network, "network options");
+  RequireValid(a.training, "training options");
+  a.data.split = a.split;
+  RequireValid(a.data, "training data options");
+  SetTorchThreads(RequestedThreads());
+  const int obj_id = a.obj_ids[0];
+  const auto t0 = std::chrono::steady_clock::now();
+  // The keypoints belong to the mesh file of --models (default: the dataset's models/); a
+  // simulated dataset's models are re-exports, so pass the originals to ship weights for them.
+  char name[32];
+  std::snprintf(name, sizeof(name), "obj_%06d.ply", obj_id);
+  const std::string mesh_path = (fs::path(a.models.empty() ? a.dataset + "/models" : a.models) / name).string();
+  const Mesh mesh = ReadMesh(mesh_path, 0.001);
+  const KeypointSet keypoints = MakeKeypointSet(mesh, MeshFileSha256(mesh_path));
+  const KeypointTrainingSet set = KeypointTrainingSet::Open(a.dataset, obj_id, keypoints, a.data, a.network.crop_size);
+  const double data_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::fprintf(stderr, "train keypoints: obj %d, %d images, %d crop samples + %d frame samples per epoch (read in %.1f s)\n",
+               obj_id, set.images(), set.crops(), set.frames(), data_seconds);
+  KeypointNetwork net(a.network, keypoints, obj_id, a.training.seed);
+  if (a.training.checkpoint.empty()) a.training.checkpoint = a.out + ".ckpt";
+  const std::string loss_path = a.loss_csv.empty() ? a.out + ".loss.csv" : a.loss_csv;
+  int epoch_now = 0;
+  const auto t_train = std::chrono::steady_clock::now();
+  const auto on_step = [&](int step, int steps) {
+    if (a.quiet || (step % 4 != 0 && step != steps)) return;
+    const int width = 30, filled = step * width / std::max(steps, 1);
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_train).count();
+    std::fprintf(stderr, "\r[%s%s] epoch %d/%d step %d/%d %.0f s", std::string(filled, '#').c_str(),
+                 std::string(width - filled, '.').c_str(), epoch_now + 1, a.training.epochs, step, steps, s);
+    std::fflush(stderr);
+  };
+  std::ofstream loss(loss_path, a.resume.empty() ? std::ios::trunc : std::ios::app);
+  if (a.resume.empty()) loss << "epoch,loss,mask_loss,vector_loss,seconds\n";
+  const auto on_epoch = [&](const KeypointEpochReport& r) {
+    epoch_now = r.epoch;
+    loss << r.epoch << "," << r.loss << "," << r.mask_loss << "," << r.vector_loss << "," << r.seconds << std::endl;
+    if (!a.quiet) std::fprintf(stderr, "\repoch %d/%d loss %.4f (mask %.4f, vectors %.4f) %.1f samples/s%30s\n", r.epoch, r.epochs,
+                               r.loss, r.mask_loss, r.vector_loss, r.samples_per_second, "");
+  };
+  const auto history = net.Train(set.Data(), a.training, a.resume, on_epoch, on_step);
+  Require(!history.empty(), "train keypoints: no epoch ran");
+  double train_seconds = 0;
+  for (const auto& r : history) train_seconds += r.seconds;
+  const double coarse_w = std::ceil(640 * 0.25 / 8) * 8, coarse_h = std::ceil(480 * 0.25 / 8) * 8;
+  nlohmann::json meta;
+  meta["command"] = command_line;
+  meta["training"] = {{"options", OptionsToJson(a.training)}, {"data", OptionsToJson(a.data)}, {"dataset", a.dataset},
+                      {"mesh", mesh_path}, {"images", set.images()}, {"crop_samples", set.crops()},
+                      {"frame_samples", set.frames()}, {"epochs_run", history.size()}, {"train_seconds", train_seconds},
+                      {"threads", RequestedThreads()}, {"final_loss", history.back().loss},
+                      {"final_mask_loss", history.back().mask_loss}, {"final_vector_loss", history.back().vector_loss}};
+  net.set_metadata(meta.dump());
+  net.Save(a.out);
+  nlohmann::json report = {{"out", a.out}, {"loss_csv", loss_path}, {"checkpoint", a.training.checkpoint},
+                           {"obj_id", obj_id}, {"mesh_sha256", keypoints.mesh_sha256}, {"epochs", history.size()},
+                           {"final_loss", history.back().loss}, {"train_seconds", train_seconds},
+                           {"parameters", net.Parameters()}, {"bytes", fs::file_size(a.out)},
+                           {"multiply_adds_crop", net.MultiplyAdds(a.network.crop_size, a.network.crop_size)},
+                           {"multiply_adds_coarse_640x480", net.MultiplyAdds(static_cast<int>(coarse_w), static_cast<int>(coarse_h))}};
+  std::cout << report.dump() << std::endl;
+}
+#endif
+
 const RegisterCommand kTrain{{
     "train",
     "train networks: `train patches --out WEIGHTS` (the plank paper's patch autoencoder)",
@@ -173,6 +256,34 @@ const RegisterCommand kTrain{{
         a->training.seed = a->seed;
         RunTrainPatches(*a);
       });
+#ifdef PICKPOSE_HAS_KEYPOINTS_NET
+      CLI::App* k = sub.add_subcommand("keypoints", "the PVNet-style keypoint network of one object (docs/keypoints.md)");
+      auto ka = std::make_shared<TrainKeypointsArgs>();
+      k->add_option("--dataset", ka->dataset, "BOP dataset with rgb, mask_visib and scene_gt (e.g. from sim objects --clutter)")->required();
+      k->add_option("--obj-ids", ka->obj_ids, "the object (one id)")->required()->delimiter(',');
+      k->add_option("--out", ka->out, "weights file to write (.pkw)")->required();
+      k->add_option("--split", ka->split, "split folder of the dataset")->capture_default_str();
+      k->add_option("--models", ka->models, "folder of the mesh the keypoints belong to (default: DATASET/models)");
+      k->add_option("--epochs", ka->training.epochs, "epochs")->capture_default_str();
+      k->add_option("--batch", ka->training.batch, "mini-batch size")->capture_default_str();
+      k->add_option("--lr", ka->training.learning_rate, "Adam learning rate")->capture_default_str();
+      k->add_option("--seed", ka->training.seed, "seed of the initialisation, shuffles and augmentation")->capture_default_str();
+      k->add_option("--width", ka->network.width, "channels of the first stage")->capture_default_str();
+      k->add_option("--blocks", ka->network.residual_blocks, "residual blocks at 1/8")->capture_default_str();
+      k->add_option("--crop-size", ka->network.crop_size, "crop side (multiple of 8)")->capture_default_str();
+      k->add_option("--frame-fraction", ka->data.frame_fraction, "downscaled-frame samples per crop sample")->capture_default_str();
+      k->add_option("--max-images", ka->data.max_images, "read at most this many images (0: all)")->capture_default_str();
+      k->add_option("--resume", ka->resume, "continue from this checkpoint");
+      k->add_option("--checkpoint", ka->training.checkpoint, "checkpoint written every epoch (default: OUT.ckpt)");
+      k->add_option("--loss-csv", ka->loss_csv, "loss per epoch (default: OUT.loss.csv)");
+      k->add_flag("--quiet", ka->quiet, "no progress bar");
+      k->callback([ka] {
+        RunTrainKeypoints(*ka, "pickpose train keypoints --dataset " + ka->dataset + " --obj-ids " + std::to_string(ka->obj_ids.at(0)) +
+                                   " --out " + ka->out + " --epochs " + std::to_string(ka->training.epochs) +
+                                   " --seed " + std::to_string(ka->training.seed) + " --width " + std::to_string(ka->network.width) +
+                                   (ka->models.empty() ? "" : " --models " + ka->models));
+      });
+#endif
     },
     40}};
 

@@ -1,0 +1,254 @@
+// `pickpose keypoints detect`: PVNet-style pose from colour alone with the keypoint network
+// (docs/keypoints.md; src/pickpose/keypoints/detector.h). Depth is never read.
+//   pickpose keypoints detect --dataset DIR [--split test] [--obj-ids 6,8] [--weights FILE ...]
+//       [--models DIR] --out results.csv
+//   pickpose keypoints detect --rgb IMAGE --camera JSON --model MESH [--obj-id 6 | --weights FILE]
+//       [--overlay PNG]                                           (prints JSON)
+// Weights default to data/weights/keypoints_obj_%06d.pkw (found like the demo's data); each
+// records the sha256 of its mesh and refuses another one (--models: the meshes to check
+// against and to use for the mask check, default the dataset's models/).
+// Only flags, options structs and library calls here (apps/pickpose/command.h).
+#if defined(PICKPOSE_HAS_KEYPOINTS_NET) && defined(PICKPOSE_HAS_LEARN)
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "command.h"
+#include "pickpose/core/error.h"
+#include "pickpose/io/bop.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/io/mesh_io.h"
+#include "pickpose/keypoints/detector.h"
+#include "pickpose/keypoints/keypoints.h"
+#include "pickpose/keypoints/mask_check.h"
+#include "pickpose/keypoints/network.h"
+#include "pickpose/learn/autoencoder.h"  // SetTorchThreads
+
+namespace pickpose::app {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+struct KeypointsArgs {
+  std::string dataset, split = "test", out, models, rgb, camera, model, overlay;
+  std::vector<int> obj_ids;
+  std::vector<std::string> weights;
+  int obj_id = -1;
+  KeypointDetectorOptions detector;
+};
+
+std::string DefaultWeights(int obj_id) {
+  char name[64];
+  std::snprintf(name, sizeof(name), "/data/weights/keypoints_obj_%06d.pkw", obj_id);
+  return std::string(PICKPOSE_SOURCE_DIR) + name;
+}
+
+std::string MeshName(int obj_id) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "obj_%06d.ply", obj_id);
+  return name;
+}
+
+void ApplyThreads(KeypointDetectorOptions& o) {
+  SetTorchThreads(RequestedThreads());
+  o.voting.threads = RequestedThreads();  // 0: the hardware's
+}
+
+struct ObjectModel {
+  int obj_id = 0;
+  std::unique_ptr<KeypointNetwork> net;
+  Mesh mesh;  // metres
+};
+
+// The network of each object: --weights files by the obj_id they record, else the shipped file.
+std::vector<ObjectModel> LoadModels(const std::vector<int>& ids, const std::vector<std::string>& weights,
+                                    const std::string& models_dir) {
+  std::map<int, std::string> by_id;
+  for (const std::string& w : weights) by_id[KeypointNetwork::Load(w).obj_id()] = w;
+  std::vector<ObjectModel> out;
+  for (int id : ids) {
+    ObjectModel m;
+    m.obj_id = id;
+    const std::string path = by_id.count(id) ? by_id[id] : DefaultWeights(id);
+    Require(fs::exists(path), "keypoints detect: no weights for obj ", id, " (", path, "; give --weights)");
+    m.net = std::make_unique<KeypointNetwork>(KeypointNetwork::Load(path));
+    Require(m.net->obj_id() == id, path, ": weights of obj ", m.net->obj_id(), ", not obj ", id);
+    const std::string mesh = (fs::path(models_dir) / MeshName(id)).string();
+    m.net->RequireMesh(MeshFileSha256(mesh), mesh);
+    m.mesh = ReadMesh(mesh, 0.001);
+    out.push_back(std::move(m));
+  }
+  return out;
+}
+
+void RunDataset(KeypointsArgs a) {
+  Require(!a.out.empty(), "keypoints detect --dataset needs --out results.csv");
+  ApplyThreads(a.detector);
+  BopReadOptions read;
+  read.split = a.split;
+  read.ground_truth = false;  // detection never reads ground truth
+  const BopDataset dataset = BopDataset::Open(a.dataset, read);
+  std::vector<int> ids = a.obj_ids;
+  if (ids.empty())
+    for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
+  const std::vector<ObjectModel> models = LoadModels(ids, a.weights, a.models.empty() ? a.dataset + "/models" : a.models);
+  std::vector<PoseEstimate> estimates;
+  double total = 0;
+  int images = 0, found = 0, accepted = 0;
+  for (const BopImage& image : dataset.images()) {
+    if (image.rgb_path.empty()) continue;
+    const ImageU8 rgb = ReadImageU8(image.rgb_path);
+    const auto t0 = Clock::now();
+    std::vector<PoseEstimate> rows;
+    for (const ObjectModel& m : models) {
+      if (!image.targets.empty() &&
+          std::none_of(image.targets.begin(), image.targets.end(), [&](const BopTarget& t) { return t.obj_id == m.obj_id; }))
+        continue;
+      const KeypointDetection d = DetectWithKeypoints(*m.net, rgb, image.intrinsics, m.mesh, a.detector);
+      if (!d.found) continue;
+      ++found;
+      accepted += d.mask_check.accepted ? 1 : 0;
+      PoseEstimate e;
+      e.scene_id = image.scene_id;
+      e.im_id = image.im_id;
+      e.obj_id = m.obj_id;
+      e.score = d.score;
+      e.camera_from_object = d.camera_from_object;
+      rows.push_back(e);
+    }
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    for (auto& r : rows) r.time = seconds;
+    estimates.insert(estimates.end(), rows.begin(), rows.end());
+    total += seconds;
+    ++images;
+  }
+  WriteResultsCsv(a.out, estimates);
+  const double mean = images ? total / images : 0.0;
+  std::cout << nlohmann::json{{"images", images}, {"estimates", estimates.size()}, {"out", a.out},
+                              {"mean_time_s", mean}, {"frames_per_second", mean > 0 ? 1 / mean : 0.0},
+                              {"mask_check_accepted", accepted}, {"found", found}, {"objects", ids},
+                              {"threads", RequestedThreads()}}
+                   .dump()
+            << std::endl;
+}
+
+void DrawOverlay(ImageU8& img, const KeypointDetection& d, const Mesh& mesh, const Intrinsics& k) {
+  const auto put = [&](int u, int v, std::uint8_t r, std::uint8_t g, std::uint8_t b) {
+    if (!img.Contains(u, v)) return;
+    img.At(u, v, 0) = r;
+    img.At(u, v, 1) = g;
+    img.At(u, v, 2) = b;
+  };
+  // The crop window (blue).
+  const Vec2d a = FromWindow(d.crop_window, Vec2d(0, 0)), b = FromWindow(d.crop_window, Vec2d(d.crop_window.width, d.crop_window.height));
+  for (int u = static_cast<int>(a.x()); u <= static_cast<int>(b.x()); ++u) {
+    put(u, static_cast<int>(a.y()), 0, 128, 255);
+    put(u, static_cast<int>(b.y()), 0, 128, 255);
+  }
+  for (int v = static_cast<int>(a.y()); v <= static_cast<int>(b.y()); ++v) {
+    put(static_cast<int>(a.x()), v, 0, 128, 255);
+    put(static_cast<int>(b.x()), v, 0, 128, 255);
+  }
+  if (!d.found) return;
+  // The segmented mask (green tint), from the crop's output grid.
+  const CropWindow grid = HalfWindow(d.crop_window);
+  for (int v = static_cast<int>(a.y()); v <= static_cast<int>(b.y()); ++v)
+    for (int u = static_cast<int>(a.x()); u <= static_cast<int>(b.x()); ++u) {
+      const Vec2d q = ToWindow(grid, Vec2d(u, v));
+      const int i = static_cast<int>(std::lround(q.x())), j = static_cast<int>(std::lround(q.y()));
+      if (!img.Contains(u, v) || !d.crop_mask.Contains(i, j) || !d.crop_mask.At(i, j)) continue;
+      img.At(u, v, 1) = static_cast<std::uint8_t>((img.At(u, v, 1) + 255) / 2);
+    }
+  // The projected model's outline (yellow) and the voted keypoints (red).
+  const ImageU8 sil = RenderSilhouette(mesh, d.camera_from_object, k);
+  for (int v = 1; v + 1 < k.height; ++v)
+    for (int u = 1; u + 1 < k.width; ++u)
+      if (sil.At(u, v) && (!sil.At(u - 1, v) || !sil.At(u + 1, v) || !sil.At(u, v - 1) || !sil.At(u, v + 1))) put(u, v, 255, 230, 0);
+  for (const KeypointVote& vote : d.votes) {
+    if (!vote.Valid()) continue;
+    const Vec2d p = FromWindow(grid, vote.mean);
+    for (int t = -3; t <= 3; ++t) {
+      put(static_cast<int>(std::lround(p.x())) + t, static_cast<int>(std::lround(p.y())), 255, 0, 0);
+      put(static_cast<int>(std::lround(p.x())), static_cast<int>(std::lround(p.y())) + t, 255, 0, 0);
+    }
+  }
+}
+
+void RunOneFrame(KeypointsArgs a) {
+  Require(!a.camera.empty() && !a.model.empty(), "keypoints detect --rgb needs --camera JSON and --model MESH");
+  Require(!a.weights.empty() || a.obj_id > 0, "keypoints detect --rgb needs --weights FILE or --obj-id (shipped weights)");
+  ApplyThreads(a.detector);
+  const KeypointNetwork net = KeypointNetwork::Load(a.weights.empty() ? DefaultWeights(a.obj_id) : a.weights.at(0));
+  net.RequireMesh(MeshFileSha256(a.model), a.model);
+  const Mesh mesh = ReadMesh(a.model, 0.001);
+  ImageU8 rgb = ReadImageU8(a.rgb);
+  Intrinsics k = ReadBopCamera(a.camera).intrinsics;
+  if (k.width <= 0 || k.height <= 0) {
+    k.width = rgb.width;
+    k.height = rgb.height;
+  }
+  const auto t0 = Clock::now();
+  const KeypointDetection d = DetectWithKeypoints(net, rgb, k, mesh, a.detector);
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  nlohmann::json j = {{"obj_id", net.obj_id()}, {"found", d.found}, {"score", d.score}, {"time_s", seconds},
+                      {"inlier_fraction", d.inlier_fraction},
+                      {"times_s", {{"coarse", d.coarse_seconds}, {"crop", d.crop_seconds}, {"pose", d.pose_seconds}}}};
+  if (!d.found) j["reason"] = d.reason;
+  if (d.found) {
+    const Mat3d R = d.camera_from_object.rotation();
+    const Vec3d t = d.camera_from_object.translation() * 1000.0;
+    j["cam_R_m2c"] = {R(0, 0), R(0, 1), R(0, 2), R(1, 0), R(1, 1), R(1, 2), R(2, 0), R(2, 1), R(2, 2)};
+    j["cam_t_m2c_mm"] = {t.x(), t.y(), t.z()};
+    j["mask_check"] = {{"overlap", d.mask_check.overlap}, {"iou", d.mask_check.iou}, {"accepted", d.mask_check.accepted},
+                       {"segmented_px", d.mask_check.segmented}, {"projected_px", d.mask_check.projected},
+                       {"min_overlap", a.detector.mask_check.min_overlap}};
+  }
+  j["crop"] = {{"x0", d.crop_window.x0}, {"y0", d.crop_window.y0}, {"scale", d.crop_window.scale}};
+  if (!a.overlay.empty()) {
+    DrawOverlay(rgb, d, mesh, k);
+    WritePng(a.overlay, rgb);
+    j["overlay"] = a.overlay;
+  }
+  std::cout << j.dump() << std::endl;
+}
+
+const RegisterCommand kKeypoints{{
+    "keypoints",
+    "PVNet-style pose from colour: `keypoints detect` (keypoint network, voting, uncertainty PnP, mask check)",
+    [](CLI::App& sub) {
+      sub.require_subcommand(1);
+      CLI::App* d = sub.add_subcommand("detect", "poses from colour images with the keypoint network (docs/keypoints.md)");
+      auto a = std::make_shared<KeypointsArgs>();
+      d->add_option("--dataset", a->dataset, "BOP dataset (colour images; depth is not read)");
+      d->add_option("--split", a->split, "split folder")->capture_default_str();
+      d->add_option("--obj-ids", a->obj_ids, "objects to detect (default: all in models_info.json)")->delimiter(',');
+      d->add_option("--weights", a->weights, "keypoint network weights, one per object (default: data/weights/keypoints_obj_%06d.pkw)")
+          ->delimiter(',');
+      d->add_option("--models", a->models, "meshes the weights are checked against and the mask check uses (default: DATASET/models)");
+      d->add_option("--out", a->out, "BOP results CSV (dataset mode)");
+      d->add_option("--rgb", a->rgb, "one colour image (one-frame mode)");
+      d->add_option("--camera", a->camera, "one-frame mode: camera.json (or scene_camera.json with one image)");
+      d->add_option("--model", a->model, "one-frame mode: the object's mesh (mm)");
+      d->add_option("--obj-id", a->obj_id, "one-frame mode: the object whose shipped weights to use");
+      d->add_option("--overlay", a->overlay, "one-frame mode: PNG with the crop, the mask, the projected model and the keypoints");
+      d->add_option("--min-overlap", a->detector.mask_check.min_overlap, "mask check sigma (Eq. 5)")->capture_default_str();
+      d->add_option("--crop-pad", a->detector.crop_pad, "crop side over the coarse blob's side")->capture_default_str();
+      d->callback([a] {
+        Require(a->dataset.empty() != a->rgb.empty(), "keypoints detect: give --dataset DIR or --rgb IMAGE (one of them)");
+        if (!a->dataset.empty()) RunDataset(*a);
+        else RunOneFrame(*a);
+      });
+    },
+    36}};
+
+}  // namespace
+}  // namespace pickpose::app
+#endif
