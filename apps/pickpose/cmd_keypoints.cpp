@@ -200,6 +200,7 @@ void RunOneFrame(KeypointsArgs a) {
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   nlohmann::json j = {{"obj_id", net.obj_id()}, {"found", d.found}, {"score", d.score}, {"time_s", seconds},
                       {"inlier_fraction", d.inlier_fraction},
+                      {"coarse", {{"blob_px", d.coarse_blob_pixels}, {"max_probability", d.coarse_max_probability}}},
                       {"times_s", {{"coarse", d.coarse_seconds}, {"crop", d.crop_seconds}, {"pose", d.pose_seconds}}}};
   if (!d.found) j["reason"] = d.reason;
   if (d.found) {

@@ -3,10 +3,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
-#include "pickpose/keypoints/keypoint_pose.h"
 
 namespace pickpose {
 namespace {
@@ -19,6 +19,34 @@ ImageU8 Threshold(const ImageF& p, double t) {
   return m;
 }
 }  // namespace
+
+ImageU8 RenderSilhouetteInWindow(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& window) {
+  // A canvas from the window's pixel (0, 0) large enough that the principal point passes
+  // Intrinsics::Check (within [-0.5, 1.5] of the canvas), then its top-left window-sized part.
+  Intrinsics canvas = window;
+  const auto side = [](double c, int n) {
+    return std::max(n, static_cast<int>(std::ceil(std::max(-2 * c, c / 1.5))) + 2);
+  };
+  canvas.width = side(window.cx, window.width);
+  canvas.height = side(window.cy, window.height);
+  Require(static_cast<double>(canvas.width) * canvas.height < 2e8, "RenderSilhouetteInWindow: the window's principal point (",
+          window.cx, ", ", window.cy, ") is too far outside it");
+  const ImageU8 big = RenderSilhouette(mesh, camera_from_object, canvas);
+  if (canvas.width == window.width && canvas.height == window.height) return big;
+  ImageU8 out(window.width, window.height, 1);
+  for (int v = 0; v < window.height; ++v)
+    for (int u = 0; u < window.width; ++u) out.At(u, v) = big.At(u, v);
+  return out;
+}
+
+std::vector<KeypointVote> VotesInFrame(std::vector<KeypointVote> votes, const CropWindow& grid) {
+  for (KeypointVote& v : votes) {
+    if (!v.Valid()) continue;
+    v.mean = FromWindow(grid, v.mean);
+    v.covariance /= grid.scale * grid.scale;
+  }
+  return votes;
+}
 
 std::string KeypointDetectorOptions::Check() const {
   if (!(coarse_scale > 0 && coarse_scale <= 1)) return "coarse_scale must be in (0, 1]";
@@ -49,6 +77,8 @@ KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8&
   const KeypointNetOutput coarse =
       net.Predict(SampleWindow(rgb, d.coarse_window), d.coarse_window.width, d.coarse_window.height);
   const Blob blob = LargestBlob(Threshold(coarse.foreground, options.foreground_threshold));
+  d.coarse_blob_pixels = blob.pixels;
+  d.coarse_max_probability = coarse.foreground.data.empty() ? 0.0 : *std::max_element(coarse.foreground.data.begin(), coarse.foreground.data.end());
   d.coarse_seconds = Since(t0);
   if (blob.pixels < options.min_coarse_pixels) {
     d.reason = "no object in the coarse segmentation";
@@ -74,10 +104,13 @@ KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8&
     d.pose_seconds = Since(t0);
     return d;
   }
+  // Votes in the crop's grid, then in full-frame pixels for the PnP: a crop's principal point
+  // may lie far outside it, which Intrinsics::Check refuses for a camera (mean = FromWindow of
+  // the crop mean, covariance / s^2: the same pose as PnP in the crop's intrinsics).
   try {
-    const KeypointPose kp = EstimateKeypointPose(d.crop_mask, crop.field, net.keypoints(), d.crop_intrinsics, options.voting, options.pnp);
-    d.camera_from_object = kp.camera_from_object;
-    d.votes = kp.votes;
+    d.votes = VoteKeypoints(d.crop_mask, crop.field, options.voting);
+    const std::vector<KeypointVote> full = VotesInFrame(d.votes, HalfWindow(d.crop_window));
+    d.camera_from_object = SolveUncertaintyPnp(net.keypoints().points, full, intrinsics, options.pnp).camera_from_object;
   } catch (const Error& e) {
     d.reason = std::string("no pose: ") + e.what();
     d.pose_seconds = Since(t0);
@@ -86,7 +119,7 @@ KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8&
   double fraction = 0;
   for (const KeypointVote& v : d.votes) fraction += InlierFraction(v, fg, options.voting);
   d.inlier_fraction = d.votes.empty() ? 0 : fraction / static_cast<double>(d.votes.size());
-  d.mask_check = CheckMaskReprojection(d.crop_mask, mesh, d.camera_from_object, d.crop_intrinsics, options.mask_check);
+  d.mask_check = CompareMasks(d.crop_mask, RenderSilhouetteInWindow(mesh, d.camera_from_object, d.crop_intrinsics), options.mask_check);
   d.score = std::clamp(d.mask_check.overlap * d.inlier_fraction, 0.0, 1.0);
   d.found = true;
   d.pose_seconds = Since(t0);

@@ -4,8 +4,9 @@
 //     sides rounded up to a multiple of 8); its segmentation's largest blob is the object;
 //  2. crop: a square window around the blob (crop_pad times its longer side) resampled to the
 //     network's crop_size; the network again, for the mask and the vectors (Eq. 1);
-//  3. RANSAC voting (Eq. 2-3) and uncertainty PnP (Eq. 4) in the crop's output grid, whose
-//     intrinsics are the camera's shifted and scaled (crop.h: exact, no correction);
+//  3. RANSAC voting (Eq. 2-3) in the crop's output grid, whose intrinsics are the camera's
+//     shifted and scaled (crop.h: exact); the votes mapped back to the frame (mean by the window,
+//     covariance / s^2) for the uncertainty PnP (Eq. 4) with the camera's intrinsics;
 //  4. the mask check (Eq. 5) of the pose against the crop's mask, in the same grid.
 // score = the mask check's overlap |M_S n M_P| / |M_S| times the mean over keypoints of the
 // fraction of counting pixels that are inliers of the chosen hypotheses, both in [0, 1]; it
@@ -55,6 +56,8 @@ struct KeypointDetection {
   Intrinsics crop_intrinsics;                   // of the crop's output grid
   ImageU8 crop_mask;                            // the crop's largest blob (output grid)
   std::vector<KeypointVote> votes;              // output-grid pixels
+  int coarse_blob_pixels = 0;                   // the coarse blob's size (output pixels)
+  double coarse_max_probability = 0;            // the coarse pass's highest P(object)
   double coarse_seconds = 0, crop_seconds = 0, pose_seconds = 0;
 };
 
@@ -62,6 +65,15 @@ struct KeypointDetection {
 // size); `mesh` is the object's model (metres) for the mask check. Throws Error for bad input.
 KeypointDetection DetectWithKeypoints(const KeypointNetwork& network, const ImageU8& rgb, const Intrinsics& intrinsics,
                                       const Mesh& mesh, const KeypointDetectorOptions& options = {});
+
+// The solid silhouette (mask_check.h RenderSilhouette) in a window's intrinsics, whose principal
+// point may lie far outside the window (a crop's): rendered on a canvas that starts at the
+// window's pixel (0, 0) and reaches the principal point, then cut to the window.
+ImageU8 RenderSilhouetteInWindow(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& window);
+
+// Votes made in a window's grid as full-frame votes: mean = FromWindow(grid, mean), covariance
+// / scale^2 (invalid votes unchanged).
+std::vector<KeypointVote> VotesInFrame(std::vector<KeypointVote> votes, const CropWindow& grid);
 
 // The fraction of inliers of a vote: weight / (hypotheses * counting pixels), in [0, 1].
 double InlierFraction(const KeypointVote& vote, int foreground_pixels, const VotingOptions& voting);

@@ -14,6 +14,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
 #include "pickpose/core/test_support.h"
+#include "pickpose/io/test_support.h"
 #include "pickpose/keypoints/crop.h"
 #include "pickpose/keypoints/detector.h"
 #include "pickpose/keypoints/training_data.h"
@@ -242,6 +243,56 @@ TEST(KeypointTargets, WindowTargetsAreEquationOne) {
       }
 }
 
+TEST(KeypointDetector, SilhouetteInAWindowIsTheFramesSilhouetteCut) {
+  // A crop whose principal point lies far outside it (cx' = -75): the same pixels as the frame's.
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
+  const Mesh box = test_support::BoxMesh(Vec3f(0.04f, 0.03f, 0.02f));
+  Pose pose = Pose::Identity();
+  pose.linear() = Eigen::AngleAxisd(0.5, Vec3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  pose.translation() = Vec3d(0.15, 0.02, 0.7);
+  const ImageU8 full = RenderSilhouette(box, pose, k);
+  CropWindow w;
+  w.x0 = 400;
+  w.y0 = 200;
+  w.width = w.height = 64;
+  const Intrinsics ki = CropIntrinsics(k, w);
+  ASSERT_FALSE(ki.Valid());  // a camera with this principal point would be refused
+  const ImageU8 cut = RenderSilhouetteInWindow(box, pose, ki);
+  int differ = 0, set = 0;
+  for (int v = 0; v < 64; ++v)
+    for (int u = 0; u < 64; ++u) {
+      differ += (cut.At(u, v) != 0) != (full.At(u + 400, v + 200) != 0);
+      set += cut.At(u, v) != 0;
+    }
+  EXPECT_GT(set, 500);
+  EXPECT_LE(differ, 2);  // float rounding at edges only
+}
+
+TEST(KeypointDetector, VotesInACropGiveTheFramePose) {
+  // The exact field of Eq. 1 in a crop's output grid (scale 0.8, principal point outside):
+  // votes mapped to the frame, PnP with the camera's intrinsics -> the true pose.
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
+  const Mesh box = test_support::BoxMesh(Vec3f(0.05f, 0.04f, 0.03f));
+  const std::vector<Vec3f> pts = {Vec3f(0.05f, 0.04f, 0.03f), Vec3f(-0.05f, 0.04f, -0.03f), Vec3f(0.05f, -0.04f, -0.03f),
+                                  Vec3f(-0.05f, -0.04f, 0.03f), Vec3f(0.05f, 0.04f, -0.03f), Vec3f(0, 0, 0)};
+  Pose pose = Pose::Identity();
+  pose.linear() = Eigen::AngleAxisd(0.7, Vec3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
+  pose.translation() = Vec3d(0.12, -0.05, 0.8);
+  const CropWindow crop = SquareWindowAround({380, 130, 130, 130}, 1.2, 128);
+  const CropWindow grid = HalfWindow(crop);
+  const Intrinsics kg = CropIntrinsics(k, grid);
+  const ImageU8 mask = RenderSilhouetteInWindow(box, pose, kg);
+  std::vector<Vec2d> px;
+  for (const Vec3f& p : pts) px.push_back(kg.Project(pose * p.cast<double>()));
+  const std::vector<KeypointVote> votes = VoteKeypoints(mask, ExactVectorField(mask, px));
+  const std::vector<KeypointVote> frame = VotesInFrame(votes, grid);
+  for (std::size_t i = 0; i < pts.size(); ++i)
+    EXPECT_NEAR((frame[i].mean - k.Project(pose * pts[i].cast<double>())).norm(), 0, 1e-3) << i;
+  const Pose est = SolveUncertaintyPnp(pts, frame, k).camera_from_object;
+  EXPECT_LT(Eigen::AngleAxisd(est.linear().transpose() * pose.linear()).angle(), 1e-4);
+  EXPECT_LT((est.translation() - pose.translation()).norm(), 1e-4);
+}
+
 TEST(KeypointDetector, RunsOnAFrameAndKeepsTheScoreInTheUnitInterval) {
   KeypointNetOptions o = Tiny();
   o.crop_size = 64;
@@ -261,6 +312,31 @@ TEST(KeypointDetector, RunsOnAFrameAndKeepsTheScoreInTheUnitInterval) {
     EXPECT_EQ(r.crop_intrinsics.width, 32);
   }
   EXPECT_THROW(DetectWithKeypoints(net, ImageU8(320, 240, 3), k, box, d), Error);
+}
+
+}  // namespace
+}  // namespace pickpose
+
+namespace pickpose {
+namespace {
+
+// The shipped weights of the LM-O cat (data/weights/, docs/keypoints.md) load, belong to the
+// LM-O mesh and run on a frame.
+TEST(KeypointNetwork, ShippedCatWeightsLoadAndRun) {
+  const std::string weights = std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/keypoints_obj_000006.pkw";
+  const std::string mesh = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models/obj_000006.ply";
+  if (!fs::exists(weights)) GTEST_SKIP() << weights << " absent";
+  const KeypointNetwork net = KeypointNetwork::Load(weights);
+  EXPECT_EQ(net.obj_id(), 6);
+  EXPECT_EQ(net.keypoints().points.size(), 9u);
+  if (!test_support::HasLmoModel(6)) GTEST_SKIP() << mesh << " absent (the weights loaded)";
+  EXPECT_NO_THROW(net.RequireMesh(MeshFileSha256(mesh), mesh));
+  ImageU8 rgb(640, 480, 3);
+  Rng rng(5);
+  for (auto& v : rgb.data) v = static_cast<std::uint8_t>(rng.Below(256));
+  const KeypointDetection d = DetectWithKeypoints(net, rgb, test_support::LmoKinectIntrinsics(), test_support::BoxMesh(Vec3f(0.03f, 0.03f, 0.03f)));
+  EXPECT_GE(d.score, 0);
+  EXPECT_LE(d.score, 1);
 }
 
 }  // namespace
