@@ -10,6 +10,7 @@
 // Only flags, options structs and library calls here (apps/pickpose/command.h).
 #if defined(PICKPOSE_HAS_KEYPOINTS_NET) && defined(PICKPOSE_HAS_LEARN)
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -25,6 +26,7 @@
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/keypoints/crop.h"
 #include "pickpose/keypoints/detector.h"
 #include "pickpose/keypoints/keypoints.h"
 #include "pickpose/keypoints/mask_check.h"
@@ -100,9 +102,22 @@ void RunDataset(KeypointsArgs a) {
   if (ids.empty())
     for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
   const std::vector<ObjectModel> models = LoadModels(ids, a.weights, a.models.empty() ? a.dataset + "/models" : a.models);
+  // Warm-up, as part of loading (CONVENTIONS.md: time excludes building cached models): the
+  // first forward pass at each input size builds libtorch's kernels (about 0.3 s), once.
+  if (!dataset.images().empty()) {
+    const Intrinsics& k0 = dataset.images().front().intrinsics;
+    const CropWindow coarse = ScaledFrameWindow(k0.width > 0 ? k0.width : 640, k0.height > 0 ? k0.height : 480,
+                                                a.detector.coarse_scale, 8);
+    for (const ObjectModel& m : models) {
+      const int S = m.net->options().crop_size;
+      (void)m.net->Predict(std::vector<float>(3ull * coarse.width * coarse.height, 0.5f), coarse.width, coarse.height);
+      (void)m.net->Predict(std::vector<float>(3ull * S * S, 0.5f), S, S);
+    }
+  }
   std::vector<PoseEstimate> estimates;
   double total = 0;
-  int images = 0, found = 0, accepted = 0;
+  int images = 0, found = 0, accepted = 0, runs = 0;
+  double coarse_s = 0, crop_s = 0, pose_s = 0;
   for (const BopImage& image : dataset.images()) {
     if (image.rgb_path.empty()) continue;
     const ImageU8 rgb = ReadImageU8(image.rgb_path);
@@ -113,6 +128,10 @@ void RunDataset(KeypointsArgs a) {
           std::none_of(image.targets.begin(), image.targets.end(), [&](const BopTarget& t) { return t.obj_id == m.obj_id; }))
         continue;
       const KeypointDetection d = DetectWithKeypoints(*m.net, rgb, image.intrinsics, m.mesh, a.detector);
+      ++runs;
+      coarse_s += d.coarse_seconds;
+      crop_s += d.crop_seconds;
+      pose_s += d.pose_seconds;
       if (!d.found) continue;
       ++found;
       accepted += d.mask_check.accepted ? 1 : 0;
@@ -135,7 +154,10 @@ void RunDataset(KeypointsArgs a) {
   std::cout << nlohmann::json{{"images", images}, {"estimates", estimates.size()}, {"out", a.out},
                               {"mean_time_s", mean}, {"frames_per_second", mean > 0 ? 1 / mean : 0.0},
                               {"mask_check_accepted", accepted}, {"found", found}, {"objects", ids},
-                              {"threads", RequestedThreads()}}
+                              {"threads", RequestedThreads()},
+                              {"mean_stage_s_per_object", {{"coarse", runs ? coarse_s / runs : 0.0},
+                                                           {"crop", runs ? crop_s / runs : 0.0},
+                                                           {"pose_and_check", runs ? pose_s / runs : 0.0}}}}
                    .dump()
             << std::endl;
 }
@@ -242,6 +264,7 @@ const RegisterCommand kKeypoints{{
       d->add_option("--overlay", a->overlay, "one-frame mode: PNG with the crop, the mask, the projected model and the keypoints");
       d->add_option("--min-overlap", a->detector.mask_check.min_overlap, "mask check sigma (Eq. 5)")->capture_default_str();
       d->add_option("--crop-pad", a->detector.crop_pad, "crop side over the coarse blob's side")->capture_default_str();
+      d->add_option("--refine-passes", a->detector.refine_passes, "crops re-centred on the previous crop's mask")->capture_default_str();
       d->callback([a] {
         Require(a->dataset.empty() != a->rgb.empty(), "keypoints detect: give --dataset DIR or --rgb IMAGE (one of them)");
         if (!a->dataset.empty()) RunDataset(*a);

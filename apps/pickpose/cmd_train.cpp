@@ -205,6 +205,10 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   };
   const auto history = net.Train(set.Data(), a.training, a.resume, on_epoch, on_step);
   Require(!history.empty(), "train keypoints: no epoch ran");
+  loss.close();  // rewritten whole: the resumed run's earlier epochs come from the checkpoint
+  loss.open(loss_path, std::ios::trunc);
+  loss << "epoch,loss,mask_loss,vector_loss,seconds\n";
+  for (const auto& r : history) loss << r.epoch << "," << r.loss << "," << r.mask_loss << "," << r.vector_loss << "," << r.seconds << "\n";
   double train_seconds = 0;
   for (const auto& r : history) train_seconds += r.seconds;
   const double coarse_w = std::ceil(640 * 0.25 / 8) * 8, coarse_h = std::ceil(480 * 0.25 / 8) * 8;

@@ -52,6 +52,8 @@ std::string KeypointDetectorOptions::Check() const {
   if (!(coarse_scale > 0 && coarse_scale <= 1)) return "coarse_scale must be in (0, 1]";
   if (!(crop_pad >= 1 && crop_pad < 5)) return "crop_pad must be in [1, 5)";
   if (!(foreground_threshold > 0 && foreground_threshold < 1)) return "foreground_threshold must be in (0, 1)";
+  if (refine_passes < 0 || refine_passes > 4) return "refine_passes must be in [0, 4]";
+  if (!(refine_pad >= 1 && refine_pad < 5)) return "refine_pad must be in [1, 5)";
   if (min_coarse_pixels < 1 || min_crop_pixels < 2) return "min_coarse_pixels >= 1 and min_crop_pixels >= 2";
   for (const std::string& p : {voting.Check(), pnp.Check(), mask_check.Check()})
     if (!p.empty()) return p;
@@ -92,7 +94,18 @@ KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8&
   t0 = Clock::now();
   const int S = net.options().crop_size;
   d.crop_window = SquareWindowAround({a.x(), a.y(), b.x() - a.x(), b.y() - a.y()}, options.crop_pad, S);
-  const KeypointNetOutput crop = net.Predict(SampleWindow(rgb, d.crop_window), S, S);
+  KeypointNetOutput crop = net.Predict(SampleWindow(rgb, d.crop_window), S, S);
+  // 2b. Re-centred crops: around the crop's own mask (sharper than the coarse blob), framed as
+  // the training crops are (refine_pad, the middle of their pad range).
+  for (int pass = 0; pass < options.refine_passes; ++pass) {
+    const Blob m = LargestBlob(Threshold(crop.foreground, options.foreground_threshold));
+    if (m.pixels < options.min_crop_pixels) break;
+    const CropWindow g = HalfWindow(d.crop_window);
+    const Vec2d ma = FromWindow(g, Vec2d(m.box[0] - 0.5, m.box[1] - 0.5));
+    const Vec2d mb = FromWindow(g, Vec2d(m.box[0] + m.box[2] - 0.5, m.box[1] + m.box[3] - 0.5));
+    d.crop_window = SquareWindowAround({ma.x(), ma.y(), mb.x() - ma.x(), mb.y() - ma.y()}, options.refine_pad, S);
+    crop = net.Predict(SampleWindow(rgb, d.crop_window), S, S);
+  }
   d.crop_seconds = Since(t0);
   // 3-4. Voting, PnP and the mask check in the crop's output grid.
   t0 = Clock::now();

@@ -3,7 +3,8 @@
 //  1. coarse: the network on the whole frame downscaled by coarse_scale (640 x 480 -> 160 x 120,
 //     sides rounded up to a multiple of 8); its segmentation's largest blob is the object;
 //  2. crop: a square window around the blob (crop_pad times its longer side) resampled to the
-//     network's crop_size; the network again, for the mask and the vectors (Eq. 1);
+//     network's crop_size; the network again, for the mask and the vectors (Eq. 1); then
+//     refine_passes times a window re-centred on that crop's mask (refine_pad times its side);
 //  3. RANSAC voting (Eq. 2-3) in the crop's output grid, whose intrinsics are the camera's
 //     shifted and scaled (crop.h: exact); the votes mapped back to the frame (mean by the window,
 //     covariance / s^2) for the uncertainty PnP (Eq. 4) with the camera's intrinsics;
@@ -27,7 +28,9 @@ namespace pickpose {
 
 struct KeypointDetectorOptions {
   double coarse_scale = 0.25;        // downscale of the coarse pass
-  double crop_pad = 1.3;             // crop side / the coarse blob's longer side
+  double crop_pad = 1.5;             // crop side / the coarse blob's longer side
+  int refine_passes = 1;             // crops re-centred on the previous crop's mask (0: none)
+  double refine_pad = 1.4;           // their side / the mask's longer side (training crops: 1.1-1.7)
   double foreground_threshold = 0.5; // P(object) above which an output pixel is the object
   int min_coarse_pixels = 3;         // smallest coarse blob (output pixels at 1/8 of the frame)
   int min_crop_pixels = 30;          // smallest crop mask (output pixels)
@@ -38,6 +41,8 @@ struct KeypointDetectorOptions {
   template <class V> void Visit(V& v) {
     v("coarse_scale", coarse_scale, "1", "downscale of the whole frame for the coarse segmentation");
     v("crop_pad", crop_pad, "1", "crop side over the coarse blob's longer side");
+    v("refine_passes", refine_passes, "count", "crops re-centred on the previous crop's mask");
+    v("refine_pad", refine_pad, "1", "re-centred crop side over the mask's longer side");
     v("foreground_threshold", foreground_threshold, "1", "an output pixel is the object when P(object) exceeds this");
     v("min_coarse_pixels", min_coarse_pixels, "pixels", "smallest coarse blob that is searched");
     v("min_crop_pixels", min_crop_pixels, "pixels", "smallest mask in the crop that is voted on");
