@@ -185,20 +185,18 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   KeypointNetwork net(a.network, keypoints, obj_id, a.training.seed);
   if (a.training.checkpoint.empty()) a.training.checkpoint = a.out + ".ckpt";
   const std::string loss_path = a.loss_csv.empty() ? a.out + ".loss.csv" : a.loss_csv;
-  int epoch_now = 0;
   const auto t_train = std::chrono::steady_clock::now();
-  const auto on_step = [&](int step, int steps) {
+  const auto on_step = [&](int epoch, int step, int steps) {
     if (a.quiet || (step % 4 != 0 && step != steps)) return;
     const int width = 30, filled = step * width / std::max(steps, 1);
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_train).count();
     std::fprintf(stderr, "\r[%s%s] epoch %d/%d step %d/%d %.0f s", std::string(filled, '#').c_str(),
-                 std::string(width - filled, '.').c_str(), epoch_now + 1, a.training.epochs, step, steps, s);
+                 std::string(width - filled, '.').c_str(), epoch, a.training.epochs, step, steps, s);
     std::fflush(stderr);
   };
   std::ofstream loss(loss_path, a.resume.empty() ? std::ios::trunc : std::ios::app);
   if (a.resume.empty()) loss << "epoch,loss,mask_loss,vector_loss,seconds\n";
   const auto on_epoch = [&](const KeypointEpochReport& r) {
-    epoch_now = r.epoch;
     loss << r.epoch << "," << r.loss << "," << r.mask_loss << "," << r.vector_loss << "," << r.seconds << std::endl;
     if (!a.quiet) std::fprintf(stderr, "\repoch %d/%d loss %.4f (mask %.4f, vectors %.4f) %.1f samples/s%30s\n", r.epoch, r.epochs,
                                r.loss, r.mask_loss, r.vector_loss, r.samples_per_second, "");

@@ -364,7 +364,7 @@ std::vector<double> KeypointNetwork::EvaluateLoss(const KeypointTrainingData& da
 std::vector<KeypointEpochReport> KeypointNetwork::Train(const KeypointTrainingData& data,
                                                         const KeypointTrainOptions& training, const std::string& resume,
                                                         const std::function<void(const KeypointEpochReport&)>& on_epoch,
-                                                        const std::function<void(int, int)>& on_step) {
+                                                        const std::function<void(int, int, int)>& on_step) {
   RequireValid(training, "keypoint training options");
   Require(data.size == impl_->options.crop_size, "keypoint training: samples of ", data.size, " px, the network's crop is ",
           impl_->options.crop_size);
@@ -436,7 +436,7 @@ std::vector<KeypointEpochReport> KeypointNetwork::Train(const KeypointTrainingDa
       l[0].backward();
       optimizer.step();
       for (int k = 0; k < 3; ++k) sum[k] += l[k].item<double>() * static_cast<double>(e - b);
-      if (on_step) on_step(step + 1, steps);
+      if (on_step) on_step(epoch + 1, step + 1, steps);
     }
     net.eval();
     KeypointEpochReport rep;

@@ -127,11 +127,12 @@ class KeypointNetwork {
 
   // Trains on `data` (Adam). With training.checkpoint set, the state after every epoch is written
   // there; `resume` (a checkpoint path, may be empty) continues from it (same options and
-  // keypoints). Returns every epoch's report, those before the resume included.
+  // keypoints). on_step(epoch, step, steps) follows each step (1-based). Returns every epoch's
+  // report, those before the resume included.
   std::vector<KeypointEpochReport> Train(const KeypointTrainingData& data, const KeypointTrainOptions& training,
                                          const std::string& resume = "",
                                          const std::function<void(const KeypointEpochReport&)>& on_epoch = {},
-                                         const std::function<void(int step, int steps)>& on_step = {});
+                                         const std::function<void(int epoch, int step, int steps)>& on_step = {});
   // The loss (and its parts) of the network in evaluation mode on samples of `data`.
   std::vector<double> EvaluateLoss(const KeypointTrainingData& data, std::uint64_t stream_base, int samples) const;
 

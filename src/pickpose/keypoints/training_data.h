@@ -33,7 +33,7 @@ struct KeypointDataOptions {
   int min_visible_pixels = 200;  // instances with fewer visible pixels give no crop sample
   double pad_min = 1.1, pad_max = 1.7;  // crop side / longer side of the visible box
   double shift = 0.15;           // crop centre shift, fraction of the side (each axis, uniform)
-  double frame_fraction = 0.3;   // frame samples per crop sample
+  double frame_fraction = 1.0;   // frame samples per crop sample (the shipped cat: 1.0)
   double frame_scale = 0.25;     // the coarse pass's downscale
   double frame_scale_jitter = 1.3;  // frame samples scale in [frame_scale / j, frame_scale * j]
   double brightness = 0.15, contrast = 0.35, saturation = 0.4, hue = 0.3, gain = 0.1;  // jitter amplitudes
