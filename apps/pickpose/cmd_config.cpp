@@ -26,6 +26,10 @@
 #include "pickpose/ppf/model.h"
 #endif
 #ifdef PICKPOSE_HAS_SIM
+#ifdef PICKPOSE_HAS_LPPPF
+#include "pickpose/lpppf/lpppf.h"
+#include "pickpose/lpppf/outline.h"
+#endif
 #include "pickpose/sim/content.h"
 #include "pickpose/sim/generator.h"
 #include "pickpose/sim/physics.h"
@@ -86,6 +90,10 @@ const std::vector<OptionsSection>& Sections() {
       Section<PpfModelOptions>("ppf_model"),
       Section<PpfOptions>("ppf"),
       Section<InterpretationOptions>("interpretation"),
+#endif
+#ifdef PICKPOSE_HAS_LPPPF
+      Section<LpppfMatchOptions>("lpppf_match"),
+      Section<OutlineRefineOptions>("lpppf_outline"),
 #endif
 #ifdef PICKPOSE_HAS_SIM
       Section<PhysicsOptions>("sim_physics"),

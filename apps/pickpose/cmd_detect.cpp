@@ -60,8 +60,7 @@ struct PpfConfig {
   bool lpppf = false;  // --method lpppf: PPF voting with the LPPPF matcher (lpppf/lpppf.h)
 #if defined(PICKPOSE_HAS_LPPPF)
   LpppfMatchOptions lpppf_match;
-  OutlineRefineOptions outline;
-  int outline_refined = 1;  // best detections whose pose the outline refinement adjusts (0: off)
+  OutlineRefineOptions outline;  // its `detections` best detections get the outline refinement
 #endif
 };
 
@@ -105,7 +104,6 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
 #if defined(PICKPOSE_HAS_LPPPF)
     if (j.is_object() && j.contains("lpppf_match")) ApplyOptions(j.at("lpppf_match"), c.lpppf_match, path + ": lpppf_match");
     if (j.is_object() && j.contains("lpppf_outline")) ApplyOptions(j.at("lpppf_outline"), c.outline, path + ": lpppf_outline");
-    if (j.is_object() && j.contains("lpppf_outline_refined")) c.outline_refined = j.at("lpppf_outline_refined").get<int>();
 #endif
   }
   if (!method.empty()) c.model.method = method;
@@ -113,6 +111,10 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
   RequireValid(c.model, path.empty() ? "ppf_model options" : path + ": ppf_model");
   RequireValid(c.detect, path.empty() ? "ppf options" : path + ": ppf");
   RequireValid(c.interpretation, path.empty() ? "interpretation options" : path + ": interpretation");
+#if defined(PICKPOSE_HAS_LPPPF)
+  RequireValid(c.lpppf_match, path.empty() ? "lpppf_match options" : path + ": lpppf_match");
+  RequireValid(c.outline, path.empty() ? "lpppf_outline options" : path + ": lpppf_outline");
+#endif
   return c;
 }
 
@@ -296,7 +298,7 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
 #if defined(PICKPOSE_HAS_LPPPF)
   if (c.lpppf) {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
     const auto t_outline = Clock::now();
-    for (int d = 0; d < std::min<int>(c.outline_refined, static_cast<int>(dets.size())); ++d)
+    for (int d = 0; d < std::min<int>(c.outline.detections, static_cast<int>(dets.size())); ++d)
       dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, c.outline).camera_from_object;
     outline_seconds = std::chrono::duration<double>(Clock::now() - t_outline).count();
   }
@@ -365,7 +367,7 @@ struct DatasetDetectors {
       if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
       lpppf = true;
       outline = c.outline;
-      outline_refined = c.outline_refined;
+      outline_refined = c.outline.detections;
       for (int id : ids) {
         meshes.push_back(dataset.LoadModel(id));
         auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(meshes.back(), c.model, *encoder, patch));

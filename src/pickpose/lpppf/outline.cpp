@@ -130,6 +130,7 @@ Pose Shifted(const Pose& camera_from_object, double dx, double dy, double turn, 
 }  // namespace
 
 std::string OutlineRefineOptions::Check() const {
+  if (detections < 0) return "detections must be >= 0";
   if (!(search_x >= 0 && search_y >= 0 && search_x < 1 && search_y < 1)) return "search_x and search_y must be in [0, 1) m";
   if (!(coarse_step > 0 && fine_step > 0 && fine_step <= coarse_step)) return "steps must be positive, fine_step <= coarse_step";
   if ((search_x / coarse_step + 1) * (search_y / coarse_step + 1) > 1e5) return "the coarse grid is too large (search / coarse_step)";

@@ -24,6 +24,7 @@
 namespace pickpose {
 
 struct OutlineRefineOptions {
+  int detections = 1;              // the best detections refined (detect --method lpppf; 0: off)
   double search_x = 0.030;         // m: shifts along the object's x axis, +-
   double search_y = 0.010;         // m: shifts along its y axis, +-
   double coarse_step = 0.004;      // m
@@ -37,6 +38,7 @@ struct OutlineRefineOptions {
   double plateau = 0.01;           // shifts whose agreement is within this of the best form the plateau whose centre is kept
 
   template <class V> void Visit(V& v) {
+    v("detections", detections, "count", "detect: the best detections whose pose is refined (0: off)");
     v("search_x", search_x, "m", "shifts along the object's x axis searched, +-");
     v("search_y", search_y, "m", "shifts along the object's y axis searched, +-");
     v("coarse_step", coarse_step, "m", "coarse grid step");
