@@ -11,6 +11,8 @@
 #include <sstream>
 #include <string>
 
+#include <unistd.h>
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -32,8 +34,9 @@ CliRun Pickpose(const std::string& args) {
   return r;
 }
 
+// Per process (two runs of the suite on one machine must not remove each other's files).
 fs::path TempDir(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("pickpose_cli_test_" + name);
+  const fs::path dir = fs::temp_directory_path() / ("pickpose_cli_test_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
