@@ -471,5 +471,10 @@ TEST(Cli, KeypointsTrainResumeAndDetect) {
   EXPECT_EQ(other.code, 1);
   EXPECT_NE(other.output.find("sha256"), std::string::npos) << other.output;
   EXPECT_NE(other.output.find("obj_000008.ply"), std::string::npos) << other.output;
+  // `detect --method keypoints` is the same command.
+  const CliRun routed = Pickpose("detect --method keypoints --rgb " + rgb + " --camera " + ds + "/camera.json --model " +
+                                 models + "/obj_000006.ply --weights " + w);
+  EXPECT_EQ(routed.code, 0) << routed.output;
+  EXPECT_NE(routed.output.find("\"obj_id\":6"), std::string::npos) << routed.output;
   fs::remove_all(dir);
 }

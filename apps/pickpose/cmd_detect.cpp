@@ -21,6 +21,9 @@
 #include <vector>
 
 #include "command.h"
+#if defined(PICKPOSE_HAS_KEYPOINTS_NET) && defined(PICKPOSE_HAS_LEARN)
+#include "keypoints_cli.h"
+#endif
 
 #if defined(PICKPOSE_HAS_PPF) && defined(PICKPOSE_HAS_IO)
 #include <nlohmann/json.hpp>
@@ -192,7 +195,7 @@ void RunBuild(const BuildArgs& a) {
 
 // --- pickpose detect --------------------------------------------------------------------------
 struct DetectArgs {
-  std::string method = "ppf", dataset, split = "test", out, cache_dir, config, weights;
+  std::string method = "ppf", dataset, split = "test", out, cache_dir, config, weights, models;
   std::vector<int> obj_ids;
   std::string rgb, depth, camera, model, overlay, cloud;
   double scale = 1.0;
@@ -684,6 +687,25 @@ void RunCalibrate(const CalibrateArgs& a) {
 #endif  // PICKPOSE_HAS_EVAL
 
 void RunDetect(const DetectArgs& a) {
+  if (a.method == "keypoints") {  // colour only: the keypoint pipeline's own command does it
+#if defined(PICKPOSE_HAS_KEYPOINTS_NET) && defined(PICKPOSE_HAS_LEARN)
+    KeypointsRequest r;
+    r.dataset = a.dataset;
+    r.split = a.split;
+    r.out = a.out;
+    r.rgb = a.rgb;
+    r.camera = a.camera;
+    r.model = a.model;
+    r.overlay = a.overlay;
+    r.weights = a.weights;
+    r.models = a.models;
+    r.obj_ids = a.obj_ids;
+    RunKeypointsDetect(r);
+    return;
+#else
+    Fail("--method keypoints: this build has no libtorch (the keypoint network); install libtorch-dev and rebuild");
+#endif
+  }
   const PpfConfig c = LoadConfig(a.config, a.method);
   if (!a.dataset.empty()) RunDetectDataset(a, c);
   else RunDetectFrame(a, c);
@@ -710,9 +732,10 @@ const RegisterCommand kDetect{{
     "PPF / CPPF detection: a BOP dataset (--dataset, BOP CSV) or one frame (--depth --camera --model, JSON)",
     [](CLI::App& sub) {
       auto args = std::make_shared<DetectArgs>();
-      sub.add_option("--method", args->method, "ppf, cppf or lpppf (planks: patch codes + PPF, dataset mode)")
-          ->check(CLI::IsMember({"ppf", "cppf", "lpppf"}))->capture_default_str();
-      sub.add_option("--weights", args->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
+      sub.add_option("--method", args->method, "ppf, cppf, lpppf (boards: patch codes + PPF) or keypoints (colour only: `keypoints detect`)")
+          ->check(CLI::IsMember({"ppf", "cppf", "lpppf", "keypoints"}))->capture_default_str();
+      sub.add_option("--weights", args->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae); keypoints: the network's (default: data/weights/keypoints_obj_%06d.pkw)");
+      sub.add_option("--models", args->models, "keypoints: the meshes the weights are checked against (default: DATASET/models; simulated sets re-export them)");
       sub.add_option("--dataset", args->dataset, "BOP dataset folder (every image of the split)");
       sub.add_option("--split", args->split, "split folder")->capture_default_str();
       sub.add_option("--obj-ids", args->obj_ids, "objects to detect (default: all in models_info.json)")->delimiter(',');

@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "command.h"
+#include "keypoints_cli.h"
 #include "pickpose/core/error.h"
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
@@ -274,5 +275,28 @@ const RegisterCommand kKeypoints{{
     36}};
 
 }  // namespace
+
+void RunKeypointsDetect(const KeypointsRequest& r) {
+  KeypointsArgs a;
+  a.dataset = r.dataset;
+  a.split = r.split;
+  a.out = r.out;
+  a.rgb = r.rgb;
+  a.camera = r.camera;
+  a.model = r.model;
+  a.overlay = r.overlay;
+  a.obj_ids = r.obj_ids;
+  a.models = r.models;
+  if (!r.weights.empty()) a.weights.push_back(r.weights);
+  if (r.weights.empty() && !r.model.empty()) {  // obj_000006.ply -> the shipped weights of object 6
+    const std::string name = std::filesystem::path(r.model).filename().string();
+    int id = -1;
+    if (std::sscanf(name.c_str(), "obj_%d.ply", &id) == 1 && id >= 0) a.obj_id = id;
+  }
+  Require(a.dataset.empty() != a.rgb.empty(), "detect --method keypoints: give --dataset DIR or --rgb IMAGE (one of them)");
+  if (!a.dataset.empty()) RunDataset(a);
+  else RunOneFrame(a);
+}
+
 }  // namespace pickpose::app
 #endif
