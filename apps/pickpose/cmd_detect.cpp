@@ -281,6 +281,10 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
     const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
     if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
     board = ReadMesh(a.model, a.scale);
+    const Bounds bounds = ComputeBounds(board.vertices);
+    const double span = bounds.Valid() ? (bounds.max - bounds.min).cast<double>().norm() : 0.0;
+    Require(span <= 5.0, a.model, ": the model spans ", span, " m after --scale ", a.scale,
+            "; if the file is in millimetres pass --scale 0.001");
     auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(board, c.model, *encoder, patch));
     model = lpppf->geometry();
     detector_ptr = std::make_unique<PpfDetector>(model, std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
