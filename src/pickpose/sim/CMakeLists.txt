@@ -7,7 +7,7 @@ pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)  # the float build, ne
 find_package(orocos_kdl REQUIRED)
 find_package(urdfdom REQUIRED)
 
-set(sim_sources content.cpp physics.cpp arm.cpp)
+set(sim_sources content.cpp physics.cpp world.cpp arm.cpp)
 set(sim_deps pickpose::core)
 # Dataset generation needs the io and render modules; built as soon as both exist.
 if(TARGET pickpose::io AND TARGET pickpose::render AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/generator.cpp)
@@ -30,6 +30,7 @@ endif()
 
 pickpose_test(sim_content_test SOURCES content_test.cpp DEPS pickpose::sim)
 pickpose_test(sim_physics_test SOURCES physics_test.cpp DEPS pickpose::sim)
+pickpose_test(sim_world_test SOURCES world_test.cpp DEPS pickpose::sim)
 pickpose_test(sim_arm_test SOURCES arm_test.cpp DEPS pickpose::sim)
 if(PICKPOSE_SIM_GENERATOR)
   pickpose_test(sim_textures_test SOURCES textures_test.cpp DEPS pickpose::sim)

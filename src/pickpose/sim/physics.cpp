@@ -10,11 +10,10 @@
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/sim/bullet_util.h"
 
 namespace pickpose {
-namespace {
-
-constexpr double kPi = 3.14159265358979323846;
+namespace bullet_detail {
 
 btTransform ToBt(const Pose& p) {
   const Mat3d& m = p.linear();
@@ -35,6 +34,13 @@ Pose FromBt(const btTransform& t) {
 
 Vec3d FromBt(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
 
+}  // namespace bullet_detail
+
+namespace {
+
+using namespace bullet_detail;
+constexpr double kPi = 3.14159265358979323846;
+
 // A random rotation: uniform (Shoemake 1992, from three uniforms) or yaw + bounded tilt.
 Mat3d RandomRotation(const PhysicsOptions& o, bool upright, Rng& rng) {
   if (o.random_orientation && !upright) {
@@ -50,18 +56,6 @@ Mat3d RandomRotation(const PhysicsOptions& o, bool upright, Rng& rng) {
   return AxisAngle(Vec3d(std::cos(tilt_axis), std::sin(tilt_axis), 0), tilt) * AxisAngle(Vec3d::UnitZ(), yaw);
 }
 
-void CheckBody(const PhysicsBody& b, std::size_t i) {
-  Require(std::isfinite(b.mass) && b.mass >= 0, "physics body ", i, ": mass must be finite and >= 0");
-  Require(std::isfinite(b.friction) && b.friction >= 0, "physics body ", i, ": friction must be >= 0");
-  Require(b.world_from_body.matrix().allFinite(), "physics body ", i, ": pose is not finite");
-  if (b.hull.empty()) {
-    Require(b.box_size.allFinite() && (b.box_size.array() > 0).all(), "physics body ", i,
-            ": box size must be positive, got ", b.box_size.transpose());
-  } else {
-    Require(b.hull.size() >= 4, "physics body ", i, ": a convex hull needs >= 4 points, got ", b.hull.size());
-    for (const auto& p : b.hull) Require(p.allFinite(), "physics body ", i, ": hull point is not finite");
-  }
-}
 
 // The Bullet world and everything it owns, destroyed in reverse order.
 struct World {
@@ -78,6 +72,24 @@ struct World {
       if (b && b->isInWorld()) world.removeRigidBody(b.get());
   }
 };
+
+
+}  // namespace
+
+namespace bullet_detail {
+
+void CheckBody(const PhysicsBody& b, std::size_t i) {
+  Require(std::isfinite(b.mass) && b.mass >= 0, "physics body ", i, ": mass must be finite and >= 0");
+  Require(std::isfinite(b.friction) && b.friction >= 0, "physics body ", i, ": friction must be >= 0");
+  Require(b.world_from_body.matrix().allFinite(), "physics body ", i, ": pose is not finite");
+  if (b.hull.empty()) {
+    Require(b.box_size.allFinite() && (b.box_size.array() > 0).all(), "physics body ", i,
+            ": box size must be positive, got ", b.box_size.transpose());
+  } else {
+    Require(b.hull.size() >= 4, "physics body ", i, ": a convex hull needs >= 4 points, got ", b.hull.size());
+    for (const auto& p : b.hull) Require(p.allFinite(), "physics body ", i, ": hull point is not finite");
+  }
+}
 
 std::unique_ptr<btCollisionShape> MakeShape(const PhysicsBody& b, const PhysicsOptions& o, double* min_half) {
   if (b.hull.empty()) {
@@ -110,7 +122,7 @@ std::unique_ptr<btCollisionShape> MakeShape(const PhysicsBody& b, const PhysicsO
   return full;
 }
 
-}  // namespace
+}  // namespace bullet_detail
 
 std::string PhysicsOptions::Check() const {
   if (!(time_step > 0 && time_step <= 0.05)) return "time_step must be in (0, 0.05] s";

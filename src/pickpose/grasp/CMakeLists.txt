@@ -1,0 +1,8 @@
+# grasp: grasp planning from an estimated pose, the model and the measured depth (issue 14):
+# the plank paper's six-cup suction gripper (suction.h). Pure geometry: no simulator, so a cell
+# links it without Bullet or EGL.
+pickpose_library(grasp
+  SOURCES suction.cpp
+  DEPS pickpose::core pickpose::geometry)
+
+pickpose_test(grasp_suction_test SOURCES suction_test.cpp DEPS pickpose::grasp)

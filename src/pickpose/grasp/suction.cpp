@@ -1,0 +1,211 @@
+#include "pickpose/grasp/suction.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+
+namespace pickpose {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Height map of the measured points in the face frame: per cell the highest point (face z, out
+// of the object) and whether a point lies on the face plane (within support_distance).
+struct HeightMap {
+  double x0 = 0, y0 = 0, cell = 0;
+  int nx = 0, ny = 0;
+  std::vector<float> top;        // -inf where empty
+  std::vector<std::uint8_t> on;  // a point on the face plane
+
+  int Index(double x, double y) const {
+    const int i = static_cast<int>(std::floor((x - x0) / cell));
+    const int j = static_cast<int>(std::floor((y - y0) / cell));
+    if (i < 0 || j < 0 || i >= nx || j >= ny) return -1;
+    return j * nx + i;
+  }
+};
+
+}  // namespace
+
+std::string SuctionGripper::Check() const {
+  if (!(cup_diameter > 0.005 && cup_diameter < 0.5)) return "cup_diameter must be in (0.005, 0.5) m";
+  if (rows < 1 || columns < 1 || rows * columns > 64) return "rows and columns must be >= 1 (at most 64 cups)";
+  if (!(row_spacing >= 0 && column_spacing >= 0)) return "spacings must be >= 0";
+  if (rows > 1 && row_spacing < cup_diameter) return "row_spacing must be at least the cup diameter";
+  if (columns > 1 && column_spacing < cup_diameter) return "column_spacing must be at least the cup diameter";
+  if (!(cup_height > 0 && stroke >= 0 && stroke < cup_height)) return "need cup_height > stroke >= 0";
+  if (!(palm_thickness > 0 && palm_margin >= 0)) return "palm_thickness must be > 0, palm_margin >= 0";
+  if (!(flange_offset >= cup_height + palm_thickness)) return "flange_offset must reach behind the palm";
+  if (!(vacuum_pressure > 0 && vacuum_pressure <= 101325)) return "vacuum_pressure must be in (0, 101325] Pa";
+  if (!(seal_tolerance > 0 && seal_tolerance < 0.02)) return "seal_tolerance must be in (0, 0.02) m";
+  if (!(seal_fraction > 0 && seal_fraction <= 1)) return "seal_fraction must be in (0, 1]";
+  if (!(max_seal_tilt_deg >= 0 && max_seal_tilt_deg < 90)) return "max_seal_tilt_deg must be in [0, 90)";
+  return "";
+}
+
+double SuctionGripper::CupForce() const { return vacuum_pressure * kPi * CupRadius() * CupRadius(); }
+
+std::vector<Vec3d> SuctionGripper::CupCentres() const {
+  std::vector<Vec3d> c;
+  for (int r = 0; r < rows; ++r)
+    for (int k = 0; k < columns; ++k)
+      c.emplace_back((k - 0.5 * (columns - 1)) * column_spacing, (r - 0.5 * (rows - 1)) * row_spacing, 0.0);
+  return c;
+}
+
+Vec2d SuctionGripper::PalmSize() const {
+  return Vec2d((columns - 1) * column_spacing + cup_diameter + 2 * palm_margin,
+               (rows - 1) * row_spacing + cup_diameter + 2 * palm_margin);
+}
+
+Pose SuctionGripper::HandFromTool() const { return MakePose(Mat3d::Identity(), Vec3d(0, 0, flange_offset)); }
+
+std::string SuctionPlanOptions::Check() const {
+  if (!(edge_margin >= 0 && edge_margin < 0.1)) return "edge_margin must be in [0, 0.1) m";
+  if (!(support_distance > 0 && support_distance < 0.05)) return "support_distance must be in (0, 0.05) m";
+  if (!(min_cup_support >= 0 && min_cup_support <= 1)) return "min_cup_support must be in [0, 1]";
+  if (!(clearance > 0 && clearance < 0.2)) return "clearance must be in (0, 0.2) m";
+  if (!(cell >= 0.001 && cell <= 0.05)) return "cell must be in [0.001, 0.05] m";
+  if (!(max_shift >= 0 && max_shift <= 1)) return "max_shift must be in [0, 1] m";
+  if (!(shift_step > 0)) return "shift_step must be > 0";
+  if (!(pregrasp_distance >= 0 && pregrasp_distance <= 1)) return "pregrasp_distance must be in [0, 1] m";
+  if (!(max_face_tilt_deg >= 0 && max_face_tilt_deg <= 90)) return "max_face_tilt_deg must be in [0, 90]";
+  return "";
+}
+
+SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds, const std::vector<Vec3f>& points,
+                              const SuctionGripper& g, const SuctionPlanOptions& o) {
+  RequireValid(g, "suction gripper");
+  RequireValid(o, "suction plan options");
+  Require(base_from_object.matrix().allFinite(), "PlanSuctionGrasp: the object pose is not finite");
+  Require(bounds.Valid() && bounds.min.allFinite() && bounds.max.allFinite(), "PlanSuctionGrasp: invalid model bounds");
+  SuctionGrasp out;
+  const Vec3d lo = bounds.min.cast<double>(), hi = bounds.max.cast<double>();
+  const Vec3d centre = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
+  const Mat3d& r = base_from_object.linear();
+
+  // The top face: the box face whose outward normal points most upwards in the base frame.
+  int axis = 2;
+  double sign = 1, best = -2;
+  for (int a = 0; a < 3; ++a)
+    for (double s : {1.0, -1.0}) {
+      const double up = s * r(2, a);
+      if (up > best) { best = up; axis = a; sign = s; }
+    }
+  if (best < std::cos(o.max_face_tilt_deg * kPi / 180)) {
+    out.reason = "the top face is tilted " + std::to_string(std::acos(std::clamp(best, -1.0, 1.0)) * 180 / kPi) +
+                 " deg from horizontal (limit " + std::to_string(o.max_face_tilt_deg) + ")";
+    return out;
+  }
+  const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+  const int ax = half[a1] >= half[a2] ? a1 : a2;  // the face's longer side: the rows of cups
+  const int ay = ax == a1 ? a2 : a1;
+  const Vec3d fz = sign * r.col(axis);
+  const Vec3d fx = r.col(ax);
+  const Vec3d fy = fz.cross(fx);
+  Mat3d face_r;
+  face_r << fx, fy, fz;
+  Vec3d face_centre_obj = centre;
+  face_centre_obj[axis] += sign * half[axis];
+  out.base_from_face = MakePose(face_r, base_from_object * face_centre_obj);
+  const double lx = half[ax], ly = half[ay];  // face half sizes along face x, y
+
+  // Height map over the face and the gripper's reach beyond it.
+  const Vec2d palm = g.PalmSize();
+  HeightMap map;
+  map.cell = o.cell;
+  const double ext_x = lx + o.max_shift + 0.5 * palm.x(), ext_y = ly + 0.5 * palm.y();
+  map.x0 = -ext_x;
+  map.y0 = -ext_y;
+  map.nx = static_cast<int>(std::ceil(2 * ext_x / o.cell));
+  map.ny = static_cast<int>(std::ceil(2 * ext_y / o.cell));
+  map.top.assign(static_cast<std::size_t>(map.nx) * map.ny, -1e30f);
+  map.on.assign(map.top.size(), 0);
+  const Pose face_from_base = out.base_from_face.inverse();
+  for (const Vec3f& p : points) {
+    if (!p.allFinite()) continue;
+    const Vec3d q = face_from_base * p.cast<double>();
+    if (q.z() < -0.1 || q.z() > 0.5) continue;
+    const int idx = map.Index(q.x(), q.y());
+    if (idx < 0) continue;
+    map.top[idx] = std::max(map.top[idx], static_cast<float>(q.z()));
+    if (std::abs(q.z()) <= o.support_distance) map.on[idx] = 1;
+  }
+
+  // Candidate grasp centres, smallest slide first.
+  std::vector<Vec2d> candidates;
+  const int nsx = static_cast<int>(std::floor(o.max_shift / o.shift_step + 1e-9));
+  const int nsy = static_cast<int>(std::floor(0.25 * 2 * ly / o.shift_step + 1e-9));
+  for (int i = -nsx; i <= nsx; ++i)
+    for (int j = -nsy; j <= nsy; ++j) candidates.emplace_back(i * o.shift_step, j * o.shift_step);
+  std::stable_sort(candidates.begin(), candidates.end(), [](const Vec2d& a, const Vec2d& b) {
+    return a.squaredNorm() < b.squaredNorm() - 1e-15;
+  });
+
+  const std::vector<Vec3d> cups = g.CupCentres();
+  const double rad = g.CupRadius();
+  std::string first_reason;
+  for (const Vec2d& c : candidates) {
+    // 1. Every cup on the estimated face, edge_margin inside.
+    bool inside = true;
+    for (const Vec3d& cup : cups)
+      inside = inside && std::abs(c.x() + cup.x()) + rad <= lx - o.edge_margin &&
+               std::abs(c.y() + cup.y()) + rad <= ly - o.edge_margin;
+    if (!inside) {
+      if (first_reason.empty()) first_reason = "the cups do not fit on the estimated face";
+      continue;
+    }
+    // 2. Every cup on a measured surface in the face plane.
+    double min_support = 1;
+    for (const Vec3d& cup : cups) {
+      int n = 0, on = 0;
+      for (double y = -rad; y <= rad; y += o.cell)
+        for (double x = -rad; x <= rad; x += o.cell) {
+          if (x * x + y * y > rad * rad) continue;
+          ++n;
+          const int idx = map.Index(c.x() + cup.x() + x, c.y() + cup.y() + y);
+          if (idx >= 0 && map.on[idx]) ++on;
+        }
+      min_support = std::min(min_support, n > 0 ? static_cast<double>(on) / n : 0.0);
+    }
+    // 3. Nothing measured above the face under the palm (a neighbour lying across).
+    int blocking = 0;
+    for (double y = -0.5 * palm.y(); y <= 0.5 * palm.y(); y += o.cell)
+      for (double x = -0.5 * palm.x(); x <= 0.5 * palm.x(); x += o.cell) {
+        const int idx = map.Index(c.x() + x, c.y() + y);
+        if (idx >= 0 && map.top[idx] > o.clearance) ++blocking;
+      }
+    if (min_support < o.min_cup_support) {
+      if (first_reason.empty())
+        first_reason = "a cup is not on a measured surface of the face (support " + std::to_string(min_support) + ")";
+      continue;
+    }
+    if (blocking > 2) {
+      if (first_reason.empty()) first_reason = "something lies above the face under the gripper (" +
+                                               std::to_string(blocking) + " cells)";
+      continue;
+    }
+    out.feasible = true;
+    out.shift = c;
+    out.min_support = min_support;
+    out.blocking_cells = blocking;
+    break;
+  }
+  if (!out.feasible) {
+    out.reason = first_reason.empty() ? "no grasp position" : first_reason;
+    return out;
+  }
+  // Tool: z into the object (against the face normal), x along the face's length.
+  Mat3d tool_r;
+  const Vec3d tz = -fz, tx = fx, ty = tz.cross(tx);
+  tool_r << tx, ty, tz;
+  const Vec3d origin = out.base_from_face * Vec3d(out.shift.x(), out.shift.y(), 0.0);
+  out.base_from_tool = MakePose(tool_r, origin);
+  out.base_from_pregrasp = MakePose(tool_r, origin - o.pregrasp_distance * tz);
+  return out;
+}
+
+}  // namespace pickpose

@@ -1,0 +1,115 @@
+// pickpose/grasp/suction.h: the plank paper's six-cup suction gripper and suction grasp
+// planning from an estimated pose, the model's box and the measured depth.
+//
+// Plank paper, section 5 and Figure 11: "the robot hand device is a suction gripper with six
+// suction points"; the paper gives no layout. Ours (recorded in docs/trials.md): cups of 30 mm
+// diameter in two rows of three, rows 55 mm apart (across a 100 mm board: 7.5 mm of board left
+// beyond each rim), cups 200 mm apart along a row (a 600 mm board is held at its middle and near
+// its quarter points, so that no cup peels under the board's own weight).
+//
+// Tool frame ("tool"): origin at the centre of the cups' lips at half compression, z along the
+// approach (out of the gripper, into the object), x along the rows (the board's length). The
+// arm's flange ("hand") sits behind the palm: hand_from_tool = translation(0, 0, flange_offset).
+// Poses in the robot base frame follow plank paper Eq. 10:
+//   base_from_object = base_from_hand * hand_from_camera * camera_from_object.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pickpose/core/types.h"
+
+namespace pickpose {
+
+struct SuctionGripper {
+  double cup_diameter = 0.030;    // m, outer lip diameter
+  int rows = 2;                   // rows of cups (across the board)
+  int columns = 3;                // cups per row (along the board)
+  double row_spacing = 0.055;     // m between the two rows' centres
+  double column_spacing = 0.200;  // m between neighbouring cups of a row
+  double cup_height = 0.045;      // m: bellows length, lip to palm, at half compression
+  double stroke = 0.010;          // m: bellows travel (half of it either side of the tool frame)
+  double palm_thickness = 0.020;  // m
+  double palm_margin = 0.015;     // m: the palm reaches this far beyond the outer cups' rims
+  double flange_offset = 0.120;   // m: tool origin to the arm's flange, along -z of the tool
+  double vacuum_pressure = 60000; // Pa: pressure difference of a sealed cup
+  double seal_tolerance = 0.0015; // m: a rim seals where it is this close to the surface ...
+  double seal_fraction = 0.95;    // ... over at least this fraction of its circumference ...
+  double max_seal_tilt_deg = 10;  // deg: ... and the surface is tilted at most this from the cup
+  template <class V> void Visit(V& v) {
+    v("cup_diameter", cup_diameter, "m", "outer diameter of a cup's lip");
+    v("rows", rows, "-", "rows of cups (across the board)");
+    v("columns", columns, "-", "cups per row (along the board)");
+    v("row_spacing", row_spacing, "m", "distance between the rows' centre lines");
+    v("column_spacing", column_spacing, "m", "distance between neighbouring cups of a row");
+    v("cup_height", cup_height, "m", "bellows length, lip to palm, at half compression");
+    v("stroke", stroke, "m", "bellows travel");
+    v("palm_thickness", palm_thickness, "m", "palm plate thickness");
+    v("palm_margin", palm_margin, "m", "palm overhang beyond the outer cups' rims");
+    v("flange_offset", flange_offset, "m", "tool origin to the arm's flange");
+    v("vacuum_pressure", vacuum_pressure, "Pa", "pressure difference of a sealed cup");
+    v("seal_tolerance", seal_tolerance, "m", "largest gap between a sealing rim and the surface");
+    v("seal_fraction", seal_fraction, "1", "fraction of the rim that must be within the tolerance");
+    v("max_seal_tilt_deg", max_seal_tilt_deg, "deg", "largest surface tilt under a sealing cup");
+  }
+  std::string Check() const;
+
+  double CupRadius() const { return 0.5 * cup_diameter; }
+  // Force of one sealed cup: vacuum_pressure times the lip's area (N).
+  double CupForce() const;
+  // Cup centres at their lips in the tool frame (z = 0), row-major: row 0 at y = -row_spacing/2.
+  std::vector<Vec3d> CupCentres() const;
+  // Palm plate extent in the tool frame's x and y (m, full lengths).
+  Vec2d PalmSize() const;
+  // hand_from_tool (tool origin flange_offset in front of the flange, same orientation).
+  Pose HandFromTool() const;
+};
+
+struct SuctionPlanOptions {
+  double edge_margin = 0.004;       // m: every cup's rim this far inside the estimated top face
+  double support_distance = 0.004;  // m: a measured point this close to the face plane supports a cup
+  double min_cup_support = 0.7;     // fraction of a cup's lip area that must be measured on the face
+  double clearance = 0.010;         // m: measured points this far above the face under the gripper block it
+  double cell = 0.004;              // m: height-map cell in the face plane
+  double max_shift = 0.12;          // m: the grasp may slide this far along the face's length ...
+  double shift_step = 0.01;         // m: ... in these steps, and across by up to a quarter of the width
+  double pregrasp_distance = 0.20;  // m: pre-grasp this far back along the approach
+  double max_face_tilt_deg = 60;    // deg: the top face's normal at most this far from the base's +z
+  template <class V> void Visit(V& v) {
+    v("edge_margin", edge_margin, "m", "every cup rim this far inside the estimated face");
+    v("support_distance", support_distance, "m", "a measured point this close to the face plane supports a cup");
+    v("min_cup_support", min_cup_support, "1", "fraction of each cup's area measured on the face");
+    v("clearance", clearance, "m", "measured points this far above the face under the gripper block it");
+    v("cell", cell, "m", "height-map cell size in the face plane");
+    v("max_shift", max_shift, "m", "largest slide of the grasp along the face's length");
+    v("shift_step", shift_step, "m", "slide step");
+    v("pregrasp_distance", pregrasp_distance, "m", "pre-grasp distance back along the approach");
+    v("max_face_tilt_deg", max_face_tilt_deg, "deg", "largest tilt of the top face from horizontal");
+  }
+  std::string Check() const;
+};
+
+struct SuctionGrasp {
+  bool feasible = false;
+  std::string reason;                      // why not, when infeasible
+  Pose base_from_tool = Pose::Identity();  // cups' lips on the face, z into the object
+  Pose base_from_pregrasp = Pose::Identity();
+  Pose base_from_face = Pose::Identity();  // the estimated top face: z out of the object, x along its length
+  Vec2d shift = Vec2d::Zero();             // m: grasp centre from the face centre (face x, y)
+  double min_support = 0;                  // smallest measured support over the cups (fraction)
+  int blocking_cells = 0;                  // height-map cells above the clearance under the gripper
+};
+
+// Plans a suction grasp on the top face of a box-shaped object (the model's bounds, object
+// frame) at `base_from_object`: the face whose outward normal points most upwards in the base
+// frame; cups in a row along the face's longer side; the grasp centre slid along the face (up to
+// max_shift) to the position where every cup lies on the estimated face with `edge_margin`, the
+// measured points (`points_in_base`, e.g. the depth image's cloud moved to the base frame)
+// support every cup, and nothing measured rises more than `clearance` above the face under the
+// palm (a neighbour lying across). Ties go to the smallest slide. Throws Error for invalid
+// options or a non-finite pose; returns feasible = false with a reason when nothing fits.
+SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& object_bounds,
+                              const std::vector<Vec3f>& points_in_base, const SuctionGripper& gripper,
+                              const SuctionPlanOptions& options = {});
+
+}  // namespace pickpose

@@ -1,0 +1,143 @@
+#include "pickpose/grasp/suction.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+
+namespace pickpose {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Bounds PlankBounds(double l = 0.6, double w = 0.1, double t = 0.02) {
+  Bounds b;
+  b.Extend(Vec3f(-l / 2, -w / 2, -t / 2));
+  b.Extend(Vec3f(l / 2, w / 2, t / 2));
+  return b;
+}
+
+// Measured points of a plank's top face (2 mm grid) at base_from_object, plus extra points.
+std::vector<Vec3f> TopFacePoints(const Pose& base_from_object, double l = 0.6, double w = 0.1, double t = 0.02) {
+  std::vector<Vec3f> pts;
+  for (double y = -w / 2; y <= w / 2; y += 0.002)
+    for (double x = -l / 2; x <= l / 2; x += 0.002)
+      pts.push_back((base_from_object * Vec3d(x, y, t / 2)).cast<float>());
+  return pts;
+}
+
+TEST(SuctionGripper, LayoutIsTwoRowsOfThreeAndTheForceIsPressureTimesArea) {
+  const SuctionGripper g;
+  EXPECT_EQ(g.Check(), "");
+  const auto cups = g.CupCentres();
+  ASSERT_EQ(cups.size(), 6u);
+  EXPECT_NEAR(cups[0].x(), -0.2, 1e-12);
+  EXPECT_NEAR(cups[0].y(), -0.0275, 1e-12);
+  EXPECT_NEAR(cups[5].x(), 0.2, 1e-12);
+  EXPECT_NEAR(cups[5].y(), 0.0275, 1e-12);
+  EXPECT_NEAR(g.CupForce(), 60000 * kPi * 0.015 * 0.015, 1e-9);  // 42.4 N
+  SuctionGripper bad = g;
+  bad.row_spacing = 0.01;
+  EXPECT_NE(bad.Check(), "");
+}
+
+TEST(PlanSuctionGrasp, FlatPlankIsGraspedAtItsCentreFromAbove) {
+  const Pose base_from_object = MakePose(AxisAngle(Vec3d::UnitZ(), 0.3), Vec3d(0.6, 0.1, 0.05));
+  const SuctionGripper g;
+  const SuctionGrasp s = PlanSuctionGrasp(base_from_object, PlankBounds(), TopFacePoints(base_from_object), g);
+  ASSERT_TRUE(s.feasible) << s.reason;
+  EXPECT_NEAR(s.shift.norm(), 0.0, 1e-12);
+  // Tool z points down into the plank; the lips lie on the top face; x along the plank.
+  EXPECT_NEAR(s.base_from_tool.linear().col(2).dot(Vec3d(0, 0, -1)), 1.0, 1e-9);
+  EXPECT_NEAR(s.base_from_tool.translation().z(), 0.06, 1e-9);
+  EXPECT_NEAR(std::abs(s.base_from_tool.linear().col(0).dot(base_from_object.linear().col(0))), 1.0, 1e-9);
+  // The pre-grasp is 20 cm above, along the approach.
+  EXPECT_NEAR((s.base_from_pregrasp.translation() - s.base_from_tool.translation()).norm(), 0.2, 1e-9);
+  EXPECT_NEAR(s.base_from_pregrasp.translation().z(), 0.26, 1e-9);
+  EXPECT_GE(s.min_support, 0.99);
+}
+
+TEST(PlanSuctionGrasp, FrameAlgebraRoundTrips) {
+  // base_from_object = base_from_hand * hand_from_camera * camera_from_object (plank paper Eq. 10):
+  // planning in the base frame from a camera estimate, then going back, gives the same tool pose.
+  const Pose base_from_hand = MakePose(AxisAngle(Vec3d(1, 2, 3).normalized(), 2.5), Vec3d(0.4, -0.1, 0.9));
+  const Pose hand_from_camera = MakePose(AxisAngle(Vec3d::UnitZ(), 0.1), Vec3d(0, 0.055, 0.01));
+  const Pose base_from_object = MakePose(AxisAngle(Vec3d(0.1, 0.2, 1).normalized(), 0.7), Vec3d(0.7, 0, 0.1));
+  const Pose camera_from_object = (base_from_hand * hand_from_camera).inverse() * base_from_object;
+  const Pose chained = base_from_hand * hand_from_camera * camera_from_object;
+  EXPECT_TRUE(chained.isApprox(base_from_object, 1e-12));
+  const SuctionGripper g;
+  const SuctionGrasp s = PlanSuctionGrasp(chained, PlankBounds(), TopFacePoints(chained), g);
+  ASSERT_TRUE(s.feasible) << s.reason;
+  // The flange pose for the arm and back.
+  const Pose base_from_flange = s.base_from_tool * g.HandFromTool().inverse();
+  EXPECT_TRUE((base_from_flange * g.HandFromTool()).isApprox(s.base_from_tool, 1e-12));
+  EXPECT_NEAR((base_from_flange.translation() - s.base_from_tool.translation()).norm(), g.flange_offset, 1e-12);
+  // The tool in the object frame is on the top face whichever way the plank was estimated
+  // (a box pose P and P * S, S a symmetry, give the same face).
+  const Pose sym = base_from_object * MakePose(AxisAngle(Vec3d::UnitX(), kPi), Vec3d::Zero());
+  const SuctionGrasp s2 = PlanSuctionGrasp(sym, PlankBounds(), TopFacePoints(chained), g);
+  ASSERT_TRUE(s2.feasible) << s2.reason;
+  EXPECT_NEAR((s2.base_from_tool.translation() - s.base_from_tool.translation()).norm(), 0.0, 1e-9);
+}
+
+TEST(PlanSuctionGrasp, SlidesAwayFromANeighbourLyingAcross) {
+  const Pose base_from_object = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
+  std::vector<Vec3f> pts = TopFacePoints(base_from_object);
+  // A board lying across the right end of the plank, 20 mm above its face, 100 mm wide from
+  // x = +0.15 to +0.25 (object frame): the centred palm (x up to 0.23) would hit it.
+  for (double y = -0.2; y <= 0.2; y += 0.002)
+    for (double x = 0.15; x <= 0.25; x += 0.002) pts.push_back(Vec3f(0.6 + x, y, 0.08f));
+  const SuctionGripper g;
+  const SuctionGrasp s = PlanSuctionGrasp(base_from_object, PlankBounds(), pts, g);
+  ASSERT_TRUE(s.feasible) << s.reason;
+  EXPECT_LT(s.shift.x(), -0.01);  // slid to the free left end
+  EXPECT_LE(s.blocking_cells, 2);
+  // Blocked everywhere: a board across the middle, with no room to slide the 0.46 m palm past it.
+  std::vector<Vec3f> mid = TopFacePoints(base_from_object);
+  for (double y = -0.2; y <= 0.2; y += 0.002)
+    for (double x = -0.05; x <= 0.05; x += 0.002) mid.push_back(Vec3f(0.6 + x, y, 0.08f));
+  const SuctionGrasp blocked = PlanSuctionGrasp(base_from_object, PlankBounds(), mid, g);
+  EXPECT_FALSE(blocked.feasible);
+  EXPECT_NE(blocked.reason.find("above the face"), std::string::npos) << blocked.reason;
+}
+
+TEST(PlanSuctionGrasp, CupsOffTheMeasuredBoardAreRefused) {
+  // The estimate is 50 mm off across the board: the measured face supports only one row of cups.
+  const Pose truth = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
+  const Pose estimate = MakePose(Mat3d::Identity(), Vec3d(0.6, 0.05, 0.05));
+  SuctionPlanOptions o;
+  const SuctionGrasp s = PlanSuctionGrasp(estimate, PlankBounds(), TopFacePoints(truth), SuctionGripper(), o);
+  EXPECT_FALSE(s.feasible);
+  EXPECT_NE(s.reason.find("measured surface"), std::string::npos) << s.reason;
+  // Nothing measured at all: no support either.
+  EXPECT_FALSE(PlanSuctionGrasp(truth, PlankBounds(), {}, SuctionGripper(), o).feasible);
+}
+
+TEST(PlanSuctionGrasp, RefusesSmallFacesSteepFacesAndBadInput) {
+  const SuctionGripper g;
+  const Pose p = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
+  // A 200 mm board is too short for cups 400 mm apart.
+  const SuctionGrasp small = PlanSuctionGrasp(p, PlankBounds(0.2, 0.1, 0.02), TopFacePoints(p, 0.2), g);
+  EXPECT_FALSE(small.feasible);
+  EXPECT_NE(small.reason.find("fit"), std::string::npos);
+  // Standing on an edge corner, every face 45+ degrees from horizontal: over the 40 degree limit.
+  SuctionPlanOptions o;
+  o.max_face_tilt_deg = 40;
+  const Pose steep = MakePose(AxisAngle(Vec3d::UnitX(), kPi / 4), Vec3d(0.6, 0, 0.05));
+  const SuctionGrasp s = PlanSuctionGrasp(steep, PlankBounds(), TopFacePoints(steep), g, o);
+  EXPECT_FALSE(s.feasible);
+  EXPECT_NE(s.reason.find("tilted"), std::string::npos);
+  Pose nan = p;
+  nan.translation().x() = std::nan("");
+  EXPECT_THROW(PlanSuctionGrasp(nan, PlankBounds(), {}, g), Error);
+  EXPECT_THROW(PlanSuctionGrasp(p, Bounds(), {}, g), Error);
+  SuctionPlanOptions bad;
+  bad.cell = 0;
+  EXPECT_THROW(PlanSuctionGrasp(p, PlankBounds(), {}, g, bad), Error);
+}
+
+}  // namespace
+}  // namespace pickpose

@@ -1,0 +1,262 @@
+#include "pickpose/sim/world.h"
+
+#include <btBulletDynamicsCommon.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/sim/bullet_util.h"
+
+namespace pickpose {
+
+using namespace bullet_detail;
+
+namespace {
+
+enum class Kind { kStatic, kDynamic, kKinematic };
+
+struct Entry {
+  Kind kind = Kind::kStatic;
+  double mass = 0;
+  std::unique_ptr<btCollisionShape> shape;
+  std::vector<std::unique_ptr<btCollisionShape>> children;  // compound parts
+  std::unique_ptr<btDefaultMotionState> state;
+  std::unique_ptr<btRigidBody> body;
+  bool present = false;
+};
+
+// Closest hit along a ray, restricted to one body or skipping some (ids in the user index).
+struct FilteredRay : btCollisionWorld::ClosestRayResultCallback {
+  FilteredRay(const btVector3& from, const btVector3& to, int only, const std::vector<int>& exclude)
+      : ClosestRayResultCallback(from, to), only_(only), exclude_(exclude) {}
+  bool needsCollision(btBroadphaseProxy* proxy) const override {
+    const auto* object = static_cast<const btCollisionObject*>(proxy->m_clientObject);
+    const int id = object->getUserIndex();
+    if (only_ >= 0 && id != only_) return false;
+    if (std::find(exclude_.begin(), exclude_.end(), id) != exclude_.end()) return false;
+    return ClosestRayResultCallback::needsCollision(proxy);
+  }
+  int only_;
+  const std::vector<int>& exclude_;
+};
+
+}  // namespace
+
+struct PhysicsWorld::Impl {
+  PhysicsOptions options;
+  btDefaultCollisionConfiguration config;
+  btCollisionDispatcher dispatcher{&config};
+  btDbvtBroadphase broadphase;
+  btSequentialImpulseConstraintSolver solver;
+  btDiscreteDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
+  std::vector<Entry> entries;
+  double time = 0;
+
+  ~Impl() {
+    for (auto& e : entries)
+      if (e.present) world.removeRigidBody(e.body.get());
+  }
+
+  Entry& Get(int id) {
+    Require(id >= 0 && id < static_cast<int>(entries.size()) && entries[id].present, "PhysicsWorld: no body ", id);
+    return entries[id];
+  }
+  const Entry& Get(int id) const { return const_cast<Impl*>(this)->Get(id); }
+
+  int Insert(Entry e, const Pose& pose, double friction, double restitution, double rolling, double min_half) {
+    const int id = static_cast<int>(entries.size());
+    btVector3 inertia(0, 0, 0);
+    if (e.kind == Kind::kDynamic) e.shape->calculateLocalInertia(btScalar(e.mass), inertia);
+    e.state = std::make_unique<btDefaultMotionState>(ToBt(pose));
+    btRigidBody::btRigidBodyConstructionInfo info(e.kind == Kind::kDynamic ? btScalar(e.mass) : btScalar(0),
+                                                  e.state.get(), e.shape.get(), inertia);
+    info.m_friction = btScalar(friction);
+    info.m_restitution = btScalar(restitution);
+    info.m_rollingFriction = btScalar(rolling);
+    info.m_spinningFriction = btScalar(rolling);
+    info.m_linearDamping = btScalar(options.linear_damping);
+    info.m_angularDamping = btScalar(options.angular_damping);
+    e.body = std::make_unique<btRigidBody>(info);
+    e.body->setUserIndex(id);
+    if (e.kind == Kind::kDynamic) {
+      // Continuous collision detection for thin bodies (planks, cards), as in DropPile.
+      e.body->setCcdMotionThreshold(btScalar(0.5 * min_half));
+      e.body->setCcdSweptSphereRadius(btScalar(0.4 * min_half));
+      e.body->setActivationState(DISABLE_DEACTIVATION);
+    } else if (e.kind == Kind::kKinematic) {
+      e.body->setCollisionFlags(e.body->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
+      e.body->setActivationState(DISABLE_DEACTIVATION);
+    }
+    world.addRigidBody(e.body.get());
+    e.present = true;
+    entries.push_back(std::move(e));
+    return id;
+  }
+};
+
+PhysicsWorld::PhysicsWorld(const PhysicsOptions& options) : impl_(std::make_unique<Impl>()) {
+  RequireValid(options, "PhysicsWorld options");
+  impl_->options = options;
+  impl_->world.setGravity(btVector3(0, 0, btScalar(-options.gravity)));
+  impl_->world.getSolverInfo().m_numIterations = 20;
+}
+
+PhysicsWorld::~PhysicsWorld() = default;
+PhysicsWorld::PhysicsWorld(PhysicsWorld&&) noexcept = default;
+PhysicsWorld& PhysicsWorld::operator=(PhysicsWorld&&) noexcept = default;
+
+int PhysicsWorld::Add(const PhysicsBody& body, const Pose& world_from_body) {
+  CheckBody(body, impl_->entries.size());
+  Require(world_from_body.matrix().allFinite(), "PhysicsWorld::Add: pose is not finite");
+  Entry e;
+  e.kind = body.mass > 0 ? Kind::kDynamic : Kind::kStatic;
+  e.mass = body.mass;
+  double min_half = 0;
+  e.shape = MakeShape(body, impl_->options, &min_half);
+  return impl_->Insert(std::move(e), world_from_body, body.friction, body.restitution, body.rolling_friction, min_half);
+}
+
+int PhysicsWorld::AddKinematic(const std::vector<PhysicsBody>& parts, const Pose& world_from_body) {
+  Require(!parts.empty(), "PhysicsWorld::AddKinematic: no parts");
+  Require(world_from_body.matrix().allFinite(), "PhysicsWorld::AddKinematic: pose is not finite");
+  Entry e;
+  e.kind = Kind::kKinematic;
+  auto compound = std::make_unique<btCompoundShape>();
+  double friction = 0;
+  for (std::size_t i = 0; i < parts.size(); ++i) {
+    PhysicsBody part = parts[i];
+    part.mass = 0;
+    CheckBody(part, i);
+    double min_half = 0;
+    e.children.push_back(MakeShape(part, impl_->options, &min_half));
+    compound->addChildShape(ToBt(part.world_from_body), e.children.back().get());
+    friction = std::max(friction, part.friction);
+  }
+  e.shape = std::move(compound);
+  return impl_->Insert(std::move(e), world_from_body, friction, 0.0, 0.0, 0.0);
+}
+
+void PhysicsWorld::Remove(int id) {
+  Entry& e = impl_->Get(id);
+  impl_->world.removeRigidBody(e.body.get());
+  e.present = false;
+}
+
+bool PhysicsWorld::Contains(int id) const {
+  return id >= 0 && id < static_cast<int>(impl_->entries.size()) && impl_->entries[id].present;
+}
+
+bool PhysicsWorld::IsDynamic(int id) const { return impl_->Get(id).kind == Kind::kDynamic; }
+
+Pose PhysicsWorld::PoseOf(int id) const {
+  const Entry& e = impl_->Get(id);
+  if (e.kind == Kind::kKinematic) {
+    btTransform t;
+    e.state->getWorldTransform(t);
+    return FromBt(t);
+  }
+  return FromBt(e.body->getWorldTransform());
+}
+
+Vec3d PhysicsWorld::LinearVelocity(int id) const { return FromBt(impl_->Get(id).body->getLinearVelocity()); }
+Vec3d PhysicsWorld::AngularVelocity(int id) const { return FromBt(impl_->Get(id).body->getAngularVelocity()); }
+double PhysicsWorld::Mass(int id) const { return impl_->Get(id).mass; }
+
+std::vector<int> PhysicsWorld::Bodies() const {
+  std::vector<int> ids;
+  for (std::size_t i = 0; i < impl_->entries.size(); ++i)
+    if (impl_->entries[i].present) ids.push_back(static_cast<int>(i));
+  return ids;
+}
+
+void PhysicsWorld::SetKinematicPose(int id, const Pose& world_from_body) {
+  Entry& e = impl_->Get(id);
+  Require(e.kind == Kind::kKinematic, "PhysicsWorld::SetKinematicPose: body ", id, " is not kinematic");
+  Require(world_from_body.matrix().allFinite(), "PhysicsWorld::SetKinematicPose: pose is not finite");
+  e.state->setWorldTransform(ToBt(world_from_body));
+}
+
+void PhysicsWorld::ApplyForce(int id, const Vec3d& force, const Vec3d& point) {
+  Entry& e = impl_->Get(id);
+  Require(e.kind == Kind::kDynamic, "PhysicsWorld::ApplyForce: body ", id, " is not dynamic");
+  Require(force.allFinite() && point.allFinite(), "PhysicsWorld::ApplyForce: force or point is not finite");
+  const btVector3 rel = ToBt(point) - e.body->getCenterOfMassPosition();
+  e.body->applyForce(ToBt(force), rel);
+}
+
+void PhysicsWorld::Step() {
+  impl_->world.stepSimulation(btScalar(impl_->options.time_step), 0);
+  impl_->time += impl_->options.time_step;
+}
+
+double PhysicsWorld::Time() const { return impl_->time; }
+double PhysicsWorld::TimeStep() const { return impl_->options.time_step; }
+
+SettleSummary PhysicsWorld::Settle(double max_time, double floor_z) {
+  Require(std::isfinite(max_time) && max_time >= 0, "PhysicsWorld::Settle: max_time must be >= 0");
+  SettleSummary s;
+  const PhysicsOptions& o = impl_->options;
+  int rest = 0;
+  while (s.simulated_time < max_time) {
+    Step();
+    s.simulated_time += o.time_step;
+    bool all_rest = true;
+    for (std::size_t i = 0; i < impl_->entries.size(); ++i) {
+      Entry& e = impl_->entries[i];
+      if (!e.present || e.kind != Kind::kDynamic) continue;
+      if (e.body->getWorldTransform().getOrigin().z() < floor_z - 1.0) {
+        Remove(static_cast<int>(i));
+        s.lost.push_back(static_cast<int>(i));
+        continue;
+      }
+      if (e.body->getLinearVelocity().length() >= o.linear_rest || e.body->getAngularVelocity().length() >= o.angular_rest)
+        all_rest = false;
+    }
+    rest = all_rest ? rest + 1 : 0;
+    if (rest >= o.rest_steps) {
+      s.at_rest = true;
+      break;
+    }
+  }
+  return s;
+}
+
+RayHit PhysicsWorld::CastRay(const Vec3d& from, const Vec3d& to, int only, const std::vector<int>& exclude) const {
+  Require(from.allFinite() && to.allFinite(), "PhysicsWorld::CastRay: non-finite ray");
+  RayHit hit;
+  if ((to - from).norm() <= 0) return hit;
+  FilteredRay cb(ToBt(from), ToBt(to), only, exclude);
+  impl_->world.rayTest(ToBt(from), ToBt(to), cb);
+  if (!cb.hasHit() || !cb.m_collisionObject) return hit;
+  hit.body = cb.m_collisionObject->getUserIndex();
+  hit.point = FromBt(cb.m_hitPointWorld);
+  hit.normal = FromBt(cb.m_hitNormalWorld).normalized();
+  hit.distance = cb.m_closestHitFraction * (to - from).norm();
+  return hit;
+}
+
+std::vector<WorldContact> PhysicsWorld::Contacts(int id) const {
+  const Entry& e = impl_->Get(id);
+  std::vector<WorldContact> out;
+  btDispatcher* d = impl_->world.getDispatcher();
+  for (int m = 0; m < d->getNumManifolds(); ++m) {
+    const btPersistentManifold* manifold = d->getManifoldByIndexInternal(m);
+    const btCollisionObject* a = manifold->getBody0();
+    const btCollisionObject* b = manifold->getBody1();
+    const bool is_a = a == e.body.get(), is_b = b == e.body.get();
+    if (!is_a && !is_b) continue;
+    for (int p = 0; p < manifold->getNumContacts(); ++p) {
+      const btManifoldPoint& pt = manifold->getContactPoint(p);
+      WorldContact c;
+      c.other = (is_a ? b : a)->getUserIndex();
+      c.point = FromBt(is_a ? pt.getPositionWorldOnA() : pt.getPositionWorldOnB());
+      c.distance = pt.getDistance();
+      out.push_back(c);
+    }
+  }
+  return out;
+}
+
+}  // namespace pickpose

@@ -1,0 +1,97 @@
+#include "pickpose/sim/world.h"
+
+#include <gtest/gtest.h>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+
+namespace pickpose {
+namespace {
+
+PhysicsBody Box(const Vec3d& size, double mass) {
+  PhysicsBody b;
+  b.box_size = size;
+  b.mass = mass;
+  return b;
+}
+
+TEST(PhysicsWorld, ABoxFallsAndRestsOnTheFloor) {
+  PhysicsWorld w;
+  const int floor = w.Add(Box(Vec3d(2, 2, 0.1), 0), MakePose(Mat3d::Identity(), Vec3d(0, 0, -0.05)));
+  const int box = w.Add(Box(Vec3d(0.1, 0.1, 0.1), 1.0), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.3)));
+  EXPECT_TRUE(w.IsDynamic(box));
+  EXPECT_FALSE(w.IsDynamic(floor));
+  const SettleSummary s = w.Settle(5.0);
+  EXPECT_TRUE(s.at_rest);
+  EXPECT_TRUE(s.lost.empty());
+  EXPECT_NEAR(w.PoseOf(box).translation().z(), 0.05, 2e-3);
+  EXPECT_NEAR(w.PoseOf(floor).translation().z(), -0.05, 1e-9);
+  EXPECT_EQ(w.Bodies(), (std::vector<int>{floor, box}));
+}
+
+TEST(PhysicsWorld, RayHitsTheNearestBodyUnlessFiltered) {
+  PhysicsWorld w;
+  const int low = w.Add(Box(Vec3d(1, 1, 0.1), 0), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0)));
+  const int high = w.Add(Box(Vec3d(0.2, 0.2, 0.1), 0), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.5)));
+  const RayHit a = w.CastRay(Vec3d(0, 0, 2), Vec3d(0, 0, -2));
+  ASSERT_TRUE(a.Hit());
+  EXPECT_EQ(a.body, high);
+  EXPECT_NEAR(a.point.z(), 0.55, 1e-4);
+  EXPECT_NEAR(a.distance, 1.45, 1e-4);
+  EXPECT_NEAR(a.normal.z(), 1.0, 1e-6);
+  EXPECT_EQ(w.CastRay(Vec3d(0, 0, 2), Vec3d(0, 0, -2), low).body, low);
+  EXPECT_EQ(w.CastRay(Vec3d(0, 0, 2), Vec3d(0, 0, -2), -1, {high}).body, low);
+  EXPECT_FALSE(w.CastRay(Vec3d(3, 3, 2), Vec3d(3, 3, -2)).Hit());
+  w.Remove(high);
+  EXPECT_FALSE(w.Contains(high));
+  EXPECT_EQ(w.CastRay(Vec3d(0, 0, 2), Vec3d(0, 0, -2)).body, low);
+  EXPECT_THROW(w.PoseOf(high), Error);
+}
+
+TEST(PhysicsWorld, AForceAboveTheWeightLiftsAndAKinematicBodyPushes) {
+  PhysicsWorld w;
+  w.Add(Box(Vec3d(2, 2, 0.1), 0), MakePose(Mat3d::Identity(), Vec3d(0, 0, -0.05)));
+  const int box = w.Add(Box(Vec3d(0.1, 0.1, 0.1), 0.5), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.05)));
+  w.Settle(2.0);
+  // 2 x the weight, upwards through the centre, for 0.5 s: a = g, z = g t^2 / 2 = 1.23 m.
+  for (int i = 0; i < 120; ++i) {
+    w.ApplyForce(box, Vec3d(0, 0, 2 * 0.5 * 9.81), w.PoseOf(box).translation());
+    w.Step();
+  }
+  EXPECT_GT(w.PoseOf(box).translation().z(), 0.9);
+  EXPECT_THROW(w.ApplyForce(0, Vec3d::UnitZ(), Vec3d::Zero()), Error);  // static
+  // A kinematic paddle sweeps along x and pushes a resting box.
+  PhysicsWorld k;
+  k.Add(Box(Vec3d(4, 4, 0.1), 0), MakePose(Mat3d::Identity(), Vec3d(0, 0, -0.05)));
+  const int b = k.Add(Box(Vec3d(0.1, 0.1, 0.1), 0.5), MakePose(Mat3d::Identity(), Vec3d(0.3, 0, 0.05)));
+  k.Settle(2.0);
+  PhysicsBody part = Box(Vec3d(0.02, 0.4, 0.2), 0);
+  const int paddle = k.AddKinematic({part}, MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.1)));
+  for (int i = 0; i < 240; ++i) {
+    k.SetKinematicPose(paddle, MakePose(Mat3d::Identity(), Vec3d(0.5 * (i + 1) / 240.0, 0, 0.1)));
+    k.Step();
+  }
+  EXPECT_NEAR(k.PoseOf(paddle).translation().x(), 0.5, 1e-6);
+  EXPECT_GT(k.PoseOf(b).translation().x(), 0.5);
+  EXPECT_FALSE(k.Contacts(paddle).empty());
+  EXPECT_THROW(k.SetKinematicPose(b, Pose::Identity()), Error);
+}
+
+TEST(PhysicsWorld, BodiesFallingOffAreLostAndBadInputIsRefused) {
+  PhysicsWorld w;
+  const int box = w.Add(Box(Vec3d(0.1, 0.1, 0.1), 1.0), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.3)));
+  const SettleSummary s = w.Settle(2.0, 0.0);
+  EXPECT_EQ(s.lost, std::vector<int>{box});
+  EXPECT_FALSE(w.Contains(box));
+  EXPECT_THROW(w.Add(Box(Vec3d(-1, 1, 1), 1), Pose::Identity()), Error);
+  Pose nan = Pose::Identity();
+  nan.translation().x() = std::nan("");
+  EXPECT_THROW(w.Add(Box(Vec3d(1, 1, 1), 1), nan), Error);
+  EXPECT_THROW(w.AddKinematic({}, Pose::Identity()), Error);
+  PhysicsOptions bad;
+  bad.time_step = 0;
+  EXPECT_THROW(PhysicsWorld{bad}, Error);
+}
+
+}  // namespace
+}  // namespace pickpose
