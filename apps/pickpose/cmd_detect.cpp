@@ -48,6 +48,7 @@
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
+#include "pickpose/lpppf/plank_detector.h"
 #endif
 
 namespace pickpose::app {
@@ -82,18 +83,12 @@ PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
     method = "ppf";
     // The encoder's libtorch threads follow --threads (CONVENTIONS.md: the apps set them).
     if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
-    c.model.tau_d = 0.025;
-    c.detect = LpppfDetectorOptions(c.detect);
-    c.detect.scene_step = 0.025;
-    c.detect.reference_stride = 2;
-    c.detect.segment_tolerance = 0.018;  // just above the scene voxel (2.5 % of a 600 mm board: 15 mm), below a board's 20 mm step
-    c.detect.segment_min_points = 60;
-    c.detect.segment_max_view_angle = 1.05;  // 60 degrees: faces towards the camera, not bin walls
-    c.detect.segment_max_extent = 1.15;
-    c.detect.segment_margin = 0.025;  // with the board's sides
-    c.detect.segment_plane_distance = 0.005;  // a board's 20 mm edge ends its face's region
-    c.detect.segment_min_width = 0.5;         // not a bin's rim  // a board's face spans one diameter; bin walls more
-    c.detect.segment_normal_angle = 0.35;  // 20 degrees: the top board's face, not the pile it lies on
+    const PlankDetectorConfig plank = DefaultPlankDetectorConfig();
+    c.model = plank.model;
+    c.detect = plank.detect;
+    c.detect.threads = 0;
+    c.lpppf_match = plank.match;
+    c.outline = plank.outline;
 #else
     Fail("--method lpppf: this build has no libtorch (the learn module); install libtorch-dev and rebuild");
 #endif
@@ -277,9 +272,7 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   if (c.lpppf) {
     const std::string path = a.weights.empty() ? DefaultPatchWeights() : a.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
-    PatchOptions patch;
-    const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
-    if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
+    const PatchOptions patch = PatchOptionsOf(*encoder, path);
     board = ReadMesh(a.model, a.scale);
     const Bounds bounds = ComputeBounds(board.vertices);
     const double span = bounds.Valid() ? (bounds.max - bounds.min).cast<double>().norm() : 0.0;
@@ -369,9 +362,7 @@ struct DatasetDetectors {
     if (c.lpppf) {
       const std::string path = weights.empty() ? DefaultPatchWeights() : weights;
       auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
-      PatchOptions patch;
-      const nlohmann::json meta = nlohmann::json::parse(encoder->metadata());
-      if (meta.contains("patch")) ApplyOptions(meta.at("patch"), patch, path + ": metadata: patch");
+      const PatchOptions patch = PatchOptionsOf(*encoder, path);
       lpppf = true;
       outline = c.outline;
       outline_refined = c.outline.detections;

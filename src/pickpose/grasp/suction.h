@@ -4,8 +4,9 @@
 // Plank paper, section 5 and Figure 11: "the robot hand device is a suction gripper with six
 // suction points"; the paper gives no layout. Ours (recorded in docs/trials.md): cups of 30 mm
 // diameter in two rows of three, rows 55 mm apart (across a 100 mm board: 7.5 mm of board left
-// beyond each rim), cups 200 mm apart along a row (a 600 mm board is held at its middle and near
-// its quarter points, so that no cup peels under the board's own weight).
+// beyond each rim), cups 250 mm apart along a row (a 600 mm board is held at its middle and
+// 35 mm from its ends), all on one vacuum line: the vacuum holds only while every cup seals (an
+// open cup vents the line), so a grasp 5 cm off along the board, or 8 mm off across it, fails.
 //
 // Tool frame ("tool"): origin at the centre of the cups' lips at half compression, z along the
 // approach (out of the gripper, into the object), x along the rows (the board's length). The
@@ -26,7 +27,7 @@ struct SuctionGripper {
   int rows = 2;                   // rows of cups (across the board)
   int columns = 3;                // cups per row (along the board)
   double row_spacing = 0.055;     // m between the two rows' centres
-  double column_spacing = 0.200;  // m between neighbouring cups of a row
+  double column_spacing = 0.250;  // m between neighbouring cups of a row
   double cup_height = 0.045;      // m: bellows length, lip to palm, at half compression
   double stroke = 0.010;          // m: bellows travel (half of it either side of the tool frame)
   double palm_thickness = 0.020;  // m
@@ -36,6 +37,9 @@ struct SuctionGripper {
   double seal_tolerance = 0.0015; // m: a rim seals where it is this close to the surface ...
   double seal_fraction = 0.95;    // ... over at least this fraction of its circumference ...
   double max_seal_tilt_deg = 10;  // deg: ... and the surface is tilted at most this from the cup
+  // One vacuum line for every cup (the vacuum holds only while all seal); false: a valve per cup
+  // (each sealed cup pulls on its own).
+  bool shared_vacuum = true;
   template <class V> void Visit(V& v) {
     v("cup_diameter", cup_diameter, "m", "outer diameter of a cup's lip");
     v("rows", rows, "-", "rows of cups (across the board)");
@@ -51,6 +55,7 @@ struct SuctionGripper {
     v("seal_tolerance", seal_tolerance, "m", "largest gap between a sealing rim and the surface");
     v("seal_fraction", seal_fraction, "1", "fraction of the rim that must be within the tolerance");
     v("max_seal_tilt_deg", max_seal_tilt_deg, "deg", "largest surface tilt under a sealing cup");
+    v("shared_vacuum", shared_vacuum, "-", "one vacuum line: holds only while every cup seals (false: a valve per cup)");
   }
   std::string Check() const;
 

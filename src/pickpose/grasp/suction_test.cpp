@@ -33,9 +33,9 @@ TEST(SuctionGripper, LayoutIsTwoRowsOfThreeAndTheForceIsPressureTimesArea) {
   EXPECT_EQ(g.Check(), "");
   const auto cups = g.CupCentres();
   ASSERT_EQ(cups.size(), 6u);
-  EXPECT_NEAR(cups[0].x(), -0.2, 1e-12);
+  EXPECT_NEAR(cups[0].x(), -0.25, 1e-12);
   EXPECT_NEAR(cups[0].y(), -0.0275, 1e-12);
-  EXPECT_NEAR(cups[5].x(), 0.2, 1e-12);
+  EXPECT_NEAR(cups[5].x(), 0.25, 1e-12);
   EXPECT_NEAR(cups[5].y(), 0.0275, 1e-12);
   EXPECT_NEAR(g.CupForce(), 60000 * kPi * 0.015 * 0.015, 1e-9);  // 42.4 N
   SuctionGripper bad = g;
@@ -86,16 +86,16 @@ TEST(PlanSuctionGrasp, FrameAlgebraRoundTrips) {
 TEST(PlanSuctionGrasp, SlidesAwayFromANeighbourLyingAcross) {
   const Pose base_from_object = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
   std::vector<Vec3f> pts = TopFacePoints(base_from_object);
-  // A board lying across the right end of the plank, 20 mm above its face, 100 mm wide from
-  // x = +0.15 to +0.25 (object frame): the centred palm (x up to 0.23) would hit it.
+  // A board lying across the right end of the plank, 20 mm above its face, from x = +0.26
+  // (object frame): the centred palm (x up to 0.28) would hit it; 3 cm to the left it is free.
   for (double y = -0.2; y <= 0.2; y += 0.002)
-    for (double x = 0.15; x <= 0.25; x += 0.002) pts.push_back(Vec3f(0.6 + x, y, 0.08f));
+    for (double x = 0.26; x <= 0.36; x += 0.002) pts.push_back(Vec3f(0.6 + x, y, 0.08f));
   const SuctionGripper g;
   const SuctionGrasp s = PlanSuctionGrasp(base_from_object, PlankBounds(), pts, g);
   ASSERT_TRUE(s.feasible) << s.reason;
   EXPECT_LT(s.shift.x(), -0.01);  // slid to the free left end
   EXPECT_LE(s.blocking_cells, 2);
-  // Blocked everywhere: a board across the middle, with no room to slide the 0.46 m palm past it.
+  // Blocked everywhere: a board across the middle, with no room to slide the 0.56 m palm past it.
   std::vector<Vec3f> mid = TopFacePoints(base_from_object);
   for (double y = -0.2; y <= 0.2; y += 0.002)
     for (double x = -0.05; x <= 0.05; x += 0.002) mid.push_back(Vec3f(0.6 + x, y, 0.08f));
@@ -119,7 +119,7 @@ TEST(PlanSuctionGrasp, CupsOffTheMeasuredBoardAreRefused) {
 TEST(PlanSuctionGrasp, RefusesSmallFacesSteepFacesAndBadInput) {
   const SuctionGripper g;
   const Pose p = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
-  // A 200 mm board is too short for cups 400 mm apart.
+  // A 200 mm board is too short for cups 500 mm apart.
   const SuctionGrasp small = PlanSuctionGrasp(p, PlankBounds(0.2, 0.1, 0.02), TopFacePoints(p, 0.2), g);
   EXPECT_FALSE(small.feasible);
   EXPECT_NE(small.reason.find("fit"), std::string::npos);

@@ -4,8 +4,8 @@ if(NOT TARGET pickpose::learn)
   return()
 endif()
 pickpose_library(lpppf
-  SOURCES lpppf.cpp outline.cpp
-  DEPS pickpose::core pickpose::ppf pickpose::learn)
+  SOURCES lpppf.cpp outline.cpp plank_detector.cpp
+  DEPS pickpose::core pickpose::ppf pickpose::learn pickpose::io)
 pickpose_test(lpppf_test SOURCES lpppf_test.cpp DEPS pickpose::lpppf)
 if(TARGET pickpose::sim)
   pickpose_test(lpppf_shipped_weights_test SOURCES shipped_weights_test.cpp DEPS pickpose::lpppf pickpose::sim)

@@ -1,6 +1,7 @@
 #include "pickpose/sim/world.h"
 
 #include <btBulletDynamicsCommon.h>
+#include <LinearMath/btConvexHullComputer.h>
 
 #include <algorithm>
 #include <cmath>
@@ -17,8 +18,80 @@ namespace {
 
 enum class Kind { kStatic, kDynamic, kKinematic };
 
+// A convex part as half-spaces n . x <= d in the part's frame, for exact ray casts (Bullet's
+// convex casts drop short rays onto boxes now and then: their hit normal falls under its
+// threshold at millimetre scales).
+struct RayPart {
+  Pose body_from_part = Pose::Identity();
+  std::vector<Eigen::Vector4d> planes;  // (n, d), n unit
+};
+
+RayPart PartPlanes(const PhysicsBody& b, const Pose& body_from_part) {
+  RayPart part;
+  part.body_from_part = body_from_part;
+  if (b.hull.empty()) {
+    const Vec3d h = b.box_size / 2;
+    for (int a = 0; a < 3; ++a)
+      for (double s : {1.0, -1.0}) {
+        Eigen::Vector4d p = Eigen::Vector4d::Zero();
+        p[a] = s;
+        p[3] = h[a];
+        part.planes.push_back(p);
+      }
+    return part;
+  }
+  btConvexHullComputer hull;
+  hull.compute(&b.hull[0].x(), static_cast<int>(sizeof(Vec3f)), static_cast<int>(b.hull.size()), 0, 0);
+  for (int f = 0; f < hull.faces.size(); ++f) {
+    // Newell's normal over the face's vertex loop (counter-clockwise seen from outside).
+    const btConvexHullComputer::Edge* start = &hull.edges[hull.faces[f]];
+    const btConvexHullComputer::Edge* e = start;
+    Vec3d normal = Vec3d::Zero(), centroid = Vec3d::Zero();
+    int count = 0;
+    do {
+      const btVector3& a = hull.vertices[e->getSourceVertex()];
+      const btVector3& c = hull.vertices[e->getTargetVertex()];
+      normal += Vec3d((a.y() - c.y()) * (a.z() + c.z()), (a.z() - c.z()) * (a.x() + c.x()), (a.x() - c.x()) * (a.y() + c.y()));
+      centroid += FromBt(a);
+      ++count;
+      e = e->getNextEdgeOfFace();
+    } while (e != start && count < 1000);
+    if (normal.norm() < 1e-12 || count < 3) continue;
+    normal.normalize();
+    centroid /= count;
+    part.planes.emplace_back(normal.x(), normal.y(), normal.z(), normal.dot(centroid));
+  }
+  return part;
+}
+
+// Entry parameter t in [0, 1] of the segment origin + t * dir into the convex part (Cyrus-Beck),
+// with the entered face's normal; false when it misses.
+bool ClipRay(const RayPart& part, const Vec3d& origin, const Vec3d& dir, double* t_hit, Vec3d* normal) {
+  double t0 = 0, t1 = 1;
+  Vec3d n0 = -dir.normalized();
+  for (const auto& p : part.planes) {
+    const Vec3d n = p.head<3>();
+    const double denom = n.dot(dir), num = p[3] - n.dot(origin);
+    if (std::abs(denom) < 1e-15) {
+      if (num < 0) return false;
+      continue;
+    }
+    const double t = num / denom;
+    if (denom < 0) {
+      if (t > t0) { t0 = t; n0 = n; }
+    } else {
+      t1 = std::min(t1, t);
+    }
+    if (t0 > t1) return false;
+  }
+  *t_hit = t0;
+  *normal = n0;
+  return true;
+}
+
 struct Entry {
   Kind kind = Kind::kStatic;
+  std::vector<RayPart> ray_parts;
   double mass = 0;
   std::unique_ptr<btCollisionShape> shape;
   std::vector<std::unique_ptr<btCollisionShape>> children;  // compound parts
@@ -27,20 +100,6 @@ struct Entry {
   bool present = false;
 };
 
-// Closest hit along a ray, restricted to one body or skipping some (ids in the user index).
-struct FilteredRay : btCollisionWorld::ClosestRayResultCallback {
-  FilteredRay(const btVector3& from, const btVector3& to, int only, const std::vector<int>& exclude)
-      : ClosestRayResultCallback(from, to), only_(only), exclude_(exclude) {}
-  bool needsCollision(btBroadphaseProxy* proxy) const override {
-    const auto* object = static_cast<const btCollisionObject*>(proxy->m_clientObject);
-    const int id = object->getUserIndex();
-    if (only_ >= 0 && id != only_) return false;
-    if (std::find(exclude_.begin(), exclude_.end(), id) != exclude_.end()) return false;
-    return ClosestRayResultCallback::needsCollision(proxy);
-  }
-  int only_;
-  const std::vector<int>& exclude_;
-};
 
 }  // namespace
 
@@ -115,6 +174,7 @@ int PhysicsWorld::Add(const PhysicsBody& body, const Pose& world_from_body) {
   e.mass = body.mass;
   double min_half = 0;
   e.shape = MakeShape(body, impl_->options, &min_half);
+  e.ray_parts.push_back(PartPlanes(body, Pose::Identity()));
   return impl_->Insert(std::move(e), world_from_body, body.friction, body.restitution, body.rolling_friction, min_half);
 }
 
@@ -132,6 +192,7 @@ int PhysicsWorld::AddKinematic(const std::vector<PhysicsBody>& parts, const Pose
     double min_half = 0;
     e.children.push_back(MakeShape(part, impl_->options, &min_half));
     compound->addChildShape(ToBt(part.world_from_body), e.children.back().get());
+    e.ray_parts.push_back(PartPlanes(part, part.world_from_body));
     friction = std::max(friction, part.friction);
   }
   e.shape = std::move(compound);
@@ -186,6 +247,18 @@ void PhysicsWorld::ApplyForce(int id, const Vec3d& force, const Vec3d& point) {
   e.body->applyForce(ToBt(force), rel);
 }
 
+Vec3d PhysicsWorld::PointVelocity(int id, const Vec3d& point) const {
+  const Entry& e = impl_->Get(id);
+  return FromBt(e.body->getVelocityInLocalPoint(ToBt(point) - e.body->getCenterOfMassPosition()));
+}
+
+void PhysicsWorld::SetCollision(int a, int b, bool collide) {
+  Entry& ea = impl_->Get(a);
+  Entry& eb = impl_->Get(b);
+  ea.body->setIgnoreCollisionCheck(eb.body.get(), !collide);
+  eb.body->setIgnoreCollisionCheck(ea.body.get(), !collide);
+}
+
 void PhysicsWorld::Step() {
   impl_->world.stepSimulation(btScalar(impl_->options.time_step), 0);
   impl_->time += impl_->options.time_step;
@@ -226,14 +299,32 @@ SettleSummary PhysicsWorld::Settle(double max_time, double floor_z) {
 RayHit PhysicsWorld::CastRay(const Vec3d& from, const Vec3d& to, int only, const std::vector<int>& exclude) const {
   Require(from.allFinite() && to.allFinite(), "PhysicsWorld::CastRay: non-finite ray");
   RayHit hit;
-  if ((to - from).norm() <= 0) return hit;
-  FilteredRay cb(ToBt(from), ToBt(to), only, exclude);
-  impl_->world.rayTest(ToBt(from), ToBt(to), cb);
-  if (!cb.hasHit() || !cb.m_collisionObject) return hit;
-  hit.body = cb.m_collisionObject->getUserIndex();
-  hit.point = FromBt(cb.m_hitPointWorld);
-  hit.normal = FromBt(cb.m_hitNormalWorld).normalized();
-  hit.distance = cb.m_closestHitFraction * (to - from).norm();
+  const double length = (to - from).norm();
+  if (length <= 0) return hit;
+  const Vec3d lo = from.cwiseMin(to), hi = from.cwiseMax(to);
+  double best = 2;
+  for (std::size_t i = 0; i < impl_->entries.size(); ++i) {
+    const Entry& e = impl_->entries[i];
+    const int id = static_cast<int>(i);
+    if (!e.present || (only >= 0 && id != only)) continue;
+    if (std::find(exclude.begin(), exclude.end(), id) != exclude.end()) continue;
+    btVector3 amin, amax;
+    e.body->getAabb(amin, amax);
+    if ((FromBt(amax).array() < lo.array() - 1e-6).any() || (FromBt(amin).array() > hi.array() + 1e-6).any()) continue;
+    const Pose world_from_body = PoseOf(id);
+    for (const RayPart& part : e.ray_parts) {
+      const Pose part_from_world = (world_from_body * part.body_from_part).inverse();
+      const Vec3d o = part_from_world * from, d = part_from_world.linear() * (to - from);
+      double t = 0;
+      Vec3d n;
+      if (!ClipRay(part, o, d, &t, &n) || t >= best) continue;
+      best = t;
+      hit.body = id;
+      hit.point = from + t * (to - from);
+      hit.normal = (world_from_body * part.body_from_part).linear() * n;
+      hit.distance = t * length;
+    }
+  }
   return hit;
 }
 

@@ -74,6 +74,11 @@ class PhysicsWorld {
   void SetKinematicPose(int id, const Pose& world_from_body);
   // A force (N, world) at `point` (m, world) on a dynamic body, for the next Step only.
   void ApplyForce(int id, const Vec3d& force, const Vec3d& point);
+  // Velocity (m/s, world) of the point of body `id` now at `point` (world).
+  Vec3d PointVelocity(int id, const Vec3d& point) const;
+  // Whether two bodies collide (default true); a sealed suction cup and the body it holds do
+  // not: the seal's forces hold the body, the cup's collision shape would fight them.
+  void SetCollision(int a, int b, bool collide);
 
   // One fixed time step (options.time_step).
   void Step();

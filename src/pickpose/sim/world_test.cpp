@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
 
@@ -46,6 +48,38 @@ TEST(PhysicsWorld, RayHitsTheNearestBodyUnlessFiltered) {
   EXPECT_FALSE(w.Contains(high));
   EXPECT_EQ(w.CastRay(Vec3d(0, 0, 2), Vec3d(0, 0, -2)).body, low);
   EXPECT_THROW(w.PoseOf(high), Error);
+}
+
+TEST(PhysicsWorld, RaysAreExactOnShortSegmentsBoxesAndHulls) {
+  PhysicsWorld w;
+  const int plank = w.Add(Box(Vec3d(0.6, 0.1, 0.02), 0), MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.01)));
+  // 10 mm rays ending 5 mm under a plank's face (Bullet's convex cast dropped these).
+  for (int k = 0; k < 36; ++k) {
+    const Vec3d q(0.6 + 0.015 * std::cos(k * 0.1745), 0.015 * std::sin(k * 0.1745), 0.02);
+    const RayHit h = w.CastRay(q + Vec3d(0, 0, 0.005), q - Vec3d(0, 0, 0.005));
+    ASSERT_TRUE(h.Hit()) << k;
+    EXPECT_EQ(h.body, plank);
+    EXPECT_NEAR(h.distance, 0.005, 1e-9);
+  }
+  // A hull: an octahedron of radius 0.1 turned about z; a ray along x meets the face x + y + z = 0.1
+  // (turned) at the distance that face gives.
+  PhysicsBody octa;
+  octa.mass = 0;
+  for (int a = 0; a < 3; ++a)
+    for (float s : {0.1f, -0.1f}) {
+      Vec3f p = Vec3f::Zero();
+      p[a] = s;
+      octa.hull.push_back(p);
+    }
+  const Pose pose = MakePose(AxisAngle(Vec3d::UnitZ(), 0.4), Vec3d(2, 0, 0));
+  const int id = w.Add(octa, pose);
+  const Vec3d from = pose * Vec3d(0.5, 0.02, 0.03), to = pose * Vec3d(-0.5, 0.02, 0.03);
+  const RayHit h = w.CastRay(from, to);
+  ASSERT_TRUE(h.Hit());
+  EXPECT_EQ(h.body, id);
+  // In the body frame: x + 0.02 + 0.03 = 0.1 gives x = 0.05, 0.45 from the start.
+  EXPECT_NEAR(h.distance, 0.45, 1e-6);
+  EXPECT_NEAR(h.normal.dot(pose.linear() * Vec3d(1, 1, 1).normalized()), 1.0, 1e-6);
 }
 
 TEST(PhysicsWorld, AForceAboveTheWeightLiftsAndAKinematicBodyPushes) {

@@ -1,0 +1,54 @@
+// pickpose/lpppf/plank_detector.h: the whole LPPPF plank recogniser behind one call, with the
+// defaults measured in docs/planks.md, for `detect --method lpppf` and the pick trials.
+//
+// Plank paper sections 4.1-4.2: the top region of the pile (near-planar region growing, the
+// board's sides kept), scene patches encoded once per frame, LPPPF matching (Eq. 6-7) through
+// the PPF voting engine (Eq. 8-9), pose clustering, ICP, then the outline refinement
+// (outline.h) of the best detections, which fixes the slide along the board that ICP leaves.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "pickpose/learn/autoencoder.h"
+#include "pickpose/learn/patch.h"
+#include "pickpose/lpppf/lpppf.h"
+#include "pickpose/lpppf/outline.h"
+#include "pickpose/ppf/detector.h"
+
+namespace pickpose {
+
+struct PlankDetectorConfig {
+  PpfModelOptions model;        // config section ppf_model
+  PpfOptions detect;            // ppf
+  LpppfMatchOptions match;      // lpppf_match
+  OutlineRefineOptions outline; // lpppf_outline
+};
+
+// The measured LPPPF defaults (docs/planks.md): the board sampled at 2.5 % of its diameter (a
+// 600 mm board: 15 mm), scene voxel 2.5 %, every second reference point, the top near-planar
+// region with its 25 mm surroundings; threads = 1.
+PlankDetectorConfig DefaultPlankDetectorConfig();
+
+// The patch options recorded in the weights' metadata ("patch"), else the defaults. Throws
+// Error naming the weights for malformed metadata.
+PatchOptions PatchOptionsOf(const PatchAutoencoder& encoder, const std::string& weights_name);
+
+class PlankDetector {
+ public:
+  // `board`: the textured model in metres (its scan). Throws Error for invalid options or a
+  // board without texture.
+  PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder, const PatchOptions& patch,
+                const PlankDetectorConfig& config);
+  // Detections best first; the best config.outline.detections are outline-refined.
+  std::vector<Detection> Detect(const RgbdFrame& frame, PpfStats* stats = nullptr, double* outline_seconds = nullptr) const;
+  const PpfModel& geometry() const { return detector_->model(); }
+  const PlankDetectorConfig& config() const { return config_; }
+
+ private:
+  Mesh board_;
+  PlankDetectorConfig config_;
+  std::unique_ptr<PpfDetector> detector_;
+};
+
+}  // namespace pickpose
