@@ -14,6 +14,7 @@ if(TARGET pickpose::io AND TARGET pickpose::render AND EXISTS ${CMAKE_CURRENT_SO
   list(APPEND sim_sources textures.cpp clutter.cpp generator.cpp)
   list(APPEND sim_deps pickpose::io pickpose::render)
   set(PICKPOSE_SIM_GENERATOR ON)
+  set(PICKPOSE_SIM_GENERATOR ON PARENT_SCOPE)  # modules above (trial) build their cells on it
 endif()
 if(TARGET pickpose::geometry)
   list(APPEND sim_deps pickpose::geometry)

@@ -1,0 +1,210 @@
+#include "pickpose/trial/plank_trial.h"
+
+#include <chrono>
+#include <cmath>
+#include <set>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/eval/pose_error.h"
+#include "pickpose/geometry/cloud.h"
+
+namespace pickpose {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+}  // namespace
+
+std::string PlankControllerOptions::Check() const {
+  if (max_candidates < 1 || max_candidates > 100) return "max_candidates must be in [1, 100]";
+  if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
+  if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
+  if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
+  if (const std::string e = ik.Check(); !e.empty()) return "ik: " + e;
+  return "";
+}
+
+std::string PlankTrialOptions::Check() const {
+  if (picks < 1 || picks > 1000000) return "picks must be in [1, 1000000]";
+  if (first_pile < 0) return "first_pile must be >= 0";
+  if (max_failures_per_pile < 1) return "max_failures_per_pile must be >= 1";
+  if (const std::string e = cell.Check(); !e.empty()) return "cell: " + e;
+  if (const std::string e = controller.Check(); !e.empty()) return "controller: " + e;
+  if (const std::string e = run.Check(); !e.empty()) return "run: " + e;
+  return "";
+}
+
+PlankController::PlankController(PlankRecognizer recognize, const Bounds& model_bounds, Arm arm,
+                                 const PlankControllerOptions& options)
+    : recognize_(std::move(recognize)), bounds_(model_bounds), arm_(std::move(arm)), options_(options) {
+  RequireValid(options, "plank controller");
+  Require(recognize_ != nullptr, "PlankController: no recogniser");
+  Require(bounds_.Valid(), "PlankController: invalid model bounds");
+}
+
+PickDecision PlankController::Decide(const Observation& obs, Rng& rng) const {
+  PickDecision d;
+  const auto t0 = Clock::now();
+  RgbdFrame frame;
+  frame.color = obs.color;
+  frame.depth = obs.depth;
+  frame.intrinsics = obs.intrinsics;
+  const std::vector<PoseCandidate> found = recognize_(frame);
+  d.perception_s = Since(t0);
+  d.candidates = static_cast<int>(found.size());
+  if (found.empty()) {
+    d.reason = "no plank recognised";
+    return d;
+  }
+  const auto t1 = Clock::now();
+  // Plank paper Eq. 10: base_from_object = base_from_hand * hand_from_camera * camera_from_object.
+  const Pose base_from_camera = obs.base_from_hand * obs.hand_from_camera;
+  std::vector<Vec3f> points;
+  const Intrinsics& k = obs.intrinsics;
+  for (int v = 0; v < obs.depth.height; v += options_.cloud_stride)
+    for (int u = 0; u < obs.depth.width; u += options_.cloud_stride) {
+      const float z = obs.depth.At(u, v);
+      if (!(z > 0) || !std::isfinite(z)) continue;
+      const Vec3d p((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+      points.push_back((base_from_camera * p).cast<float>());
+    }
+  const Pose tool_from_hand = options_.gripper.HandFromTool().inverse();
+  d.estimate = found[0];
+  d.base_from_object = base_from_camera * found[0].camera_from_object;
+  for (int c = 0; c < std::min<int>(options_.max_candidates, static_cast<int>(found.size())); ++c) {
+    const Pose base_from_object = base_from_camera * found[c].camera_from_object;
+    SuctionGrasp g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
+    if (!g.feasible) {
+      if (d.reason.empty()) d.reason = "no grasp: " + g.reason;
+      if (c == 0) d.grasp = g;
+      continue;
+    }
+    // Reachability: the flange at the pre-grasp and at the grasp, each by IK (seeded by the
+    // imaging pose, then the pre-grasp).
+    const auto pre = arm_.Inverse(g.base_from_pregrasp * tool_from_hand, rng, options_.ik, &obs.joints);
+    const auto at = pre ? arm_.Inverse(g.base_from_tool * tool_from_hand, rng, options_.ik, &*pre) : std::nullopt;
+    if (!pre || !at) {
+      if (d.reason.empty() || c == 0) d.reason = "unreachable: the arm cannot reach the grasp";
+      if (c == 0) d.grasp = g;
+      continue;
+    }
+    d.chosen = c;
+    d.estimate = found[c];
+    d.base_from_object = base_from_object;
+    d.grasp = g;
+    d.reachable = true;
+    d.pregrasp_joints = *pre;
+    d.grasp_joints = *at;
+    d.reason.clear();
+    break;
+  }
+  d.planning_s = Since(t1);
+  return d;
+}
+
+TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string& method) {
+  TrialSummary s;
+  s.method = method;
+  std::set<int> piles;
+  double cycle = 0, perception = 0;
+  for (const PickRecord& r : records) {
+    ++s.picks;
+    s.successes += r.success ? 1 : 0;
+    s.recognised += r.recognised ? 1 : 0;
+    s.detections += r.candidates > 0 ? 1 : 0;
+    piles.insert(r.pile);
+    cycle += r.cycle_s;
+    perception += r.perception_s;
+    ++s.outcomes[r.outcome];
+  }
+  s.piles = static_cast<int>(piles.size());
+  if (s.picks > 0) {
+    s.recognition_rate = static_cast<double>(s.recognised) / s.picks;
+    s.grasp_success_rate = static_cast<double>(s.successes) / s.picks;
+    s.mean_cycle_s = cycle / s.picks;
+    s.mean_perception_s = perception / s.picks;
+  }
+  return s;
+}
+
+TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const PlankRecognizer& recognize,
+                           const std::function<void(const PickRecord&)>& on_record,
+                           const std::function<void(int, int)>& progress, const TruthFilter& truth_filter) {
+  RequireValid(o, "plank trial");
+  const Bounds bounds = ComputeBounds(cell.model().vertices);
+  const PlankController controller(recognize, bounds, cell.arm(), o.controller);
+  std::vector<PickRecord> records;
+  int pile = o.first_pile;
+  cell.NewPile(pile);
+  int failures = 0;
+  for (int pick = 0; pick < o.picks; ++pick) {
+    if (cell.Planks().empty() || failures >= o.max_failures_per_pile) {
+      cell.NewPile(++pile);
+      failures = 0;
+    }
+    PickRecord r;
+    r.pick = pick;
+    r.pile = pile;
+    r.method = o.method;
+    // Everything the controller draws comes from the pick's own stream (noise, IK restarts).
+    Rng rng = Rng::ForItem(static_cast<std::uint64_t>(o.seed) ^ 0x7121A15ULL, static_cast<std::uint64_t>(pick + o.first_pile * 1000003LL));
+    const Observation obs = cell.Capture(rng);
+    const PickDecision d = controller.Decide(obs, rng);
+    r.candidates = d.candidates;
+    r.score = d.estimate.score;
+    r.perception_s = d.perception_s;
+    r.planning_s = d.planning_s;
+    r.planned = d.grasp.feasible;
+    r.reachable = d.reachable;
+    r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation() : d.base_from_object.translation();
+    // The scorer: the estimate against the nearest plank still in the bin.
+    std::vector<PlankTruth> truth = cell.Planks();
+    if (truth_filter) truth = truth_filter(std::move(truth));
+    if (d.candidates > 0) {
+      double best = 1e30;
+      for (const PlankTruth& t : truth) {
+        const PoseError e = SymmetricPoseError(d.base_from_object, t.base_from_plank, cell.symmetries());
+        const double cost = e.translation / 0.003 + e.rotation / (2 * kPi / 180);
+        if (cost < best) {
+          best = cost;
+          r.nearest_plank = t.body;
+          r.te_mm = e.translation * 1000;
+          r.re_deg = e.rotation * 180 / kPi;
+        }
+      }
+      r.recognised = r.nearest_plank >= 0 && r.te_mm < 3.0 && r.re_deg < 2.0;
+    }
+    if (d.candidates == 0) {
+      r.outcome = "no_detection";
+      r.cause = d.reason;
+    } else if (!d.grasp.feasible) {
+      r.outcome = "no_grasp";
+      r.cause = d.reason;
+    } else if (!d.reachable) {
+      r.outcome = "unreachable";
+      r.cause = d.reason;
+    } else {
+      const SuctionRun run = RunSuctionGrasp(cell.world(), o.controller.gripper, d.grasp.base_from_pregrasp,
+                                             d.grasp.base_from_tool, o.run);
+      r.outcome = run.outcome;
+      r.cause = run.detail;
+      r.cups_sealed = run.cups_sealed_at_contact;
+      r.motion_s = run.simulated_time;
+      r.held = static_cast<int>(run.held.size());
+      r.success = !run.held.empty();
+      for (int body : run.held) cell.TakeAway(body);
+    }
+    r.cycle_s = r.perception_s + r.planning_s + r.motion_s;
+    cell.Settle();
+    failures = r.success ? 0 : failures + 1;
+    records.push_back(r);
+    if (on_record) on_record(r);
+    if (progress) progress(pick + 1, o.picks);
+  }
+  return Summarize(records, o.method);
+}
+
+}  // namespace pickpose

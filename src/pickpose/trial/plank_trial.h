@@ -1,0 +1,123 @@
+// pickpose/trial/plank_trial.h: the plank paper's top-down picking loop, closed in the physics
+// simulator: image the pile, recognise the top plank, plan a suction grasp, execute it in
+// Bullet, take the plank away, let the pile settle, image again (plank paper sections 4-5).
+//
+// Separation of knowledge: the controller (PlankController) sees only an Observation (colour,
+// depth, intrinsics, base_from_hand, hand_from_camera) and the model; the scorer alone reads the
+// cell's ground truth (PlankCell::Planks) to measure pose errors. RunPlankTrial's truth_filter
+// reaches the scorer only, so scrambling it cannot change a controller decision (tested).
+#pragma once
+
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "pickpose/core/types.h"
+#include "pickpose/grasp/suction.h"
+#include "pickpose/sim/arm.h"
+#include "pickpose/trial/plank_cell.h"
+#include "pickpose/trial/suction_physics.h"
+
+namespace pickpose {
+
+// A pose hypothesis of the recogniser, best first.
+struct PoseCandidate {
+  Pose camera_from_object = Pose::Identity();
+  double score = 0;
+};
+// The recogniser the controller uses (LPPPF, PPF, CPPF, ... bound by the app).
+using PlankRecognizer = std::function<std::vector<PoseCandidate>(const RgbdFrame& frame)>;
+
+struct PlankControllerOptions {
+  int max_candidates = 3;   // recognised poses tried in turn until one has a feasible grasp
+  int cloud_stride = 2;     // every n-th pixel of the depth image for grasp planning
+  SuctionGripper gripper;
+  SuctionPlanOptions plan;
+  IkOptions ik;
+  template <class V> void Visit(V& v) {
+    v("max_candidates", max_candidates, "-", "recognised poses tried until one has a feasible grasp");
+    v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
+  }
+  std::string Check() const;
+};
+
+struct PickDecision {
+  int candidates = 0;          // poses the recogniser returned
+  int chosen = -1;             // the one grasped (-1: none)
+  PoseCandidate estimate;      // the chosen (else the best) pose, camera frame
+  Pose base_from_object = Pose::Identity();  // Eq. 10
+  SuctionGrasp grasp;
+  bool reachable = false;
+  std::vector<double> pregrasp_joints, grasp_joints;
+  std::string reason;          // why nothing is grasped
+  double perception_s = 0, planning_s = 0;
+};
+
+class PlankController {
+ public:
+  PlankController(PlankRecognizer recognize, const Bounds& model_bounds, Arm arm, const PlankControllerOptions& options);
+  // Recognises, then plans: the first candidate (best first) with a feasible suction grasp whose
+  // pre-grasp and grasp the arm reaches. `rng` draws IK restarts.
+  PickDecision Decide(const Observation& observation, Rng& rng) const;
+
+ private:
+  PlankRecognizer recognize_;
+  Bounds bounds_;
+  Arm arm_;
+  PlankControllerOptions options_;
+};
+
+struct PickRecord {
+  int pick = 0, pile = 0;
+  std::string method;
+  // Controller
+  int candidates = 0;
+  double score = 0;
+  bool planned = false, reachable = false;
+  Vec3d grasp_in_base = Vec3d::Zero();  // tool origin of the planned grasp (or the estimate)
+  std::string outcome;   // held, no_detection, no_grasp, unreachable, no_seal, leak, dropped
+  std::string cause;     // detail
+  int cups_sealed = 0;
+  double perception_s = 0, planning_s = 0, motion_s = 0, cycle_s = 0;
+  // Scorer
+  int nearest_plank = -1;
+  double te_mm = -1, re_deg = -1;  // estimate vs the nearest plank (symmetry-aware)
+  bool recognised = false;         // within 3 mm and 2 degrees
+  bool success = false;            // a plank held after the lift and the hold
+  int held = 0;                    // bodies held (2: a double pick)
+};
+
+struct TrialSummary {
+  std::string method;
+  int picks = 0, successes = 0, recognised = 0, detections = 0, piles = 0;
+  double recognition_rate = 0, grasp_success_rate = 0, mean_cycle_s = 0, mean_perception_s = 0;
+  std::map<std::string, int> outcomes;
+};
+
+struct PlankTrialOptions {
+  int picks = 10;
+  int seed = 0;
+  int first_pile = 0;              // pile indices start here (shards use disjoint ranges)
+  std::string method = "lpppf";    // the recogniser's name, for the records
+  int max_failures_per_pile = 3;   // consecutive failed picks before the pile is replaced
+  PlankCellOptions cell;
+  PlankControllerOptions controller;
+  SuctionRunOptions run;
+  std::string Check() const;
+};
+
+// The scorer's view of the truth; identity unless a test scrambles it.
+using TruthFilter = std::function<std::vector<PlankTruth>(std::vector<PlankTruth>)>;
+
+// Runs options.picks picks in `cell` (built with options.cell and options.seed; an emptied pile,
+// or one that failed max_failures_per_pile times in a row, is replaced by the next), calling
+// on_record after each and progress(done, total).
+TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& options, const PlankRecognizer& recognize,
+                           const std::function<void(const PickRecord&)>& on_record = {},
+                           const std::function<void(int, int)>& progress = {}, const TruthFilter& truth_filter = {});
+
+// Summary from records (trial merge; RunPlankTrial uses it too).
+TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string& method);
+
+}  // namespace pickpose

@@ -1,0 +1,121 @@
+#include "pickpose/trial/plank_trial.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/trial/records.h"
+
+namespace pickpose {
+namespace {
+
+PlankTrialOptions SmallTrial(int picks, int planks) {
+  PlankTrialOptions o;
+  o.picks = picks;
+  o.seed = 5;
+  o.method = "oracle";
+  o.cell.planks = planks;
+  return o;
+}
+
+// A test oracle (never a controller's): the highest plank's true pose, offset along its length.
+PlankRecognizer Oracle(PlankCell& cell, double offset_along = 0.0) {
+  return [&cell, offset_along](const RgbdFrame&) {
+    std::vector<PoseCandidate> out;
+    const auto planks = cell.Planks();
+    if (planks.empty()) return out;
+    const auto top = std::max_element(planks.begin(), planks.end(), [](const PlankTruth& a, const PlankTruth& b) {
+      return a.base_from_plank.translation().z() < b.base_from_plank.translation().z();
+    });
+    const Pose base_from_camera = cell.view().base_from_camera;
+    Pose p = top->base_from_plank;
+    p.translation() += offset_along * p.linear().col(0);
+    out.push_back({base_from_camera.inverse() * p, 1.0});
+    return out;
+  };
+}
+
+TEST(PlankTrial, AnOracleRecogniserPicksPlankAfterPlankAndEmptiedPilesAreReplaced) {
+  const PlankTrialOptions o = SmallTrial(5, 3);
+  PlankCell cell(o.cell, o.seed);
+  std::vector<PickRecord> records;
+  const TrialSummary s = RunPlankTrial(cell, o, Oracle(cell), [&](const PickRecord& r) { records.push_back(r); });
+  ASSERT_EQ(s.picks, 5);
+  ASSERT_EQ(records.size(), 5u);
+  EXPECT_GE(s.successes, 4) << SummaryToJson(s).dump();
+  EXPECT_EQ(s.recognised, 5);  // the oracle is exact (up to the 3 mm / 2 degree test)
+  EXPECT_GE(s.piles, 2);       // 3 planks per pile: the first is emptied within 5 picks
+  for (const auto& r : records) {
+    EXPECT_EQ(r.method, "oracle");
+    EXPECT_NEAR(r.te_mm, 0.0, 1e-6);
+    if (r.success) {
+      EXPECT_EQ(r.outcome, "held");
+      EXPECT_EQ(r.cups_sealed, 6);
+      EXPECT_GT(r.motion_s, 1.5);
+    }
+  }
+  // Records round-trip through JSON.
+  const PickRecord back = RecordFromJson(RecordToJson(records[0]), "test");
+  EXPECT_EQ(RecordToJson(back).dump(), RecordToJson(records[0]).dump());
+  EXPECT_THROW(RecordFromJson(nlohmann::json::object(), "test"), Error);
+}
+
+TEST(PlankTrial, APoseFiveCentimetresOffAlongThePlankFailsThePick) {
+  // The planner grasps where the estimate says (no slide to where the measured board is): the
+  // outer cups hang over the board's end and the shared vacuum line vents.
+  PlankTrialOptions o = SmallTrial(2, 3);
+  o.controller.plan.max_shift = 0;
+  PlankCell cell(o.cell, o.seed);
+  const TrialSummary s = RunPlankTrial(cell, o, Oracle(cell, 0.05));
+  EXPECT_EQ(s.successes, 0) << SummaryToJson(s).dump();
+  EXPECT_EQ(s.recognised, 0);
+}
+
+TEST(PlankTrial, ScramblingTheScorersTruthLeavesEveryControllerDecisionIdentical) {
+  const PlankTrialOptions o = SmallTrial(3, 3);
+  auto controller_view = [](const PickRecord& r) {
+    nlohmann::json j = RecordToJson(r);
+    for (const char* k : {"perception_s", "planning_s", "cycle_s", "nearest_plank", "te_mm", "re_deg", "recognised"}) j.erase(k);
+    return j.dump();
+  };
+  std::vector<std::string> plain, scrambled;
+  std::vector<double> te_plain, te_scrambled;
+  {
+    PlankCell cell(o.cell, o.seed);
+    RunPlankTrial(cell, o, Oracle(cell), [&](const PickRecord& r) {
+      plain.push_back(controller_view(r));
+      te_plain.push_back(r.te_mm);
+    });
+  }
+  {
+    PlankCell cell(o.cell, o.seed);
+    const TruthFilter scramble = [](std::vector<PlankTruth> t) {
+      for (auto& p : t) p.base_from_plank.translation() += Vec3d(0.3, -0.2, 0.1);
+      return t;
+    };
+    RunPlankTrial(cell, o, Oracle(cell), [&](const PickRecord& r) {
+      scrambled.push_back(controller_view(r));
+      te_scrambled.push_back(r.te_mm);
+    }, {}, scramble);
+  }
+  EXPECT_EQ(plain, scrambled);
+  ASSERT_EQ(te_plain.size(), te_scrambled.size());
+  EXPECT_NE(te_plain, te_scrambled);  // the scorer did see the scrambled truth
+}
+
+TEST(PlankTrial, BadOptionsAreRefused) {
+  PlankTrialOptions o = SmallTrial(0, 3);
+  PlankCell cell(SmallTrial(1, 3).cell, 1);
+  EXPECT_THROW(RunPlankTrial(cell, o, Oracle(cell)), Error);
+  PlankCellOptions c;
+  c.camera = "webcam";
+  EXPECT_THROW(PlankCell(c, 1), Error);
+  c = PlankCellOptions();
+  c.textures_dir = "/nonexistent/folder";
+  EXPECT_THROW(PlankCell(c, 1), Error);
+}
+
+}  // namespace
+}  // namespace pickpose

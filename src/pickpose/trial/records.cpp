@@ -1,0 +1,105 @@
+#include "pickpose/trial/records.h"
+
+#include <fstream>
+
+#include "pickpose/core/error.h"
+
+namespace pickpose {
+
+nlohmann::json RecordToJson(const PickRecord& r) {
+  return {{"pick", r.pick},
+          {"pile", r.pile},
+          {"method", r.method},
+          {"candidates", r.candidates},
+          {"score", r.score},
+          {"planned", r.planned},
+          {"reachable", r.reachable},
+          {"grasp_in_base", {r.grasp_in_base.x(), r.grasp_in_base.y(), r.grasp_in_base.z()}},
+          {"outcome", r.outcome},
+          {"cause", r.cause},
+          {"cups_sealed", r.cups_sealed},
+          {"perception_s", r.perception_s},
+          {"planning_s", r.planning_s},
+          {"motion_s", r.motion_s},
+          {"cycle_s", r.cycle_s},
+          {"nearest_plank", r.nearest_plank},
+          {"te_mm", r.te_mm},
+          {"re_deg", r.re_deg},
+          {"recognised", r.recognised},
+          {"success", r.success},
+          {"held", r.held}};
+}
+
+PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
+  PickRecord r;
+  try {
+    r.pick = j.at("pick").get<int>();
+    r.pile = j.at("pile").get<int>();
+    r.method = j.at("method").get<std::string>();
+    r.candidates = j.at("candidates").get<int>();
+    r.score = j.at("score").get<double>();
+    r.planned = j.at("planned").get<bool>();
+    r.reachable = j.at("reachable").get<bool>();
+    const auto& g = j.at("grasp_in_base");
+    Require(g.is_array() && g.size() == 3, context, ": grasp_in_base must have 3 numbers");
+    r.grasp_in_base = Vec3d(g[0].get<double>(), g[1].get<double>(), g[2].get<double>());
+    r.outcome = j.at("outcome").get<std::string>();
+    r.cause = j.at("cause").get<std::string>();
+    r.cups_sealed = j.at("cups_sealed").get<int>();
+    r.perception_s = j.at("perception_s").get<double>();
+    r.planning_s = j.at("planning_s").get<double>();
+    r.motion_s = j.at("motion_s").get<double>();
+    r.cycle_s = j.at("cycle_s").get<double>();
+    r.nearest_plank = j.at("nearest_plank").get<int>();
+    r.te_mm = j.at("te_mm").get<double>();
+    r.re_deg = j.at("re_deg").get<double>();
+    r.recognised = j.at("recognised").get<bool>();
+    r.success = j.at("success").get<bool>();
+    r.held = j.at("held").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    Fail(context, ": not a pick record (", e.what(), ")");
+  }
+  return r;
+}
+
+std::vector<PickRecord> ReadRecords(const std::string& path) {
+  std::ifstream in(path);
+  Require(in.good(), path, ": cannot open the records file");
+  std::vector<PickRecord> out;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const std::string where = path + ":" + std::to_string(n);
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(line);
+    } catch (const nlohmann::json::exception& e) {
+      Fail(where, ": not JSON (", e.what(), ")");
+    }
+    out.push_back(RecordFromJson(j, where));
+  }
+  return out;
+}
+
+nlohmann::json SummaryToJson(const TrialSummary& s) {
+  nlohmann::json outcomes = nlohmann::json::object();
+  for (const auto& [k, v] : s.outcomes) outcomes[k] = v;
+  return {{"method", s.method},
+          {"picks", s.picks},
+          {"successes", s.successes},
+          {"recognised", s.recognised},
+          {"detections", s.detections},
+          {"piles", s.piles},
+          {"recognition_rate", s.recognition_rate},
+          {"grasp_success_rate", s.grasp_success_rate},
+          {"photo_detections", 0},
+          {"photo_rejection_rate", nullptr},
+          {"photos_grasped", 0},
+          {"mean_cycle_s", s.mean_cycle_s},
+          {"mean_perception_s", s.mean_perception_s},
+          {"outcomes", outcomes}};
+}
+
+}  // namespace pickpose
