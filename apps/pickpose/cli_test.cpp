@@ -43,25 +43,74 @@ fs::path TempDir(const std::string& name) {
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
-  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim"}) {
+  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim", "trial"}) {
     const CliRun r = Pickpose(std::string(sub) + " --help");
     EXPECT_EQ(r.code, 0) << sub << ": " << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << sub;
   }
 }
 
-TEST(Cli, DemoSegmentsTheEmbeddedKinectFrame) {
+TEST(Cli, DemoPicksSimulatedPlanksAndSegmentsTheEmbeddedKinectFrame) {
   const fs::path out = TempDir("demo");
-  const CliRun r = Pickpose("demo --out " + out.string());
+  const CliRun r = Pickpose("--threads 2 demo --picks 2 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.output;
-  std::ifstream in(out / "demo.json");
-  ASSERT_TRUE(in) << "demo.json not written";
-  const nlohmann::json report = nlohmann::json::parse(in);
+  std::ifstream in(out / "summary.json");
+  ASSERT_TRUE(in) << "summary.json not written";
+  const nlohmann::json summary = nlohmann::json::parse(in);
+  // The plank loop: two picks, each with its picture.
+  ASSERT_TRUE(summary["planks"].is_object()) << summary.dump();
+  EXPECT_EQ(summary["planks"]["picks"], 2);
+  EXPECT_GE(summary["planks"]["successes"].get<int>(), 0);
+  EXPECT_FALSE(summary["planks"]["method"].get<std::string>().empty());
+  for (const auto& p : summary["planks"]["pictures"]) EXPECT_TRUE(fs::exists(p["picture"].get<std::string>()));
   // The real scene holds three objects on the table (milk carton, two detergent bottles).
+  const nlohmann::json& report = summary["real_frame"];
   int large = 0;
   for (const auto& c : report["clusters"]) large += c["points"].get<int>() > 5000;
   EXPECT_EQ(large, 3) << report.dump();
   EXPECT_TRUE(fs::exists(out / "clusters.png"));
+  EXPECT_TRUE(fs::exists(out / "demo.json"));
+}
+
+TEST(Cli, TrialPlanksWritesRecordsReportAndMapAndShardsMerge) {
+  const fs::path dir = TempDir("trial");
+  for (const char* shard : {"0/2", "1/2"}) {
+    const std::string tag = shard[0] == '0' ? "a" : "b";
+    const CliRun r = Pickpose("--threads 2 trial planks --picks 3 --planks 3 --seed 4 --method ppf --quiet --shard " +
+                              std::string(shard) + " --records " + (dir / (tag + ".jsonl")).string() + " --report " +
+                              (dir / (tag + ".json")).string() + " --map " + (dir / (tag + ".png")).string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    EXPECT_NE(r.output.find("grasp success"), std::string::npos) << r.output;
+  }
+  std::ifstream in(dir / "a.json");
+  const nlohmann::json a = nlohmann::json::parse(in);
+  EXPECT_EQ(a["picks"], 2);  // 3 picks in 2 shards: 2 + 1
+  for (const char* k : {"recognition_rate", "grasp_success_rate", "mean_cycle_s"}) {
+    ASSERT_TRUE(a[k].is_number()) << k;
+    EXPECT_GE(a[k].get<double>(), 0.0) << k;
+  }
+  for (const char* k : {"photo_detections", "photos_grasped"}) EXPECT_EQ(a[k], 0) << k;
+  EXPECT_EQ(a["method"], "ppf");
+  EXPECT_TRUE(fs::exists(dir / "a.png"));
+  const CliRun m = Pickpose("trial merge --records " + (dir / "a.jsonl").string() + " --records " +
+                            (dir / "b.jsonl").string() + " --report " + (dir / "all.json").string());
+  ASSERT_EQ(m.code, 0) << m.output;
+  std::ifstream all_in(dir / "all.json");
+  EXPECT_EQ(nlohmann::json::parse(all_in)["picks"], 3);
+  // Bad input: a clear message and a non-zero exit.
+  CliRun bad = Pickpose("trial planks --picks 2 --shard 2/2");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("--shard"), std::string::npos) << bad.output;
+  bad = Pickpose("trial planks --picks 1 --method lpi");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("lpi"), std::string::npos) << bad.output;
+  bad = Pickpose("trial planks --picks 1 --textures /nonexistent/boards");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("/nonexistent/boards"), std::string::npos) << bad.output;
+  { std::ofstream(dir / "broken.jsonl") << "{\"pick\": 1}\n"; }
+  bad = Pickpose("trial merge --records " + (dir / "broken.jsonl").string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("broken.jsonl:1"), std::string::npos) << bad.output;
 }
 
 TEST(Cli, BadInputGivesAClearErrorAndNonZeroExit) {

@@ -25,6 +25,12 @@
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
 #endif
+#ifdef PICKPOSE_HAS_GRASP
+#include "pickpose/grasp/suction.h"
+#endif
+#ifdef PICKPOSE_HAS_TRIAL
+#include "pickpose/trial/plank_trial.h"
+#endif
 #ifdef PICKPOSE_HAS_SIM
 #ifdef PICKPOSE_HAS_LPPPF
 #include "pickpose/lpppf/lpppf.h"
@@ -101,6 +107,15 @@ const std::vector<OptionsSection>& Sections() {
       Section<PlankOptions>("plank"),
       Section<WoodOptions>("wood"),
       SectionKeysOnly<ObjectSceneOptions>("sim_objects"),
+#endif
+#ifdef PICKPOSE_HAS_GRASP
+      Section<SuctionGripper>("suction_gripper"),
+      Section<SuctionPlanOptions>("suction_plan"),
+#endif
+#ifdef PICKPOSE_HAS_TRIAL
+      Section<PlankCellOptions>("trial_cell"),
+      Section<PlankControllerOptions>("trial_controller"),
+      Section<SuctionRunOptions>("suction_run"),
 #endif
   };
   return sections;

@@ -1,8 +1,12 @@
-// `pickpose demo`: the main job on the embedded default (a real Kinect frame in data/demo).
+// `pickpose demo`: the main job on embedded defaults, nothing to download.
 //
-// Segments the scene as the plank paper's front end does (section 4.1): removes the support
-// plane (RANSAC), splits the rest into Euclidean clusters (ref. [41]), picks the top cluster
-// (smallest mean depth) and writes a picture of the clusters.
+// 1. The plank paper's loop, closed in the physics simulator (trial/): a simulated pile of
+//    boards picked plank by plank (LPPPF recognition, suction grasp planned on the measured
+//    depth, executed in Bullet, the pile settles, re-image); a picture of each pick.
+// 2. The front end on a real Kinect frame (data/demo): support plane (RANSAC), Euclidean
+//    clusters (ref. [41]), the top cluster (smallest mean depth, plank paper section 4.1).
+// DIR/summary.json: {"planks": {"picks", "successes", "method", ...}, "objects": null until the
+// object loop lands, "real_frame": {...}}.
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -17,6 +21,9 @@
 #include "pickpose/io/config.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
+#include "trial_cli.h"
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -48,9 +55,13 @@ struct DemoArgs {
   std::string scene = DefaultDemoScene();
   std::string out = "out/demo";
   std::string config;
+  int picks = 5;
+  int seed = 1;
+  std::string method;  // default: lpppf when built, else ppf
 };
 
-void RunDemo(const DemoArgs& args) {
+// The real-frame front end; returns its report (also written to DIR/demo.json).
+nlohmann::json RunFrontEnd(const DemoArgs& args) {
   PlaneRansacOptions plane_options;
   EuclideanClusterOptions cluster_options;
   cluster_options.tolerance = 0.02;
@@ -139,18 +150,75 @@ void RunDemo(const DemoArgs& args) {
   }
   const std::string json_path = (fs::path(args.out) / "demo.json").string();
   std::ofstream(json_path) << report.dump(2) << "\n";
-  std::cout << report.dump(2) << "\n";
+  return report;
+}
+
+#if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
+// The plank loop: `picks` picks on piles of 6 boards, a picture of each.
+nlohmann::json RunPlankDemo(const DemoArgs& args) {
+  PlankTrialOptions o;
+  o.picks = args.picks;
+  o.seed = args.seed;
+#if defined(PICKPOSE_HAS_LPPPF)
+  o.method = args.method.empty() ? "lpppf" : args.method;
+#else
+  o.method = args.method.empty() ? "ppf" : args.method;
+#endif
+  o.cell.planks = 6;
+  nlohmann::json config = nlohmann::json::object();
+  if (!args.config.empty()) config = ReadConfigFile(args.config);
+  PlankCell cell(o.cell, o.seed);
+  const PlankRecognizer recognize = MakePlankRecognizer(o.method, "", cell.model(), config, args.config);
+  const Bounds bounds = ComputeBounds(cell.model().vertices);
+  const fs::path dir = fs::path(args.out) / "planks";
+  fs::create_directories(dir);
+  nlohmann::json picks = nlohmann::json::array();
+  const auto on_pick = [&](const Observation& obs, const PickDecision& d, const PickRecord& r) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "pick_%02d.png", r.pick);
+    WritePng((dir / name).string(), PickPicture(obs, d, r, bounds, o.controller.gripper));
+    picks.push_back({{"pick", r.pick}, {"outcome", r.outcome}, {"te_mm", r.te_mm}, {"re_deg", r.re_deg},
+                     {"picture", (dir / name).string()}});
+    std::fprintf(stderr, "plank pick %d: %s (%s), pose error %.1f mm / %.2f deg, %.2f s perception\n", r.pick,
+                 r.outcome.c_str(), r.cause.c_str(), r.te_mm, r.re_deg, r.perception_s);
+  };
+  const TrialSummary s = RunPlankTrial(cell, o, recognize, {}, {}, {}, on_pick);
+  return {{"picks", s.picks}, {"successes", s.successes}, {"method", s.method},
+          {"recognition_rate", s.recognition_rate}, {"grasp_success_rate", s.grasp_success_rate},
+          {"mean_cycle_s", s.mean_cycle_s}, {"pictures", picks}};
+}
+#endif
+
+void RunDemo(const DemoArgs& args) {
+  fs::create_directories(args.out);
+  nlohmann::json summary;
+#if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
+  summary["planks"] = RunPlankDemo(args);
+#else
+  summary["planks"] = nullptr;
+#endif
+  summary["objects"] = nullptr;  // the object loop (keypoints, photo judgment, parallel jaw) is not built yet
+  summary["real_frame"] = RunFrontEnd(args);
+  const std::string path = (fs::path(args.out) / "summary.json").string();
+  std::ofstream out(path);
+  out << summary.dump(2) << "\n";
+  Require(out.good(), path, ": cannot write the summary");
+  std::cout << summary.dump(2) << "\n";
 }
 
 const RegisterCommand kDemo{{
     "demo",
-    "Run the pick pipeline's front end on the embedded real Kinect frame (or --scene): table "
-    "plane, Euclidean clusters, top cluster; writes out/demo/clusters.png and demo.json",
+    "The whole loop on embedded defaults: a simulated plank pile picked plank by plank (pictures in "
+    "out/demo/planks/), then the front end on the embedded real Kinect frame (or --scene); writes "
+    "out/demo/summary.json",
     [](CLI::App& sub) {
       auto args = std::make_shared<DemoArgs>();
       sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
       sub.add_option("--out", args->out, "output folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster");
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline (planks)");
+      sub.add_option("--picks", args->picks, "plank picks")->capture_default_str();
+      sub.add_option("--seed", args->seed, "seed of the simulated piles")->capture_default_str();
+      sub.add_option("--method", args->method, "plank recogniser: lpppf (default when built) or ppf, cppf");
       sub.callback([args] { RunDemo(*args); });
     },
     0}};

@@ -158,25 +158,36 @@ SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds
       if (first_reason.empty()) first_reason = "the cups do not fit on the estimated face";
       continue;
     }
-    // 2. Every cup on a measured surface in the face plane.
+    // 2. Every cup on a measured surface in the face plane: of the cells under its lip that hold
+    // a measurement (at least half of them must), the fraction on the face plane.
     double min_support = 1;
     for (const Vec3d& cup : cups) {
-      int n = 0, on = 0;
+      int n = 0, measured = 0, on = 0;
       for (double y = -rad; y <= rad; y += o.cell)
         for (double x = -rad; x <= rad; x += o.cell) {
           if (x * x + y * y > rad * rad) continue;
           ++n;
           const int idx = map.Index(c.x() + cup.x() + x, c.y() + cup.y() + y);
-          if (idx >= 0 && map.on[idx]) ++on;
+          if (idx < 0 || map.top[idx] < -1e29f) continue;
+          ++measured;
+          if (map.on[idx]) ++on;
         }
-      min_support = std::min(min_support, n > 0 ? static_cast<double>(on) / n : 0.0);
+      const double support = measured * 2 >= n && measured > 0 ? static_cast<double>(on) / measured : 0.0;
+      min_support = std::min(min_support, support);
     }
-    // 3. Nothing measured above the face under the palm (a neighbour lying across).
+    // 3. Nothing measured in the gripper's way: above the face by more than `clearance` under
+    // a cup (widened by the clearance), or high enough to meet the palm (which rides the cups'
+    // length above the face, less half the stroke and the clearance) anywhere under the palm.
     int blocking = 0;
+    const double palm_height = g.cup_height - 0.5 * g.stroke - o.clearance;
+    const double wide = rad + o.clearance;
     for (double y = -0.5 * palm.y(); y <= 0.5 * palm.y(); y += o.cell)
       for (double x = -0.5 * palm.x(); x <= 0.5 * palm.x(); x += o.cell) {
         const int idx = map.Index(c.x() + x, c.y() + y);
-        if (idx >= 0 && map.top[idx] > o.clearance) ++blocking;
+        if (idx < 0) continue;
+        bool under_cup = false;
+        for (const Vec3d& cup : cups) under_cup = under_cup || (Vec2d(x, y) - cup.head<2>()).squaredNorm() <= wide * wide;
+        if (map.top[idx] > (under_cup ? o.clearance : palm_height)) ++blocking;
       }
     if (min_support < o.min_cup_support) {
       if (first_reason.empty())

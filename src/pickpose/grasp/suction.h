@@ -73,8 +73,8 @@ struct SuctionGripper {
 struct SuctionPlanOptions {
   double edge_margin = 0.004;       // m: every cup's rim this far inside the estimated top face
   double support_distance = 0.004;  // m: a measured point this close to the face plane supports a cup
-  double min_cup_support = 0.7;     // fraction of a cup's lip area that must be measured on the face
-  double clearance = 0.010;         // m: measured points this far above the face under the gripper block it
+  double min_cup_support = 0.8;     // of the measured cells under a cup's lip, the fraction on the face
+  double clearance = 0.010;         // m: free space kept around the cups and under the palm
   double cell = 0.004;              // m: height-map cell in the face plane
   double max_shift = 0.12;          // m: the grasp may slide this far along the face's length ...
   double shift_step = 0.01;         // m: ... in these steps, and across by up to a quarter of the width
@@ -83,8 +83,8 @@ struct SuctionPlanOptions {
   template <class V> void Visit(V& v) {
     v("edge_margin", edge_margin, "m", "every cup rim this far inside the estimated face");
     v("support_distance", support_distance, "m", "a measured point this close to the face plane supports a cup");
-    v("min_cup_support", min_cup_support, "1", "fraction of each cup's area measured on the face");
-    v("clearance", clearance, "m", "measured points this far above the face under the gripper block it");
+    v("min_cup_support", min_cup_support, "1", "of the measured cells under each cup (at least half must be measured), the fraction on the face plane");
+    v("clearance", clearance, "m", "free space kept around the cups (and under the palm, which rides the cups' length above the face)");
     v("cell", cell, "m", "height-map cell size in the face plane");
     v("max_shift", max_shift, "m", "largest slide of the grasp along the face's length");
     v("shift_step", shift_step, "m", "slide step");
@@ -110,8 +110,9 @@ struct SuctionGrasp {
 // frame; cups in a row along the face's longer side; the grasp centre slid along the face (up to
 // max_shift) to the position where every cup lies on the estimated face with `edge_margin`, the
 // measured points (`points_in_base`, e.g. the depth image's cloud moved to the base frame)
-// support every cup, and nothing measured rises more than `clearance` above the face under the
-// palm (a neighbour lying across). Ties go to the smallest slide. Throws Error for invalid
+// support every cup, nothing measured rises more than `clearance` above the face near a cup,
+// and nothing under the palm reaches up to it (a neighbour lying across may pass under the palm
+// between the cups). Ties go to the smallest slide. Throws Error for invalid
 // options or a non-finite pose; returns feasible = false with a reason when nothing fits.
 SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& object_bounds,
                               const std::vector<Vec3f>& points_in_base, const SuctionGripper& gripper,

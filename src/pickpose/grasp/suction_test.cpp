@@ -86,19 +86,32 @@ TEST(PlanSuctionGrasp, FrameAlgebraRoundTrips) {
 TEST(PlanSuctionGrasp, SlidesAwayFromANeighbourLyingAcross) {
   const Pose base_from_object = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
   std::vector<Vec3f> pts = TopFacePoints(base_from_object);
-  // A board lying across the right end of the plank, 20 mm above its face, from x = +0.26
-  // (object frame): the centred palm (x up to 0.28) would hit it; 3 cm to the left it is free.
+  // Two boards stacked across the right end of the plank, 40 mm above its face, from x = +0.26
+  // (object frame): the centred palm (x up to 0.28, 45 mm above the face) would hit them; 3 cm
+  // to the left it is free.
   for (double y = -0.2; y <= 0.2; y += 0.002)
-    for (double x = 0.26; x <= 0.36; x += 0.002) pts.push_back(Vec3f(0.6 + x, y, 0.08f));
+    for (double x = 0.26; x <= 0.36; x += 0.002) pts.push_back(Vec3f(0.6 + x, y, 0.10f));
   const SuctionGripper g;
   const SuctionGrasp s = PlanSuctionGrasp(base_from_object, PlankBounds(), pts, g);
   ASSERT_TRUE(s.feasible) << s.reason;
   EXPECT_LT(s.shift.x(), -0.01);  // slid to the free left end
   EXPECT_LE(s.blocking_cells, 2);
-  // Blocked everywhere: a board across the middle, with no room to slide the 0.56 m palm past it.
+  // One board lying across the middle, 20 mm above the face, between the cups: it passes under
+  // the palm. Two stacked (40 mm) would not, and there is no room to slide the palm past them.
+  std::vector<Vec3f> one = TopFacePoints(base_from_object);
+  for (double y = -0.2; y <= 0.2; y += 0.002)
+    for (double x = -0.05; x <= 0.05; x += 0.002) one.push_back(Vec3f(0.6 + x, y, 0.08f));
+  // The middle cups (x = 0) sit under it: so the grasp slides, but cannot leave the middle cups
+  // clear within the face either: refused.
+  EXPECT_FALSE(PlanSuctionGrasp(base_from_object, PlankBounds(), one, g).feasible);
+  std::vector<Vec3f> between = TopFacePoints(base_from_object);
+  for (double y = -0.2; y <= 0.2; y += 0.002)
+    for (double x = 0.08; x <= 0.17; x += 0.002) between.push_back(Vec3f(0.6 + x, y, 0.08f));
+  const SuctionGrasp under = PlanSuctionGrasp(base_from_object, PlankBounds(), between, g);
+  EXPECT_TRUE(under.feasible) << under.reason;  // between the cups at x = 0 and 0.25, under the palm
   std::vector<Vec3f> mid = TopFacePoints(base_from_object);
   for (double y = -0.2; y <= 0.2; y += 0.002)
-    for (double x = -0.05; x <= 0.05; x += 0.002) mid.push_back(Vec3f(0.6 + x, y, 0.08f));
+    for (double x = -0.05; x <= 0.05; x += 0.002) mid.push_back(Vec3f(0.6 + x, y, 0.10f));
   const SuctionGrasp blocked = PlanSuctionGrasp(base_from_object, PlankBounds(), mid, g);
   EXPECT_FALSE(blocked.feasible);
   EXPECT_NE(blocked.reason.find("above the face"), std::string::npos) << blocked.reason;

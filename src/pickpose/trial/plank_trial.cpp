@@ -132,7 +132,8 @@ TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string
 
 TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const PlankRecognizer& recognize,
                            const std::function<void(const PickRecord&)>& on_record,
-                           const std::function<void(int, int)>& progress, const TruthFilter& truth_filter) {
+                           const std::function<void(int, int)>& progress, const TruthFilter& truth_filter,
+                           const PickObserver& on_pick) {
   RequireValid(o, "plank trial");
   const Bounds bounds = ComputeBounds(cell.model().vertices);
   const PlankController controller(recognize, bounds, cell.arm(), o.controller);
@@ -202,6 +203,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     failures = r.success ? 0 : failures + 1;
     records.push_back(r);
     if (on_record) on_record(r);
+    if (on_pick) on_pick(obs, d, r);
     if (progress) progress(pick + 1, o.picks);
   }
   return Summarize(records, o.method);

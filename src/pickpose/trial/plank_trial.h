@@ -31,7 +31,7 @@ using PlankRecognizer = std::function<std::vector<PoseCandidate>(const RgbdFrame
 
 struct PlankControllerOptions {
   int max_candidates = 3;   // recognised poses tried in turn until one has a feasible grasp
-  int cloud_stride = 2;     // every n-th pixel of the depth image for grasp planning
+  int cloud_stride = 1;     // every n-th pixel of the depth image for grasp planning
   SuctionGripper gripper;
   SuctionPlanOptions plan;
   IkOptions ik;
@@ -109,13 +109,16 @@ struct PlankTrialOptions {
 
 // The scorer's view of the truth; identity unless a test scrambles it.
 using TruthFilter = std::function<std::vector<PlankTruth>(std::vector<PlankTruth>)>;
+// Called after each pick with what the controller saw and decided (pictures, logs).
+using PickObserver = std::function<void(const Observation&, const PickDecision&, const PickRecord&)>;
 
 // Runs options.picks picks in `cell` (built with options.cell and options.seed; an emptied pile,
 // or one that failed max_failures_per_pile times in a row, is replaced by the next), calling
 // on_record after each and progress(done, total).
 TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& options, const PlankRecognizer& recognize,
                            const std::function<void(const PickRecord&)>& on_record = {},
-                           const std::function<void(int, int)>& progress = {}, const TruthFilter& truth_filter = {});
+                           const std::function<void(int, int)>& progress = {}, const TruthFilter& truth_filter = {},
+                           const PickObserver& on_pick = {});
 
 // Summary from records (trial merge; RunPlankTrial uses it too).
 TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string& method);

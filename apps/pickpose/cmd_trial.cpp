@@ -1,0 +1,169 @@
+// pickpose trial planks | merge: closed-loop pick trials in the physics simulator (trial/).
+#if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "command.h"
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/io/config.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/ppf/detector.h"
+#include "pickpose/trial/plank_trial.h"
+#include "pickpose/trial/records.h"
+#include "trial_cli.h"
+
+namespace pickpose::app {
+namespace {
+
+struct TrialArgs {
+  PlankTrialOptions trial;
+  std::string weights;   // lpppf: patch autoencoder
+  std::string shard;     // "I/N"
+  std::string records, report, map, config;
+  bool quiet = false;
+};
+
+// "I/N" -> (I, N), 0 <= I < N.
+std::pair<int, int> ParseShard(const std::string& text) {
+  const auto slash = text.find('/');
+  int i = -1, n = 0;
+  try {
+    Require(slash != std::string::npos, "");
+    std::size_t a = 0, b = 0;
+    i = std::stoi(text.substr(0, slash), &a);
+    n = std::stoi(text.substr(slash + 1), &b);
+    Require(a == slash && b == text.size() - slash - 1, "");
+  } catch (...) {
+    Fail("--shard '", text, "': expected I/N (e.g. 0/4)");
+  }
+  Require(n >= 1 && i >= 0 && i < n, "--shard '", text, "': need 0 <= I < N");
+  return {i, n};
+}
+
+void PrintSummary(const TrialSummary& s) {
+  std::printf("%-10s %6s %9s %12s %14s %10s\n", "method", "picks", "piles", "recognition", "grasp success", "cycle s");
+  std::printf("%-10s %6d %9d %12.3f %14.3f %10.3f\n", s.method.c_str(), s.picks, s.piles, s.recognition_rate,
+              s.grasp_success_rate, s.mean_cycle_s);
+  std::printf("outcomes:");
+  for (const auto& [k, v] : s.outcomes) std::printf(" %s %d", k.c_str(), v);
+  std::printf("\n");
+}
+
+void WriteReport(const std::string& path, const nlohmann::json& j) {
+  std::ofstream out(path);
+  Require(out.good(), path, ": cannot write the report");
+  out << j.dump(2) << "\n";
+  Require(out.good(), path, ": write failed");
+}
+
+void RunPlanks(TrialArgs& a) {
+  nlohmann::json config = nlohmann::json::object();
+  if (!a.config.empty()) config = ReadConfigFile(a.config);
+  ApplyConfigSection(config, "trial_cell", a.trial.cell, a.config);
+  ApplyConfigSection(config, "trial_controller", a.trial.controller, a.config);
+  ApplyConfigSection(config, "suction_gripper", a.trial.controller.gripper, a.config);
+  ApplyConfigSection(config, "suction_plan", a.trial.controller.plan, a.config);
+  ApplyConfigSection(config, "suction_run", a.trial.run, a.config);
+  ApplyConfigSection(config, "sim_physics", a.trial.cell.physics, a.config);
+  ApplyConfigSection(config, "plank", a.trial.cell.plank, a.config);
+  ApplyConfigSection(config, "wood", a.trial.cell.wood, a.config);
+  int shard = 0, shards = 1;
+  if (!a.shard.empty()) std::tie(shard, shards) = ParseShard(a.shard);
+  const int total = a.trial.picks;
+  Require(total >= shards, "--picks ", total, " is smaller than the ", shards, " shards");
+  // Shard I of N: its share of the picks on piles of its own (pile indices I * 1000000 + k).
+  a.trial.picks = total / shards + (shard < total % shards ? 1 : 0);
+  a.trial.first_pile = shard * 1000000;
+  RequireValid(a.trial, "trial planks");
+  PlankCell cell(a.trial.cell, a.trial.seed);
+  const PlankRecognizer recognize = MakePlankRecognizer(a.trial.method, a.weights, cell.model(), config, a.config);
+  std::ofstream records;
+  if (!a.records.empty()) {
+    records.open(a.records);
+    Require(records.good(), a.records, ": cannot write the records");
+  }
+  std::vector<PickRecord> all;
+  const auto on_record = [&](const PickRecord& r) {
+    all.push_back(r);
+    if (records.is_open()) {
+      records << RecordToJson(r).dump() << "\n";
+      records.flush();
+      Require(records.good(), a.records, ": write failed");
+    }
+  };
+  const auto progress = [&](int done, int n) {
+    if (a.quiet) return;
+    const int width = 30, filled = n > 0 ? done * width / n : width;
+    int ok = 0;
+    for (const auto& r : all) ok += r.success ? 1 : 0;
+    std::fprintf(stderr, "\r[%s%s] %d/%d picks, %d held", std::string(filled, '#').c_str(),
+                 std::string(width - filled, '.').c_str(), done, n, ok);
+    if (done == n) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  };
+  const TrialSummary s = RunPlankTrial(cell, a.trial, recognize, on_record, progress);
+  PrintSummary(s);
+  nlohmann::json j = SummaryToJson(s);
+  j["seed"] = a.trial.seed;
+  j["shard"] = a.shard.empty() ? "0/1" : a.shard;
+  j["planks_per_pile"] = a.trial.cell.planks;
+  j["textures"] = a.trial.cell.textures_dir;
+  j["renderer"] = cell.renderer();
+  if (!a.report.empty()) WriteReport(a.report, j);
+  if (!a.map.empty()) WriteWorkspaceMap(a.map, all);
+}
+
+const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics simulator (planks; merge shards)",
+    [](CLI::App& sub) {
+      sub.require_subcommand(1);
+      {
+        auto a = std::make_shared<TrialArgs>();
+        CLI::App* p = sub.add_subcommand("planks", "plank paper loop: recognise the top plank, suction grasp, lift, re-image");
+        p->add_option("--picks", a->trial.picks, "picks to attempt (emptied piles are replaced)")->capture_default_str();
+        p->add_option("--seed", a->trial.seed, "random seed (piles, noise)")->capture_default_str();
+        p->add_option("--method", a->trial.method, "recogniser: lpppf, ppf or cppf")->capture_default_str();
+        p->add_option("--weights", a->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
+        p->add_option("--planks", a->trial.cell.planks, "planks per pile")->capture_default_str();
+        p->add_option("--textures", a->trial.cell.textures_dir, "folder of board photos (default: procedural wood)");
+        p->add_option("--model-texture", a->trial.cell.model_texture, "photo of the model's board");
+        p->add_option("--camera", a->trial.cell.camera, "sensor preset: xtion or kg3")->capture_default_str();
+        p->add_option("--arm", a->trial.cell.arm, "arm: ur10, ur5 or gen3")->capture_default_str();
+        p->add_option("--shard", a->shard, "I/N: this process runs shard I of N (merge with `trial merge`)");
+        p->add_option("--records", a->records, "per-pick records, JSON lines");
+        p->add_option("--report", a->report, "summary as JSON");
+        p->add_option("--map", a->map, "workspace map of the picks (PNG, seen from above)");
+        p->add_option("--config", a->config, "config file: trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, sim_physics, plank, wood, ppf_model, ppf, lpppf_match, lpppf_outline");
+        p->add_flag("--quiet", a->quiet, "no progress bar");
+        p->callback([a]() { RunPlanks(*a); });
+      }
+      {
+        auto files = std::make_shared<std::vector<std::string>>();
+        auto report = std::make_shared<std::string>();
+        CLI::App* m = sub.add_subcommand("merge", "merge the records of shards into one summary");
+        m->add_option("--records", *files, "records files of the shards (JSON lines)")->required();
+        m->add_option("--report", *report, "merged summary as JSON");
+        m->callback([files, report]() {
+          std::vector<PickRecord> all;
+          std::string method;
+          for (const auto& f : *files) {
+            for (auto& r : ReadRecords(f)) {
+              Require(method.empty() || r.method == method, f, ": method ", r.method, " differs from ", method);
+              method = r.method;
+              all.push_back(std::move(r));
+            }
+          }
+          const TrialSummary s = Summarize(all, method);
+          PrintSummary(s);
+          if (!report->empty()) WriteReport(*report, SummaryToJson(s));
+        });
+      }
+    },
+    60}};
+
+}  // namespace
+}  // namespace pickpose::app
+#endif  // PICKPOSE_HAS_TRIAL && PICKPOSE_HAS_PPF

@@ -1,0 +1,155 @@
+// apps/pickpose/trial_cli.h: what `trial planks` and `demo` share: the recogniser by method
+// name, the workspace map and the picture of a pick. Only the CLI includes it.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "command.h"
+#include "pickpose/core/error.h"
+#include "pickpose/io/config.h"
+#include "pickpose/io/image_io.h"
+#include "pickpose/ppf/detector.h"
+#include "pickpose/trial/plank_trial.h"
+#if defined(PICKPOSE_HAS_LPPPF)
+#include "pickpose/lpppf/plank_detector.h"
+#endif
+
+namespace pickpose::app {
+
+inline std::string DefaultPatchWeights() { return std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/patch_autoencoder.pae"; }
+
+// The recogniser the controller uses, by method name.
+inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std::string& weights, const Mesh& model,
+                                    const nlohmann::json& config, const std::string& config_path) {
+  const int threads = ThreadsGiven() ? RequestedThreads() : 0;
+  if (method == "lpppf") {
+#if defined(PICKPOSE_HAS_LPPPF)
+    const std::string path = weights.empty() ? DefaultPatchWeights() : weights;
+    if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
+    auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
+    PlankDetectorConfig c = DefaultPlankDetectorConfig();
+    c.detect.threads = threads;
+    ApplyConfigSection(config, "ppf_model", c.model, config_path);
+    ApplyConfigSection(config, "ppf", c.detect, config_path);
+    ApplyConfigSection(config, "lpppf_match", c.match, config_path);
+    ApplyConfigSection(config, "lpppf_outline", c.outline, config_path);
+    auto detector = std::make_shared<PlankDetector>(model, encoder, PatchOptionsOf(*encoder, path), c);
+    return [detector](const RgbdFrame& frame) {
+      std::vector<PoseCandidate> out;
+      for (const Detection& d : detector->Detect(frame)) out.push_back({d.camera_from_object, d.score});
+      return out;
+    };
+#else
+    Fail("--method lpppf: this build has no libtorch (the learn module); install libtorch-dev and rebuild");
+#endif
+  }
+  if (method == "ppf" || method == "cppf") {
+    PpfModelOptions mo;
+    mo.method = method;
+    PpfOptions po;
+    po.threads = threads;
+    ApplyConfigSection(config, "ppf_model", mo, config_path);
+    ApplyConfigSection(config, "ppf", po, config_path);
+    auto detector = std::make_shared<PpfDetector>(std::make_shared<PpfModel>(PpfModel::FromMesh(model, mo)), po);
+    return [detector](const RgbdFrame& frame) {
+      std::vector<PoseCandidate> out;
+      for (const Detection& d : detector->Detect(frame)) out.push_back({d.camera_from_object, d.score});
+      return out;
+    };
+  }
+  Fail("--method '", method, "': known methods are lpppf, ppf, cppf (lpi is not built yet)");
+}
+
+// The plank paper's workspace view: where each pick was tried in the bin, seen from above
+// (green: held, red: grasped and lost, grey: no grasp tried). 500 px per metre.
+inline void WriteWorkspaceMap(const std::string& path, const std::vector<PickRecord>& records) {
+  const double x0 = 0.15, x1 = 1.15, y0 = -0.40, y1 = 0.40, ppm = 500;
+  const int w = static_cast<int>((x1 - x0) * ppm), h = static_cast<int>((y1 - y0) * ppm);
+  ImageU8 img(w, h, 3, 255);
+  auto px = [&](double x, double y, int* u, int* v) {
+    *u = static_cast<int>((x - x0) * ppm);
+    *v = static_cast<int>((y1 - y) * ppm);  // base +y up in the picture
+  };
+  auto put = [&](int u, int v, int r, int g, int b) {
+    if (u < 0 || v < 0 || u >= w || v >= h) return;
+    img.At(u, v, 0) = static_cast<std::uint8_t>(r);
+    img.At(u, v, 1) = static_cast<std::uint8_t>(g);
+    img.At(u, v, 2) = static_cast<std::uint8_t>(b);
+  };
+  // The bin's inner outline (0.90 x 0.70 m around (0.65, 0)).
+  for (double t = 0; t <= 1; t += 0.0005) {
+    int u, v;
+    for (const auto& [x, y] : {std::pair{0.2 + 0.9 * t, -0.35}, {0.2 + 0.9 * t, 0.35}, {0.2, -0.35 + 0.7 * t}, {1.1, -0.35 + 0.7 * t}}) {
+      px(x, y, &u, &v);
+      put(u, v, 0, 0, 0);
+    }
+  }
+  for (const PickRecord& r : records) {
+    int u, v;
+    px(r.grasp_in_base.x(), r.grasp_in_base.y(), &u, &v);
+    int cr = 150, cg = 150, cb = 150;
+    if (r.success) { cr = 20; cg = 160; cb = 40; }
+    else if (r.outcome == "no_seal" || r.outcome == "leak" || r.outcome == "dropped") { cr = 210; cg = 30; cb = 30; }
+    for (int dv = -4; dv <= 4; ++dv)
+      for (int du = -4; du <= 4; ++du)
+        if (du * du + dv * dv <= 16) put(u + du, v + dv, cr, cg, cb);
+  }
+  WritePng(path, img);
+}
+
+// The colour image of a pick with the estimated board's outline (yellow) and the planned cups
+// (green: held, red: not).
+inline ImageU8 PickPicture(const Observation& obs, const PickDecision& d, const PickRecord& r, const Bounds& model_bounds,
+                           const SuctionGripper& gripper) {
+  ImageU8 img = obs.color;
+  if (img.Empty()) return img;
+  const Pose camera_from_base = (obs.base_from_hand * obs.hand_from_camera).inverse();
+  const Intrinsics& k = obs.intrinsics;
+  auto project = [&](const Vec3d& p_base, double* u, double* v) {
+    const Vec3d c = camera_from_base * p_base;
+    if (c.z() <= 0.01) return false;
+    *u = k.fx * c.x() / c.z() + k.cx;
+    *v = k.fy * c.y() / c.z() + k.cy;
+    return true;
+  };
+  auto dot = [&](int u, int v, const Rgb8& c) {
+    if (u < 0 || v < 0 || u >= img.width || v >= img.height) return;
+    for (int ch = 0; ch < 3; ++ch) img.At(u, v, ch) = c[ch];
+  };
+  auto line = [&](const Vec3d& a, const Vec3d& b, const Rgb8& c) {
+    double ua, va, ub, vb;
+    if (!project(a, &ua, &va) || !project(b, &ub, &vb)) return;
+    const int n = static_cast<int>(std::max(std::abs(ub - ua), std::abs(vb - va))) + 1;
+    for (int i = 0; i <= n; ++i) {
+      const double t = static_cast<double>(i) / n;
+      const int u = static_cast<int>(std::lround(ua + t * (ub - ua))), v = static_cast<int>(std::lround(va + t * (vb - va)));
+      dot(u, v, c);
+      dot(u + 1, v, c);
+    }
+  };
+  if (d.candidates > 0) {
+    const Vec3f lo = model_bounds.min, hi = model_bounds.max;
+    auto corner = [&](int i) {
+      return d.base_from_object * Vec3d(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z());
+    };
+    const Rgb8 yellow(255, 220, 0);
+    for (int i = 0; i < 8; ++i)
+      for (int b = 0; b < 3; ++b)
+        if (!(i & (1 << b))) line(corner(i), corner(i | (1 << b)), yellow);
+  }
+  if (d.grasp.feasible) {
+    const Rgb8 c = r.success ? Rgb8(40, 220, 60) : Rgb8(230, 40, 40);
+    for (const Vec3d& cup : gripper.CupCentres())
+      for (int s = 0; s < 48; ++s) {
+        const double a0 = 2 * 3.14159265358979 * s / 48, a1 = 2 * 3.14159265358979 * (s + 1) / 48;
+        const double rr = gripper.CupRadius();
+        line(d.grasp.base_from_tool * (cup + Vec3d(rr * std::cos(a0), rr * std::sin(a0), 0)),
+             d.grasp.base_from_tool * (cup + Vec3d(rr * std::cos(a1), rr * std::sin(a1), 0)), c);
+      }
+  }
+  return img;
+}
+
+}  // namespace pickpose::app
