@@ -1,6 +1,7 @@
 // pickpose trial planks | merge: closed-loop pick trials in the physics simulator (trial/).
 #if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -23,7 +24,7 @@ struct TrialArgs {
   PlankTrialOptions trial;
   std::string weights;   // lpppf: patch autoencoder
   std::string shard;     // "I/N"
-  std::string records, report, map, config;
+  std::string records, report, map, config, pictures;
   bool quiet = false;
 };
 
@@ -105,7 +106,19 @@ void RunPlanks(TrialArgs& a) {
     if (done == n) std::fprintf(stderr, "\n");
     std::fflush(stderr);
   };
-  const TrialSummary s = RunPlankTrial(cell, a.trial, recognize, on_record, progress);
+  const Bounds bounds = ComputeBounds(cell.model().vertices);
+  if (!a.pictures.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.pictures, ec);
+    Require(!ec, a.pictures, ": cannot create the pictures folder (", ec.message(), ")");
+  }
+  const PickObserver on_pick = [&](const Observation& obs, const PickDecision& d, const PickRecord& r) {
+    if (a.pictures.empty()) return;
+    char name[32];
+    std::snprintf(name, sizeof(name), "pick_%06d.png", r.pick);
+    WritePng((std::filesystem::path(a.pictures) / name).string(), PickPicture(obs, d, r, bounds, a.trial.controller.gripper));
+  };
+  const TrialSummary s = RunPlankTrial(cell, a.trial, recognize, on_record, progress, {}, on_pick);
   PrintSummary(s);
   nlohmann::json j = SummaryToJson(s);
   j["seed"] = a.trial.seed;
@@ -136,6 +149,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         p->add_option("--records", a->records, "per-pick records, JSON lines");
         p->add_option("--report", a->report, "summary as JSON");
         p->add_option("--map", a->map, "workspace map of the picks (PNG, seen from above)");
+        p->add_option("--pictures", a->pictures, "folder for a picture of every pick (estimate and planned cups)");
         p->add_option("--config", a->config, "config file: trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, sim_physics, plank, wood, ppf_model, ppf, lpppf_match, lpppf_outline");
         p->add_flag("--quiet", a->quiet, "no progress bar");
         p->callback([a]() { RunPlanks(*a); });

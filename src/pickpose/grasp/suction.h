@@ -4,7 +4,8 @@
 // Plank paper, section 5 and Figure 11: "the robot hand device is a suction gripper with six
 // suction points"; the paper gives no layout. Ours (recorded in docs/trials.md): cups of 30 mm
 // diameter in two rows of three, rows 55 mm apart (across a 100 mm board: 7.5 mm of board left
-// beyond each rim), cups 250 mm apart along a row (a 600 mm board is held at its middle and
+// beyond each rim) on a frame no wider than the rows (85 mm: a higher neighbour beside the
+// board does not stop it), cups 250 mm apart along a row (a 600 mm board is held at its middle and
 // 35 mm from its ends), all on one vacuum line: the vacuum holds only while every cup seals (an
 // open cup vents the line), so a grasp 5 cm off along the board, or 8 mm off across it, fails.
 //
@@ -31,7 +32,8 @@ struct SuctionGripper {
   double cup_height = 0.045;      // m: bellows length, lip to palm, at half compression
   double stroke = 0.010;          // m: bellows travel (half of it either side of the tool frame)
   double palm_thickness = 0.020;  // m
-  double palm_margin = 0.015;     // m: the palm reaches this far beyond the outer cups' rims
+  double palm_margin = 0.0;       // m: the palm reaches this far beyond the outer cups' rims (0: a frame
+                                  // no wider than the rows, 85 mm, narrower than a 100 mm board)
   double flange_offset = 0.120;   // m: tool origin to the arm's flange, along -z of the tool
   double vacuum_pressure = 60000; // Pa: pressure difference of a sealed cup
   double seal_tolerance = 0.0015; // m: a rim seals where it is this close to the surface ...

@@ -87,14 +87,14 @@ TEST(PlanSuctionGrasp, SlidesAwayFromANeighbourLyingAcross) {
   const Pose base_from_object = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
   std::vector<Vec3f> pts = TopFacePoints(base_from_object);
   // Two boards stacked across the right end of the plank, 40 mm above its face, from x = +0.26
-  // (object frame): the centred palm (x up to 0.28, 45 mm above the face) would hit them; 3 cm
+  // (object frame): the centred palm (x up to 0.265, 45 mm above the face) would hit them; 3 cm
   // to the left it is free.
   for (double y = -0.2; y <= 0.2; y += 0.002)
     for (double x = 0.26; x <= 0.36; x += 0.002) pts.push_back(Vec3f(0.6 + x, y, 0.10f));
   const SuctionGripper g;
   const SuctionGrasp s = PlanSuctionGrasp(base_from_object, PlankBounds(), pts, g);
   ASSERT_TRUE(s.feasible) << s.reason;
-  EXPECT_LT(s.shift.x(), -0.01);  // slid to the free left end
+  EXPECT_LT(s.shift.x(), -0.005);  // slid to the free left end
   EXPECT_LE(s.blocking_cells, 2);
   // One board lying across the middle, 20 mm above the face, between the cups: it passes under
   // the palm. Two stacked (40 mm) would not, and there is no room to slide the palm past them.

@@ -20,6 +20,7 @@ double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 std::string PlankControllerOptions::Check() const {
   if (max_candidates < 1 || max_candidates > 100) return "max_candidates must be in [1, 100]";
+  if (!(retry_distance >= 0 && retry_distance < 1)) return "retry_distance must be in [0, 1) m";
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
@@ -45,7 +46,7 @@ PlankController::PlankController(PlankRecognizer recognize, const Bounds& model_
   Require(bounds_.Valid(), "PlankController: invalid model bounds");
 }
 
-PickDecision PlankController::Decide(const Observation& obs, Rng& rng) const {
+PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std::vector<Vec3d>& failed) const {
   PickDecision d;
   const auto t0 = Clock::now();
   RgbdFrame frame;
@@ -79,6 +80,13 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng) const {
     SuctionGrasp g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
     if (!g.feasible) {
       if (d.reason.empty()) d.reason = "no grasp: " + g.reason;
+      if (c == 0) d.grasp = g;
+      continue;
+    }
+    bool tried = false;
+    for (const Vec3d& f : failed) tried = tried || (f - g.base_from_tool.translation()).norm() < options_.retry_distance;
+    if (tried) {
+      if (d.reason.empty()) d.reason = "no grasp: the remaining candidates failed before";
       if (c == 0) d.grasp = g;
       continue;
     }
@@ -141,10 +149,12 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
   int pile = o.first_pile;
   cell.NewPile(pile);
   int failures = 0;
+  std::vector<Vec3d> failed;  // the controller's memory of grasps that failed on this pile
   for (int pick = 0; pick < o.picks; ++pick) {
     if (cell.Planks().empty() || failures >= o.max_failures_per_pile) {
       cell.NewPile(++pile);
       failures = 0;
+      failed.clear();
     }
     PickRecord r;
     r.pick = pick;
@@ -153,7 +163,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     // Everything the controller draws comes from the pick's own stream (noise, IK restarts).
     Rng rng = Rng::ForItem(static_cast<std::uint64_t>(o.seed) ^ 0x7121A15ULL, static_cast<std::uint64_t>(pick + o.first_pile * 1000003LL));
     const Observation obs = cell.Capture(rng);
-    const PickDecision d = controller.Decide(obs, rng);
+    const PickDecision d = controller.Decide(obs, rng, failed);
     r.candidates = d.candidates;
     r.score = d.estimate.score;
     r.perception_s = d.perception_s;
@@ -201,6 +211,8 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     r.cycle_s = r.perception_s + r.planning_s + r.motion_s;
     cell.Settle();
     failures = r.success ? 0 : failures + 1;
+    if (r.success) failed.clear();
+    else if (d.grasp.feasible) failed.push_back(d.grasp.base_from_tool.translation());
     records.push_back(r);
     if (on_record) on_record(r);
     if (on_pick) on_pick(obs, d, r);

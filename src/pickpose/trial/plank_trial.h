@@ -30,13 +30,15 @@ struct PoseCandidate {
 using PlankRecognizer = std::function<std::vector<PoseCandidate>(const RgbdFrame& frame)>;
 
 struct PlankControllerOptions {
-  int max_candidates = 3;   // recognised poses tried in turn until one has a feasible grasp
+  int max_candidates = 5;   // recognised poses tried in turn until one has a feasible grasp
+  double retry_distance = 0.05;  // m: a grasp this close to one that failed on this pile is not tried again
   int cloud_stride = 1;     // every n-th pixel of the depth image for grasp planning
   SuctionGripper gripper;
   SuctionPlanOptions plan;
   IkOptions ik;
   template <class V> void Visit(V& v) {
     v("max_candidates", max_candidates, "-", "recognised poses tried until one has a feasible grasp");
+    v("retry_distance", retry_distance, "m", "grasps this close to one that failed on this pile are skipped");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
   }
   std::string Check() const;
@@ -58,8 +60,10 @@ class PlankController {
  public:
   PlankController(PlankRecognizer recognize, const Bounds& model_bounds, Arm arm, const PlankControllerOptions& options);
   // Recognises, then plans: the first candidate (best first) with a feasible suction grasp whose
-  // pre-grasp and grasp the arm reaches. `rng` draws IK restarts.
-  PickDecision Decide(const Observation& observation, Rng& rng) const;
+  // pre-grasp and grasp the arm reaches, and which is not within retry_distance of a grasp that
+  // already failed on this pile (`failed`: tool origins in the base frame, the controller's own
+  // memory). `rng` draws IK restarts.
+  PickDecision Decide(const Observation& observation, Rng& rng, const std::vector<Vec3d>& failed = {}) const;
 
  private:
   PlankRecognizer recognize_;
