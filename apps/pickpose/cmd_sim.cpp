@@ -42,6 +42,10 @@ void AddCommon(CLI::App& sub, SimArgs& a) {
   sub.add_option("--seed", a.dataset.seed, "random seed (scene i uses Rng::ForItem(seed, i))")->capture_default_str();
   sub.add_option("--views", a.dataset.views, "camera poses per scene")->capture_default_str();
   sub.add_option("--camera", a.dataset.camera, "sensor preset: xtion or kg3")->capture_default_str();
+  sub.add_option("--distance", a.dataset.view_distance,
+                 "camera to pile distance in m (default 0: 0.95 planks, 0.7 objects)")->capture_default_str();
+  sub.add_option("--max-tilt", a.dataset.max_tilt_deg, "largest tilt of the optical axis from straight down (deg)")
+      ->capture_default_str();
   sub.add_option("--arm", a.dataset.arm, "arm: gen3, ur5 or ur10 (default: ur10 planks, gen3 objects)");
   sub.add_option("--container", a.dataset.container, "bin, table or pallet (default: bin planks, table objects)");
   sub.add_option("--distractors", a.dataset.distractors, "distractor boxes per scene (default: 0 planks, 2 objects)");

@@ -345,8 +345,10 @@ Mesh MakePhotoCard(const ImageU8& photo, double width_x, double height_y, double
   const Vec2f white((photo.width + pad / 2.0f) / tex.width, 0.5f);
   uvs.fill(white);
   const float umax = static_cast<float>(photo.width) / tex.width;
-  // Top face (+z): u along x, v along y, as in BoxFaces.
-  uvs[0] = Vec2f(0, 0); uvs[1] = Vec2f(umax, 0); uvs[2] = Vec2f(umax, 1); uvs[3] = Vec2f(0, 1);
+  // Top face (+z), corners p00, +x, +x+y, +y as in BoxFaces: image u along +x and image v (down)
+  // along -y, so that a camera above the card (looking along -z, image x along +x) reads the
+  // print as the photo was taken, not mirrored (v along +y would show its mirror image).
+  uvs[0] = Vec2f(0, 1); uvs[1] = Vec2f(umax, 1); uvs[2] = Vec2f(umax, 0); uvs[3] = Vec2f(0, 0);
   Mesh mesh;
   AddBox(mesh, Vec3d(width_x, height_y, thickness), &uvs);
   mesh.texture = std::move(tex);

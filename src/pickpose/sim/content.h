@@ -126,7 +126,8 @@ std::vector<StaticBox> MakePallet(const Vec3d& top_center);
 Mesh MakeDistractorBox(Rng& rng, Vec3d* size);
 
 // A printed photo: a thin card (thickness along z) with `photo` as its texture on the top face
-// (+z, uvs covering the whole image, u along x) and white edges/back. Card size in metres.
+// (+z, uvs covering the whole image, image u along +x, image v (down) along -y, so that it reads
+// unmirrored from above) and white edges/back. Card size in metres.
 Mesh MakePhotoCard(const ImageU8& photo, double width_x, double height_y, double thickness);
 
 // Discrete symmetries of a box centred on its origin: the rotations by pi about x, y and z

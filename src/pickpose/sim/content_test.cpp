@@ -125,6 +125,10 @@ TEST(Content, PhotoCardShowsThePhotoOnTop) {
   // The top face's uvs span the photo part of the texture.
   EXPECT_FLOAT_EQ(card.uvs[0].x(), 0.0f);
   EXPECT_FLOAT_EQ(card.uvs[1].x(), 8.0f / 12.0f);
+  // Image row 0 (v = 0) at +y: seen from above (camera x along +x, y along -y) it is not mirrored.
+  EXPECT_GT(card.vertices[3].y(), card.vertices[0].y());
+  EXPECT_FLOAT_EQ(card.uvs[0].y(), 1.0f);
+  EXPECT_FLOAT_EQ(card.uvs[3].y(), 0.0f);
 }
 
 }  // namespace

@@ -39,6 +39,19 @@ std::string Id6(int id) {
   return buf;
 }
 
+// {"obj_id", "cam_R_m2c", "cam_t_m2c" (mm)} as in scene_gt.json.
+nlohmann::ordered_json PoseJson(int obj_id, const Pose& camera_from_object) {
+  nlohmann::ordered_json e;
+  e["obj_id"] = obj_id;
+  std::vector<double> r, t;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) r.push_back(camera_from_object.linear()(a, b));
+  for (int a = 0; a < 3; ++a) t.push_back(camera_from_object.translation()(a) * 1000.0);
+  e["cam_R_m2c"] = r;
+  e["cam_t_m2c"] = t;
+  return e;
+}
+
 std::string Join(const std::string& a, const std::string& b) { return (fs::path(a) / b).string(); }
 
 void MakeDirs(const std::string& dir) {
@@ -56,6 +69,9 @@ struct Item {
   int body = -1;          // physics body index
   Pose world_from_item = Pose::Identity();
   double specularity = 0;  // 0..1, clutter mode's specular dropout
+  // Photos: the photographed object as the print shows it (centre on the printed face), for
+  // scene_photo_objects.json.
+  Pose card_from_object = Pose::Identity();
 };
 
 struct SceneContent {
@@ -258,6 +274,7 @@ void RenderScene(const DatasetOptions& d, const Defaults& def, const Rig& rig, i
   for (const char* sub : {"rgb", "depth", "mask", "mask_visib"}) MakeDirs(Join(scene_dir, sub));
   const CameraModel& cam = rig.camera;
   std::vector<BopImage> images;
+  nlohmann::ordered_json photo_objects = nlohmann::ordered_json::object();
   for (int v = 0; v < static_cast<int>(views.size()); ++v) {
     const Pose camera_from_world = views[v].base_from_camera.inverse();
     Light light;
@@ -292,12 +309,14 @@ void RenderScene(const DatasetOptions& d, const Defaults& def, const Rig& rig, i
     im.depth_scale = 1.0;
     im.camera_from_world = camera_from_world;
     const std::string name = Id6(v);
+    const std::string name_key = std::to_string(v);
     WritePng(Join(Join(scene_dir, "rgb"), name + ".png"), out.color);
     WritePng(Join(Join(scene_dir, "depth"), name + ".png"), DepthToRaw(depth, 1.0));
     for (std::size_t i = 0; i < s.items.size(); ++i) {
       const Item& it = s.items[i];
       if (it.role == Role::kPhoto) {
         im.photos.push_back({it.obj_id, camera_from_world * it.world_from_item});
+        photo_objects[name_key].push_back(PoseJson(it.obj_id, camera_from_world * it.world_from_item * it.card_from_object));
         continue;
       }
       if (it.role != Role::kObject) continue;
@@ -323,6 +342,14 @@ void RenderScene(const DatasetOptions& d, const Defaults& def, const Rig& rig, i
     if (progress) progress(done, total);
   }
   WriteSceneJson(scene_dir, images);
+  if (!photo_objects.empty()) {
+    // The photographed objects as the prints show them (RenderPhoto): one entry per entry of
+    // scene_photos.json, in its order and layout (what a detector fooled by a photo would report).
+    const std::string path = Join(scene_dir, "scene_photo_objects.json");
+    std::ofstream out(path);
+    out << photo_objects.dump(1) << "\n";
+    Require(static_cast<bool>(out), path, ": cannot write");
+  }
   stats.render_seconds += Seconds(t0);
 }
 
@@ -593,8 +620,12 @@ std::vector<SourceModel> LoadModels(const ObjectSceneOptions& o) {
 }
 
 // A "printed photo" of a model: rendered alone from a random view, cropped to the object, on
-// white paper. Also returns the metres per pixel of the life-size print.
-ImageU8 RenderPhoto(Renderer& renderer, int handle, double diameter, Rng& rng, double* metres_per_px) {
+// white paper. Also returns the metres per pixel of the life-size print and card_from_object:
+// the object as a camera looking straight at the print (from above its printed face, image axes
+// along the card's +x and -y, MakePhotoCard) sees it, its centre on the printed face (the print is
+// life-size at the object's centre, so that pose projects onto the print).
+ImageU8 RenderPhoto(Renderer& renderer, int handle, double diameter, double thickness, Rng& rng,
+                    double* metres_per_px, Pose* card_from_object) {
   const int size = 256;
   const double dist = 3 * diameter;
   const double f = 0.45 * size * dist / (0.5 * diameter);
@@ -621,6 +652,16 @@ ImageU8 RenderPhoto(Renderer& renderer, int handle, double diameter, Rng& rng, d
       if (mask.At(u, v))
         for (int c = 0; c < 3; ++c) photo.At(u - x0, v - y0, c) = out.color.At(u, v, c);
   *metres_per_px = dist / f;
+  // The photo camera's principal point lies at this point of the printed face (card frame:
+  // centred, photo column j at x = -w/2 + (j + 0.5) * mpp, row i at y = h/2 - (i + 0.5) * mpp).
+  const double mpp = *metres_per_px;
+  const Vec3d principal_on_card(-photo.width * mpp / 2 + (k.cx - x0 + 0.5) * mpp,
+                                photo.height * mpp / 2 - (k.cy - y0 + 0.5) * mpp, thickness / 2);
+  // card_from_photo_camera: camera x -> card +x, y -> -y, z (into the print) -> -z, and the
+  // camera's optical axis at depth dist meets the print at principal_on_card.
+  const Mat3d flip = AxisAngle(Vec3d::UnitX(), kPi);
+  const Pose card_from_camera = MakePose(flip, principal_on_card - flip * Vec3d(0, 0, dist));
+  *card_from_object = card_from_camera * ri.world_from_object;
   return photo;
 }
 
@@ -674,13 +715,15 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
     for (int k = 0; k < o.photos; ++k) {
       const std::size_t mi = rng.Below(static_cast<std::uint32_t>(models.size()));
       double mpp = 0;
-      const ImageU8 photo = RenderPhoto(*photo_renderer, photo_handles[mi], models[mi].info.diameter, rng, &mpp);
+      Pose card_from_object = Pose::Identity();
+      const ImageU8 photo = RenderPhoto(*photo_renderer, photo_handles[mi], models[mi].info.diameter,
+                                        o.photo_thickness, rng, &mpp, &card_from_object);
       const double w = photo.width * mpp, h = photo.height * mpp;
       Mesh card = MakePhotoCard(photo, w, h, o.photo_thickness);
       PhysicsBody body;
       body.box_size = Vec3d(w, h, o.photo_thickness);
       if (rng.Uniform() < o.standing_photo_fraction) {
-        // Upright card: its y axis (image down) points down, bottom edge on the surface.
+        // Upright card: its -y axis (image down, MakePhotoCard) points down, bottom edge on the surface.
         const double yaw = rng.Uniform(0, 2 * kPi);
         const Mat3d r = AxisAngle(Vec3d::UnitZ(), yaw) * AxisAngle(Vec3d::UnitX(), kPi / 2);
         const Vec3d p(centre.x() + rng.Uniform(-0.15, 0.15), centre.y() + rng.Uniform(-0.12, 0.12), h / 2 + 1e-4);
@@ -692,6 +735,7 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
         body.upright = true;  // lands printed side up (tilt <= max_tilt_deg)
         s.items.push_back(DynamicItem(s, std::move(card), Role::kPhoto, models[mi].obj_id, body));
       }
+      s.items.back().card_from_object = card_from_object;
     }
     const auto add_target = [&](const SourceModel& m) {
       PhysicsBody body;
