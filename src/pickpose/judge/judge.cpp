@@ -114,6 +114,9 @@ std::string SliceJudgeOptions::Check() const {
   if (!(margin >= 0 && margin < 1)) return "margin must be in [0, 1) m";
   if (min_points < 1) return "min_points must be >= 1";
   if (!std::isfinite(min_curvature)) return "min_curvature must be finite";
+  if (range != "points" && range != "box") return "range must be points or box, not '" + range + "'";
+  if (rule != "curvature" && rule != "lowest") return "rule must be curvature or lowest, not '" + rule + "'";
+  if (!std::isfinite(min_lowest)) return "min_lowest must be finite";
   return "";
 }
 
@@ -129,6 +132,7 @@ std::string AgreementJudgeOptions::Check() const {
   if (!(max_behind >= 0 && max_behind <= 1)) return "max_behind must be in [0, 1]";
   if (!(min_relief > 0 && min_relief < 1)) return "min_relief must be in (0, 1) m";
   if (!(flat_ratio >= 0 && flat_ratio <= 1)) return "flat_ratio must be in [0, 1]";
+  if (!(rim >= 0 && rim < 0.1)) return "rim must be in [0, 0.1) m";
   return "";
 }
 
@@ -190,7 +194,11 @@ SliceJudgment JudgeBySlices(const ImageF& depth, const Intrinsics& intrinsics, c
                  std::to_string(options.min_points) + ")";
     return out;
   }
-  // Slices of equal depth over the box's depth range [z_near, z_far], nearest first.
+  // Slices of equal depth over [z_near, z_far] (the crop's or the box's), nearest first.
+  if (options.range == "points") {
+    out.z_near = *std::min_element(kept_z.begin(), kept_z.end());
+    out.z_far = *std::max_element(kept_z.begin(), kept_z.end());
+  }
   const double range = std::max(out.z_far - out.z_near, 1e-9);
   for (const double z : kept_z) {
     int i = static_cast<int>(std::floor((z - out.z_near) / range * options.slices));
@@ -198,16 +206,24 @@ SliceJudgment JudgeBySlices(const ImageF& depth, const Intrinsics& intrinsics, c
     ++out.counts[static_cast<std::size_t>(i)];
   }
   out.coefficients = FitSliceQuadratic(out.counts);  // Eq. 6-7
-  out.curvature = out.coefficients(2) / (static_cast<double>(out.points) / options.slices);
-  // "We reject the detection if the result of the fitted quadratic function is negative":
-  // a2 < 0 (counts peaking at middle depths, the photo plane) rejects; a2 >= 0 accepts.
-  const bool real = out.curvature >= options.min_curvature;
+  const double mean = static_cast<double>(out.points) / options.slices;
+  out.curvature = out.coefficients(2) / mean;
+  out.lowest = 1e300;
+  for (int i = 1; i <= options.slices; ++i)
+    out.lowest = std::min(out.lowest, out.coefficients(0) + out.coefficients(1) * i + out.coefficients(2) * i * i);
+  out.lowest /= mean;
+  // "We reject the detection if the result of the fitted quadratic function is negative".
+  // rule "curvature": a2 < 0 (counts peaking at middle depths, the photo plane) rejects;
+  // rule "lowest": the fitted P(i) negative at some slice i in 1..n rejects (a peak in the
+  // middle with empty slices either side pulls the ends of the parabola below zero).
+  const bool by_curvature = options.rule == "curvature";
+  const double value = by_curvature ? out.curvature : out.lowest;
+  const double threshold = by_curvature ? options.min_curvature : options.min_lowest;
+  const bool real = value >= threshold;
   out.verdict = real ? JudgeVerdict::kReal : JudgeVerdict::kPhoto;
-  out.reason = std::string(real ? "real" : "photo") + ": " + std::to_string(out.points) +
-               " points in the box, fitted a2 / mean count = " + Fixed(out.curvature, 4) + (real ? " >= " : " < ") +
-               Fixed(options.min_curvature, 4) +
-               (real ? " (points at the near and far ends)" : " (points at middle depths: a plane)") +
-               "; counts near to far:";
+  out.reason = std::string(real ? "real" : "photo") + ": " + std::to_string(out.points) + " points in the box, " +
+               (by_curvature ? "fitted a2" : "lowest fitted P(i)") + " / mean count = " + Fixed(value, 4) +
+               (real ? " >= " : " < ") + Fixed(threshold, 4) + "; counts near to far:";
   for (const int c : out.counts) out.reason += " " + std::to_string(c);
   return out;
 }
@@ -265,31 +281,61 @@ AgreementJudgment JudgeByDepthAgreement(const ImageF& depth, const Intrinsics& i
             f.minCoeff() < 0 ? f.minCoeff() : f.maxCoeff(), " of ", nv);
   AgreementJudgment out;
   const ImageF rendered = RenderDepth(mesh, camera_from_object, intrinsics);
+  // Chessboard distance (pixels) of each covered pixel to the nearest uncovered one (or the
+  // image border): two passes.
+  const int W = rendered.width, H = rendered.height;
+  std::vector<int> dist(rendered.data.size(), 0);
+  const auto at = [&](int u, int v) { return u < 0 || v < 0 || u >= W || v >= H ? 0 : dist[static_cast<std::size_t>(v) * W + u]; };
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      if (rendered.At(u, v) > 0)
+        dist[static_cast<std::size_t>(v) * W + u] = 1 + std::min({at(u - 1, v), at(u - 1, v - 1), at(u, v - 1), at(u + 1, v - 1)});
+  for (int v = H - 1; v >= 0; --v)
+    for (int u = W - 1; u >= 0; --u) {
+      int& d = dist[static_cast<std::size_t>(v) * W + u];
+      if (d > 0) d = std::min(d, 1 + std::min({at(u + 1, v), at(u + 1, v + 1), at(u, v + 1), at(u - 1, v + 1)}));
+    }
+  for (const int d : dist) out.rendered += d > 0;
+  // The rim: a pose error of `rim` metres moves the outline by this many pixels, where the camera
+  // sees past the model or the model's neighbours whatever the object: it is not judged.
+  const double zc = std::max(camera_from_object.translation().z(), 0.05);
+  const int rim_px = static_cast<int>(std::ceil(options.rim * intrinsics.fx / zc - 1e-9));
   std::vector<Vec3d> rendered_points, measured_points;
-  for (std::size_t i = 0; i < rendered.data.size(); ++i) {
-    const double zr = rendered.data[i];
-    if (zr <= 0) continue;
-    ++out.rendered;
-    const double zm = depth.data[i];
-    if (zm <= 0) { ++out.missing; continue; }
-    const double u = static_cast<double>(i % rendered.width), v = static_cast<double>(i / rendered.width);
-    rendered_points.push_back(intrinsics.Backproject(u, v, zr));
-    measured_points.push_back(intrinsics.Backproject(u, v, zm));
-    // Axial noise grows with z^2 (Nguyen et al. 2012; render/sensor.h DepthNoiseOptions).
-    const double tol = options.k_sigma * (options.sigma_offset + options.sigma_coeff * zr * zr) + options.pose_slack;
-    const double d = zm - zr;
-    if (std::abs(d) <= tol) ++out.agree;
-    else if (d < 0) ++out.in_front;
-    else ++out.behind;
+  const auto classify = [&](int rim) {
+    out.judged = out.missing = out.agree = out.in_front = out.behind = 0;
+    rendered_points.clear();
+    measured_points.clear();
+    for (std::size_t i = 0; i < rendered.data.size(); ++i) {
+      if (dist[i] <= rim) continue;
+      ++out.judged;
+      const double zr = rendered.data[i];
+      const double zm = depth.data[i];
+      if (zm <= 0) { ++out.missing; continue; }
+      const double u = static_cast<double>(i % W), v = static_cast<double>(i / W);
+      rendered_points.push_back(intrinsics.Backproject(u, v, zr));
+      measured_points.push_back(intrinsics.Backproject(u, v, zm));
+      // Axial noise grows with z^2 (Nguyen et al. 2012; render/sensor.h DepthNoiseOptions).
+      const double tol = options.k_sigma * (options.sigma_offset + options.sigma_coeff * zr * zr) + options.pose_slack;
+      const double d = zm - zr;
+      if (std::abs(d) <= tol) ++out.agree;
+      else if (d < 0) ++out.in_front;
+      else ++out.behind;
+    }
+  };
+  classify(rim_px);
+  out.rim_px = rim_px;
+  if (out.judged - out.missing < options.min_pixels && rim_px > 0) {  // a thin silhouette: judge it all
+    classify(0);
+    out.rim_px = 0;
   }
-  const int measured = out.rendered - out.missing;
+  const int measured = out.judged - out.missing;
   if (out.rendered == 0) {
     out.reason = "no data: the model does not project into the image in front of the camera";
     return out;
   }
   if (measured < options.min_pixels) {
-    out.reason = "no data: " + std::to_string(measured) + " of the model's " + std::to_string(out.rendered) +
-                 " pixels have depth (fewer than " + std::to_string(options.min_pixels) + ")";
+    out.reason = "no data: " + std::to_string(measured) + " of the model's " + std::to_string(out.judged) +
+                 " judged pixels have depth (fewer than " + std::to_string(options.min_pixels) + ")";
     return out;
   }
   out.agree_fraction = static_cast<double>(out.agree) / measured;
@@ -313,7 +359,8 @@ AgreementJudgment JudgeByDepthAgreement(const ImageF& depth, const Intrinsics& i
           " behind, relief " + Fixed(out.measured_relief * 1000, 1) + " mm measured, " +
           Fixed(out.rendered_relief * 1000, 1) + " mm rendered";
   out.reason = std::string(ToString(out.verdict)) + ": " + why + " (" + std::to_string(measured) + " measured of " +
-               std::to_string(out.rendered) + " rendered pixels)";
+               std::to_string(out.judged) + " judged pixels; " + std::to_string(out.rendered) + " rendered, rim " +
+               std::to_string(out.rim_px) + " px)";
   return out;
 }
 
