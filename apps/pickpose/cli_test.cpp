@@ -478,3 +478,39 @@ TEST(Cli, KeypointsTrainResumeAndDetect) {
   EXPECT_NE(routed.output.find("\"obj_id\":6"), std::string::npos) << routed.output;
   fs::remove_all(dir);
 }
+
+namespace {
+
+TEST(Cli, JudgeTellsObjectsFromPhotosOnASimulatedScene) {
+  const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+  if (!fs::exists(models + "/obj_000006.ply")) GTEST_SKIP() << "LM-O models not found in " << models;
+  const fs::path dir = TempDir("judge");
+  const std::string ds = (dir / "ds").string();
+  const CliRun sim = Pickpose("sim objects --models " + models + " --obj-ids 6 --photos 3 --scenes 1 --views 1 --seed 4444 "
+                              "--camera kg3 --distance 0.6 --quiet --out " + ds);
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  ASSERT_TRUE(fs::exists(dir / "ds" / "test" / "000000" / "scene_photo_objects.json"));
+  const std::string report = (dir / "judge.json").string();
+  const CliRun run = Pickpose("judge --dataset " + ds + " --obj-ids 6 --method both --report " + report);
+  ASSERT_EQ(run.code, 0) << run.output;
+  EXPECT_NE(run.output.find("agreement"), std::string::npos) << run.output;
+  std::ifstream in(report);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  const nlohmann::json& a = j.at("agreement").at("result");
+  EXPECT_EQ(a.at("objects").get<int>(), 1);
+  EXPECT_GE(a.at("photos").get<int>(), 1);
+  EXPECT_EQ(a.at("object_accuracy").get<double>(), 100.0) << run.output;
+  EXPECT_EQ(a.at("photo_accuracy").get<double>(), 100.0) << run.output;
+  EXPECT_EQ(j.at("slices").at("options").at("slices").get<int>(), 10);
+  EXPECT_EQ(j.at("candidates").size(), static_cast<std::size_t>(a.at("objects").get<int>() + a.at("photos").get<int>()));
+
+  const CliRun bad = Pickpose("judge --dataset " + ds + " --method votes");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("--method"), std::string::npos) << bad.output;
+  const CliRun missing = Pickpose("judge --dataset " + (dir / "nothing").string());
+  EXPECT_NE(missing.code, 0);
+  EXPECT_NE(missing.output.find("nothing"), std::string::npos) << missing.output;
+}
+
+}  // namespace

@@ -1,6 +1,7 @@
 #include "pickpose/sim/generator.h"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <cstdlib>
 #include <filesystem>
@@ -153,6 +154,19 @@ TEST(Generator, PhotosGoToScenePhotosOnly) {
     EXPECT_TRUE(std::abs(normal.z()) < 0.2 || normal.z() > 0.8) << "card normal " << normal.transpose();
   }
   EXPECT_TRUE(fs::exists(d.out_dir + "/test/000000/scene_photos.json"));
+  // scene_photo_objects.json: one photographed object per photo, in order, centred on the
+  // printed face (0.25 mm above the card's middle plane) within the card.
+  std::ifstream in(d.out_dir + "/test/000000/scene_photo_objects.json");
+  ASSERT_TRUE(in.good());
+  const nlohmann::json shown = nlohmann::json::parse(in).at("0");
+  ASSERT_EQ(shown.size(), im.photos.size());
+  for (std::size_t k = 0; k < im.photos.size(); ++k) {
+    EXPECT_EQ(shown[k].at("obj_id").get<int>(), im.photos[k].obj_id);
+    const std::vector<double> t = shown[k].at("cam_t_m2c").get<std::vector<double>>();
+    const Vec3d in_card = im.photos[k].camera_from_object.inverse() * (Vec3d(t[0], t[1], t[2]) / 1000.0);
+    EXPECT_NEAR(in_card.z(), 0.00025, 1e-6) << k;
+    EXPECT_LT(in_card.head<2>().norm(), 0.1) << k;
+  }
   EXPECT_EQ(ds.objects().size(), 2u);
   EXPECT_NEAR(ds.object(1).diameter, 0.10209, 0.001);  // LM-O ape: 102.09 mm
   fs::remove_all(d.out_dir);
