@@ -25,6 +25,9 @@
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
 #endif
+#ifdef PICKPOSE_HAS_JUDGE
+#include "pickpose/judge/judge.h"
+#endif
 #ifdef PICKPOSE_HAS_SIM
 #ifdef PICKPOSE_HAS_LPPPF
 #include "pickpose/lpppf/lpppf.h"
@@ -94,6 +97,10 @@ const std::vector<OptionsSection>& Sections() {
 #ifdef PICKPOSE_HAS_LPPPF
       Section<LpppfMatchOptions>("lpppf_match"),
       Section<OutlineRefineOptions>("lpppf_outline"),
+#endif
+#ifdef PICKPOSE_HAS_JUDGE
+      Section<SliceJudgeOptions>("judge_slices"),
+      Section<AgreementJudgeOptions>("judge_agreement"),
 #endif
 #ifdef PICKPOSE_HAS_SIM
       Section<PhysicsOptions>("sim_physics"),

@@ -228,6 +228,12 @@ SliceJudgment JudgeBySlices(const ImageF& depth, const Intrinsics& intrinsics, c
   return out;
 }
 
+SliceJudgment JudgeBySlices(const ImageF& depth, const Intrinsics& intrinsics, const Pose& camera_from_object,
+                            const Mesh& mesh, const SliceJudgeOptions& options) {
+  Require(!mesh.vertices.empty(), "slice judgment: the mesh has no vertices");
+  return JudgeBySlices(depth, intrinsics, camera_from_object, ComputeBounds(mesh.vertices), options);
+}
+
 ImageF RenderDepth(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& K) {
   Require(K.Valid(), "render depth: invalid intrinsics: ", K.Check());
   ImageF out(K.width, K.height, 1, 0.0f);

@@ -93,6 +93,10 @@ struct SliceJudgment {
 SliceJudgment JudgeBySlices(const ImageF& depth, const Intrinsics& intrinsics, const Pose& camera_from_object,
                             const Bounds& model_bounds, const SliceJudgeOptions& options = {});
 
+// The same with the bounds of `mesh`'s vertices (metres, model frame; Error for an empty mesh).
+SliceJudgment JudgeBySlices(const ImageF& depth, const Intrinsics& intrinsics, const Pose& camera_from_object,
+                            const Mesh& mesh, const SliceJudgeOptions& options = {});
+
 // Least-squares quadratic through (i, p_i), i = 1..n (Eq. 6): returns (a0, a1, a2) of Eq. 7.
 // Needs n >= 3 (Error otherwise).
 Vec3d FitSliceQuadratic(const std::vector<int>& counts);

@@ -312,6 +312,9 @@ TEST(Judge, BadInputsAreErrors) {
   EXPECT_THROW(JudgeByDepthAgreement(real.depth, Camera(), scaled, box), Error);
   EXPECT_THROW(JudgeByDepthAgreement(real.depth, Camera(), pose, Mesh{}), Error);
   EXPECT_THROW(JudgeBySlices(real.depth, Camera(), pose, Bounds{}), Error);
+  EXPECT_THROW(JudgeBySlices(real.depth, Camera(), pose, Mesh{}), Error);
+  // The mesh overload uses the mesh's bounds.
+  EXPECT_EQ(JudgeBySlices(real.depth, Camera(), pose, box).counts, JudgeBySlices(real.depth, Camera(), pose, BoxBounds()).counts);
   Mesh broken = box;
   broken.faces.emplace_back(0, 1, 99);
   EXPECT_THROW(JudgeByDepthAgreement(real.depth, Camera(), pose, broken), Error);
