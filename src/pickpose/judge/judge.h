@@ -40,6 +40,10 @@
 // intrinsics' size; poses in metres; meshes and bounds in metres, model frame. Invalid inputs
 // (size mismatch, NaN or negative depth, non-finite pose, empty mesh or bounds, invalid options)
 // throw pickpose::Error naming the input. Both functions are deterministic and thread-safe.
+//
+// Example (a pick trial, before grasping a detection):
+//   const AgreementJudgment j = JudgeByDepthAgreement(frame.depth, frame.intrinsics, camera_from_object, model);
+//   if (j.verdict != JudgeVerdict::kReal) { /* a photo, or no depth there: look again */ }
 #pragma once
 
 #include <string>
