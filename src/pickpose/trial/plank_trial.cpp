@@ -21,6 +21,8 @@ double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 std::string PlankControllerOptions::Check() const {
   if (max_candidates < 1 || max_candidates > 100) return "max_candidates must be in [1, 100]";
   if (!(retry_distance >= 0 && retry_distance < 1)) return "retry_distance must be in [0, 1) m";
+  if (recognition_rounds < 1 || recognition_rounds > 20) return "recognition_rounds must be in [1, 20]";
+  if (!(hide_margin >= 0 && hide_margin < 0.2)) return "hide_margin must be in [0, 0.2) m";
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
@@ -48,68 +50,106 @@ PlankController::PlankController(PlankRecognizer recognize, const Bounds& model_
 
 PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std::vector<Vec3d>& failed) const {
   PickDecision d;
-  const auto t0 = Clock::now();
   RgbdFrame frame;
   frame.color = obs.color;
   frame.depth = obs.depth;
   frame.intrinsics = obs.intrinsics;
-  const std::vector<PoseCandidate> found = recognize_(frame);
-  d.perception_s = Since(t0);
-  d.candidates = static_cast<int>(found.size());
-  if (found.empty()) {
-    d.reason = "no plank recognised";
-    return d;
-  }
-  const auto t1 = Clock::now();
+  const Intrinsics& k = obs.intrinsics;
   // Plank paper Eq. 10: base_from_object = base_from_hand * hand_from_camera * camera_from_object.
   const Pose base_from_camera = obs.base_from_hand * obs.hand_from_camera;
-  std::vector<Vec3f> points;
-  const Intrinsics& k = obs.intrinsics;
-  for (int v = 0; v < obs.depth.height; v += options_.cloud_stride)
-    for (int u = 0; u < obs.depth.width; u += options_.cloud_stride) {
-      const float z = obs.depth.At(u, v);
-      if (!(z > 0) || !std::isfinite(z)) continue;
-      const Vec3d p((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
-      points.push_back((base_from_camera * p).cast<float>());
-    }
-  const Pose tool_from_hand = options_.gripper.HandFromTool().inverse();
-  d.estimate = found[0];
-  d.base_from_object = base_from_camera * found[0].camera_from_object;
-  for (int c = 0; c < std::min<int>(options_.max_candidates, static_cast<int>(found.size())); ++c) {
-    const Pose base_from_object = base_from_camera * found[c].camera_from_object;
-    SuctionGrasp g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
-    if (!g.feasible) {
-      if (d.reason.empty()) d.reason = "no grasp: " + g.reason;
-      if (c == 0) d.grasp = g;
-      continue;
-    }
-    bool tried = false;
-    for (const Vec3d& f : failed) tried = tried || (f - g.base_from_tool.translation()).norm() < options_.retry_distance;
-    if (tried) {
-      if (d.reason.empty()) d.reason = "no grasp: the remaining candidates failed before";
-      if (c == 0) d.grasp = g;
-      continue;
-    }
-    // Reachability: the flange at the pre-grasp and at the grasp, each by IK (seeded by the
-    // imaging pose, then the pre-grasp).
-    const auto pre = arm_.Inverse(g.base_from_pregrasp * tool_from_hand, rng, options_.ik, &obs.joints);
-    const auto at = pre ? arm_.Inverse(g.base_from_tool * tool_from_hand, rng, options_.ik, &*pre) : std::nullopt;
-    if (!pre || !at) {
-      if (d.reason.empty() || c == 0) d.reason = "unreachable: the arm cannot reach the grasp";
-      if (c == 0) d.grasp = g;
-      continue;
-    }
-    d.chosen = c;
-    d.estimate = found[c];
-    d.base_from_object = base_from_object;
-    d.grasp = g;
-    d.reachable = true;
-    d.pregrasp_joints = *pre;
-    d.grasp_joints = *at;
-    d.reason.clear();
-    break;
+  std::vector<Vec3f> points;  // the whole measured scene, for the clearance checks
+  {
+    const auto t = Clock::now();
+    for (int v = 0; v < obs.depth.height; v += options_.cloud_stride)
+      for (int u = 0; u < obs.depth.width; u += options_.cloud_stride) {
+        const float z = obs.depth.At(u, v);
+        if (!(z > 0) || !std::isfinite(z)) continue;
+        const Vec3d p((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+        points.push_back((base_from_camera * p).cast<float>());
+      }
+    d.planning_s += Since(t);
   }
-  d.planning_s = Since(t1);
+  const Pose tool_from_hand = options_.gripper.HandFromTool().inverse();
+  const Vec3d lo = bounds_.min.cast<double>() - Vec3d::Constant(options_.hide_margin);
+  const Vec3d hi = bounds_.max.cast<double>() + Vec3d::Constant(options_.hide_margin);
+  for (int round = 0; round < options_.recognition_rounds; ++round) {
+    const auto t0 = Clock::now();
+    const std::vector<PoseCandidate> found = recognize_(frame);
+    d.perception_s += Since(t0);
+    d.rounds = round + 1;
+    if (round == 0) {
+      d.candidates = static_cast<int>(found.size());
+      if (!found.empty()) {
+        d.estimate = found[0];
+        d.base_from_object = base_from_camera * found[0].camera_from_object;
+      }
+    }
+    if (found.empty()) {
+      if (d.refusal.empty()) {
+        d.refusal = "no_detection";
+        d.reason = "no plank recognised";
+      }
+      break;
+    }
+    const auto t1 = Clock::now();
+    const int n = std::min<int>(options_.max_candidates, static_cast<int>(found.size()));
+    for (int c = 0; c < n; ++c) {
+      const Pose base_from_object = base_from_camera * found[c].camera_from_object;
+      SuctionGrasp g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
+      auto refuse = [&](const std::string& kind, const std::string& why) {
+        if (d.refusal.empty()) {
+          d.refusal = kind;
+          d.reason = why;
+          d.grasp = g;
+        }
+      };
+      if (!g.feasible) {
+        refuse("no_grasp", "no grasp: " + g.reason);
+        continue;
+      }
+      bool tried = false;
+      for (const Vec3d& f : failed) tried = tried || (f - g.base_from_tool.translation()).norm() < options_.retry_distance;
+      if (tried) {
+        refuse("tried", "this grasp already failed on this pile");
+        continue;
+      }
+      // Reachability: the flange at the pre-grasp and at the grasp, each by IK (seeded by the
+      // imaging pose, then the pre-grasp).
+      const auto pre = arm_.Inverse(g.base_from_pregrasp * tool_from_hand, rng, options_.ik, &obs.joints);
+      const auto at = pre ? arm_.Inverse(g.base_from_tool * tool_from_hand, rng, options_.ik, &*pre) : std::nullopt;
+      if (!pre || !at) {
+        refuse("unreachable", "the arm cannot reach the grasp");
+        continue;
+      }
+      d.chosen = c;
+      d.estimate = found[c];
+      d.base_from_object = base_from_object;
+      d.grasp = g;
+      d.reachable = true;
+      d.pregrasp_joints = *pre;
+      d.grasp_joints = *at;
+      d.refusal.clear();
+      d.reason.clear();
+      d.planning_s += Since(t1);
+      return d;
+    }
+    // Nothing graspable: cut these boards out of the depth (pixels whose point lies in a
+    // candidate's box) and look again.
+    for (int v = 0; v < frame.depth.height; ++v)
+      for (int u = 0; u < frame.depth.width; ++u) {
+        float& z = frame.depth.At(u, v);
+        if (!(z > 0)) continue;
+        const Vec3d p((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
+        for (int c = 0; c < n; ++c) {
+          const Vec3d q = found[c].camera_from_object.inverse() * p;
+          if ((q.array() >= lo.array()).all() && (q.array() <= hi.array()).all()) {
+            z = 0;
+            break;
+          }
+        }
+      }
+    d.planning_s += Since(t1);
+  }
   return d;
 }
 
@@ -168,7 +208,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     r.score = d.estimate.score;
     r.perception_s = d.perception_s;
     r.planning_s = d.planning_s;
-    r.planned = d.grasp.feasible;
+    r.planned = d.reachable;
     r.reachable = d.reachable;
     r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation() : d.base_from_object.translation();
     // The scorer: the estimate against the nearest plank still in the bin.
@@ -188,14 +228,8 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
       }
       r.recognised = r.nearest_plank >= 0 && r.te_mm < 3.0 && r.re_deg < 2.0;
     }
-    if (d.candidates == 0) {
-      r.outcome = "no_detection";
-      r.cause = d.reason;
-    } else if (!d.grasp.feasible) {
-      r.outcome = "no_grasp";
-      r.cause = d.reason;
-    } else if (!d.reachable) {
-      r.outcome = "unreachable";
+    if (!d.reachable) {
+      r.outcome = d.refusal.empty() ? "no_grasp" : d.refusal;
       r.cause = d.reason;
     } else {
       const SuctionRun run = RunSuctionGrasp(cell.world(), o.controller.gripper, d.grasp.base_from_pregrasp,
@@ -212,7 +246,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     cell.Settle();
     failures = r.success ? 0 : failures + 1;
     if (r.success) failed.clear();
-    else if (d.grasp.feasible) failed.push_back(d.grasp.base_from_tool.translation());
+    else if (d.reachable) failed.push_back(d.grasp.base_from_tool.translation());
     records.push_back(r);
     if (on_record) on_record(r);
     if (on_pick) on_pick(obs, d, r);

@@ -32,6 +32,8 @@ using PlankRecognizer = std::function<std::vector<PoseCandidate>(const RgbdFrame
 struct PlankControllerOptions {
   int max_candidates = 5;   // recognised poses tried in turn until one has a feasible grasp
   double retry_distance = 0.05;  // m: a grasp this close to one that failed on this pile is not tried again
+  int recognition_rounds = 3;    // when nothing found is graspable, hide those boards and recognise again
+  double hide_margin = 0.01;     // m: around a hidden board's box
   int cloud_stride = 1;     // every n-th pixel of the depth image for grasp planning
   SuctionGripper gripper;
   SuctionPlanOptions plan;
@@ -39,6 +41,8 @@ struct PlankControllerOptions {
   template <class V> void Visit(V& v) {
     v("max_candidates", max_candidates, "-", "recognised poses tried until one has a feasible grasp");
     v("retry_distance", retry_distance, "m", "grasps this close to one that failed on this pile are skipped");
+    v("recognition_rounds", recognition_rounds, "-", "recognition rounds: when nothing found is graspable, its boards are hidden from the depth and the recogniser runs again");
+    v("hide_margin", hide_margin, "m", "margin around a hidden board's box");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
   }
   std::string Check() const;
@@ -52,7 +56,9 @@ struct PickDecision {
   SuctionGrasp grasp;
   bool reachable = false;
   std::vector<double> pregrasp_joints, grasp_joints;
-  std::string reason;          // why nothing is grasped
+  std::string reason;          // why nothing is grasped (the first refusal)
+  std::string refusal;         // no_detection, no_grasp, unreachable or tried (nothing grasped)
+  int rounds = 0;              // recognition rounds run
   double perception_s = 0, planning_s = 0;
 };
 
@@ -62,7 +68,10 @@ class PlankController {
   // Recognises, then plans: the first candidate (best first) with a feasible suction grasp whose
   // pre-grasp and grasp the arm reaches, and which is not within retry_distance of a grasp that
   // already failed on this pile (`failed`: tool origins in the base frame, the controller's own
-  // memory). `rng` draws IK restarts.
+  // memory). When no candidate qualifies (a board covered by another, blocked, tried before),
+  // their boards are cut out of the depth image and the recogniser runs again, up to
+  // recognition_rounds times: the board lying on a refused one is usually found next. `rng`
+  // draws IK restarts.
   PickDecision Decide(const Observation& observation, Rng& rng, const std::vector<Vec3d>& failed = {}) const;
 
  private:
@@ -80,7 +89,7 @@ struct PickRecord {
   double score = 0;
   bool planned = false, reachable = false;
   Vec3d grasp_in_base = Vec3d::Zero();  // tool origin of the planned grasp (or the estimate)
-  std::string outcome;   // held, no_detection, no_grasp, unreachable, no_seal, leak, dropped
+  std::string outcome;   // held; no_detection, no_grasp, tried, unreachable (nothing tried); no_seal, leak, dropped
   std::string cause;     // detail
   int cups_sealed = 0;
   double perception_s = 0, planning_s = 0, motion_s = 0, cycle_s = 0;
