@@ -1,0 +1,28 @@
+# calib: hand-eye calibration (docs/calibration.md): chessboard corners and pose (OpenCV
+# findChessboardCornersSB / solvePnP), AX = XB through cv::calibrateHandEye, the capture files,
+# and simulated captures rendered from the simulated arm (needs the sim generator: io + render).
+# OpenCV appears only in target.cpp and handeye.cpp.
+find_package(OpenCV QUIET COMPONENTS core imgproc calib3d)
+if(NOT OpenCV_FOUND OR NOT TARGET pickpose::io)
+  message(STATUS "calib module not built: needs OpenCV calib3d (${OpenCV_FOUND}) and pickpose::io; run scripts/install-deps")
+  return()
+endif()
+
+set(calib_sources target.cpp handeye.cpp refine.cpp capture_io.cpp calibrate.cpp)
+set(calib_deps pickpose::core pickpose::io nlohmann_json::nlohmann_json)
+if(TARGET pickpose::sim AND TARGET pickpose::render)
+  list(APPEND calib_sources sim_captures.cpp)
+  list(APPEND calib_deps pickpose::sim pickpose::render)
+  set(PICKPOSE_CALIB_SIM ON)
+endif()
+
+pickpose_library(calib
+  SOURCES ${calib_sources}
+  DEPS ${calib_deps}
+  PRIVATE_DEPS opencv_core opencv_imgproc opencv_calib3d)
+target_include_directories(pickpose_calib SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+if(PICKPOSE_CALIB_SIM)
+  target_compile_definitions(pickpose_calib PUBLIC PICKPOSE_CALIB_SIM=1)
+endif()
+
+pickpose_test(calib_test SOURCES calib_test.cpp DEPS pickpose::calib)
