@@ -1,6 +1,7 @@
 // End-to-end tests of the pickpose binary: exit codes, messages and outputs as a user sees them.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -476,5 +477,61 @@ TEST(Cli, KeypointsTrainResumeAndDetect) {
                                  models + "/obj_000006.ply --weights " + w);
   EXPECT_EQ(routed.code, 0) << routed.output;
   EXPECT_NE(routed.output.find("\"obj_id\":6"), std::string::npos) << routed.output;
+  fs::remove_all(dir);
+}
+
+// `sim calib` then `calibrate handeye` (docs/calibration.md): the written mounting agrees with
+// ground_truth.json (which the calibration never reads) within 1 mm and 0.1 degrees; `all` lists
+// every method; bad input is an error with exit status 1.
+TEST(Cli, SimCalibThenCalibrateHandEyeRecoversTheMounting) {
+  if (Pickpose("sim calib --help").code != 0) GTEST_SKIP() << "built without the calib module";
+  const fs::path dir = TempDir("handeye");
+  const std::string set = (dir / "set").string();
+  const CliRun sim = Pickpose("sim calib --captures 12 --seed 2 --hand-from-camera 0.01,0.06,0.03,4,-6,9 --out " + set);
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  const std::string args =
+      "calibrate handeye --images " + set + "/images --poses " + set + "/poses.json --camera " + set + "/camera.json";
+  const CliRun run = Pickpose(args + " --method all --out " + (dir / "he.json").string());
+  ASSERT_EQ(run.code, 0) << run.output;
+  for (const char* m : {"tsai", "park", "horaud", "andreff", "daniilidis"})
+    EXPECT_NE(run.output.find(m), std::string::npos) << m << " missing from:\n" << run.output;
+  std::ifstream report_in(dir / "he.json"), truth_in(fs::path(set) / "ground_truth.json");
+  const nlohmann::json report = nlohmann::json::parse(report_in), truth = nlohmann::json::parse(truth_in);
+  ASSERT_EQ(report.at("methods").size(), 5u);
+  EXPECT_EQ(report.at("images").size(), 12u);
+  for (const auto& m : report.at("methods")) {
+    const auto& est = m.at("hand_from_camera");
+    const auto& gt = truth.at("hand_from_camera");
+    double dt = 0, trace = 0;
+    for (int i = 0; i < 3; ++i) dt += std::pow(est.at("t")[i].get<double>() - gt.at("t")[i].get<double>(), 2);
+    for (int i = 0; i < 3; ++i)  // trace(R_gt^T R_est)
+      for (int k = 0; k < 3; ++k) trace += gt.at("R")[3 * k + i].get<double>() * est.at("R")[3 * k + i].get<double>();
+    const double angle_deg = std::acos(std::clamp((trace - 1) / 2, -1.0, 1.0)) * 180 / M_PI;
+    EXPECT_LT(std::sqrt(dt) * 1000, 1.0) << m.at("method");
+    EXPECT_LT(angle_deg, 0.1) << m.at("method");
+  }
+
+  // Bad input: a missing folder, a malformed poses file, one pose too few.
+  CliRun bad = Pickpose("calibrate handeye --images " + (dir / "nope").string() + " --poses " + set +
+                        "/poses.json --camera " + set + "/camera.json");
+  EXPECT_EQ(bad.code, 1) << bad.output;
+  EXPECT_NE(bad.output.find("pickpose: error:"), std::string::npos) << bad.output;
+  EXPECT_NE(bad.output.find("nope"), std::string::npos) << bad.output;
+  { std::ofstream(dir / "broken.json") << "{\"poses\": [{\"R\": [1, 0, 0], \"t\": [0, 0, 0]}"; }
+  bad = Pickpose("calibrate handeye --images " + set + "/images --poses " + (dir / "broken.json").string() +
+                 " --camera " + set + "/camera.json");
+  EXPECT_EQ(bad.code, 1) << bad.output;
+  EXPECT_NE(bad.output.find("broken.json"), std::string::npos) << bad.output;
+  {
+    std::ifstream in(fs::path(set) / "poses.json");
+    nlohmann::json poses = nlohmann::json::parse(in);
+    poses["poses"].erase(poses["poses"].size() - 1);
+    std::ofstream(dir / "short.json") << poses.dump();
+  }
+  bad = Pickpose("calibrate handeye --images " + set + "/images --poses " + (dir / "short.json").string() +
+                 " --camera " + set + "/camera.json");
+  EXPECT_EQ(bad.code, 1) << bad.output;
+  EXPECT_NE(bad.output.find("12 images but"), std::string::npos) << bad.output;
   fs::remove_all(dir);
 }

@@ -1,4 +1,5 @@
-// `pickpose sim planks|objects`: simulated bin-picking scenes written as BOP datasets.
+// `pickpose sim planks|objects`: simulated bin-picking scenes written as BOP datasets;
+// `pickpose sim calib`: simulated hand-eye calibration captures (docs/calibration.md).
 #if defined(PICKPOSE_HAS_SIM) && defined(PICKPOSE_SIM_GENERATOR)
 
 #include <cstdio>
@@ -10,6 +11,12 @@
 #include "pickpose/core/error.h"
 #include "pickpose/io/config.h"
 #include "pickpose/sim/generator.h"
+#if defined(PICKPOSE_HAS_CALIB) && defined(PICKPOSE_CALIB_SIM)
+#include "pickpose/calib/sim_captures.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+#define PICKPOSE_SIM_CALIB 1
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -61,6 +68,36 @@ void PrintStats(const GenerationStats& s, const DatasetOptions& d) {
     std::printf("clutter: %d unknown objects dropped, %d fell off the table\n", s.clutter_objects, s.clutter_lost);
 }
 
+#ifdef PICKPOSE_SIM_CALIB
+struct SimCalibArgs {
+  SimCalibOptions options;
+  std::string out;
+  std::vector<double> mount;  // TX,TY,TZ (m), RX,RY,RZ (rotation vector, degrees)
+  bool no_noise = false;
+};
+
+void RunSimCalib(SimCalibArgs& a) {
+  if (!a.mount.empty()) {
+    Require(a.mount.size() == 6, "--hand-from-camera: expected 6 numbers TX,TY,TZ,RX,RY,RZ, got ", a.mount.size());
+    const Vec3d w = Vec3d(a.mount[3], a.mount[4], a.mount[5]) * 3.14159265358979323846 / 180.0;
+    const double angle = w.norm();
+    a.options.hand_from_camera = MakePose(angle > 0 ? AxisAngle(w / angle, angle) : Mat3d::Identity(),
+                                          Vec3d(a.mount[0], a.mount[1], a.mount[2]));
+  }
+  if (a.no_noise) {
+    a.options.color_noise = false;
+    a.options.pose_noise_mm = 0;
+    a.options.pose_noise_deg = 0;
+  }
+  RequireValid(a.options, "sim calib");
+  const SimCaptureSet set = SimulateHandEyeCaptures(a.options);
+  WriteHandEyeCaptures(set, a.out, a.options);
+  std::printf("wrote %zu captures of %s (arm %s, camera %s) to %s\nrenderer: %s\n", set.captures.size(),
+              set.target.ToString().c_str(), a.options.arm.c_str(), a.options.camera.c_str(), a.out.c_str(),
+              set.renderer.c_str());
+}
+#endif
+
 // The config file first, then every flag given on the command line again: flags win.
 void ApplyConfig(SimArgs& a, const char* scene_section, bool planks, CLI::App& sub) {
   if (a.config.empty()) return;
@@ -90,7 +127,8 @@ const RegisterCommand kSim({
           "  pickpose sim objects --models ../shared/data/lmo/models --obj-ids 1,5,6 --photos 2 --scenes 5 "
           "--camera kg3 --out objs\n"
           "  pickpose sim objects --models ../shared/data/lmo/models --clutter 12 --scenes 100 --views 1 --seed 100 "
-          "--out lmo_clutter");
+          "--out lmo_clutter\n"
+          "  pickpose sim calib --out calib_sim --captures 15 --seed 1");
       {
         auto a = std::make_shared<SimArgs>();
         CLI::App* p = sim.add_subcommand("planks", "piles of wooden planks in a bin (LPPPF paper)");
@@ -130,6 +168,28 @@ const RegisterCommand kSim({
           PrintStats(stats, a->dataset);
         });
       }
+#ifdef PICKPOSE_SIM_CALIB
+      {
+        auto a = std::make_shared<SimCalibArgs>();
+        CLI::App* c = sim.add_subcommand(
+            "calib", "hand-eye calibration captures: a chessboard seen from the arm's eye-in-hand camera");
+        SimCalibOptions& o = a->options;
+        c->add_option("--out", a->out, "output folder (images/, poses.json, camera.json, ground_truth.json)")->required();
+        c->add_option("--captures", o.captures, "number of images")->capture_default_str();
+        c->add_option("--seed", o.seed, "random seed")->capture_default_str();
+        c->add_option("--arm", o.arm, "gen3, ur5 or ur10")->check(CLI::IsMember({"gen3", "ur5", "ur10"}))->capture_default_str();
+        c->add_option("--camera", o.camera, "sensor preset: xtion or kg3")->check(CLI::IsMember({"xtion", "kg3"}))->capture_default_str();
+        c->add_option("--target", o.target, "chessboard:COLSxROWS:SQUARE_M")->capture_default_str();
+        c->add_option("--pose-noise-mm", o.pose_noise_mm, "encoder noise: sigma per axis of the recorded hand translation (mm)")->capture_default_str();
+        c->add_option("--pose-noise-deg", o.pose_noise_deg, "encoder noise: sigma per axis of the recorded hand rotation (deg)")->capture_default_str();
+        c->add_option("--distance", o.distance, "camera to board distance (m)")->capture_default_str();
+        c->add_option("--max-tilt-deg", o.max_tilt_deg, "largest tilt of the optical axis from straight down (deg)")->capture_default_str();
+        c->add_option("--max-roll-deg", o.max_roll_deg, "largest rotation about the optical axis (deg)")->capture_default_str();
+        c->add_option("--hand-from-camera", a->mount, "true mounting TX,TY,TZ,RX,RY,RZ (m; rotation vector in degrees; default 0,0.055,0,0,0,0)")->delimiter(',');
+        c->add_flag("--no-noise", a->no_noise, "ideal images and exact recorded poses");
+        c->callback([a] { RunSimCalib(*a); });
+      }
+#endif
     },
     60,
 });

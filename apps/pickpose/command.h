@@ -12,6 +12,8 @@
 
 namespace pickpose::app {
 
+// Several specs may share a name: the subcommand is made once and each setup adds its own
+// subcommands to it (e.g. `calibrate ppf` and `calibrate handeye`).
 struct CommandSpec {
   std::string name;
   std::string description;

@@ -50,7 +50,11 @@ int main(int argc, char** argv) {
   std::stable_sort(registry.begin(), registry.end(),
                    [](const CommandSpec& a, const CommandSpec& b) { return a.order < b.order; });
   for (auto& spec : registry) {
-    CLI::App* sub = app.add_subcommand(spec.name, spec.description);
+    // Specs may share a name (`calibrate ppf` in cmd_detect.cpp, `calibrate handeye` in
+    // cmd_calibrate.cpp): one subcommand, to which each setup adds its own; descriptions joined.
+    const auto same = app.get_subcommands([&spec](CLI::App* s) { return s->get_name() == spec.name; });
+    CLI::App* sub = same.empty() ? app.add_subcommand(spec.name, spec.description) : same.front();
+    if (!same.empty()) sub->description(sub->get_description() + "; " + spec.description);
     spec.setup(*sub);
   }
   // The thread policy lives here, in the app, never in the library (CONVENTIONS.md): --threads
