@@ -215,6 +215,14 @@ TEST(CalibHandEye, TooFewMismatchedOrDegenerateCapturesAreErrors) {
   for (HandEyeMethod m : AllHandEyeMethods())
     EXPECT_NE(ErrorOf([&] { CalibrateHandEye(bh_axis, ct_axis, m); }).find("about one axis"), std::string::npos)
         << HandEyeMethodName(m);
+  // Two axes 30 degrees apart are enough.
+  std::vector<Pose> bh_two, ct_two;
+  for (int i = 0; i < 4; ++i) {
+    const Vec3d axis = i % 2 ? Vec3d::UnitZ() : Vec3d(std::sin(Rad(30)), 0, std::cos(Rad(30)));
+    bh_two.push_back(MakePose(AxisAngle(axis, 0.2 * (i + 1)) * AxisAngle(Vec3d::UnitX(), kPi), Vec3d(0.5, 0.01 * i, 0.5)));
+    ct_two.push_back(X.inverse() * bh_two.back().inverse() * base_from_target);
+  }
+  EXPECT_NO_THROW(CheckHandEyeMotions(bh_two, ct_two));
   // Pure translations: no rotation at all.
   std::vector<Pose> bh_shift, ct_shift;
   for (int i = 0; i < 4; ++i) {

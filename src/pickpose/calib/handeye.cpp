@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <Eigen/Eigenvalues>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
@@ -103,10 +104,17 @@ void CheckHandEyeMotions(const std::vector<Pose>& base_from_hand, const std::vec
     }
   Require(!axes.empty(), "hand-eye calibration: degenerate motions: no two captures' hand orientations differ by ",
           options.min_rotation_deg, " degrees or more (turn the hand between captures)");
-  double widest = 0;  // largest angle between two axes, sign-agnostic
-  for (std::size_t i = 0; i < axes.size(); ++i)
-    for (std::size_t j = i + 1; j < axes.size(); ++j)
-      widest = std::max(widest, std::acos(std::min(1.0, std::abs(axes[i].dot(axes[j])))));
+  // Widest angle between two axes (sign-agnostic), in linear time: the axis farthest from the
+  // principal axis of their scatter, then the axis farthest from that one (exact for two axes).
+  auto angle = [](const Vec3d& a, const Vec3d& b) { return std::acos(std::min(1.0, std::abs(a.dot(b)))); };
+  Mat3d scatter = Mat3d::Zero();
+  for (const Vec3d& a : axes) scatter += a * a.transpose();
+  const Vec3d principal = Eigen::SelfAdjointEigenSolver<Mat3d>(scatter).eigenvectors().col(2);
+  Vec3d farthest = axes.front();
+  for (const Vec3d& a : axes)
+    if (angle(a, principal) > angle(farthest, principal)) farthest = a;
+  double widest = 0;
+  for (const Vec3d& a : axes) widest = std::max(widest, angle(a, farthest));
   Require(ToDeg(widest) >= options.min_axis_angle_deg,
           "hand-eye calibration: degenerate motions: every hand rotation is about one axis (within ",
           ToDeg(widest), " degrees; ", options.min_axis_angle_deg,
