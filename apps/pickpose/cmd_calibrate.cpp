@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -61,23 +62,25 @@ void Dot(ImageU8& im, const Vec2d& p, int radius, const Rgb8& c) {
 }
 
 // The detected corners drawn on the image: each row of inner corners as a line in its own colour
-// (red at row 0 to blue at the last), corner 0 as a large red dot, as OpenCV's drawChessboardCorners.
-ImageU8 DrawCorners(ImageU8 im, const std::vector<Vec2d>& corners, const CalibrationTarget& t) {
-  for (int r = 0; r < t.rows; ++r) {
+// (red at row 0 to blue at the last), corner 0 (or the first seen) as a large red dot, as
+// OpenCV's drawChessboardCorners.
+ImageU8 DrawCorners(ImageU8 im, const CaptureReport& c, const CalibrationTarget& t) {
+  std::map<int, Vec2d> at;
+  for (std::size_t i = 0; i < c.corners.size(); ++i) at[c.ids[i]] = c.corners[i];
+  for (const auto& [id, p] : at) {
+    const int r = id / t.cols, col = id % t.cols;
     const double f = t.rows > 1 ? static_cast<double>(r) / (t.rows - 1) : 0;
     const Rgb8 colour(static_cast<std::uint8_t>(255 * (1 - f)), static_cast<std::uint8_t>(180 * std::sin(3.14159 * f)),
                       static_cast<std::uint8_t>(255 * f));
-    for (int c = 0; c < t.cols; ++c) {
-      const Vec2d p = corners[static_cast<std::size_t>(r * t.cols + c)];
-      if (c + 1 < t.cols) {
-        const Vec2d q = corners[static_cast<std::size_t>(r * t.cols + c + 1)];
-        const int steps = static_cast<int>((q - p).norm()) + 1;
-        for (int k = 0; k <= steps; ++k) Dot(im, p + (q - p) * k / steps, 0, colour);
-      }
-      Dot(im, p, 2, colour);
+    const auto next = at.find(id + 1);
+    if (col + 1 < t.cols && next != at.end()) {
+      const Vec2d q = next->second;
+      const int steps = static_cast<int>((q - p).norm()) + 1;
+      for (int k = 0; k <= steps; ++k) Dot(im, p + (q - p) * k / steps, 0, colour);
     }
+    Dot(im, p, 2, colour);
   }
-  Dot(im, corners.front(), 5, Rgb8(255, 0, 0));
+  if (!at.empty()) Dot(im, at.begin()->second, 5, Rgb8(255, 0, 0));
   return im;
 }
 
@@ -116,7 +119,7 @@ void RunHandEye(const HandEyeArgs& a) {
     for (std::size_t i = 0; i < cal.captures.size(); ++i)
       if (cal.captures[i].found)
         WritePng((fs::path(a.overlay) / (fs::path(cal.captures[i].name).stem().string() + ".png")).string(),
-                 DrawCorners(captures[i].image, cal.captures[i].corners, target));
+                 DrawCorners(captures[i].image, cal.captures[i], target));
   }
   const int found = static_cast<int>(cal.captures.size() - cal.skipped.size());
   std::printf("target %s found in %d of %zu images\n", target.ToString().c_str(), found, cal.captures.size());
@@ -192,7 +195,9 @@ const RegisterCommand kCalibrateHandEye{{
       h->add_option("--images", a->images, "folder of the target's images (.png/.jpg, sorted by name)")->required();
       h->add_option("--poses", a->poses, "POSES.json: the recorded base_from_hand per image")->required();
       h->add_option("--camera", a->camera, "BOP camera.json of the (rectified) colour camera")->required();
-      h->add_option("--target", a->target, "chessboard:COLSxROWS:SQUARE_M (inner corners, square side in metres)")
+      h->add_option("--target", a->target,
+                    "chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] (inner corners; "
+                    "sides in metres)")
           ->capture_default_str();
       h->add_option("--method", a->method, "tsai, park, horaud, andreff, daniilidis, or all (side by side)")
           ->check(CLI::IsMember({"tsai", "park", "horaud", "andreff", "daniilidis", "all"}))

@@ -87,7 +87,8 @@ TEST(CalibTarget, ParsesSpecsAndRefusesBadOnes) {
   EXPECT_DOUBLE_EQ(t.square, 0.025);
   EXPECT_EQ(ParseTarget(t.ToString()).cols, 9);
   EXPECT_NE(ErrorOf([] { ParseTarget("chessboard:9x6"); }).find("COLSxROWS"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { ParseTarget("charuco:9x6:0.02"); }).find("unknown kind"), std::string::npos);
+  EXPECT_NE(ErrorOf([] { ParseTarget("aruco:9x6:0.02"); }).find("unknown kind"), std::string::npos);
+  EXPECT_NE(ErrorOf([] { ParseTarget("charuco:9x6:0.02"); }).find("MARKER_M"), std::string::npos);
   EXPECT_NE(ErrorOf([] { ParseTarget("chessboard:9x6:abc"); }).find("chessboard:9x6:abc"), std::string::npos);
   EXPECT_NE(ErrorOf([] { ParseTarget("chessboard:9x7:0.02"); }).find("180 degrees"), std::string::npos);
   EXPECT_NE(ErrorOf([] { ParseTarget("chessboard:9x6:-1"); }).find("square"), std::string::npos);
@@ -146,6 +147,43 @@ TEST(CalibTarget, PoseFromExactCornersIsExact) {
   EXPECT_LT(pose.reprojection_rms_px, 1e-6);
   corners.pop_back();
   EXPECT_NE(ErrorOf([&] { EstimateTargetPose(corners, t, k); }).find("53 corners"), std::string::npos);
+}
+
+// A ChArUco board: its corners are identified by the markers, also when part of it is hidden.
+TEST(CalibTarget, CharucoCornersKeepTheirIdsWhenPartlyHidden) {
+  if (!CharucoAvailable()) GTEST_SKIP() << "built without OpenCV's aruco module";
+  const CalibrationTarget t = ParseTarget("charuco:7x4:0.035:0.026:DICT_5X5_100");
+  EXPECT_EQ(ParseTarget(t.ToString()).dictionary, "DICT_5X5_100");
+  EXPECT_NE(ErrorOf([] { ParseTarget("charuco:30x20:0.03:0.02:DICT_4X4_50"); }).find("markers"), std::string::npos);
+  EXPECT_NE(ErrorOf([] { ParseTarget("charuco:7x4:0.03:0.04"); }).find("marker side"), std::string::npos);
+  const int pps = 40;
+  const ImageU8 board = RenderTargetImage(t, pps, 1.0);
+  ImageU8 image(board.width + 80, board.height + 80, 3, 128);
+  for (int v = 0; v < board.height; ++v)
+    for (int u = 0; u < board.width; ++u)
+      for (int c = 0; c < 3; ++c) image.At(u + 40, v + 40, c) = board.At(u, v, c);
+  auto expected = [&](int id) {
+    return Vec2d((id % t.cols + 2) * pps - 0.5 + 40, (id / t.cols + 2) * pps - 0.5 + 40);
+  };
+  // OpenCV's ChArUco corners come out about 0.45 px off on this sharp, unblurred drawing (the
+  // cornerSubPix windows reach the markers' edges), hence 1 px here; rendered views do better.
+  TargetObservation obs = DetectTarget(image, t);
+  ASSERT_TRUE(obs.found);
+  EXPECT_EQ(obs.ids.size(), 28u);
+  for (std::size_t i = 0; i < obs.ids.size(); ++i)
+    EXPECT_LT((obs.corners[i] - expected(obs.ids[i])).norm(), 1.0) << obs.ids[i];
+  // Hide the right half: the left corners remain, with their ids.
+  for (int v = 0; v < image.height; ++v)
+    for (int u = image.width / 2; u < image.width; ++u)
+      for (int c = 0; c < 3; ++c) image.At(u, v, c) = 128;
+  obs = DetectTarget(image, t);
+  ASSERT_TRUE(obs.found);
+  EXPECT_LT(obs.ids.size(), 28u);
+  EXPECT_GE(obs.ids.size(), 8u);
+  for (std::size_t i = 0; i < obs.ids.size(); ++i) {
+    EXPECT_LT((obs.corners[i] - expected(obs.ids[i])).norm(), 1.0) << obs.ids[i];
+    EXPECT_LT(obs.corners[i].x(), image.width / 2.0);
+  }
 }
 
 // --- hand-eye ------------------------------------------------------------------------------
@@ -245,9 +283,14 @@ TEST(CalibHandEye, RefinementOnExactCornersRecoversTheMounting) {
   std::vector<Pose> bh, ct;
   Pose base_from_target;
   ExactCaptures(8, X, &bh, &ct, &base_from_target);
-  std::vector<std::vector<Vec2d>> corners(bh.size());
-  for (std::size_t i = 0; i < bh.size(); ++i)
-    for (const Vec3d& p : t.Corners()) corners[i].push_back(k.Project(ct[i] * p));
+  std::vector<TargetObservation> corners(bh.size());
+  for (std::size_t i = 0; i < bh.size(); ++i) {
+    const std::vector<Vec3d> model = t.Corners();
+    for (std::size_t m = 0; m < model.size(); m += 1 + i % 2) {  // every other corner in odd captures
+      corners[i].corners.push_back(k.Project(ct[i] * model[m]));
+      corners[i].ids.push_back(static_cast<int>(m));
+    }
+  }
   Pose start = X;
   start.translation() += Vec3d(0.003, -0.002, 0.004);
   Pose target_start = base_from_target;
@@ -356,6 +399,30 @@ TEST(CalibSim, NoisyRenderedCapturesRecoverAKnownMounting) {
     EXPECT_LT(r_deg, 0.1) << name;
     EXPECT_LT(r.reprojection_rms_px, 0.5) << name;
   }
+}
+
+// A ChArUco board through the same pipeline (views that cut the board off still count).
+TEST(CalibSim, CharucoCapturesRecoverAKnownMounting) {
+  std::string why;
+  if (!CharucoAvailable()) GTEST_SKIP() << "built without OpenCV's aruco module";
+  if (!RendererAvailable(&why)) GTEST_SKIP() << "no EGL renderer: " << why;
+  SimCalibOptions o;
+  o.captures = 12;
+  o.seed = 4;
+  o.target = "charuco:7x4:0.035:0.026:DICT_5X5_100";
+  o.hand_from_camera = TestHandFromCamera();
+  const SimCaptureSet set = SimulateHandEyeCaptures(o);
+  std::vector<HandEyeCapture> captures;
+  for (std::size_t i = 0; i < set.captures.size(); ++i)
+    captures.push_back({"capture " + std::to_string(i), set.captures[i].image, set.captures[i].base_from_hand_recorded});
+  const HandEyeCalibration c = CalibrateHandEyeFromImages(captures, set.target, set.intrinsics, {HandEyeMethod::kPark});
+  EXPECT_LE(c.skipped.size(), 1u);
+  const MethodResult& r = c.results.front();
+  const double t_mm = TranslationErrorMm(r.hand_from_camera, set.hand_from_camera);
+  const double r_deg = RotationErrorDeg(r.hand_from_camera, set.hand_from_camera);
+  std::printf("charuco park: %.3f mm %.4f deg (%.3f px)\n", t_mm, r_deg, r.reprojection_rms_px);
+  EXPECT_LT(t_mm, 1.0);
+  EXPECT_LT(r_deg, 0.1);
 }
 
 // Images without the target are skipped and named; too few left is an error naming them.

@@ -20,7 +20,7 @@ HandEyeCalibration CalibrateHandEyeFromImages(const std::vector<HandEyeCapture>&
   RequireValid(refine, "hand-eye refinement options");
   HandEyeCalibration out;
   std::vector<Pose> base_from_hand, camera_from_target;
-  std::vector<std::vector<Vec2d>> corners;
+  std::vector<TargetObservation> observations;
   for (const HandEyeCapture& c : captures) {
     Require(c.image.width == intrinsics.width && c.image.height == intrinsics.height, c.name, ": image is ",
             c.image.width, " x ", c.image.height, " but the camera is ", intrinsics.width, " x ", intrinsics.height);
@@ -28,12 +28,13 @@ HandEyeCalibration CalibrateHandEyeFromImages(const std::vector<HandEyeCapture>&
     r.name = c.name;
     const TargetObservation obs = DetectTarget(c.image, target, detection);
     if (obs.found) {
-      const TargetPose pose = EstimateTargetPose(obs.corners, target, intrinsics);
+      const TargetPose pose = EstimateTargetPose(obs, target, intrinsics);
       r.found = true;
       r.reprojection_rms_px = pose.reprojection_rms_px;
       r.camera_from_target = pose.camera_from_target;
       r.corners = obs.corners;
-      corners.push_back(obs.corners);
+      r.ids = obs.ids;
+      observations.push_back(obs);
       base_from_hand.push_back(c.base_from_hand);
       camera_from_target.push_back(pose.camera_from_target);
     } else {
@@ -55,7 +56,7 @@ HandEyeCalibration CalibrateHandEyeFromImages(const std::vector<HandEyeCapture>&
     Pose base_from_target = result.closed_form.residuals.base_from_target;
     HandEyeRefineOptions once = refine;
     if (!refine.enabled) once.max_iterations = 1;  // only to measure the reprojection error
-    const HandEyeRefinement refined = RefineHandEye(base_from_hand, corners, target, intrinsics,
+    const HandEyeRefinement refined = RefineHandEye(base_from_hand, observations, target, intrinsics,
                                                     result.hand_from_camera, base_from_target, once);
     if (refine.enabled) {
       result.refined = true;

@@ -26,6 +26,7 @@ struct CaptureReport {
   double reprojection_rms_px = 0;              // when found
   Pose camera_from_target = Pose::Identity();  // when found
   std::vector<Vec2d> corners;                  // when found, px
+  std::vector<int> ids;                        // their indices in CalibrationTarget::Corners()
 };
 
 struct MethodResult {

@@ -21,21 +21,22 @@ Pose Increment(const Pose& X, const Eigen::Matrix<double, 6, 1>& d) {
 
 struct Problem {
   const std::vector<Pose>& base_from_hand;
-  const std::vector<std::vector<Vec2d>>& corners;
+  const std::vector<TargetObservation>& observations;
   const std::vector<Vec3d>& model;
   const Intrinsics& k;
 
   // Residuals (u, v per corner) for hand_from_camera X and base_from_target T.
   Eigen::VectorXd Residuals(const Pose& X, const Pose& T) const {
     std::size_t n = 0;
-    for (const auto& c : corners) n += c.size();
+    for (const auto& o : observations) n += o.corners.size();
     Eigen::VectorXd r(2 * n);
     std::size_t j = 0;
-    for (std::size_t i = 0; i < corners.size(); ++i) {
+    for (std::size_t i = 0; i < observations.size(); ++i) {
       const Pose camera_from_target = (base_from_hand[i] * X).inverse() * T;
-      for (std::size_t m = 0; m < model.size(); ++m) {
-        const Vec3d p = camera_from_target * model[m];
-        const Vec2d e = p.z() > 1e-6 ? Vec2d(k.Project(p) - corners[i][m]) : Vec2d(1e3, 1e3);
+      const TargetObservation& o = observations[i];
+      for (std::size_t m = 0; m < o.corners.size(); ++m) {
+        const Vec3d p = camera_from_target * model[static_cast<std::size_t>(o.ids[m])];
+        const Vec2d e = p.z() > 1e-6 ? Vec2d(k.Project(p) - o.corners[m]) : Vec2d(1e3, 1e3);
         r[2 * j] = e.x();
         r[2 * j + 1] = e.y();
         ++j;
@@ -55,7 +56,7 @@ std::string HandEyeRefineOptions::Check() const {
   return {};
 }
 
-HandEyeRefinement RefineHandEye(const std::vector<Pose>& base_from_hand, const std::vector<std::vector<Vec2d>>& corners,
+HandEyeRefinement RefineHandEye(const std::vector<Pose>& base_from_hand, const std::vector<TargetObservation>& observations,
                                 const CalibrationTarget& target, const Intrinsics& intrinsics,
                                 const Pose& hand_from_camera, const Pose& base_from_target,
                                 const HandEyeRefineOptions& options) {
@@ -63,12 +64,18 @@ HandEyeRefinement RefineHandEye(const std::vector<Pose>& base_from_hand, const s
   RequireValid(target, "hand-eye refinement: target");
   RequireValid(intrinsics, "hand-eye refinement: intrinsics");
   const std::vector<Vec3d> model = target.Corners();
-  Require(base_from_hand.size() == corners.size() && !corners.empty(), "hand-eye refinement: ", base_from_hand.size(),
-          " poses and ", corners.size(), " corner sets (equal counts, at least one, needed)");
-  for (std::size_t i = 0; i < corners.size(); ++i)
-    Require(corners[i].size() == model.size(), "hand-eye refinement: capture ", i, " has ", corners[i].size(),
-            " corners, ", model.size(), " expected");
-  const Problem problem{base_from_hand, corners, model, intrinsics};
+  Require(base_from_hand.size() == observations.size() && !observations.empty(), "hand-eye refinement: ",
+          base_from_hand.size(), " poses and ", observations.size(),
+          " corner sets (equal counts, at least one, needed)");
+  for (std::size_t i = 0; i < observations.size(); ++i) {
+    const TargetObservation& o = observations[i];
+    Require(o.corners.size() == o.ids.size() && !o.corners.empty(), "hand-eye refinement: capture ", i, " has ",
+            o.corners.size(), " corners and ", o.ids.size(), " ids (equal, at least one)");
+    for (int id : o.ids)
+      Require(id >= 0 && static_cast<std::size_t>(id) < model.size(), "hand-eye refinement: capture ", i,
+              ": corner id ", id, " outside the target's ", model.size(), " corners");
+  }
+  const Problem problem{base_from_hand, observations, model, intrinsics};
   Pose X = hand_from_camera, T = base_from_target;
   Eigen::VectorXd r = problem.Residuals(X, T);
   double cost = r.squaredNorm();

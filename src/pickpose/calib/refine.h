@@ -44,9 +44,9 @@ struct HandEyeRefinement {
   int iterations = 0;
 };
 
-// corners[i] are capture i's detected corners (CalibrationTarget::Corners() order). Throws Error
-// for mismatched counts or no corners.
-HandEyeRefinement RefineHandEye(const std::vector<Pose>& base_from_hand, const std::vector<std::vector<Vec2d>>& corners,
+// observations[i] are capture i's detected corners (with their ids). Throws Error for
+// mismatched counts, ids outside the target, or no corners.
+HandEyeRefinement RefineHandEye(const std::vector<Pose>& base_from_hand, const std::vector<TargetObservation>& observations,
                                 const CalibrationTarget& target, const Intrinsics& intrinsics,
                                 const Pose& hand_from_camera, const Pose& base_from_target,
                                 const HandEyeRefineOptions& options = {});

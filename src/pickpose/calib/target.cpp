@@ -1,12 +1,15 @@
 #include "pickpose/calib/target.h"
 
 #include <algorithm>
-#include <array>
+#include <map>
 #include <cmath>
 #include <sstream>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#ifdef PICKPOSE_CALIB_CHARUCO
+#include <opencv2/aruco/charuco.hpp>
+#endif
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
@@ -29,16 +32,63 @@ double MeanGrey(const cv::Mat& grey, const Vec2d& p, int r) {
   return n > 0 ? sum / n : -1;
 }
 
+// OpenCV's predefined dictionaries by name, with their marker counts.
+struct DictionaryName {
+  const char* name;
+  int id;
+  int markers;
+};
+constexpr DictionaryName kDictionaries[] = {
+    {"DICT_4X4_50", 0, 50},    {"DICT_4X4_100", 1, 100},   {"DICT_4X4_250", 2, 250},   {"DICT_4X4_1000", 3, 1000},
+    {"DICT_5X5_50", 4, 50},    {"DICT_5X5_100", 5, 100},   {"DICT_5X5_250", 6, 250},   {"DICT_5X5_1000", 7, 1000},
+    {"DICT_6X6_50", 8, 50},    {"DICT_6X6_100", 9, 100},   {"DICT_6X6_250", 10, 250},  {"DICT_6X6_1000", 11, 1000},
+    {"DICT_7X7_50", 12, 50},   {"DICT_7X7_100", 13, 100},  {"DICT_7X7_250", 14, 250},  {"DICT_7X7_1000", 15, 1000},
+};
+const DictionaryName* FindDictionary(const std::string& name) {
+  for (const auto& d : kDictionaries)
+    if (name == d.name) return &d;
+  return nullptr;
+}
+
+#ifdef PICKPOSE_CALIB_CHARUCO
+// OpenCV's board: squares = inner corners + 1; its frame is the target frame shifted by one square.
+cv::Ptr<cv::aruco::CharucoBoard> MakeCharucoBoard(const CalibrationTarget& t) {
+  const auto dictionary = cv::aruco::getPredefinedDictionary(FindDictionary(t.dictionary)->id);
+  return cv::aruco::CharucoBoard::create(t.cols + 1, t.rows + 1, static_cast<float>(t.square),
+                                         static_cast<float>(t.marker), dictionary);
+}
+#endif
+
 }  // namespace
+
+bool CharucoAvailable() {
+#ifdef PICKPOSE_CALIB_CHARUCO
+  return true;
+#else
+  return false;
+#endif
+}
 
 std::string CalibrationTarget::Check() const {
   if (cols < 2 || rows < 2) return "a chessboard needs at least 2 x 2 inner corners";
   if (cols > 200 || rows > 200) return "more than 200 inner corners along a side";
   if (!(square > 0) || !std::isfinite(square) || square > 1.0)
     return "square must be a positive size in metres (at most 1 m)";
-  if ((cols + rows) % 2 == 0)
-    return "cols + rows must be odd (e.g. 9 x 6): otherwise the board looks the same turned by 180 degrees "
-           "and its corners cannot be ordered";
+  if (kind == "chessboard") {
+    if ((cols + rows) % 2 == 0)
+      return "cols + rows must be odd (e.g. 9 x 6): otherwise the board looks the same turned by 180 degrees "
+             "and its corners cannot be ordered";
+    return {};
+  }
+  if (kind != "charuco") return "kind must be chessboard or charuco, not '" + kind + "'";
+  if (!CharucoAvailable()) return "ChArUco targets need OpenCV's aruco module (libopencv-contrib-dev), absent from this build";
+  if (!(marker > 0 && marker < square)) return "the ChArUco marker side must be positive and below the square side";
+  const DictionaryName* d = FindDictionary(dictionary);
+  if (!d) return "unknown ArUco dictionary '" + dictionary + "' (known: DICT_4X4_50 ... DICT_7X7_1000)";
+  const int markers = ((cols + 1) * (rows + 1)) / 2;
+  if (markers > d->markers)
+    return "the board needs " + std::to_string(markers) + " markers but " + dictionary + " has " +
+           std::to_string(d->markers);
   return {};
 }
 
@@ -52,32 +102,52 @@ std::vector<Vec3d> CalibrationTarget::Corners() const {
 
 std::string CalibrationTarget::ToString() const {
   std::ostringstream out;
-  out << "chessboard:" << cols << "x" << rows << ":" << square;
+  out << kind << ":" << cols << "x" << rows << ":" << square;
+  if (kind == "charuco") out << ":" << marker << ":" << dictionary;
   return out.str();
 }
 
 CalibrationTarget ParseTarget(const std::string& spec) {
-  const std::string usage = "expected chessboard:COLSxROWS:SQUARE_M, e.g. chessboard:9x6:0.03";
-  const auto first = spec.find(':');
-  const auto second = first == std::string::npos ? std::string::npos : spec.find(':', first + 1);
-  Require(second != std::string::npos, "target '", spec, "': ", usage);
-  const std::string kind = spec.substr(0, first);
-  Require(kind == "chessboard", "target '", spec, "': unknown kind '", kind, "' (known: chessboard)");
-  const std::string size = spec.substr(first + 1, second - first - 1);
-  const std::string square = spec.substr(second + 1);
+  const std::string usage =
+      "expected chessboard:COLSxROWS:SQUARE_M (e.g. chessboard:9x6:0.03) or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT] "
+      "(e.g. charuco:9x6:0.03:0.022:DICT_5X5_100), COLSxROWS counting inner corners";
+  std::vector<std::string> parts;
+  std::size_t start = 0;
+  while (true) {
+    const auto colon = spec.find(':', start);
+    parts.push_back(spec.substr(start, colon == std::string::npos ? std::string::npos : colon - start));
+    if (colon == std::string::npos) break;
+    start = colon + 1;
+  }
   CalibrationTarget t;
-  try {
-    const auto x = size.find('x');
-    Require(x != std::string::npos, "target '", spec, "': ", usage);
+  t.kind = parts[0];
+  Require(t.kind == "chessboard" || t.kind == "charuco", "target '", spec, "': unknown kind '", t.kind,
+          "' (known: chessboard, charuco)");
+  const bool charuco = t.kind == "charuco";
+  Require(charuco ? (parts.size() == 4 || parts.size() == 5) : parts.size() == 3, "target '", spec, "': ", usage);
+  auto number = [&](const std::string& text) {
     std::size_t used = 0;
-    t.cols = std::stoi(size.substr(0, x), &used);
-    Require(used == x, "target '", spec, "': ", usage);
-    t.rows = std::stoi(size.substr(x + 1), &used);
-    Require(used == size.size() - x - 1, "target '", spec, "': ", usage);
-    t.square = std::stod(square, &used);
-    Require(used == square.size(), "target '", spec, "': ", usage);
-  } catch (const std::logic_error&) {  // stoi / stod: not a number, out of range
-    Fail("target '", spec, "': ", usage);
+    double value = 0;
+    try {
+      value = std::stod(text, &used);
+    } catch (const std::logic_error&) {  // not a number, out of range
+      used = 0;
+    }
+    Require(used > 0 && used == text.size(), "target '", spec, "': '", text, "' is not a number; ", usage);
+    return value;
+  };
+  const std::string& size = parts[1];
+  const auto x = size.find('x');
+  Require(x != std::string::npos && x > 0 && x + 1 < size.size(), "target '", spec, "': ", usage);
+  const double cols = number(size.substr(0, x)), rows = number(size.substr(x + 1));
+  Require(cols == std::floor(cols) && rows == std::floor(rows) && cols < 1e4 && rows < 1e4, "target '", spec,
+          "': COLS and ROWS must be whole numbers; ", usage);
+  t.cols = static_cast<int>(cols);
+  t.rows = static_cast<int>(rows);
+  t.square = number(parts[2]);
+  if (charuco) {
+    t.marker = number(parts[3]);
+    if (parts.size() == 5) t.dictionary = parts[4];
   }
   const std::string why = t.Check();
   Require(why.empty(), "target '", spec, "': ", why);
@@ -91,6 +161,17 @@ ImageU8 RenderTargetImage(const CalibrationTarget& target, int px_per_square, do
   const int w = (target.cols + 1) * px_per_square + 2 * margin;
   const int h = (target.rows + 1) * px_per_square + 2 * margin;
   ImageU8 image(w, h, 3, 255);
+#ifdef PICKPOSE_CALIB_CHARUCO
+  if (target.kind == "charuco") {
+    cv::Mat drawn;
+    MakeCharucoBoard(target)->draw(cv::Size(w, h), drawn, margin, 1);
+    Require(drawn.cols == w && drawn.rows == h && drawn.type() == CV_8UC1, "RenderTargetImage: unexpected board image");
+    for (int v = 0; v < h; ++v)
+      for (int u = 0; u < w; ++u)
+        for (int ch = 0; ch < 3; ++ch) image.At(u, v, ch) = drawn.at<std::uint8_t>(v, u);
+    return image;
+  }
+#endif
   for (int v = margin; v < h - margin; ++v)
     for (int u = margin; u < w - margin; ++u) {
       const int i = (u - margin) / px_per_square, j = (v - margin) / px_per_square;
@@ -103,6 +184,7 @@ ImageU8 RenderTargetImage(const CalibrationTarget& target, int px_per_square, do
 std::string CornerDetectionOptions::Check() const {
   if (detector != "sb" && detector != "classic") return "detector must be sb or classic, not '" + detector + "'";
   if (subpix_half_window < 1 || subpix_half_window > 50) return "subpix_half_window must be in 1..50 px";
+  if (min_corners < 4) return "min_corners must be at least 4 (a planar pose needs 4 points)";
   return {};
 }
 
@@ -119,6 +201,29 @@ TargetObservation DetectTarget(const ImageU8& image, const CalibrationTarget& ta
   if (image.channels == 1) grey = wrapped.clone();
   else cv::cvtColor(wrapped, grey, image.channels == 3 ? cv::COLOR_RGB2GRAY : cv::COLOR_RGBA2GRAY);
 
+  TargetObservation obs;
+#ifdef PICKPOSE_CALIB_CHARUCO
+  if (target.kind == "charuco") {
+    const auto board = MakeCharucoBoard(target);
+    std::vector<std::vector<cv::Point2f>> marker_corners;
+    std::vector<int> marker_ids;
+    cv::aruco::detectMarkers(grey, board->dictionary, marker_corners, marker_ids);
+    if (marker_ids.empty()) return obs;
+    std::vector<cv::Point2f> corners;
+    std::vector<int> ids;
+    cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, grey, board, corners, ids);
+    if (static_cast<int>(ids.size()) < options.min_corners) return obs;
+    std::vector<std::pair<int, Vec2d>> sorted;
+    for (std::size_t i = 0; i < ids.size(); ++i) sorted.emplace_back(ids[i], Vec2d(corners[i].x, corners[i].y));
+    std::sort(sorted.begin(), sorted.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    obs.found = true;
+    for (const auto& [id, p] : sorted) {
+      obs.ids.push_back(id);
+      obs.corners.push_back(p);
+    }
+    return obs;
+  }
+#endif
   const cv::Size pattern(target.cols, target.rows);
   std::vector<cv::Point2f> found;
   bool ok = false;
@@ -132,7 +237,6 @@ TargetObservation DetectTarget(const ImageU8& image, const CalibrationTarget& ta
                        cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-3));
     }
   }
-  TargetObservation obs;
   if (!ok || found.size() != static_cast<std::size_t>(target.cols) * target.rows) return obs;
 
   // OpenCV returns the grid row by row, but starting from any of its four corners. Of the four
@@ -169,23 +273,44 @@ TargetObservation DetectTarget(const ImageU8& image, const CalibrationTarget& ta
   obs.found = true;
   obs.corners.reserve(found.size());
   for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < cols; ++c) obs.corners.push_back(at(r, c, best_r, best_c));
+    for (int c = 0; c < cols; ++c) {
+      obs.corners.push_back(at(r, c, best_r, best_c));
+      obs.ids.push_back(r * cols + c);
+    }
   return obs;
 }
 
 TargetPose EstimateTargetPose(const std::vector<Vec2d>& corners, const CalibrationTarget& target,
                               const Intrinsics& intrinsics) {
   RequireValid(target, "EstimateTargetPose: target");
+  const std::size_t n = static_cast<std::size_t>(target.cols) * target.rows;
+  Require(corners.size() == n, "EstimateTargetPose: ", corners.size(), " corners for a ", target.cols, " x ",
+          target.rows, " target (", n, " expected)");
+  TargetObservation obs;
+  obs.found = true;
+  obs.corners = corners;
+  for (std::size_t i = 0; i < n; ++i) obs.ids.push_back(static_cast<int>(i));
+  return EstimateTargetPose(obs, target, intrinsics);
+}
+
+TargetPose EstimateTargetPose(const TargetObservation& observation, const CalibrationTarget& target,
+                              const Intrinsics& intrinsics) {
+  RequireValid(target, "EstimateTargetPose: target");
   RequireValid(intrinsics, "EstimateTargetPose: intrinsics");
   const std::vector<Vec3d> model = target.Corners();
-  Require(corners.size() == model.size(), "EstimateTargetPose: ", corners.size(), " corners for a ", target.cols, " x ",
-          target.rows, " target (", model.size(), " expected)");
+  const auto& corners = observation.corners;
+  const auto& ids = observation.ids;
+  Require(corners.size() == ids.size(), "EstimateTargetPose: ", corners.size(), " corners but ", ids.size(), " ids");
+  Require(corners.size() >= 4, "EstimateTargetPose: ", corners.size(), " corners, at least 4 needed");
   std::vector<cv::Point3d> object;
   std::vector<cv::Point2d> pixels;
-  for (std::size_t i = 0; i < model.size(); ++i) {
+  for (std::size_t i = 0; i < corners.size(); ++i) {
+    Require(ids[i] >= 0 && static_cast<std::size_t>(ids[i]) < model.size(), "EstimateTargetPose: corner id ", ids[i],
+            " outside the target's ", model.size(), " corners");
     Require(std::isfinite(corners[i].x()) && std::isfinite(corners[i].y()), "EstimateTargetPose: corner ", i,
             " is not finite");
-    object.emplace_back(model[i].x(), model[i].y(), model[i].z());
+    const Vec3d& p = model[static_cast<std::size_t>(ids[i])];
+    object.emplace_back(p.x(), p.y(), p.z());
     pixels.emplace_back(corners[i].x(), corners[i].y());
   }
   const cv::Mat K =
@@ -208,9 +333,10 @@ TargetPose EstimateTargetPose(const std::vector<Vec2d>& corners, const Calibrati
   result.camera_from_target =
       MakePose(Orthonormalize(rotation), Vec3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
   double sum = 0;
-  for (std::size_t i = 0; i < model.size(); ++i)
-    sum += (intrinsics.Project(result.camera_from_target * model[i]) - corners[i]).squaredNorm();
-  result.reprojection_rms_px = std::sqrt(sum / static_cast<double>(model.size()));
+  for (std::size_t i = 0; i < corners.size(); ++i)
+    sum += (intrinsics.Project(result.camera_from_target * model[static_cast<std::size_t>(ids[i])]) - corners[i])
+               .squaredNorm();
+  result.reprojection_rms_px = std::sqrt(sum / static_cast<double>(corners.size()));
   return result;
 }
 
