@@ -512,6 +512,12 @@ TEST(Cli, SimCalibThenCalibrateHandEyeRecoversTheMounting) {
     EXPECT_LT(angle_deg, 0.1) << m.at("method");
   }
 
+  // Options from a config file (sections handeye, handeye_refine, calib_corners).
+  { std::ofstream(dir / "cell.json") << R"({"handeye": {"min_captures": 20}})"; }
+  CliRun cfg = Pickpose(args + " --config " + (dir / "cell.json").string());
+  EXPECT_EQ(cfg.code, 1) << cfg.output;
+  EXPECT_NE(cfg.output.find("found in 12 of 12 images, at least 20 needed"), std::string::npos) << cfg.output;
+
   // Bad input: a missing folder, a malformed poses file, one pose too few.
   CliRun bad = Pickpose("calibrate handeye --images " + (dir / "nope").string() + " --poses " + set +
                         "/poses.json --camera " + set + "/camera.json");

@@ -18,6 +18,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/io/bop.h"
+#include "pickpose/io/config.h"
 #include "pickpose/io/image_io.h"
 
 namespace pickpose::app {
@@ -26,7 +27,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct HandEyeArgs {
-  std::string images, poses, camera, out, overlay;
+  std::string images, poses, camera, out, overlay, config;
   std::string target = "chessboard:9x6:0.025";
   std::string method = "tsai";
   CornerDetectionOptions detection;
@@ -82,6 +83,17 @@ ImageU8 DrawCorners(ImageU8 im, const CaptureReport& c, const CalibrationTarget&
   }
   if (!at.empty()) Dot(im, at.begin()->second, 5, Rgb8(255, 0, 0));
   return im;
+}
+
+// The config file's sections first, then every flag given on the command line again: flags win.
+void ApplyConfig(HandEyeArgs& a, CLI::App& sub) {
+  if (a.config.empty()) return;
+  const nlohmann::json cfg = ReadConfigFile(a.config);
+  ApplyConfigSection(cfg, "calib_corners", a.detection, a.config);
+  ApplyConfigSection(cfg, "handeye", a.handeye, a.config);
+  ApplyConfigSection(cfg, "handeye_refine", a.refine, a.config);
+  for (CLI::Option* option : sub.get_options())
+    if (option->count() > 0 && option->get_name() != "--config") option->run_callback();
 }
 
 void RunHandEye(const HandEyeArgs& a) {
@@ -210,7 +222,12 @@ const RegisterCommand kCalibrateHandEye{{
                   "also refine hand_from_camera's rotation (weakly determined when every view looks down; refine.h)");
       h->add_option("--out", a->out, "write the full report (every image and method) as JSON");
       h->add_option("--overlay", a->overlay, "write each image with its detected corners drawn into this folder (PNG)");
-      h->callback([a] { RunHandEye(*a); });
+      h->add_option("--config", a->config,
+                    "JSON/YAML config with sections calib_corners, handeye, handeye_refine (flags given override it)");
+      h->callback([a, h] {
+        ApplyConfig(*a, *h);
+        RunHandEye(*a);
+      });
     },
     32}};
 

@@ -34,6 +34,12 @@
 #include "pickpose/sim/generator.h"
 #include "pickpose/sim/physics.h"
 #endif
+#ifdef PICKPOSE_HAS_CALIB
+#include "pickpose/calib/calibrate.h"
+#ifdef PICKPOSE_CALIB_SIM
+#include "pickpose/calib/sim_captures.h"
+#endif
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -101,6 +107,14 @@ const std::vector<OptionsSection>& Sections() {
       Section<PlankOptions>("plank"),
       Section<WoodOptions>("wood"),
       SectionKeysOnly<ObjectSceneOptions>("sim_objects"),
+#endif
+#ifdef PICKPOSE_HAS_CALIB
+      Section<CornerDetectionOptions>("calib_corners"),
+      Section<HandEyeOptions>("handeye"),
+      Section<HandEyeRefineOptions>("handeye_refine"),
+#ifdef PICKPOSE_CALIB_SIM
+      Section<SimCalibOptions>("sim_calib"),
+#endif
 #endif
   };
   return sections;

@@ -74,6 +74,7 @@ struct SimCalibArgs {
   std::string out;
   std::vector<double> mount;  // TX,TY,TZ (m), RX,RY,RZ (rotation vector, degrees)
   bool no_noise = false;
+  std::string config;
 };
 
 void RunSimCalib(SimCalibArgs& a) {
@@ -187,7 +188,15 @@ const RegisterCommand kSim({
         c->add_option("--max-roll-deg", o.max_roll_deg, "largest rotation about the optical axis (deg)")->capture_default_str();
         c->add_option("--hand-from-camera", a->mount, "true mounting TX,TY,TZ,RX,RY,RZ (m; rotation vector in degrees; default 0,0.055,0,0,0,0)")->delimiter(',');
         c->add_flag("--no-noise", a->no_noise, "ideal images and exact recorded poses");
-        c->callback([a] { RunSimCalib(*a); });
+        c->add_option("--config", a->config, "config file with section sim_calib (flags given override it)");
+        c->callback([a, c] {
+          if (!a->config.empty()) {
+            ApplyConfigSection(ReadConfigFile(a->config), "sim_calib", a->options, a->config);
+            for (CLI::Option* option : c->get_options())
+              if (option->count() > 0 && option->get_name() != "--config") option->run_callback();
+          }
+          RunSimCalib(*a);
+        });
       }
 #endif
     },
