@@ -1,5 +1,5 @@
-# calib: hand-eye calibration (docs/calibration.md): chessboard corners and pose (OpenCV
-# findChessboardCornersSB / solvePnP), AX = XB through cv::calibrateHandEye, the capture files,
+# calib: hand-eye calibration (docs/calibration.md): chessboard / ChArUco corners and pose (OpenCV
+# findChessboardCornersSB, aruco, solvePnP), AX = XB through cv::calibrateHandEye, the capture files,
 # and simulated captures rendered from the simulated arm (needs the sim generator: io + render).
 # OpenCV appears only in target.cpp and handeye.cpp (aruco, for ChArUco targets, only in target.cpp).
 find_package(OpenCV QUIET COMPONENTS core imgproc calib3d)

@@ -1,6 +1,6 @@
 // pickpose/calib/sim_captures.h: simulated hand-eye captures (`pickpose sim calib`).
 //
-// A chessboard (a thin card textured with RenderTargetImage) lies on a grey floor in the arm's
+// A chessboard or ChArUco board (a thin card textured with RenderTargetImage) lies on a grey floor in the arm's
 // workspace; the simulated arm (sim/arm.h) looks at it from `captures` poses with its eye-in-hand
 // camera, each image rendered (render/renderer.h, EGL) with the camera preset's colour noise
 // (render/sensor.h). The recorded base_from_hand may carry encoder noise:

@@ -46,8 +46,8 @@ bool CharucoAvailable();
 CalibrationTarget ParseTarget(const std::string& spec);
 
 // The printed board as seen from the front (ChArUco: drawn by OpenCV's CharucoBoard::draw):
-// pixel (u, v) covers target (x, y) with x right and y down; `px_per_square` pixels per square and a white margin of `margin_squares` squares
-// around the (cols + 1) x (rows + 1) squares. RGB. Target point (x, y) is at pixel
+// pixel (u, v) covers target (x, y) with x right and y down; `px_per_square` pixels per square
+// and a white margin of `margin_squares` squares around the (cols + 1) x (rows + 1) squares. RGB. Target point (x, y) is at pixel
 // ((x / square + 1 + margin) * px_per_square - 0.5, same for y): pixel centres at integers.
 ImageU8 RenderTargetImage(const CalibrationTarget& target, int px_per_square, double margin_squares = 1.0);
 
