@@ -43,6 +43,12 @@
 #include "pickpose/sim/generator.h"
 #include "pickpose/sim/physics.h"
 #endif
+#ifdef PICKPOSE_HAS_CALIB
+#include "pickpose/calib/calibrate.h"
+#ifdef PICKPOSE_CALIB_SIM
+#include "pickpose/calib/sim_captures.h"
+#endif
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -123,6 +129,14 @@ const std::vector<OptionsSection>& Sections() {
       Section<PlankCellOptions>("trial_cell"),
       Section<PlankControllerOptions>("trial_controller"),
       Section<SuctionRunOptions>("suction_run"),
+#endif
+#ifdef PICKPOSE_HAS_CALIB
+      Section<CornerDetectionOptions>("calib_corners"),
+      Section<HandEyeOptions>("handeye"),
+      Section<HandEyeRefineOptions>("handeye_refine"),
+#ifdef PICKPOSE_CALIB_SIM
+      Section<SimCalibOptions>("sim_calib"),
+#endif
 #endif
   };
   return sections;
