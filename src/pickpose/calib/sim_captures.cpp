@@ -74,15 +74,11 @@ SimCaptureSet SimulateHandEyeCaptures(const SimCalibOptions& o) {
   const Arm arm = Arm::FromDescription(ArmDescriptionByName(o.arm));
   Rng rng(static_cast<std::uint64_t>(o.seed), 0xCA11B);
 
-  // The board: MakePhotoCard shows its texture on the top face (+z) with texture rows along +y,
-  // which seen from above (camera y = -card y) is the mirror image; so the texture is the board
-  // flipped upside down, and card_from_target turns by pi about x (target z into the board).
+  // The board: MakePhotoCard shows its texture unmirrored on the top face (+z), image u along
+  // +x and image v (down) along -y; the target frame (x along the board image's u, y along its
+  // v, z into the board) is the card's turned by pi about x, at the first inner corner.
   const CalibrationTarget& t = set.target;
-  const ImageU8 board = RenderTargetImage(t, kPxPerSquare, kMarginSquares);
-  ImageU8 texture(board.width, board.height, 3);
-  for (int v = 0; v < board.height; ++v)
-    for (int u = 0; u < board.width; ++u)
-      for (int ch = 0; ch < 3; ++ch) texture.At(u, v, ch) = board.At(u, board.height - 1 - v, ch);
+  const ImageU8 texture = RenderTargetImage(t, kPxPerSquare, kMarginSquares);
   const double width = (t.cols + 1 + 2 * kMarginSquares) * t.square;
   const double height = (t.rows + 1 + 2 * kMarginSquares) * t.square;
   const Mesh card = MakePhotoCard(texture, width, height, kCardThickness);
