@@ -81,7 +81,22 @@ void RunPlanks(TrialArgs& a) {
   a.trial.first_pile = shard * 1000000;
   RequireValid(a.trial, "trial planks");
   PlankCell cell(a.trial.cell, a.trial.seed);
-  const PlankRecognizer recognize = MakePlankRecognizer(a.trial.method, a.weights, cell.model(), config, a.config);
+  PlankRecognizer recognize;
+  if (a.trial.method == "truth") {
+    // Diagnostic only: the highest plank's true pose, read from the simulator, so that the
+    // grasping stages (planning, physics) are measured alone. Never a controller's input.
+    recognize = [&cell](const RgbdFrame&) {
+      std::vector<PoseCandidate> out;
+      const auto planks = cell.Planks();
+      const PlankTruth* top = nullptr;
+      for (const auto& p : planks)
+        if (!top || p.base_from_plank.translation().z() > top->base_from_plank.translation().z()) top = &p;
+      if (top) out.push_back({cell.view().base_from_camera.inverse() * top->base_from_plank, 1.0});
+      return out;
+    };
+  } else {
+    recognize = MakePlankRecognizer(a.trial.method, a.weights, cell.model(), config, a.config);
+  }
   std::ofstream records;
   if (!a.records.empty()) {
     records.open(a.records);
@@ -138,7 +153,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         CLI::App* p = sub.add_subcommand("planks", "plank paper loop: recognise the top plank, suction grasp, lift, re-image");
         p->add_option("--picks", a->trial.picks, "picks to attempt (emptied piles are replaced)")->capture_default_str();
         p->add_option("--seed", a->trial.seed, "random seed (piles, noise)")->capture_default_str();
-        p->add_option("--method", a->trial.method, "recogniser: lpppf, ppf or cppf")->capture_default_str();
+        p->add_option("--method", a->trial.method, "recogniser: lpppf, ppf or cppf; truth = the simulator's pose of the highest plank (diagnostic: measures the grasping stages alone)")->capture_default_str();
         p->add_option("--weights", a->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
         p->add_option("--planks", a->trial.cell.planks, "planks per pile")->capture_default_str();
         p->add_option("--textures", a->trial.cell.textures_dir, "folder of board photos (default: procedural wood)");

@@ -211,6 +211,10 @@ const Arm& PlankCell::arm() const { return impl_->arm; }
 const Mesh& PlankCell::model() const { return impl_->model; }
 const std::vector<Pose>& PlankCell::symmetries() const { return impl_->symmetries; }
 const ArmView& PlankCell::view() const { return impl_->view; }
+std::vector<double> PlankCell::BinRegion() const {
+  return {kBinCentre.x() - 0.5 * kBinInner.x(), kBinCentre.y() - 0.5 * kBinInner.y(), -0.01,
+          kBinCentre.x() + 0.5 * kBinInner.x(), kBinCentre.y() + 0.5 * kBinInner.y(), 0.5};
+}
 Pose PlankCell::hand_from_camera() const { return impl_->hand_from_camera; }
 std::string PlankCell::renderer() const { return impl_->renderer_name; }
 

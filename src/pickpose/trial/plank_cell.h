@@ -90,6 +90,9 @@ class PlankCell {
   const Mesh& model() const;
   const std::vector<Pose>& symmetries() const;
   const ArmView& view() const;  // the preset imaging pose
+  // The bin's inside in the base frame (x0, y0, z0, x1, y1, z1; m): what a cell engineer
+  // configures as the pick region.
+  std::vector<double> BinRegion() const;
   Pose hand_from_camera() const;
   std::string renderer() const;
 

@@ -23,6 +23,9 @@ std::string PlankControllerOptions::Check() const {
   if (!(retry_distance >= 0 && retry_distance < 1)) return "retry_distance must be in [0, 1) m";
   if (recognition_rounds < 1 || recognition_rounds > 20) return "recognition_rounds must be in [1, 20]";
   if (!(hide_margin >= 0 && hide_margin < 0.2)) return "hide_margin must be in [0, 0.2) m";
+  if (!workspace.empty() && workspace.size() != 6) return "workspace must be empty or 6 numbers (x0, y0, z0, x1, y1, z1)";
+  if (workspace.size() == 6 && !(workspace[0] < workspace[3] && workspace[1] < workspace[4] && workspace[2] < workspace[5]))
+    return "workspace: need x0 < x1, y0 < y1, z0 < z1";
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
@@ -95,7 +98,7 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
     const int n = std::min<int>(options_.max_candidates, static_cast<int>(found.size()));
     for (int c = 0; c < n; ++c) {
       const Pose base_from_object = base_from_camera * found[c].camera_from_object;
-      SuctionGrasp g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
+      SuctionGrasp g;
       auto refuse = [&](const std::string& kind, const std::string& why) {
         if (d.refusal.empty()) {
           d.refusal = kind;
@@ -103,6 +106,14 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
           d.grasp = g;
         }
       };
+      const Vec3d centre = base_from_object * (0.5 * (bounds_.min + bounds_.max)).cast<double>();
+      const auto& w = options_.workspace;
+      if (w.size() == 6 && !(centre.x() >= w[0] && centre.y() >= w[1] && centre.z() >= w[2] && centre.x() <= w[3] &&
+                             centre.y() <= w[4] && centre.z() <= w[5])) {
+        refuse("outside", "the pose lies outside the pick region");
+        continue;
+      }
+      g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
       if (!g.feasible) {
         refuse("no_grasp", "no grasp: " + g.reason);
         continue;
@@ -184,7 +195,10 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
                            const PickObserver& on_pick) {
   RequireValid(o, "plank trial");
   const Bounds bounds = ComputeBounds(cell.model().vertices);
-  const PlankController controller(recognize, bounds, cell.arm(), o.controller);
+  // The pick region is the cell's bin unless the options give one (a cell engineer sets it).
+  PlankControllerOptions controller_options = o.controller;
+  if (controller_options.workspace.empty()) controller_options.workspace = cell.BinRegion();
+  const PlankController controller(recognize, bounds, cell.arm(), controller_options);
   std::vector<PickRecord> records;
   int pile = o.first_pile;
   cell.NewPile(pile);

@@ -33,6 +33,9 @@ struct PlankControllerOptions {
   int max_candidates = 5;   // recognised poses tried in turn until one has a feasible grasp
   double retry_distance = 0.05;  // m: a grasp this close to one that failed on this pile is not tried again
   int recognition_rounds = 3;    // when nothing found is graspable, hide those boards and recognise again
+  // The pick region in the base frame (x0, y0, z0, x1, y1, z1; m): poses whose centre lies
+  // outside are not grasped (the cell's bin). Empty: anywhere.
+  std::vector<double> workspace;
   double hide_margin = 0.01;     // m: around a hidden board's box
   int cloud_stride = 1;     // every n-th pixel of the depth image for grasp planning
   SuctionGripper gripper;
@@ -43,6 +46,7 @@ struct PlankControllerOptions {
     v("retry_distance", retry_distance, "m", "grasps this close to one that failed on this pile are skipped");
     v("recognition_rounds", recognition_rounds, "-", "recognition rounds: when nothing found is graspable, its boards are hidden from the depth and the recogniser runs again");
     v("hide_margin", hide_margin, "m", "margin around a hidden board's box");
+    v("workspace", workspace, "m", "pick region in the base frame: x0, y0, z0, x1, y1, z1 (empty: anywhere)");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
   }
   std::string Check() const;
@@ -57,7 +61,7 @@ struct PickDecision {
   bool reachable = false;
   std::vector<double> pregrasp_joints, grasp_joints;
   std::string reason;          // why nothing is grasped (the first refusal)
-  std::string refusal;         // no_detection, no_grasp, unreachable or tried (nothing grasped)
+  std::string refusal;         // no_detection, outside, no_grasp, unreachable or tried (nothing grasped)
   int rounds = 0;              // recognition rounds run
   double perception_s = 0, planning_s = 0;
 };
@@ -89,7 +93,8 @@ struct PickRecord {
   double score = 0;
   bool planned = false, reachable = false;
   Vec3d grasp_in_base = Vec3d::Zero();  // tool origin of the planned grasp (or the estimate)
-  std::string outcome;   // held; no_detection, no_grasp, tried, unreachable (nothing tried); no_seal, leak, dropped
+  std::string outcome;   // held; no_detection, outside, no_grasp, tried, unreachable (nothing tried); no_seal,
+                         // leak, dropped, stuck
   std::string cause;     // detail
   int cups_sealed = 0;
   double perception_s = 0, planning_s = 0, motion_s = 0, cycle_s = 0;
@@ -125,7 +130,8 @@ using TruthFilter = std::function<std::vector<PlankTruth>(std::vector<PlankTruth
 // Called after each pick with what the controller saw and decided (pictures, logs).
 using PickObserver = std::function<void(const Observation&, const PickDecision&, const PickRecord&)>;
 
-// Runs options.picks picks in `cell` (built with options.cell and options.seed; an emptied pile,
+// Runs options.picks picks in `cell` (built with options.cell and options.seed; the controller's
+// pick region defaults to the cell's bin; an emptied pile,
 // or one that failed max_failures_per_pile times in a row, is replaced by the next), calling
 // on_record after each and progress(done, total).
 TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& options, const PlankRecognizer& recognize,

@@ -105,6 +105,24 @@ TEST(PlankTrial, ScramblingTheScorersTruthLeavesEveryControllerDecisionIdentical
   EXPECT_NE(te_plain, te_scrambled);  // the scorer did see the scrambled truth
 }
 
+TEST(PlankTrial, PosesOutsideThePickRegionAreNotGrasped) {
+  const PlankTrialOptions o = SmallTrial(1, 3);
+  PlankCell cell(o.cell, o.seed);
+  // The oracle's pose moved 1 m sideways: outside the bin, never grasped (PPF found boards on
+  // the floor beside the bin, and the cups sealed on it).
+  const PlankRecognizer outside = [&cell](const RgbdFrame& f) {
+    auto c = Oracle(cell)(f);
+    for (auto& p : c) p.camera_from_object = cell.view().base_from_camera.inverse() *
+                                             MakePose(Mat3d::Identity(), Vec3d(0, 1, 0)) *
+                                             cell.view().base_from_camera * p.camera_from_object;
+    return c;
+  };
+  std::vector<PickRecord> records;
+  RunPlankTrial(cell, o, outside, [&](const PickRecord& r) { records.push_back(r); });
+  ASSERT_EQ(records.size(), 1u);
+  EXPECT_EQ(records[0].outcome, "outside") << records[0].cause;
+}
+
 TEST(PlankTrial, BadOptionsAreRefused) {
   PlankTrialOptions o = SmallTrial(0, 3);
   PlankCell cell(SmallTrial(1, 3).cell, 1);

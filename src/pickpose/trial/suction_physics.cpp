@@ -214,8 +214,15 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
   const double stiffness = force / 0.020 / 3, damping = 2 * 0.7 * std::sqrt(stiffness * 0.1 / 3);
   std::vector<std::array<Vec3d, 3>> anchor(n);  // body frame
   std::vector<std::array<Vec3d, 3>> lip_points(n);  // tool frame
+  for (std::size_t i = 0; i < n; ++i)
+    if (sealed[i] && world.Contains(seal[i].body) && !world.IsDynamic(seal[i].body)) {
+      run.outcome = "stuck";
+      run.detail = "a cup sealed on a fixed surface (the bin or the floor): nothing to lift";
+      remove_gripper();
+      return run;
+    }
   for (std::size_t i = 0; i < n; ++i) {
-    if (!sealed[i] || !world.Contains(seal[i].body) || !world.IsDynamic(seal[i].body)) {
+    if (!sealed[i] || !world.Contains(seal[i].body)) {
       sealed[i] = false;
       continue;
     }

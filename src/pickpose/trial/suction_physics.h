@@ -66,7 +66,8 @@ CupSeal MeasureCupSeal(const PhysicsWorld& world, const SuctionGripper& gripper,
                        int body, const std::vector<int>& exclude, int rim_samples, double reach_back, double reach_ahead);
 
 struct SuctionRun {
-  std::string outcome;            // "held", "no_seal", "leak" (shared vacuum, a cup open), "dropped"
+  std::string outcome;            // "held", "no_seal", "leak" (shared vacuum, a cup open), "dropped",
+                                  // "stuck" (sealed on a static body)
   std::string detail;             // what happened, for the records
   int cups_sealed_at_contact = 0;
   int cups_sealed_at_end = 0;
