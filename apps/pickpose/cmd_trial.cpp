@@ -1,5 +1,6 @@
 // pickpose trial planks | merge: closed-loop pick trials in the physics simulator (trial/).
 #if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -83,15 +84,16 @@ void RunPlanks(TrialArgs& a) {
   PlankCell cell(a.trial.cell, a.trial.seed);
   PlankRecognizer recognize;
   if (a.trial.method == "truth") {
-    // Diagnostic only: the highest plank's true pose, read from the simulator, so that the
-    // grasping stages (planning, physics) are measured alone. Never a controller's input.
+    // Diagnostic only: the true poses of the planks in the bin, highest first, read from the
+    // simulator, so that the grasping stages (planning, physics) are measured alone (an ideal
+    // recogniser that finds every board). Never a controller's input.
     recognize = [&cell](const RgbdFrame&) {
+      std::vector<PlankTruth> planks = cell.Planks();
+      std::stable_sort(planks.begin(), planks.end(), [](const PlankTruth& x, const PlankTruth& y) {
+        return x.base_from_plank.translation().z() > y.base_from_plank.translation().z();
+      });
       std::vector<PoseCandidate> out;
-      const auto planks = cell.Planks();
-      const PlankTruth* top = nullptr;
-      for (const auto& p : planks)
-        if (!top || p.base_from_plank.translation().z() > top->base_from_plank.translation().z()) top = &p;
-      if (top) out.push_back({cell.view().base_from_camera.inverse() * top->base_from_plank, 1.0});
+      for (const auto& p : planks) out.push_back({cell.view().base_from_camera.inverse() * p.base_from_plank, 1.0});
       return out;
     };
   } else {
@@ -153,7 +155,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         CLI::App* p = sub.add_subcommand("planks", "plank paper loop: recognise the top plank, suction grasp, lift, re-image");
         p->add_option("--picks", a->trial.picks, "picks to attempt (emptied piles are replaced)")->capture_default_str();
         p->add_option("--seed", a->trial.seed, "random seed (piles, noise)")->capture_default_str();
-        p->add_option("--method", a->trial.method, "recogniser: lpppf, ppf or cppf; truth = the simulator's pose of the highest plank (diagnostic: measures the grasping stages alone)")->capture_default_str();
+        p->add_option("--method", a->trial.method, "recogniser: lpppf, ppf or cppf; truth = the simulator's poses of the planks, highest first (diagnostic: measures the grasping stages alone)")->capture_default_str();
         p->add_option("--weights", a->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
         p->add_option("--planks", a->trial.cell.planks, "planks per pile")->capture_default_str();
         p->add_option("--textures", a->trial.cell.textures_dir, "folder of board photos (default: procedural wood)");

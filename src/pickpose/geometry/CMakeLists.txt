@@ -9,7 +9,7 @@ if(OpenMP_CXX_FOUND)
 endif()
 
 pickpose_library(geometry
-  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp segmentation.cpp icp.cpp
+  SOURCES kdtree.cpp cloud.cpp sampling.cpp normals.cpp segmentation.cpp icp.cpp zbuffer.cpp
   DEPS pickpose::core
   PRIVATE_DEPS ${PICKPOSE_GEOMETRY_PRIVATE_DEPS})
 

@@ -161,9 +161,7 @@ AgreementJudgment JudgeByDepthAgreement(const ImageF& depth, const Intrinsics& i
                                         const Pose& camera_from_object, const Mesh& mesh,
                                         const AgreementJudgeOptions& options = {});
 
-// Depth (metres, z along the optical axis, 0 = not covered) of `mesh` at `camera_from_object`:
-// a z-buffer over the triangles, pixel centres at integers. An image of zeros when a vertex lies
-// within 1 mm of the camera plane or behind it.
-ImageF RenderDepth(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& intrinsics);
+// The rendered model depth the agreement judgment compares with: RenderMeshDepth in
+// pickpose/geometry/zbuffer.h.
 
 }  // namespace pickpose

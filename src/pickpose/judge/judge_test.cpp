@@ -3,6 +3,7 @@
 // paper, Sec. 3.3 and Fig. 6), the card candidate offset along the viewing ray, empty crops and
 // bad inputs.
 #include "pickpose/judge/judge.h"
+#include "pickpose/geometry/zbuffer.h"
 
 #include <gtest/gtest.h>
 
@@ -75,7 +76,7 @@ ImageF Nearest(const ImageF& a, const ImageF& b) {
 }
 
 ImageF TableDepth(double elevation_deg) {
-  return RenderDepth(BoxMesh(Vec3d(2, 2, 0.02)), CameraFromWorld(elevation_deg) * Translation(Vec3d(0, 0, -0.01)),
+  return RenderMeshDepth(BoxMesh(Vec3d(2, 2, 0.02)), CameraFromWorld(elevation_deg) * Translation(Vec3d(0, 0, -0.01)),
                      Camera());
 }
 
@@ -87,7 +88,7 @@ struct Scene {
 // The real box on the table; the candidate is its true pose.
 Scene RealBox(double elevation_deg = 45, double yaw_deg = 0) {
   const Pose camera_from_box = CameraFromWorld(elevation_deg) * Placed(kBoxCentre, yaw_deg);
-  return {Nearest(TableDepth(elevation_deg), RenderDepth(BoxMesh(kBoxSize), camera_from_box, Camera())),
+  return {Nearest(TableDepth(elevation_deg), RenderMeshDepth(BoxMesh(kBoxSize), camera_from_box, Camera())),
           camera_from_box};
 }
 
@@ -96,7 +97,7 @@ Scene RealBox(double elevation_deg = 45, double yaw_deg = 0) {
 // viewing ray (positive: away from the camera).
 Scene PhotoCard(double offset = 0, double elevation_deg = 45, double yaw_deg = 0) {
   const Pose camera_from_card = CameraFromWorld(elevation_deg) * Placed(Vec3d(0, 0, 0.00025), yaw_deg);
-  const ImageF card = RenderDepth(BoxMesh(Vec3d(0.14, 0.11, 0.0005)), camera_from_card, Camera());
+  const ImageF card = RenderMeshDepth(BoxMesh(Vec3d(0.14, 0.11, 0.0005)), camera_from_card, Camera());
   Pose candidate = CameraFromWorld(elevation_deg) * Placed(Vec3d(0, 0, 0.0005), yaw_deg);
   candidate.translation() += offset * candidate.translation().normalized();
   return {Nearest(TableDepth(elevation_deg), card), candidate};
@@ -264,7 +265,7 @@ TEST(JudgeByDepthAgreement, OccludedRealObjectIsNotCalledReal) {
   // the judgment does not accept (in_front counts the occluded pixels).
   Scene real = RealBox();
   const Pose camera_from_wall = CameraFromWorld() * Translation(Vec3d(0, -0.15, 0.05));
-  real.depth = Nearest(real.depth, RenderDepth(BoxMesh(Vec3d(0.3, 0.01, 0.3)), camera_from_wall, Camera()));
+  real.depth = Nearest(real.depth, RenderMeshDepth(BoxMesh(Vec3d(0.3, 0.01, 0.3)), camera_from_wall, Camera()));
   const AgreementJudgment r = JudgeByDepthAgreement(real.depth, Camera(), real.camera_from_candidate, BoxMesh(kBoxSize));
   EXPECT_EQ(r.verdict, JudgeVerdict::kPhoto) << r.reason;
   EXPECT_GT(r.in_front, r.agree);
@@ -331,9 +332,9 @@ TEST(Judge, BadInputsAreErrors) {
   }
 }
 
-TEST(RenderDepth, BoxFaceAtTheRightDepth) {
+TEST(RenderMeshDepth, BoxFaceAtTheRightDepth) {
   // The box's near face (z = -0.03 in its frame) 0.5 m ahead: depth 0.47 m at the centre pixel.
-  const ImageF d = RenderDepth(BoxMesh(kBoxSize), Translation(Vec3d(0, 0, 0.5)), Camera());
+  const ImageF d = RenderMeshDepth(BoxMesh(kBoxSize), Translation(Vec3d(0, 0, 0.5)), Camera());
   EXPECT_NEAR(d.At(320, 240), 0.47, 1e-5);
   EXPECT_EQ(d.At(0, 0), 0.0f);
   // Half-width 0.05 m at 0.47 m: 63.8 px either side of the principal point.

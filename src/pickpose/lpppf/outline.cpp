@@ -143,15 +143,6 @@ std::string OutlineRefineOptions::Check() const {
   return "";
 }
 
-ImageF RenderMeshDepth(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& intrinsics) {
-  Require(intrinsics.Valid(), "render mesh depth: invalid intrinsics: ", intrinsics.Check());
-  ImageF out(intrinsics.width, intrinsics.height, 1, 0.0f);
-  const Window win = Render(mesh, camera_from_object, intrinsics, 0);
-  for (int v = 0; v < win.h; ++v)
-    for (int u = 0; u < win.w; ++u) out.At(win.u0 + u, win.v0 + v) = win.z[static_cast<std::size_t>(v) * win.w + u];
-  return out;
-}
-
 OutlineFit RefineOutline(const Mesh& mesh, const Pose& camera_from_object, const ImageF& depth,
                          const Intrinsics& intrinsics, const OutlineRefineOptions& options) {
   RequireValid(options, "outline refinement options");

@@ -61,9 +61,6 @@ struct OutlineFit {
   int rendered = 0;       // pixels of the rendering at the best pose
 };
 
-// Depth (metres, 0 where the mesh does not cover) of `mesh` (metres) at `camera_from_object`,
-// rendered with a z-buffer over the triangles, within the pixel window [u0, u1] x [v0, v1].
-ImageF RenderMeshDepth(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& intrinsics);
 
 // The best pose near `camera_from_object` (see above). Throws Error for invalid options or a
 // depth image that does not match the intrinsics; returns the input pose with rendered = 0 when

@@ -1,6 +1,7 @@
 // Tests of the outline refinement (outline.h): the rendered depth is the box's, and a board
 // slid along its length (what ICP leaves from above) comes back to the measured outline.
 #include "pickpose/lpppf/outline.h"
+#include "pickpose/geometry/zbuffer.h"
 
 #include <gtest/gtest.h>
 
