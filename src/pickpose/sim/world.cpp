@@ -143,7 +143,10 @@ struct PhysicsWorld::Impl {
       // Continuous collision detection for thin bodies (planks, cards), as in DropPile.
       e.body->setCcdMotionThreshold(btScalar(0.5 * min_half));
       e.body->setCcdSweptSphereRadius(btScalar(0.4 * min_half));
-      e.body->setActivationState(DISABLE_DEACTIVATION);
+      // Resting bodies fall asleep (Bullet's deactivation: after 2 s below the rest thresholds,
+      // or at once when Settle finds the pile at rest) and stay put until something touches
+      // them: a real pile held by friction does not creep, Bullet's stacked boards do.
+      e.body->setSleepingThresholds(btScalar(options.linear_rest), btScalar(options.angular_rest));
     } else if (e.kind == Kind::kKinematic) {
       e.body->setCollisionFlags(e.body->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
       e.body->setActivationState(DISABLE_DEACTIVATION);
@@ -244,6 +247,7 @@ void PhysicsWorld::ApplyForce(int id, const Vec3d& force, const Vec3d& point) {
   Require(e.kind == Kind::kDynamic, "PhysicsWorld::ApplyForce: body ", id, " is not dynamic");
   Require(force.allFinite() && point.allFinite(), "PhysicsWorld::ApplyForce: force or point is not finite");
   const btVector3 rel = ToBt(point) - e.body->getCenterOfMassPosition();
+  e.body->activate(true);  // a sleeping body feels the force
   e.body->applyForce(ToBt(force), rel);
 }
 
@@ -290,6 +294,14 @@ SettleSummary PhysicsWorld::Settle(double max_time, double floor_z) {
     rest = all_rest ? rest + 1 : 0;
     if (rest >= o.rest_steps) {
       s.at_rest = true;
+      // At rest, the pile sleeps (until something touches it): Bullet's stacked boards would
+      // otherwise creep below the rest thresholds, up to 1 cm during a grasp's approach.
+      for (Entry& e : impl_->entries)
+        if (e.present && e.kind == Kind::kDynamic) {
+          e.body->setLinearVelocity(btVector3(0, 0, 0));
+          e.body->setAngularVelocity(btVector3(0, 0, 0));
+          e.body->setActivationState(ISLAND_SLEEPING);
+        }
       break;
     }
   }

@@ -6,7 +6,8 @@
 // btDiscreteDynamicsWorld (float build, single-threaded, fixed step: the same inputs give the
 // same motion) with three kinds of bodies:
 //   - static (mass 0): bins, tables, the floor;
-//   - dynamic (mass > 0): planks, objects, photo cards;
+//   - dynamic (mass > 0): planks, objects, photo cards; they fall asleep after 2 s at rest (below
+//     the options' rest thresholds) and wake when touched or pushed, so a settled pile stays put;
 //   - kinematic: moved by the caller (SetKinematicPose), pushing dynamic bodies but never pushed
 //     (the gripper's palm and cups).
 // Forces (ApplyForce) act during the next Step only (Bullet clears them after each step).
@@ -86,8 +87,9 @@ class PhysicsWorld {
   double TimeStep() const;
 
   // Steps until every dynamic body has been at rest (options' thresholds) for rest_steps
-  // consecutive steps, or `max_time` seconds were simulated. Dynamic bodies below `floor_z` - 1 m
-  // are removed and listed as lost.
+  // consecutive steps, or `max_time` seconds were simulated; at rest, every dynamic body is put
+  // to sleep (it wakes when touched). Dynamic bodies below `floor_z` - 1 m are removed and
+  // listed as lost.
   SettleSummary Settle(double max_time, double floor_z = 0.0);
 
   // The first body along the segment from -> to; `only` restricts the test to one body,

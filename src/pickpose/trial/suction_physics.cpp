@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <cstdio>
 #include <set>
 
 #include "pickpose/core/error.h"
@@ -191,13 +192,25 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
   }
   // One vacuum line: an open cup vents it, nothing pulls.
   const bool vented = g.shared_vacuum && run.cups_sealed_at_contact > 0 && run.cups_sealed_at_contact < static_cast<int>(n);
+  // The open cups, for the record: rim coverage, tilt and where the surface is along the axis.
+  const auto open_cups = [&]() {
+    std::string text;
+    char buf[160];
+    for (std::size_t i = 0; i < n; ++i) {
+      if (sealed[i]) continue;
+      std::snprintf(buf, sizeof(buf), "%scup %zu: rim %.0f %%, tilt %.1f deg, gap %.1f mm", text.empty() ? "" : "; ", i,
+                    100 * seal[i].coverage, seal[i].tilt_deg, 1000 * seal[i].gap);
+      text += buf;
+    }
+    return text;
+  };
   if (run.cups_sealed_at_contact == 0 || vented) {
     double best_cov = 0, best_tilt = 90;
     for (const auto& c : seal) { best_cov = std::max(best_cov, c.coverage); best_tilt = std::min(best_tilt, c.tilt_deg); }
     run.outcome = vented ? "leak" : "no_seal";
     run.detail = std::string(run.bottomed ? "stopped early (a cup bottomed out); " : "") +
                  (vented ? std::to_string(n - run.cups_sealed_at_contact) + " of " + std::to_string(n) +
-                               " cups open: the shared vacuum line vents"
+                               " cups open: the shared vacuum line vents (" + open_cups() + ")"
                          : "no cup sealed (best rim coverage " + std::to_string(best_cov) + ", smallest tilt " +
                                std::to_string(best_tilt) + " deg)");
     remove_gripper();
