@@ -94,8 +94,10 @@ TEST(Cli, TrialPlanksWritesRecordsReportAndMapAndShardsMerge) {
   EXPECT_EQ(a["method"], "ppf");
   EXPECT_TRUE(fs::exists(dir / "a.png"));
   const CliRun m = Pickpose("trial merge --records " + (dir / "a.jsonl").string() + " --records " +
-                            (dir / "b.jsonl").string() + " --report " + (dir / "all.json").string());
+                            (dir / "b.jsonl").string() + " --report " + (dir / "all.json").string() + " --map " +
+                            (dir / "all.png").string());
   ASSERT_EQ(m.code, 0) << m.output;
+  EXPECT_TRUE(fs::exists(dir / "all.png"));
   std::ifstream all_in(dir / "all.json");
   EXPECT_EQ(nlohmann::json::parse(all_in)["picks"], 3);
   // Bad input: a clear message and a non-zero exit.

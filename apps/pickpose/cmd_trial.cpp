@@ -174,10 +174,12 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
       {
         auto files = std::make_shared<std::vector<std::string>>();
         auto report = std::make_shared<std::string>();
+        auto map = std::make_shared<std::string>();
         CLI::App* m = sub.add_subcommand("merge", "merge the records of shards into one summary");
         m->add_option("--records", *files, "records files of the shards (JSON lines)")->required();
         m->add_option("--report", *report, "merged summary as JSON");
-        m->callback([files, report]() {
+        m->add_option("--map", *map, "workspace map of all the shards' picks (PNG)");
+        m->callback([files, report, map]() {
           std::vector<PickRecord> all;
           std::string method;
           for (const auto& f : *files) {
@@ -190,6 +192,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
           const TrialSummary s = Summarize(all, method);
           PrintSummary(s);
           if (!report->empty()) WriteReport(*report, SummaryToJson(s));
+          if (!map->empty()) WriteWorkspaceMap(*map, all);
         });
       }
     },
