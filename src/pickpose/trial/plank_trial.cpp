@@ -146,13 +146,15 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
     }
     // Nothing graspable: cut these boards out of the depth (pixels whose point lies in a
     // candidate's box) and look again.
+    std::vector<Pose> object_from_camera(n);
+    for (int c = 0; c < n; ++c) object_from_camera[c] = found[c].camera_from_object.inverse();
     for (int v = 0; v < frame.depth.height; ++v)
       for (int u = 0; u < frame.depth.width; ++u) {
         float& z = frame.depth.At(u, v);
         if (!(z > 0)) continue;
         const Vec3d p((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z);
         for (int c = 0; c < n; ++c) {
-          const Vec3d q = found[c].camera_from_object.inverse() * p;
+          const Vec3d q = object_from_camera[c] * p;
           if ((q.array() >= lo.array()).all() && (q.array() <= hi.array()).all()) {
             z = 0;
             break;
