@@ -121,20 +121,19 @@ bool DecodePng(std::FILE* file, std::uint64_t file_size, bool keep16, PngPixels*
   });
 }
 
-PngPixels ReadPngPixels(const std::string& path, bool keep16) {
-  const std::int64_t size = io_detail::FileSize(path);
-  FilePtr f = OpenOrFail(path, "rb");
+// `name` labels the errors (a path, or what an in-memory image is, e.g. "request field 'depth'").
+PngPixels PngPixelsFrom(std::FILE* f, std::uint64_t size, const std::string& name, bool keep16) {
   unsigned char sig[8] = {0};
-  const std::size_t got = std::fread(sig, 1, 8, f.get());
-  Require(got == 8 && png_sig_cmp(sig, 0, 8) == 0, path, ": not a PNG file (bad signature)");
-  std::rewind(f.get());
+  const std::size_t got = std::fread(sig, 1, 8, f);
+  Require(got == 8 && png_sig_cmp(sig, 0, 8) == 0, name, ": not a PNG file (bad signature)");
+  std::rewind(f);
   PngPixels pixels;
   auto state = std::make_unique<PngErrorState>();
   std::vector<png_bytep> rows;
-  if (!DecodePng(f.get(), static_cast<std::uint64_t>(size), keep16, &pixels, state.get(), &rows)) {
-    Fail(path, ": cannot read PNG: ", state->message);
+  if (!DecodePng(f, size, keep16, &pixels, state.get(), &rows)) {
+    Fail(name, ": cannot read PNG: ", state->message);
   }
-  Require(pixels.width > 0 && pixels.height > 0, path, ": PNG has zero size");
+  Require(pixels.width > 0 && pixels.height > 0, name, ": PNG has zero size");
   return pixels;
 }
 
@@ -248,13 +247,12 @@ bool DecodeJpeg(std::FILE* file, bool grey_ok, ImageU8* out, JpegError* err) {
   });
 }
 
-ImageU8 ReadJpeg(const std::string& path, bool keep_channels) {
-  FilePtr f = OpenOrFail(path, "rb");
+ImageU8 JpegFrom(std::FILE* f, const std::string& name, bool keep_channels) {
   auto err = std::make_unique<JpegError>();
   ImageU8 image;
-  if (!DecodeJpeg(f.get(), keep_channels, &image, err.get())) Fail(path, ": cannot read JPEG: ", err->message);
-  Require(err->warnings == 0, path, ": corrupt or truncated JPEG: ", err->message);
-  Require(!image.Empty(), path, ": JPEG has zero size");
+  if (!DecodeJpeg(f, keep_channels, &image, err.get())) Fail(name, ": cannot read JPEG: ", err->message);
+  Require(err->warnings == 0, name, ": corrupt or truncated JPEG: ", err->message);
+  Require(!image.Empty(), name, ": JPEG has zero size");
   return image;
 }
 
@@ -278,10 +276,82 @@ bool EncodeJpeg(std::FILE* file, const ImageU8& image, int quality, JpegError* e
   });
 }
 
+// By content (the SOI marker and the first marker's 0xFF); leaves the stream at its start.
+bool IsJpeg(std::FILE* f) {
+  unsigned char sig[3] = {0};
+  const bool jpeg = std::fread(sig, 1, 3, f) == 3 && sig[0] == 0xFF && sig[1] == 0xD8 && sig[2] == 0xFF;
+  std::rewind(f);
+  return jpeg;
+}
+
 bool IsJpeg(const std::string& path) {
   FilePtr f(std::fopen(path.c_str(), "rb"));
-  unsigned char sig[3] = {0};
-  return f && std::fread(sig, 1, 3, f.get()) == 3 && sig[0] == 0xFF && sig[1] == 0xD8 && sig[2] == 0xFF;
+  return f && IsJpeg(f.get());
+}
+
+// The 8-bit reader of files and memory alike.
+ImageU8 ReadU8(std::FILE* f, std::uint64_t size, const std::string& name, bool keep_channels) {
+  if (IsJpeg(f)) return JpegFrom(f, name, keep_channels);
+  const PngPixels px = PngPixelsFrom(f, size, name, false);
+  ImageU8 image;
+  image.width = px.width;
+  image.height = px.height;
+  const std::size_t n = static_cast<std::size_t>(px.width) * px.height;
+  if (keep_channels) {
+    image.channels = px.channels;
+    image.data = px.bytes;
+    return image;
+  }
+  // Colour: RGB, grey expanded, alpha dropped.
+  image.channels = 3;
+  image.data.resize(n * 3);
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char* s = px.bytes.data() + i * px.channels;
+    for (int c = 0; c < 3; ++c) image.data[3 * i + c] = px.channels >= 3 ? s[c] : s[0];
+  }
+  return image;
+}
+
+ImageU16 ReadU16(std::FILE* f, std::uint64_t size, const std::string& name) {
+  Require(!IsJpeg(f), name, ": a JPEG cannot hold 16-bit depth");
+  const PngPixels px = PngPixelsFrom(f, size, name, true);
+  Require(px.channels == 1, name, ": expected a single-channel PNG, got ", px.channels, " channels");
+  ImageU16 image(px.width, px.height, 1);
+  if (px.bit_depth == 16) {
+    std::memcpy(image.data.data(), px.bytes.data(), image.data.size() * 2);
+  } else {
+    for (std::size_t i = 0; i < image.data.size(); ++i) image.data[i] = px.bytes[i];
+  }
+  return image;
+}
+
+// A read-only stream over `bytes` (POSIX fmemopen: the file readers run unchanged on memory).
+FilePtr OpenMemory(const std::string& bytes, const std::string& name) {
+  Require(!bytes.empty(), name, ": empty image (0 bytes)");
+  FilePtr f(fmemopen(const_cast<char*>(bytes.data()), bytes.size(), "rb"));
+  Require(f != nullptr, name, ": cannot open the image in memory");
+  return f;
+}
+
+// Runs write(FILE*) on a growing memory stream (POSIX open_memstream) and returns the bytes.
+template <class Write>
+std::string WriteToMemory(Write write) {
+  char* buffer = nullptr;
+  std::size_t size = 0;
+  std::FILE* f = open_memstream(&buffer, &size);
+  Require(f != nullptr, "cannot open a memory stream for encoding");
+  bool ok = false;
+  try {
+    ok = write(f);
+  } catch (...) {
+    std::fclose(f);
+    std::free(buffer);
+    throw;
+  }
+  std::fclose(f);
+  std::string bytes = ok ? std::string(buffer, size) : std::string();
+  std::free(buffer);
+  return bytes;
 }
 
 bool DecodePngInfo(std::FILE* file, ImageInfo* out, PngErrorState* state) {
@@ -334,42 +404,50 @@ ImageInfo ReadImageInfo(const std::string& path) {
 
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels) {
   Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
-  if (IsJpeg(path)) {
-    ImageU8 image = ReadJpeg(path, keep_channels);
-    return image;
-  }
-  const PngPixels px = ReadPngPixels(path, false);
-  ImageU8 image;
-  image.width = px.width;
-  image.height = px.height;
-  const std::size_t n = static_cast<std::size_t>(px.width) * px.height;
-  if (keep_channels) {
-    image.channels = px.channels;
-    image.data = px.bytes;
-    return image;
-  }
-  // Colour: RGB, grey expanded, alpha dropped.
-  image.channels = 3;
-  image.data.resize(n * 3);
-  for (std::size_t i = 0; i < n; ++i) {
-    const unsigned char* s = px.bytes.data() + i * px.channels;
-    for (int c = 0; c < 3; ++c) image.data[3 * i + c] = px.channels >= 3 ? s[c] : s[0];
-  }
-  return image;
+  const std::int64_t size = io_detail::FileSize(path);
+  FilePtr f = OpenOrFail(path, "rb");
+  return ReadU8(f.get(), static_cast<std::uint64_t>(size), path, keep_channels);
 }
 
 ImageU16 ReadImageU16(const std::string& path) {
   Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
-  Require(!IsJpeg(path), path, ": a JPEG cannot hold 16-bit depth");
-  const PngPixels px = ReadPngPixels(path, true);
-  Require(px.channels == 1, path, ": expected a single-channel PNG, got ", px.channels, " channels");
-  ImageU16 image(px.width, px.height, 1);
-  if (px.bit_depth == 16) {
-    std::memcpy(image.data.data(), px.bytes.data(), image.data.size() * 2);
-  } else {
-    for (std::size_t i = 0; i < image.data.size(); ++i) image.data[i] = px.bytes[i];
-  }
-  return image;
+  const std::int64_t size = io_detail::FileSize(path);
+  FilePtr f = OpenOrFail(path, "rb");
+  return ReadU16(f.get(), static_cast<std::uint64_t>(size), path);
+}
+
+ImageU8 DecodeImageU8(const std::string& bytes, const std::string& name, bool keep_channels) {
+  FilePtr f = OpenMemory(bytes, name);
+  return ReadU8(f.get(), bytes.size(), name, keep_channels);
+}
+
+ImageU16 DecodeImageU16(const std::string& bytes, const std::string& name) {
+  FilePtr f = OpenMemory(bytes, name);
+  return ReadU16(f.get(), bytes.size(), name);
+}
+
+std::string EncodePng(const ImageU8& image) {
+  Require(!image.Empty() && image.channels >= 1 && image.channels <= 4 &&
+              image.data.size() == static_cast<std::size_t>(image.width) * image.height * image.channels,
+          "EncodePng: an empty or inconsistent image (", image.width, "x", image.height, "x", image.channels, ")");
+  auto state = std::make_unique<PngErrorState>();
+  std::vector<png_bytep> rows;
+  std::string bytes = WriteToMemory([&](std::FILE* f) {
+    return EncodePng(f, image.width, image.height, image.channels, 8, image.data.data(), state.get(), &rows);
+  });
+  Require(!bytes.empty(), "EncodePng: ", state->message);
+  return bytes;
+}
+
+std::string EncodeJpeg(const ImageU8& image, int quality) {
+  Require(!image.Empty() && (image.channels == 1 || image.channels == 3) &&
+              image.data.size() == static_cast<std::size_t>(image.width) * image.height * image.channels,
+          "EncodeJpeg: an empty or inconsistent image (", image.width, "x", image.height, "x", image.channels, ")");
+  Require(quality >= 1 && quality <= 100, "EncodeJpeg: quality must be in [1, 100], got ", quality);
+  auto err = std::make_unique<JpegError>();
+  std::string bytes = WriteToMemory([&](std::FILE* f) { return EncodeJpeg(f, image, quality, err.get()); });
+  Require(!bytes.empty(), "EncodeJpeg: ", err->message);
+  return bytes;
 }
 
 void WritePng(const std::string& path, const ImageU8& image) {

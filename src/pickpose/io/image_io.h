@@ -25,6 +25,12 @@ ImageInfo ReadImageInfo(const std::string& path);
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels = false);
 // 16-bit single-channel PNG (8-bit files are widened). Throws for multi-channel files.
 ImageU16 ReadImageU16(const std::string& path);
+// The same readers on an image held in memory (e.g. a request's upload); `name` labels errors.
+ImageU8 DecodeImageU8(const std::string& bytes, const std::string& name, bool keep_channels = false);
+ImageU16 DecodeImageU16(const std::string& bytes, const std::string& name);
+// In-memory encodings (the server's page shows the latest frame as JPEG).
+std::string EncodePng(const ImageU8& image);
+std::string EncodeJpeg(const ImageU8& image, int quality = 90);
 void WritePng(const std::string& path, const ImageU8& image);   // 1, 3 or 4 channels
 void WritePng(const std::string& path, const ImageU16& image);  // 1 channel
 // Baseline JPEG (1 or 3 channels), quality 1-100; deterministic for the same input.

@@ -201,6 +201,38 @@ TEST(Jpeg, TruncatedFileGivesAnErrorNamingIt) {
   EXPECT_EQ(ReadImageInfo(p).width, 40);  // the header alone is intact
 }
 
+// The in-memory readers are the file readers on a memory stream: the same pixels, the same refusals.
+TEST(Memory, DecodeMatchesFilesAndRefusesGarbage) {
+  TempDir dir;
+  const ImageU8 rgb = Pattern(17, 9, 3);
+  const std::string png = EncodePng(rgb);
+  EXPECT_EQ(DecodeImageU8(png, "png").data, rgb.data);
+  WritePng(dir.File("a.png"), rgb);
+  EXPECT_EQ(DecodeImageU8(png, "png").data, ReadImageU8(dir.File("a.png")).data);
+  const std::string jpeg = EncodeJpeg(rgb, 95);
+  WriteJpeg(dir.File("a.jpg"), rgb, 95);
+  EXPECT_EQ(DecodeImageU8(jpeg, "jpeg").data, ReadImageU8(dir.File("a.jpg")).data);
+  ImageU16 depth(5, 4, 1);
+  for (std::size_t i = 0; i < depth.data.size(); ++i) depth.data[i] = static_cast<std::uint16_t>(1000 + 97 * i);
+  WritePng(dir.File("d.png"), depth);
+  EXPECT_EQ(DecodeImageU16(testing::ReadText(dir.File("d.png")), "depth").data, depth.data);
+  const auto message = [](auto f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message([] { DecodeImageU8("", "field 'color'"); }).find("field 'color': empty image"), std::string::npos);
+  EXPECT_NE(message([] { DecodeImageU8("not an image at all", "field 'color'"); }).find("field 'color': not a PNG"),
+            std::string::npos);
+  EXPECT_NE(message([&] { DecodeImageU16(jpeg, "field 'depth'"); }).find("a JPEG cannot hold 16-bit depth"),
+            std::string::npos);
+  EXPECT_NE(message([&] { DecodeImageU8(png.substr(0, png.size() / 2), "half"); }).find("half: cannot read PNG"),
+            std::string::npos);
+}
+
 TEST(Depth, RawConversionsRoundTrip) {
   ImageU16 raw(3, 1, 1);
   raw.data = {0, 1000, 65535};
