@@ -38,7 +38,7 @@ endif()
 
 # Layers, lowest first; each folder is one library target pickpose::<module>.
 add_subdirectory(src/pickpose/core)
-foreach(module io geometry eval ppf render sim learn lpppf keypoints judge calib grasp trial)
+foreach(module io geometry eval ppf render sim learn lpppf keypoints judge calib grasp trial pipeline server)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/pickpose/${module}/CMakeLists.txt)
     add_subdirectory(src/pickpose/${module})
   endif()

@@ -44,6 +44,7 @@
 #include "pickpose/ppf/detector.h"
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
+#include "pickpose/pipeline/object_detectors.h"
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/lpppf/lpppf.h"
@@ -57,103 +58,16 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-struct PpfConfig {
-  PpfModelOptions model;
-  PpfOptions detect;
-  InterpretationOptions interpretation;
-  bool lpppf = false;  // --method lpppf: PPF voting with the LPPPF matcher (lpppf/lpppf.h)
+// The method's configuration as `detect` runs it: every core unless the config or --threads
+// says otherwise (flags override the config); lpppf's encoder threads follow --threads
+// (CONVENTIONS.md: the apps set them).
+DetectorConfig LoadConfig(const std::string& path, const std::string& method) {
+  DetectorConfig c = LoadDetectorConfig(path, method, 0);
 #if defined(PICKPOSE_HAS_LPPPF)
-  LpppfMatchOptions lpppf_match;
-  OutlineRefineOptions outline;  // its `detections` best detections get the outline refinement
+  if (method == "lpppf" && ThreadsGiven()) SetTorchThreads(RequestedThreads());
 #endif
-};
-
-// The shipped patch autoencoder (data/weights/, found like the demo's data) unless --weights.
-std::string DefaultPatchWeights() { return std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/patch_autoencoder.pae"; }
-
-PpfConfig LoadConfig(const std::string& path, const std::string& method_in) {
-  PpfConfig c;
-  std::string method = method_in;
-  c.detect.threads = 0;  // the CLI uses every core unless the config or --threads says otherwise
-  if (method == "lpppf") {
-#if defined(PICKPOSE_HAS_LPPPF)
-    // LPPPF defaults (docs/planks.md): the plank's geometry sampled at 2.5 % of the diameter (a
-    // 600 mm board: 15 mm), the top cluster only, every pair voting; config sections override.
-    c.lpppf = true;
-    method = "ppf";
-    // The encoder's libtorch threads follow --threads (CONVENTIONS.md: the apps set them).
-    if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
-    const PlankDetectorConfig plank = DefaultPlankDetectorConfig();
-    c.model = plank.model;
-    c.detect = plank.detect;
-    c.detect.threads = 0;
-    c.lpppf_match = plank.match;
-    c.outline = plank.outline;
-#else
-    Fail("--method lpppf: this build has no libtorch (the learn module); install libtorch-dev and rebuild");
-#endif
-  }
-  if (!path.empty()) {
-    const nlohmann::json j = ReadConfigFile(path);
-    if (j.is_object() && j.contains("ppf_model")) ApplyOptions(j.at("ppf_model"), c.model, path + ": ppf_model");
-    if (j.is_object() && j.contains("ppf")) ApplyOptions(j.at("ppf"), c.detect, path + ": ppf");
-    if (j.is_object() && j.contains("interpretation"))
-      ApplyOptions(j.at("interpretation"), c.interpretation, path + ": interpretation");
-#if defined(PICKPOSE_HAS_LPPPF)
-    if (j.is_object() && j.contains("lpppf_match")) ApplyOptions(j.at("lpppf_match"), c.lpppf_match, path + ": lpppf_match");
-    if (j.is_object() && j.contains("lpppf_outline")) ApplyOptions(j.at("lpppf_outline"), c.outline, path + ": lpppf_outline");
-#endif
-  }
-  if (!method.empty()) c.model.method = method;
-  if (ThreadsGiven()) c.detect.threads = RequestedThreads();  // flags override the config
-  RequireValid(c.model, path.empty() ? "ppf_model options" : path + ": ppf_model");
-  RequireValid(c.detect, path.empty() ? "ppf options" : path + ": ppf");
-  RequireValid(c.interpretation, path.empty() ? "interpretation options" : path + ": interpretation");
-#if defined(PICKPOSE_HAS_LPPPF)
-  RequireValid(c.lpppf_match, path.empty() ? "lpppf_match options" : path + ": lpppf_match");
-  RequireValid(c.outline, path.empty() ? "lpppf_outline options" : path + ": lpppf_outline");
-#endif
+  if (ThreadsGiven()) c.detect.threads = RequestedThreads();
   return c;
-}
-
-bool HasExtension(const std::string& path, const std::string& ext) {
-  std::string e = fs::path(path).extension().string();
-  for (auto& ch : e) ch = static_cast<char>(std::tolower(ch));
-  return e == ext;
-}
-
-// A database from a mesh (faces: surface sampling) or a bare cloud (.pcd or a PLY without faces).
-PpfModel BuildModel(const std::string& path, double scale, const PpfModelOptions& options) {
-  const Mesh mesh = ReadMesh(path, scale);
-  // Bin-picking objects span millimetres to a few metres; a larger model is almost surely a
-  // file in millimetres read as metres, which would silently find nothing.
-  const Bounds bounds = ComputeBounds(mesh.vertices);
-  const double span = bounds.Valid() ? (bounds.max - bounds.min).cast<double>().norm() : 0.0;
-  Require(span <= 5.0, path, ": the model spans ", span, " m after --scale ", scale,
-          "; if the file is in millimetres pass --scale 0.001");
-  if (!mesh.faces.empty()) return PpfModel::FromMesh(mesh, options);
-  PointCloud cloud;
-  cloud.points = mesh.vertices;
-  if (mesh.HasNormals()) cloud.normals = mesh.normals;
-  if (mesh.HasColors()) cloud.colors = mesh.colors;
-  if (HasExtension(path, ".pcd")) cloud = ReadCloud(path, scale);
-  return PpfModel::FromCloud(cloud, options);
-}
-
-// Loads a cached database when it was built with the same options, else builds and caches it.
-std::shared_ptr<PpfModel> CachedModel(const std::string& source, double scale, const PpfModelOptions& options,
-                                      const std::string& cache_file) {
-  if (fs::exists(cache_file)) {
-    try {
-      PpfModel m = PpfModel::Load(cache_file);
-      if (OptionsToJson(m.options()) == OptionsToJson(options)) return std::make_shared<PpfModel>(std::move(m));
-    } catch (const Error&) {
-      // A stale or foreign cache file is rebuilt below.
-    }
-  }
-  auto m = std::make_shared<PpfModel>(BuildModel(source, scale, options));
-  m->Save(cache_file);
-  return m;
 }
 
 nlohmann::json DetectionJson(const Detection& d) {
@@ -176,9 +90,9 @@ struct BuildArgs {
 };
 
 void RunBuild(const BuildArgs& a) {
-  const PpfConfig c = LoadConfig(a.config, a.method);
+  const DetectorConfig c = LoadConfig(a.config, a.method);
   const auto t0 = Clock::now();
-  const PpfModel m = BuildModel(a.model, a.scale, c.model);
+  const PpfModel m = BuildPpfModel(a.model, a.scale, c.model);
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   m.Save(a.out);
   nlohmann::json j = {{"model", a.model},       {"out", a.out},
@@ -250,7 +164,7 @@ RgbdFrame FrameFromCloud(const DetectArgs& a) {
   return frame;
 }
 
-void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
+void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   Require(!a.model.empty() && (!a.cloud.empty() || (!a.depth.empty() && !a.camera.empty())),
           "detect on one frame needs --model and either --depth with --camera (and --rgb for cppf or --overlay) "
           "or an organised --cloud");
@@ -269,8 +183,8 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   std::unique_ptr<PpfDetector> detector_ptr;
 #if defined(PICKPOSE_HAS_LPPPF)
   Mesh board;  // LPPPF: the textured model, for the outline refinement
-  if (c.lpppf) {
-    const std::string path = a.weights.empty() ? DefaultPatchWeights() : a.weights;
+  if (c.method == "lpppf") {
+    const std::string path = a.weights.empty() ? DefaultPatchWeightsPath() : a.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     const PatchOptions patch = PatchOptionsOf(*encoder, path);
     board = ReadMesh(a.model, a.scale);
@@ -285,8 +199,8 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   }
 #endif
   if (!model) {
-    if (HasExtension(a.model, ".ppf")) model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
-    else model = std::make_shared<PpfModel>(BuildModel(a.model, a.scale, c.model));
+    if (fs::path(a.model).extension() == ".ppf") model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
+    else model = std::make_shared<PpfModel>(BuildPpfModel(a.model, a.scale, c.model));
     detector_ptr = std::make_unique<PpfDetector>(model, c.detect);
   }
   const PpfDetector& detector = *detector_ptr;
@@ -296,7 +210,7 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   const double describe_seconds = stats.describe;
   double outline_seconds = 0;
 #if defined(PICKPOSE_HAS_LPPPF)
-  if (c.lpppf) {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
+  if (c.method == "lpppf") {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
     const auto t_outline = Clock::now();
     for (int d = 0; d < std::min<int>(c.outline.detections, static_cast<int>(dets.size())); ++d)
       dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, c.outline).camera_from_object;
@@ -304,7 +218,7 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   }
 #endif
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  nlohmann::json out = {{"model", a.model}, {"method", c.lpppf ? std::string("lpppf") : model->options().method}, {"time_s", seconds},
+  nlohmann::json out = {{"model", a.model}, {"method", c.method}, {"time_s", seconds},
                         {"threads", c.detect.threads}};
   out["detections"] = nlohmann::json::array();
   for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
@@ -330,100 +244,7 @@ void RunDetectFrame(const DetectArgs& a, const PpfConfig& c) {
   }
 }
 
-// Every selected object's detector for a BOP dataset (databases cached in `cache`), and the
-// detection of all of them in one frame.
-struct DatasetDetectors {
-  std::vector<int> ids;
-  std::string cache;
-  int workers = 1;
-  std::vector<std::unique_ptr<PpfDetector>> detectors;
-  std::vector<std::shared_ptr<const PpfModel>> models;
-  std::vector<std::size_t> order;  // the order in which workers take the objects
-  bool lpppf = false;
-#if defined(PICKPOSE_HAS_LPPPF)
-  std::vector<Mesh> meshes;  // LPPPF: the textured models, for the outline refinement
-  OutlineRefineOptions outline;
-  int outline_refined = 0;
-#endif
-
-  DatasetDetectors(const BopDataset& dataset, const std::vector<int>& obj_ids, const PpfConfig& c,
-                   const std::string& cache_dir, const std::string& weights = "")
-      : ids(obj_ids), cache(cache_dir) {
-    if (ids.empty())
-      for (const auto& [id, info] : dataset.objects()) ids.push_back(id);
-    fs::create_directories(cache);
-    // The objects of an image run in parallel, one per worker, each detector serial: every core
-    // stays busy through the serial stages too (scene voxels, planes). Detections do not depend
-    // on it (each object's go to its own slot; the library's threads give identical results).
-    workers = WorkerCount(c.detect.threads, ids.size());
-    PpfOptions per_object = c.detect;
-    if (workers > 1) per_object.threads = 1;
-#if defined(PICKPOSE_HAS_LPPPF)
-    if (c.lpppf) {
-      const std::string path = weights.empty() ? DefaultPatchWeights() : weights;
-      auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
-      const PatchOptions patch = PatchOptionsOf(*encoder, path);
-      lpppf = true;
-      outline = c.outline;
-      outline_refined = c.outline.detections;
-      for (int id : ids) {
-        meshes.push_back(dataset.LoadModel(id));
-        auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(meshes.back(), c.model, *encoder, patch));
-        models.push_back(lpppf->geometry());
-        detectors.push_back(std::make_unique<PpfDetector>(lpppf->geometry(),
-                                                          std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
-                                                          per_object, dataset.object(id).symmetries_discrete));
-      }
-    }
-#endif
-    for (int id : c.lpppf ? std::vector<int>{} : ids) {
-      char name[64];
-      std::snprintf(name, sizeof name, "obj_%06d_%s.ppf", id, c.model.method.c_str());
-      auto model = CachedModel(dataset.ModelPath(id), 0.001, c.model, (fs::path(cache) / name).string());
-      detectors.push_back(std::make_unique<PpfDetector>(model, per_object, dataset.object(id).symmetries_discrete));
-      models.push_back(model);
-    }
-    // Longest first (balanced workers): the smaller the object, the more scene points its voxel
-    // grid keeps, and the longer its detection.
-    order.resize(ids.size());
-    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(),
-                     [&](std::size_t x, std::size_t y) { return models[x]->diameter() < models[y]->diameter(); });
-  }
-
-  // Detections of every object whose max_estimates entry is not 0 (-1: no limit).
-  std::vector<ObjectDetections> Detect(const RgbdFrame& frame, const std::vector<int>& max_estimates) const {
-    std::vector<ObjectDetections> found(ids.size());
-    std::vector<std::size_t> todo;  // indices into ids, in `order`
-    for (std::size_t i = 0; i < ids.size(); ++i) {
-      found[i].obj_id = ids[i];
-      found[i].model = models[i];
-    }
-    for (std::size_t k : order)
-      if (max_estimates[k] != 0) todo.push_back(k);
-    // One back-projection for every object (PpfDetector::Detect(frame) would make one each).
-    const std::string why = frame.Check();
-    Require(why.empty(), "detection: invalid frame: ", why);
-    const PointCloud cloud = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
-    std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
-    RunWorkers(std::min<int>(workers, std::max<std::size_t>(todo.size(), 1)), [&](int) {
-      for (std::size_t k = next++; k < todo.size(); k = next++) {
-        found[todo[k]].detections = detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
-#if defined(PICKPOSE_HAS_LPPPF)
-        // Boards slide along their length under ICP: the outline fixes them (lpppf/outline.h).
-        if (lpppf)
-          for (int d = 0; d < std::min<int>(outline_refined, static_cast<int>(found[todo[k]].detections.size())); ++d) {
-            Detection& det = found[todo[k]].detections[d];
-            det.camera_from_object = RefineOutline(meshes[todo[k]], det.camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
-          }
-#endif
-      }
-    });
-    return found;
-  }
-};
-
-void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
+void RunDetectDataset(const DetectArgs& a, const DetectorConfig& c) {
   Require(!a.out.empty(), "detect --dataset needs --out results.csv");
   // Detection never reads ground truth: the images are those with rgb/ or depth/ files (or the
   // ones test_targets_bop19.json names), each with its own cam_K and depth_scale.
@@ -431,9 +252,11 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
   read.split = a.split;
   read.ground_truth = false;
   const BopDataset dataset = BopDataset::Open(a.dataset, read);
-  DatasetDetectors set(dataset, a.obj_ids, c, a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir, a.weights);
-  const std::vector<int>& ids = set.ids;
-  const std::string& cache = set.cache;
+  DetectorConfig config = c;
+  config.weights = a.weights;
+  const ObjectDetectors set(dataset.models(), a.obj_ids, config, a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir);
+  const std::vector<int>& ids = set.ids();
+  const std::string& cache = set.cache_dir();
   std::vector<PoseEstimate> estimates;
   double total = 0;
   int images = 0, dropped = 0;
@@ -459,7 +282,7 @@ void RunDetectDataset(const DetectArgs& a, const PpfConfig& c) {
     std::vector<ObjectDetections> found = set.Detect(frame, max_estimates);
     // Each measured surface is one object's: detections fitted onto a larger one of another
     // object are dropped (ppf/interpretation.h).
-    if (!a.each_alone && ids.size() > 1) dropped += ResolveSharedSurfaces(found, frame, c.interpretation);
+    if (!a.each_alone) dropped += set.Interpret(found, frame);
     for (std::size_t i = 0; i < ids.size(); ++i) {
       auto& dets = found[i].detections;  // best first
       if (max_estimates[i] >= 0 && dets.size() > static_cast<std::size_t>(max_estimates[i])) dets.resize(max_estimates[i]);
@@ -542,7 +365,7 @@ void ReadCalibrationSamples(const std::string& path, std::vector<std::vector<dou
 }
 
 void RunCalibrate(const CalibrateArgs& a) {
-  PpfConfig c = LoadConfig(a.config, a.method);
+  DetectorConfig c = LoadConfig(a.config, a.method);
   if (a.test) {  // the detector as configured, every pose kept: is its probability honest?
     Require(!c.detect.calibration.empty(), "calibrate ppf --test: the configuration has no calibration to test");
     c.detect.min_probability = 0;
@@ -564,15 +387,15 @@ void RunCalibrate(const CalibrateArgs& a) {
     const BopDataset dataset = BopDataset::Open(a.datasets[n], a.split);  // labels need ground truth
     // One cache folder per dataset: two datasets may hold different meshes under one id.
     const std::string cache = (a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir) + "/" + std::to_string(n);
-    DatasetDetectors set(dataset, a.obj_ids, c, cache);
+    const ObjectDetectors set(dataset.models(), a.obj_ids, c, cache);
     std::map<int, std::vector<Vec3f>> points;  // evaluation models
-    for (int id : set.ids) points[id] = dataset.LoadModel(id, true).vertices;
+    for (int id : set.ids()) points[id] = dataset.LoadModel(id, true).vertices;
     for (const BopImage& image : dataset.images()) {
       const RgbdFrame frame = dataset.LoadFrame(image);
       if (frame.depth.Empty()) continue;
-      const std::vector<ObjectDetections> found = set.Detect(frame, std::vector<int>(set.ids.size(), -1));
-      for (std::size_t i = 0; i < set.ids.size(); ++i) {
-        const int id = set.ids[i];
+      const std::vector<ObjectDetections> found = set.Detect(frame, std::vector<int>(set.ids().size(), -1));
+      for (std::size_t i = 0; i < set.ids().size(); ++i) {
+        const int id = set.ids()[i];
         const BopObjectInfo& info = dataset.object(id);
         for (const Detection& d : found[i].detections) {
           double error = std::numeric_limits<double>::infinity();
@@ -701,7 +524,7 @@ void RunDetect(const DetectArgs& a) {
     Fail("--method keypoints: this build has no libtorch (the keypoint network); install libtorch-dev and rebuild");
 #endif
   }
-  const PpfConfig c = LoadConfig(a.config, a.method);
+  const DetectorConfig c = LoadConfig(a.config, a.method);
   if (!a.dataset.empty()) RunDetectDataset(a, c);
   else RunDetectFrame(a, c);
 }

@@ -14,11 +14,11 @@
 #include "pickpose/trial/plank_trial.h"
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/lpppf/plank_detector.h"
+#include "pickpose/pipeline/object_detectors.h"
 #endif
 
 namespace pickpose::app {
 
-inline std::string DefaultPatchWeights() { return std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/patch_autoencoder.pae"; }
 
 // The recogniser the controller uses, by method name.
 inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std::string& weights, const Mesh& model,
@@ -26,7 +26,7 @@ inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std:
   const int threads = ThreadsGiven() ? RequestedThreads() : 0;
   if (method == "lpppf") {
 #if defined(PICKPOSE_HAS_LPPPF)
-    const std::string path = weights.empty() ? DefaultPatchWeights() : weights;
+    const std::string path = weights.empty() ? DefaultPatchWeightsPath() : weights;
     if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     PlankDetectorConfig c = DefaultPlankDetectorConfig();

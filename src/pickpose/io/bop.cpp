@@ -228,6 +228,50 @@ std::string BopImage::MaskPath(int gt_index, bool visible) const {
   return IsFile(p) ? p : "";
 }
 
+namespace {
+std::map<int, BopObjectInfo> ReadModelsInfo(const std::string& info_path) {
+  const json info = ReadJson(info_path);
+  Require(info.is_object(), info_path, ": expected an object keyed by object id");
+  std::map<int, BopObjectInfo> objects;
+  for (auto it = info.begin(); it != info.end(); ++it) {
+    const int id = ParseId(it.key(), info_path);
+    objects[id] = ParseObjectInfo(id, it.value(), info_path + ": object " + it.key());
+  }
+  return objects;
+}
+}  // namespace
+
+BopModels ReadBopModels(const std::string& models_dir) {
+  Require(io_detail::IsDirectory(models_dir), models_dir, ": not a folder (a BOP models folder expected)");
+  const std::string info_path = JoinPath(models_dir, "models_info.json");
+  Require(IsFile(info_path), info_path, ": missing (a BOP models folder has models_info.json)");
+  BopModels m;
+  m.dir = models_dir;
+  m.objects = ReadModelsInfo(info_path);
+  Require(!m.objects.empty(), info_path, ": lists no objects");
+  return m;
+}
+
+const BopObjectInfo& BopModels::object(int obj_id) const {
+  auto it = objects.find(obj_id);
+  if (it == objects.end()) Fail(dir, ": object ", obj_id, " is not in models_info.json");
+  return it->second;
+}
+
+std::string BopModels::MeshPath(int obj_id) const {
+  object(obj_id);
+  return JoinPath(dir, "obj_" + Id6(obj_id) + ".ply");
+}
+
+Mesh BopModels::Load(int obj_id) const { return ReadPly(MeshPath(obj_id), 0.001); }
+
+BopModels BopDataset::models() const {
+  BopModels m;
+  m.dir = JoinPath(dir_, "models");
+  m.objects = objects_;
+  return m;
+}
+
 BopDataset BopDataset::Open(const std::string& dir, const BopReadOptions& options) {
   Require(io_detail::IsDirectory(dir), dir, ": not a folder (a BOP dataset folder expected)");
   BopDataset ds;
@@ -235,12 +279,7 @@ BopDataset BopDataset::Open(const std::string& dir, const BopReadOptions& option
   ds.split_ = options.split;
   const std::string info_path = JoinPath(dir, "models/models_info.json");
   Require(IsFile(info_path), info_path, ": missing (every BOP dataset has models/models_info.json)");
-  const json info = ReadJson(info_path);
-  Require(info.is_object(), info_path, ": expected an object keyed by object id");
-  for (auto it = info.begin(); it != info.end(); ++it) {
-    const int id = ParseId(it.key(), info_path);
-    ds.objects_[id] = ParseObjectInfo(id, it.value(), info_path + ": object " + it.key());
-  }
+  ds.objects_ = ReadModelsInfo(info_path);
 
   const std::string cam_path = JoinPath(dir, "camera.json");
   double default_depth_scale = 1.0;

@@ -95,6 +95,18 @@ BopCamera ReadBopCamera(const std::string& path, std::optional<int> image_id = s
 // Anything else (reflections, scaled or garbage matrices) is an Error naming file and entry.
 constexpr double kBopRotationTolerance = 2e-2;
 
+// A BOP models folder on its own (models_info.json, obj_%06d.ply in millimetres), e.g. what the
+// server serves. ReadBopModels throws Error naming the file for a missing or malformed index;
+// meshes are read on Load.
+struct BopModels {
+  std::string dir;
+  std::map<int, BopObjectInfo> objects;
+  const BopObjectInfo& object(int obj_id) const;  // throws for unknown ids
+  std::string MeshPath(int obj_id) const;         // throws for unknown ids
+  Mesh Load(int obj_id) const;                    // metres
+};
+BopModels ReadBopModels(const std::string& models_dir);
+
 class BopDataset {
  public:
   // Reads the index (models_info.json, camera.json, test_targets_bop19.json, every scene's
@@ -128,6 +140,7 @@ class BopDataset {
   // Path of the model mesh; eval = true prefers models_eval/.
   std::string ModelPath(int obj_id, bool eval = false) const;
   Mesh LoadModel(int obj_id, bool eval = false) const;  // metres
+  BopModels models() const;                              // DIR/models
   RgbdFrame LoadFrame(const BopImage& image) const;      // colour and/or depth as available
   ImageU8 LoadMask(const BopImage& image, int gt_index, bool visible) const;
 

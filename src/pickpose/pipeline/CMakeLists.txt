@@ -1,0 +1,17 @@
+# pipeline: the depth methods (PPF, CPPF and, with libtorch, LPPPF) over a BOP models folder, as
+# `pickpose detect` (dataset mode, calibrate) and `pickpose serve` run them: one configuration
+# reader, databases built or loaded from a cache, every object of a frame detected in parallel.
+if(NOT TARGET pickpose::ppf OR NOT TARGET pickpose::io)
+  return()
+endif()
+set(pipeline_deps pickpose::core pickpose::io pickpose::ppf nlohmann_json::nlohmann_json)
+if(TARGET pickpose::lpppf)
+  list(APPEND pipeline_deps pickpose::lpppf)
+endif()
+pickpose_library(pipeline SOURCES object_detectors.cpp DEPS ${pipeline_deps})
+if(TARGET pickpose::lpppf)
+  target_compile_definitions(pickpose_pipeline PUBLIC PICKPOSE_PIPELINE_LPPPF=1)
+endif()
+# The shipped weights (data/weights/) are found beside the sources, as the demo's data.
+target_compile_definitions(pickpose_pipeline PRIVATE PICKPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+pickpose_test(pipeline_test SOURCES object_detectors_test.cpp DEPS pickpose::pipeline pickpose_ppf_test_scene)
