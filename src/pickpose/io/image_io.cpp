@@ -284,11 +284,6 @@ bool IsJpeg(std::FILE* f) {
   return jpeg;
 }
 
-bool IsJpeg(const std::string& path) {
-  FilePtr f(std::fopen(path.c_str(), "rb"));
-  return f && IsJpeg(f.get());
-}
-
 // The 8-bit reader of files and memory alike.
 ImageU8 ReadU8(std::FILE* f, std::uint64_t size, const std::string& name, bool keep_channels) {
   if (IsJpeg(f)) return JpegFrom(f, name, keep_channels);
@@ -383,23 +378,33 @@ bool DecodeJpegInfo(std::FILE* file, ImageInfo* out, JpegError* err) {
 
 }  // namespace
 
-ImageInfo ReadImageInfo(const std::string& path) {
-  Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
+namespace {
+ImageInfo InfoFrom(std::FILE* f, const std::string& name) {
   ImageInfo info;
-  if (IsJpeg(path)) {
-    FilePtr f = OpenOrFail(path, "rb");
+  if (IsJpeg(f)) {
     auto err = std::make_unique<JpegError>();
-    if (!DecodeJpegInfo(f.get(), &info, err.get())) Fail(path, ": cannot read JPEG header: ", err->message);
+    if (!DecodeJpegInfo(f, &info, err.get())) Fail(name, ": cannot read JPEG header: ", err->message);
     return info;
   }
-  FilePtr f = OpenOrFail(path, "rb");
   unsigned char sig[8] = {0};
-  Require(std::fread(sig, 1, 8, f.get()) == 8 && png_sig_cmp(sig, 0, 8) == 0, path,
+  Require(std::fread(sig, 1, 8, f) == 8 && png_sig_cmp(sig, 0, 8) == 0, name,
           ": neither a PNG nor a JPEG file (bad signature)");
-  std::rewind(f.get());
+  std::rewind(f);
   auto state = std::make_unique<PngErrorState>();
-  if (!DecodePngInfo(f.get(), &info, state.get())) Fail(path, ": cannot read PNG header: ", state->message);
+  if (!DecodePngInfo(f, &info, state.get())) Fail(name, ": cannot read PNG header: ", state->message);
   return info;
+}
+}  // namespace
+
+ImageInfo ReadImageInfo(const std::string& path) {
+  Require(io_detail::IsFile(path), path, ": cannot open image (no such file)");
+  FilePtr f = OpenOrFail(path, "rb");
+  return InfoFrom(f.get(), path);
+}
+
+ImageInfo DecodeImageInfo(const std::string& bytes, const std::string& name) {
+  FilePtr f = OpenMemory(bytes, name);
+  return InfoFrom(f.get(), name);
 }
 
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels) {
@@ -426,17 +431,28 @@ ImageU16 DecodeImageU16(const std::string& bytes, const std::string& name) {
   return ReadU16(f.get(), bytes.size(), name);
 }
 
-std::string EncodePng(const ImageU8& image) {
+namespace {
+template <typename T>
+std::string EncodePngImpl(const Image<T>& image, int bit_depth) {
   Require(!image.Empty() && image.channels >= 1 && image.channels <= 4 &&
               image.data.size() == static_cast<std::size_t>(image.width) * image.height * image.channels,
           "EncodePng: an empty or inconsistent image (", image.width, "x", image.height, "x", image.channels, ")");
   auto state = std::make_unique<PngErrorState>();
   std::vector<png_bytep> rows;
   std::string bytes = WriteToMemory([&](std::FILE* f) {
-    return EncodePng(f, image.width, image.height, image.channels, 8, image.data.data(), state.get(), &rows);
+    return EncodePng(f, image.width, image.height, image.channels, bit_depth,
+                     reinterpret_cast<const unsigned char*>(image.data.data()), state.get(), &rows);
   });
   Require(!bytes.empty(), "EncodePng: ", state->message);
   return bytes;
+}
+}  // namespace
+
+std::string EncodePng(const ImageU8& image) { return EncodePngImpl(image, 8); }
+
+std::string EncodePng(const ImageU16& image) {
+  Require(image.channels == 1, "EncodePng: 16-bit PNGs are written with 1 channel, got ", image.channels);
+  return EncodePngImpl(image, 16);
 }
 
 std::string EncodeJpeg(const ImageU8& image, int quality) {

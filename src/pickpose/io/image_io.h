@@ -19,6 +19,7 @@ struct ImageInfo {
   bool palette = false;
 };
 ImageInfo ReadImageInfo(const std::string& path);
+ImageInfo DecodeImageInfo(const std::string& bytes, const std::string& name);  // an image in memory
 
 // 8-bit image from a PNG or JPEG (detected by content, not extension): colour files come back as 3-channel RGB (alpha dropped, grey expanded) unless
 // keep_channels is true; masks are read with keep_channels = true (1 channel).
@@ -30,6 +31,7 @@ ImageU8 DecodeImageU8(const std::string& bytes, const std::string& name, bool ke
 ImageU16 DecodeImageU16(const std::string& bytes, const std::string& name);
 // In-memory encodings (the server's page shows the latest frame as JPEG).
 std::string EncodePng(const ImageU8& image);
+std::string EncodePng(const ImageU16& image);  // 1 channel (depth)
 std::string EncodeJpeg(const ImageU8& image, int quality = 90);
 void WritePng(const std::string& path, const ImageU8& image);   // 1, 3 or 4 channels
 void WritePng(const std::string& path, const ImageU16& image);  // 1 channel

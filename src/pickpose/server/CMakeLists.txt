@@ -1,0 +1,18 @@
+# server: `pickpose serve`, the perception server (HTTP/JSON, server-sent events, the live
+# viewer, Prometheus metrics) over the pipeline's depth methods (issue 15; docs/server.md).
+if(NOT TARGET pickpose::pipeline OR NOT TARGET pickpose::judge OR NOT TARGET pickpose::grasp)
+  return()
+endif()
+pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
+if(NOT HTTPLIB_FOUND)
+  message(STATUS "cpp-httplib not found (libcpp-httplib-dev): pickpose serve is not built")
+  return()
+endif()
+pickpose_library(server
+  SOURCES request.cpp service.cpp metrics.cpp overlay.cpp page.cpp openapi.cpp server.cpp
+  DEPS pickpose::core pickpose::io pickpose::geometry pickpose::pipeline pickpose::judge pickpose::grasp
+       nlohmann_json::nlohmann_json
+  PRIVATE_DEPS PkgConfig::HTTPLIB)
+target_compile_definitions(pickpose_server PRIVATE PICKPOSE_VERSION="${PROJECT_VERSION}")
+pickpose_test(server_request_test SOURCES request_test.cpp DEPS pickpose::server)
+pickpose_test(server_test SOURCES server_test.cpp DEPS pickpose::server pickpose_ppf_test_scene PkgConfig::HTTPLIB)

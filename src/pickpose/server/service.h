@@ -1,0 +1,88 @@
+// pickpose/server/service.h: the detection behind the server: a BOP models folder's objects
+// loaded once per served method and shared read-only by every request, then the optional stages
+// (photo verdict, suction grasp) and the base frame (plank paper Eq. 10).
+#pragma once
+
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "pickpose/grasp/suction.h"
+#include "pickpose/judge/judge.h"
+#include "pickpose/pipeline/object_detectors.h"
+#include "pickpose/server/request.h"
+
+namespace pickpose {
+
+struct ServiceOptions {
+  std::string models_dir;               // BOP models folder (models_info.json, obj_%06d.ply in mm)
+  std::string config;                   // detector config file (ppf_model, ppf, ...; judge_agreement, suction_gripper, suction_plan)
+  std::string cache_dir;                // databases; "" = MODELS_DIR.pickpose_cache beside the folder
+  std::vector<std::string> methods{"ppf"};  // served methods, built at start; the first is the default
+  std::vector<int> obj_ids;             // objects loaded at start; empty = every object of models_info.json
+  int threads = 0;                      // detection threads per request (0 = every core)
+};
+
+struct ServedDetection {
+  int obj_id = 0;
+  double score = 0;                     // the detector's ranking value (Detection::confidence)
+  Pose camera_from_object = Pose::Identity();
+  std::optional<Pose> base_from_object;  // with base_from_camera: base_from_camera * camera_from_object
+  Detection detection;                  // the detector's own fields (votes, fitness, ...)
+  std::optional<AgreementJudgment> photo;  // judge = 1
+  std::optional<SuctionGrasp> grasp;       // grasp = suction (in the base frame, or the camera's without one)
+};
+
+struct DetectResult {
+  std::string method;
+  std::vector<ServedDetection> detections;  // by descending score
+  int dropped_shared = 0;                   // removed by the cross-object interpretation
+  std::map<std::string, double> stage_ms;   // detect, judge, grasp
+};
+
+class DetectionService {
+ public:
+  // Loads the models folder and builds (or loads from the cache) every served method's
+  // databases. Throws Error naming the folder, file or option that is wrong.
+  explicit DetectionService(const ServiceOptions& options);
+
+  // Thread-safe; throws Error (the request's fault: unknown method or object) or lets other
+  // exceptions through (the server's fault).
+  DetectResult Detect(const DetectRequest& request) const;
+
+  // Adds an object of models_info.json to every served method (databases built or cached); the
+  // requests in flight keep the detector set they started with. Throws Error for unknown ids.
+  void LoadObject(int obj_id);
+
+  nlohmann::json ModelsJson() const;      // GET /v1/models
+  const std::vector<std::string>& methods() const { return options_.methods; }
+  const std::string& default_method() const { return options_.methods.front(); }
+  std::vector<int> loaded_ids() const;
+  // The sampled model points of a loaded object (the page's contours); null when not loaded.
+  std::shared_ptr<const PpfModel> model(int obj_id) const;
+  const BopModels& models() const { return models_; }
+
+  // Whether the errors Detect throws for this request are the caller's (unknown object, method).
+  static bool IsClientError(const std::string& message);
+
+ private:
+  std::shared_ptr<const ObjectDetectors> Detectors(const std::string& method) const;
+  std::shared_ptr<const Mesh> MeshOf(int obj_id) const;
+
+  ServiceOptions options_;
+  BopModels models_;
+  std::map<std::string, DetectorConfig> configs_;
+  AgreementJudgeOptions judge_;
+  SuctionGripper gripper_;
+  SuctionPlanOptions plan_;
+  mutable std::mutex mutex_;  // guards sets_ and meshes_ (the sets themselves are read-only)
+  std::map<std::string, std::shared_ptr<const ObjectDetectors>> sets_;
+  mutable std::map<int, std::shared_ptr<const Mesh>> meshes_;
+};
+
+}  // namespace pickpose
