@@ -87,3 +87,10 @@ if(TARGET pickpose::learn)
   add_executable(bench_learn bench_learn.cpp)
   target_link_libraries(bench_learn PRIVATE pickpose::learn benchmark::benchmark)
 endif()
+
+# bench_server_load (server module): a load client for `pickpose serve` (scripts/bench-server).
+if(TARGET pickpose::server)
+  find_package(CLI11 REQUIRED)
+  add_executable(bench_server_load bench_server_load.cpp)
+  target_link_libraries(bench_server_load PRIVATE pickpose::io PkgConfig::HTTPLIB CLI11::CLI11 nlohmann_json::nlohmann_json)
+endif()

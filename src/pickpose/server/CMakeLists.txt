@@ -3,7 +3,7 @@
 if(NOT TARGET pickpose::pipeline OR NOT TARGET pickpose::judge OR NOT TARGET pickpose::grasp)
   return()
 endif()
-pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(HTTPLIB IMPORTED_TARGET GLOBAL cpp-httplib)
 if(NOT HTTPLIB_FOUND)
   message(STATUS "cpp-httplib not found (libcpp-httplib-dev): pickpose serve is not built")
   return()

@@ -52,13 +52,25 @@ std::vector<int> ParseIds(const std::string& text, const RequestLimits& limits) 
 }
 
 // The header's size before any pixel is decoded: an oversized image costs nothing.
-void RequireSide(const std::string& bytes, const std::string& what, const RequestLimits& limits) {
+ImageInfo RequireSide(const std::string& bytes, const std::string& what, const RequestLimits& limits) {
   const ImageInfo info = DecodeImageInfo(bytes, what);
   Require(info.width > 0 && info.height > 0 && info.width <= limits.max_side && info.height <= limits.max_side, what,
           ": ", info.width, "x", info.height, " pixels; at most ", limits.max_side, " per side are served");
+  return info;
 }
 
+// pixels = false: every check that needs no pixel decoded (image headers only).
+DetectRequest Parse(const std::map<std::string, std::string>& fields, const RequestLimits& limits, bool pixels);
+
 }  // namespace
+
+DetectRequest ParseDetectRequest(const std::map<std::string, std::string>& fields, const RequestLimits& limits) {
+  return Parse(fields, limits, true);
+}
+
+void CheckDetectFields(const std::map<std::string, std::string>& fields, const RequestLimits& limits) {
+  Parse(fields, limits, false);
+}
 
 Pose ParsePoseJson(const std::string& text, const std::string& what) {
   const nlohmann::json j = ParseJson(text, what);
@@ -92,7 +104,9 @@ std::string PoseJson(const Pose& pose) {
   return j.dump();
 }
 
-DetectRequest ParseDetectRequest(const std::map<std::string, std::string>& fields, const RequestLimits& limits) {
+namespace {
+
+DetectRequest Parse(const std::map<std::string, std::string>& fields, const RequestLimits& limits, bool pixels) {
   static const std::set<std::string> kKnown = {"depth", "color",  "camera", "obj_ids",        "method", "roi",
                                                "base_from_camera", "judge",  "grasp", "max_detections"};
   for (const auto& [name, value] : fields)
@@ -117,33 +131,40 @@ DetectRequest ParseDetectRequest(const std::map<std::string, std::string>& field
   Require(depth_scale > 0 && depth_scale <= 100, "field 'camera': depth_scale ", depth_scale,
           " is not a plausible scale (raw * depth_scale = mm; 1 or 0.1 are usual)");
 
-  RequireSide(*field("depth"), "field 'depth'", limits);
-  const ImageU16 raw = DecodeImageU16(*field("depth"), "field 'depth'");
-  k.width = raw.width;
-  k.height = raw.height;
+  const ImageInfo depth_info = RequireSide(*field("depth"), "field 'depth'", limits);
+  Require(depth_info.format == "png" && depth_info.channels == 1, "field 'depth': expected a single-channel PNG, got ",
+          depth_info.channels, " channels (", depth_info.format, ")");
+  k.width = depth_info.width;
+  k.height = depth_info.height;
   if (cam.contains("width") || cam.contains("height")) {
     const double w = FiniteNumber(cam, "width", "field 'camera'"), h = FiniteNumber(cam, "height", "field 'camera'");
-    Require(w == raw.width && h == raw.height, "field 'camera' says ", w, "x", h, " but field 'depth' is ", raw.width,
-            "x", raw.height);
+    Require(w == k.width && h == k.height, "field 'camera' says ", w, "x", h, " but field 'depth' is ", k.width, "x",
+            k.height);
   }
   const std::string why = k.Check();
   Require(why.empty(), "field 'camera': ", why);
-  r.frame.depth = DepthFromRaw(raw, depth_scale);
-  if (const std::string* color = field("color"); color && !color->empty()) {
-    RequireSide(*color, "field 'color'", limits);
-    r.frame.color = DecodeImageU8(*color, "field 'color'");
-    Require(r.frame.color.width == raw.width && r.frame.color.height == raw.height, "field 'color' is ",
-            r.frame.color.width, "x", r.frame.color.height, " but field 'depth' is ", raw.width, "x", raw.height);
+  const std::string* color = field("color");
+  if (color && !color->empty()) {
+    const ImageInfo c = RequireSide(*color, "field 'color'", limits);
+    Require(c.width == k.width && c.height == k.height, "field 'color' is ", c.width, "x", c.height,
+            " but field 'depth' is ", k.width, "x", k.height);
   }
-  const std::string frame_why = r.frame.Check();
-  Require(frame_why.empty(), "the frame: ", frame_why);
+  if (pixels) {
+    const ImageU16 raw = DecodeImageU16(*field("depth"), "field 'depth'");
+    Require(raw.width == k.width && raw.height == k.height, "field 'depth': its pixels disagree with its header");
+    r.frame.depth = DepthFromRaw(raw, depth_scale);
+    if (color && !color->empty()) r.frame.color = DecodeImageU8(*color, "field 'color'");
+    const std::string frame_why = r.frame.Check();
+    Require(frame_why.empty(), "the frame: ", frame_why);
+  }
 
   if (const std::string* ids = field("obj_ids"); ids && !ids->empty()) r.obj_ids = ParseIds(*ids, limits);
   if (const std::string* method = field("method")) r.method = *method;
   if (const std::string* roi = field("roi"); roi && !roi->empty()) {
     try {
       r.roi = ParseRoi(*roi);
-      MaskDepthOutsideRoi(r.frame.depth, *r.roi);
+      ImageF probe = pixels ? ImageF() : ImageF(k.width, k.height, 1, 0.0f);  // the bounds check alone
+      MaskDepthOutsideRoi(pixels ? r.frame.depth : probe, *r.roi);
     } catch (const Error& e) {
       Fail("field 'roi': ", e.what());
     }
@@ -169,5 +190,7 @@ DetectRequest ParseDetectRequest(const std::map<std::string, std::string>& field
   r.decode_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
   return r;
 }
+
+}  // namespace
 
 }  // namespace pickpose

@@ -49,6 +49,10 @@ struct DetectRequest {
 // every object).
 DetectRequest ParseDetectRequest(const std::map<std::string, std::string>& fields, const RequestLimits& limits = {});
 
+// Every check of ParseDetectRequest that needs no pixel decoded (image headers, sizes, every other
+// field): a stream frame is checked when it arrives and decoded only if the detector takes it.
+void CheckDetectFields(const std::map<std::string, std::string>& fields, const RequestLimits& limits = {});
+
 // {"R": [9], "t": [3]} (metres) as a rigid transform; throws Error naming `what` for anything else
 // (wrong counts, non-finite numbers, a matrix that is not a rotation within 1e-3).
 Pose ParsePoseJson(const std::string& text, const std::string& what);

@@ -96,6 +96,20 @@ TEST(DetectRequest, NamesTheFieldAndTheProblem) {
   EXPECT_NE(Message(Fields(), small).find("8x6 pixels; at most 7 per side"), std::string::npos);
 }
 
+// A stream frame is checked on arrival from the headers alone; its pixels are decoded later.
+TEST(DetectRequest, CheckReadsHeadersOnly) {
+  auto f = Fields();
+  f["depth"] = DepthPng(64, 48, 1000);
+  f["color"] = EncodePng(ImageU8(64, 48, 3, 90));
+  f["depth"].resize(f["depth"].size() - 20);  // the pixels are cut, the header is intact
+  EXPECT_NO_THROW(CheckDetectFields(f));
+  EXPECT_NE(Message(f).find("field 'depth'"), std::string::npos);
+  f["color"] = EncodePng(ImageU8(65, 48, 3, 90));
+  EXPECT_THROW(CheckDetectFields(f), Error);
+  f.erase("camera");
+  EXPECT_THROW(CheckDetectFields(f), Error);
+}
+
 TEST(DetectRequest, PoseJsonRoundTrips) {
   Pose p = Pose::Identity();
   p.linear() = Eigen::AngleAxisd(0.7, Vec3d(1, 2, 3).normalized()).toRotationMatrix();

@@ -1,5 +1,6 @@
 #include "pickpose/server/server.h"
 
+// After the Eigen headers (server.h): httplib.h pulls in <resolv.h>, whose _res macro breaks Eigen.
 #include <httplib.h>
 
 #include <atomic>
@@ -189,7 +190,8 @@ struct Feed {
 };
 
 struct Stream {
-  std::shared_ptr<DetectRequest> pending;
+  // The waiting frame's fields, checked but not decoded: a frame that is replaced costs no decoding.
+  std::shared_ptr<const std::map<std::string, std::string>> pending;
   bool scheduled = false;
   std::uint64_t received = 0, processed = 0, dropped = 0, failed = 0;
   std::string latest;  // JSON of the latest result ("" before the first)
@@ -276,10 +278,14 @@ struct PerceptionServer::Impl {
     return fields;
   }
 
-  std::shared_ptr<DetectRequest> Parse(const httplib::Request& req) {
+  static void RequireMultipart(const httplib::Request& req) {
     const std::string type = req.get_header_value("Content-Type");
     Require(type.rfind("multipart/form-data", 0) == 0, "the body must be multipart/form-data (got '", type,
             "'): fields depth, camera and optional color, obj_ids, method, roi, base_from_camera, judge, grasp");
+  }
+
+  std::shared_ptr<DetectRequest> Parse(const httplib::Request& req) {
+    RequireMultipart(req);
     return std::make_shared<DetectRequest>(ParseDetectRequest(Fields(req), options.limits));
   }
 
@@ -503,9 +509,12 @@ struct PerceptionServer::Impl {
   }
 
   void HandleStreamPost(const std::string& client, const httplib::Request& req, httplib::Response& res) {
-    std::shared_ptr<DetectRequest> request;
+    std::shared_ptr<const std::map<std::string, std::string>> fields;
     try {
-      request = Parse(req);
+      RequireMultipart(req);
+      auto f = std::make_shared<std::map<std::string, std::string>>(Fields(req));
+      CheckDetectFields(*f, options.limits);
+      fields = std::move(f);
     } catch (const Error& e) {
       SendError(res, 400, e.what());
       return;
@@ -524,7 +533,7 @@ struct PerceptionServer::Impl {
     const bool replaced = s.pending != nullptr;
     if (replaced) ++s.dropped;  // the waiting frame is older than this one: it is never detected
     metrics.CountStreamFrame(replaced);
-    s.pending = request;
+    s.pending = fields;
     if (!s.scheduled) {
       s.scheduled = true;
       queue->SubmitStream([this, client] { RunStream(client); });
@@ -534,17 +543,24 @@ struct PerceptionServer::Impl {
   }
 
   void RunStream(const std::string& client) {
-    std::shared_ptr<DetectRequest> request;
+    std::shared_ptr<const std::map<std::string, std::string>> fields;
     {
       std::lock_guard<std::mutex> lock(streams_mutex);
       Stream& s = streams.at(client);
-      request = std::move(s.pending);
+      fields = std::move(s.pending);
       s.pending = nullptr;
     }
-    if (!request) return;
+    if (!fields) return;
     Outcome out;
     const auto t0 = Clock::now();
-    RunDetection(request, out, "stream");
+    auto request = std::make_shared<DetectRequest>();
+    try {
+      *request = ParseDetectRequest(*fields, options.limits);
+      RunDetection(request, out, "stream");
+    } catch (const Error& e) {  // checked on arrival; only the pixels themselves can fail here
+      out.status = 400;
+      out.error = e.what();
+    }
     json body = out.status == 200 ? ResultJson(*request, out.result) : json{{"error", {{"status", out.status}, {"message", out.error}}}};
     json timings = {{"decode", request->decode_ms}};
     double stages = request->decode_ms;
@@ -552,7 +568,7 @@ struct PerceptionServer::Impl {
       timings[stage] = ms;
       stages += ms;
     }
-    timings["total"] = request->decode_ms + MsBetween(t0, Clock::now());
+    timings["total"] = MsBetween(t0, Clock::now());
     body["timings_ms"] = timings;
     json event = body;
     {
