@@ -95,12 +95,13 @@ int main(int argc, char** argv) {
   CLI::App app{"load client for pickpose serve"};
   int port = 8080, requests = 20, pid = 0, downscale = 1;
   double fps = 30, seconds = 20;
-  std::string rgb, depth, camera, obj_ids, mode = "detect";
+  std::string rgb, depth, camera, obj_ids, roi, mode = "detect";
   app.add_option("--port", port);
   app.add_option("--rgb", rgb);
   app.add_option("--depth", depth)->required();
   app.add_option("--camera", camera, "camera JSON text (fx, fy, cx, cy, depth_scale)")->required();
   app.add_option("--obj-ids", obj_ids);
+  app.add_option("--roi", roi, "u0,v0,u1,v1 sent with each frame (after --downscale)");
   app.add_option("--mode", mode)->check(CLI::IsMember({"detect", "stream", "soak"}));
   app.add_option("--requests", requests);
   app.add_option("--fps", fps);
@@ -113,7 +114,8 @@ int main(int argc, char** argv) {
   frame = Downscale(frame, downscale);
   httplib::Client client("127.0.0.1", port);
   client.set_read_timeout(120, 0);
-  const httplib::MultipartFormDataItems form = Form(frame, obj_ids);
+  httplib::MultipartFormDataItems form = Form(frame, obj_ids);
+  if (!roi.empty()) form.push_back({"roi", roi, "", ""});
   std::size_t body_bytes = 0;
   for (const auto& item : form) body_bytes += item.content.size();
   json report = {{"mode", mode}, {"body_bytes", body_bytes}};
