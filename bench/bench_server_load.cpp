@@ -183,7 +183,7 @@ int main(int argc, char** argv) {
       auto res = client.Get(path + "/latest");
       if (res && res->status == 200) {
         latest = json::parse(res->body);
-        if (!latest["waiting"].get<bool>()) break;
+        if (latest["processed"].get<int>() + latest["dropped"].get<int>() == latest["received"].get<int>()) break;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }

@@ -22,4 +22,8 @@ target_compile_definitions(pickpose PRIVATE PICKPOSE_SOURCE_DIR="${PROJECT_SOURC
 if(PICKPOSE_BUILD_TESTS)
   pickpose_test(cli_test SOURCES cli_test.cpp DEPS nlohmann_json::nlohmann_json)
   add_dependencies(cli_test pickpose)
+  if(TARGET pickpose::server)
+    pickpose_test(serve_cli_test SOURCES serve_cli_test.cpp)
+    add_dependencies(serve_cli_test pickpose)
+  endif()
 endif()
