@@ -6,6 +6,8 @@
 #include "command.h"
 
 #if defined(PICKPOSE_HAS_SERVER)
+#include <atomic>
+#include <chrono>
 #include <csignal>
 #include <iostream>
 #include <memory>
@@ -24,7 +26,9 @@ struct ServeArgs {
   std::string log = "-";
 };
 
-PerceptionServer* g_server = nullptr;
+// Set by SIGINT / SIGTERM; a watcher thread stops the server (a signal handler may only touch
+// lock-free atomics).
+std::atomic<bool> g_stop{false};
 
 void RunServe(ServeArgs a) {
   Require(a.max_body_mb > 0 && a.max_body_mb <= 4096, "--max-body-mb must be in (0, 4096], got ", a.max_body_mb);
@@ -36,14 +40,19 @@ void RunServe(ServeArgs a) {
   auto service = std::make_shared<DetectionService>(a.service);
   PerceptionServer server(service, a.server);
   const int port = server.Bind();
-  g_server = &server;
   // SIGINT / SIGTERM stop the server cleanly (systemd, Ctrl-C): in-flight detections finish.
-  std::signal(SIGINT, [](int) { if (g_server) g_server->Stop(); });
-  std::signal(SIGTERM, [](int) { if (g_server) g_server->Stop(); });
+  std::signal(SIGINT, [](int) { g_stop = true; });
+  std::signal(SIGTERM, [](int) { g_stop = true; });
+  std::atomic<bool> done{false};
+  std::thread watcher([&] {
+    while (!done && !g_stop) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    server.Stop();
+  });
   std::cout << "{\"listening\": \"http://" << a.server.host << ":" << port << "/\", \"version\": \"" << ServerVersion()
             << "\"}" << std::endl;
   server.Run();
-  g_server = nullptr;
+  done = true;
+  watcher.join();
 }
 
 const RegisterCommand kServe{{

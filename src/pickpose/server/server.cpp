@@ -290,7 +290,7 @@ struct PerceptionServer::Impl {
   }
 
   // Runs one detection (on a queue thread) and publishes it to the feed.
-  void RunDetection(const std::shared_ptr<DetectRequest>& request, Outcome& out, const std::string& source) {
+  void RunDetection(const std::shared_ptr<DetectRequest>& request, Outcome& out) {
     try {
       out.result = service->Detect(*request);
     } catch (const Error& e) {
@@ -460,7 +460,7 @@ struct PerceptionServer::Impl {
     const auto submitted = Clock::now();
     const bool queued = queue->TrySubmit([this, request, out] {
       out->started = Clock::now();
-      RunDetection(request, *out, "detect");
+      RunDetection(request, *out);
       {
         std::lock_guard<std::mutex> lock(out->mutex);
         out->done = true;
@@ -556,7 +556,7 @@ struct PerceptionServer::Impl {
     auto request = std::make_shared<DetectRequest>();
     try {
       *request = ParseDetectRequest(*fields, options.limits);
-      RunDetection(request, out, "stream");
+      RunDetection(request, out);
     } catch (const Error& e) {  // checked on arrival; only the pixels themselves can fail here
       out.status = 400;
       out.error = e.what();

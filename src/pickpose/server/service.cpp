@@ -27,10 +27,6 @@ constexpr const char* kUnknownMethod = "unknown method: ";
 
 }  // namespace
 
-bool DetectionService::IsClientError(const std::string& message) {
-  return message.rfind(kUnknownObject, 0) == 0 || message.rfind(kUnknownMethod, 0) == 0;
-}
-
 DetectionService::DetectionService(const ServiceOptions& options) : options_(options) {
   Require(!options_.methods.empty(), "serve: no methods to serve");
   models_ = ReadBopModels(options_.models_dir);
@@ -89,8 +85,7 @@ std::shared_ptr<const Mesh> DetectionService::MeshOf(int obj_id) const {
 void DetectionService::LoadObject(int obj_id) {
   Require(models_.objects.count(obj_id) > 0, kUnknownObject, obj_id, " is not in ", models_.dir, "/models_info.json");
   // One load at a time; the sets in use are replaced, never changed (requests hold their own).
-  static std::mutex loading;
-  std::lock_guard<std::mutex> one(loading);
+  std::lock_guard<std::mutex> one(loading_);
   std::vector<std::pair<std::string, std::shared_ptr<const ObjectDetectors>>> rebuilt;
   for (const std::string& method : options_.methods) {
     std::vector<int> ids = Detectors(method)->ids();

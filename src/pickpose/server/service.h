@@ -51,8 +51,8 @@ class DetectionService {
   // databases. Throws Error naming the folder, file or option that is wrong.
   explicit DetectionService(const ServiceOptions& options);
 
-  // Thread-safe; throws Error (the request's fault: unknown method or object) or lets other
-  // exceptions through (the server's fault).
+  // Thread-safe. Throws Error for the request's faults: messages starting "unknown object: " (an
+  // object not loaded) or "unknown method: " (not served), else what the detector refuses.
   DetectResult Detect(const DetectRequest& request) const;
 
   // Adds an object of models_info.json to every served method (databases built or cached); the
@@ -67,9 +67,6 @@ class DetectionService {
   std::shared_ptr<const PpfModel> model(int obj_id) const;
   const BopModels& models() const { return models_; }
 
-  // Whether the errors Detect throws for this request are the caller's (unknown object, method).
-  static bool IsClientError(const std::string& message);
-
  private:
   std::shared_ptr<const ObjectDetectors> Detectors(const std::string& method) const;
   std::shared_ptr<const Mesh> MeshOf(int obj_id) const;
@@ -80,6 +77,7 @@ class DetectionService {
   AgreementJudgeOptions judge_;
   SuctionGripper gripper_;
   SuctionPlanOptions plan_;
+  std::mutex loading_;        // one LoadObject at a time
   mutable std::mutex mutex_;  // guards sets_ and meshes_ (the sets themselves are read-only)
   std::map<std::string, std::shared_ptr<const ObjectDetectors>> sets_;
   mutable std::map<int, std::shared_ptr<const Mesh>> meshes_;
