@@ -216,14 +216,7 @@ TEST(Memory, DecodeMatchesFilesAndRefusesGarbage) {
   for (std::size_t i = 0; i < depth.data.size(); ++i) depth.data[i] = static_cast<std::uint16_t>(1000 + 97 * i);
   WritePng(dir.File("d.png"), depth);
   EXPECT_EQ(DecodeImageU16(testing::ReadText(dir.File("d.png")), "depth").data, depth.data);
-  const auto message = [](auto f) {
-    try {
-      f();
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto message = [](auto f) { return testing::ErrorMessage(f); };
   EXPECT_NE(message([] { DecodeImageU8("", "field 'color'"); }).find("field 'color': empty image"), std::string::npos);
   EXPECT_NE(message([] { DecodeImageU8("not an image at all", "field 'color'"); }).find("field 'color': not a PNG"),
             std::string::npos);

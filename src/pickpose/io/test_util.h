@@ -45,6 +45,17 @@ inline std::string ReadText(const std::string& path) {
 
 inline bool Exists(const std::string& path) { return std::ifstream(path).good(); }
 
+// The message of the pickpose::Error that f() throws, or "no error" (tests assert on what a user reads).
+template <class F>
+std::string ErrorMessage(F f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
 // Runs `statement`, expects pickpose::Error whose message contains `needle`.
 #define EXPECT_ERROR_WITH(statement, needle)                                              \
   do {                                                                                    \

@@ -79,14 +79,7 @@ TEST(ObjectDetectors, FindsEachObjectAndCachesItsDatabase) {
 
 TEST(ObjectDetectors, RefusesWhatCannotWork) {
   TempDir dir;
-  const auto message = [](auto f) {
-    try {
-      f();
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto message = [](auto f) { return testing::ErrorMessage(f); };
   EXPECT_NE(message([&] { ReadBopModels(dir.File("none")); }).find("not a folder"), std::string::npos);
   EXPECT_NE(message([&] { ReadBopModels(dir.path()); }).find("models_info.json: missing"), std::string::npos);
   EXPECT_NE(message([] { LoadDetectorConfig("", "sift"); }).find("unknown depth method 'sift'"), std::string::npos);

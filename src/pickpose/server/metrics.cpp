@@ -73,6 +73,17 @@ std::string Label(const std::string& s) {
   }
   return out;
 }
+// A summary metric: one series per label value, quantiles 0.5, 0.9, 0.99 plus _sum and _count.
+void Summary(std::ostream& out, const std::string& name, const std::string& help, const std::string& label,
+             const std::map<std::string, LatencyWindow>& windows) {
+  out << "# HELP " << name << " " << help << "\n# TYPE " << name << " summary\n";
+  for (const auto& [value, w] : windows) {
+    const std::string l = label + "=\"" + Label(value) + "\"";
+    for (double q : {0.5, 0.9, 0.99}) out << name << "{" << l << ",quantile=\"" << q << "\"} " << Number(w.Quantile(q)) << "\n";
+    out << name << "_sum{" << l << "} " << Number(w.sum()) << "\n" << name << "_count{" << l << "} " << w.count() << "\n";
+  }
+}
+
 }  // namespace
 
 std::string ServerMetrics::Render() const {
@@ -88,24 +99,10 @@ std::string ServerMetrics::Render() const {
   out << "# HELP pickpose_request_errors_total HTTP requests answered with a 4xx or 5xx status.\n"
       << "# TYPE pickpose_request_errors_total counter\n"
       << "pickpose_request_errors_total " << errors << "\n";
-  out << "# HELP pickpose_request_duration_seconds Request latency by route (quantiles over the latest 2048).\n"
-      << "# TYPE pickpose_request_duration_seconds summary\n";
-  for (const auto& [route, w] : latency_) {
-    for (double q : {0.5, 0.9, 0.99})
-      out << "pickpose_request_duration_seconds{route=\"" << Label(route) << "\",quantile=\"" << q << "\"} "
-          << Number(w.Quantile(q)) << "\n";
-    out << "pickpose_request_duration_seconds_sum{route=\"" << Label(route) << "\"} " << Number(w.sum()) << "\n"
-        << "pickpose_request_duration_seconds_count{route=\"" << Label(route) << "\"} " << w.count() << "\n";
-  }
-  out << "# HELP pickpose_stage_duration_seconds Detection stages (decode, queue, detect, ...).\n"
-      << "# TYPE pickpose_stage_duration_seconds summary\n";
-  for (const auto& [stage, w] : stages_) {
-    for (double q : {0.5, 0.9, 0.99})
-      out << "pickpose_stage_duration_seconds{stage=\"" << Label(stage) << "\",quantile=\"" << q << "\"} "
-          << Number(w.Quantile(q)) << "\n";
-    out << "pickpose_stage_duration_seconds_sum{stage=\"" << Label(stage) << "\"} " << Number(w.sum()) << "\n"
-        << "pickpose_stage_duration_seconds_count{stage=\"" << Label(stage) << "\"} " << w.count() << "\n";
-  }
+  Summary(out, "pickpose_request_duration_seconds", "Request latency by route (quantiles over the latest 2048).",
+          "route", latency_);
+  Summary(out, "pickpose_stage_duration_seconds", "Detection stages (receive, decode, queue, detect, ...).", "stage",
+          stages_);
   out << "# HELP pickpose_stream_frames_total Frames posted to streams.\n"
       << "# TYPE pickpose_stream_frames_total counter\n"
       << "pickpose_stream_frames_total " << stream_frames_ << "\n"
