@@ -15,6 +15,9 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/server/server.h"
+#if defined(PICKPOSE_HAS_LEARN)
+#include "pickpose/learn/autoencoder.h"  // SetTorchThreads: the keypoint network's threads
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -36,6 +39,9 @@ void RunServe(ServeArgs a) {
   a.server.log = a.log == "none" ? "" : a.log;
   // Detection threads: --threads, else every core for the one detection at a time.
   a.service.threads = ThreadsGiven() ? RequestedThreads() : 0;
+#if defined(PICKPOSE_HAS_LEARN)
+  if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
+#endif
   std::cerr << "serve: loading " << a.service.models_dir << " (databases are built once and cached)" << std::endl;
   auto service = std::make_shared<DetectionService>(a.service);
   PerceptionServer server(service, a.server);
@@ -63,9 +69,10 @@ const RegisterCommand kServe{{
       sub.add_option("--models", a->service.models_dir, "BOP models folder (models_info.json, obj_%06d.ply in mm)")->required();
       sub.add_option("--port", a->server.port, "TCP port (0: any free port, printed)")->capture_default_str();
       sub.add_option("--host", a->server.host, "address to listen on (0.0.0.0: every interface)")->capture_default_str();
-      sub.add_option("--methods", a->service.methods, "served methods, built at start; the first is the default (ppf, cppf, lpppf)")
+      sub.add_option("--methods", a->service.methods, "served methods, built at start; the first is the default (ppf, cppf, lpppf; keypoints: colour only)")
           ->delimiter(',')->capture_default_str();
       sub.add_option("--obj-ids", a->service.obj_ids, "objects loaded at start (default: all; POST /v1/models/ID adds one)")->delimiter(',');
+      sub.add_option("--keypoint-weights", a->service.keypoint_weights, "method keypoints: folder of keypoints_obj_%06d.pkw (default: data/weights/)");
       sub.add_option("--config", a->service.config, "JSON/YAML config (ppf_model, ppf, interpretation, judge_agreement, suction_gripper, suction_plan)");
       sub.add_option("--cache-dir", a->service.cache_dir, "where databases are cached (default: MODELS.pickpose_cache)");
       sub.add_option("--max-body-mb", a->max_body_mb, "largest request body; larger ones get 413 before they are read")->capture_default_str();

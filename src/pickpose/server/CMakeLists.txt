@@ -13,6 +13,12 @@ pickpose_library(server
   DEPS pickpose::core pickpose::io pickpose::geometry pickpose::pipeline pickpose::judge pickpose::grasp
        nlohmann_json::nlohmann_json
   PRIVATE_DEPS PkgConfig::HTTPLIB)
-target_compile_definitions(pickpose_server PRIVATE PICKPOSE_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(pickpose_server PRIVATE PICKPOSE_VERSION="${PROJECT_VERSION}"
+  PICKPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The keypoint (RGB) method when the keypoint network is built (libtorch).
+if(TARGET pickpose::keypoints_net)
+  target_link_libraries(pickpose_server PRIVATE pickpose::keypoints_net pickpose::keypoints)
+  target_compile_definitions(pickpose_server PRIVATE PICKPOSE_SERVER_KEYPOINTS=1)
+endif()
 pickpose_test(server_request_test SOURCES request_test.cpp DEPS pickpose::server)
 pickpose_test(server_test SOURCES server_test.cpp DEPS pickpose::server pickpose_ppf_test_scene PkgConfig::HTTPLIB)

@@ -118,7 +118,11 @@ DetectRequest Parse(const std::map<std::string, std::string>& fields, const Requ
     auto it = fields.find(name);
     return it == fields.end() ? nullptr : &it->second;
   };
-  Require(field("depth") != nullptr, "field 'depth' is missing (a 16-bit PNG, raw * depth_scale = mm)");
+  // The keypoint method reads colour only: its frames may come without depth.
+  const bool colour_only = field("method") && *field("method") == "keypoints" && !field("depth");
+  Require(colour_only || field("depth") != nullptr, "field 'depth' is missing (a 16-bit PNG, raw * depth_scale = mm)");
+  Require(!colour_only || (field("color") && !field("color")->empty()),
+          "field 'color' is missing (method keypoints reads colour)");
   Require(field("camera") != nullptr, "field 'camera' is missing (JSON with fx, fy, cx, cy, depth_scale)");
 
   const nlohmann::json cam = ParseJson(*field("camera"), "field 'camera'");
@@ -131,11 +135,17 @@ DetectRequest Parse(const std::map<std::string, std::string>& fields, const Requ
   Require(depth_scale > 0 && depth_scale <= 100, "field 'camera': depth_scale ", depth_scale,
           " is not a plausible scale (raw * depth_scale = mm; 1 or 0.1 are usual)");
 
-  const ImageInfo depth_info = RequireSide(*field("depth"), "field 'depth'", limits);
-  Require(depth_info.format == "png" && depth_info.channels == 1, "field 'depth': expected a single-channel PNG, got ",
-          depth_info.channels, " channels (", depth_info.format, ")");
-  k.width = depth_info.width;
-  k.height = depth_info.height;
+  if (colour_only) {
+    const ImageInfo c = RequireSide(*field("color"), "field 'color'", limits);
+    k.width = c.width;
+    k.height = c.height;
+  } else {
+    const ImageInfo depth_info = RequireSide(*field("depth"), "field 'depth'", limits);
+    Require(depth_info.format == "png" && depth_info.channels == 1, "field 'depth': expected a single-channel PNG, got ",
+            depth_info.channels, " channels (", depth_info.format, ")");
+    k.width = depth_info.width;
+    k.height = depth_info.height;
+  }
   if (cam.contains("width") || cam.contains("height")) {
     const double w = FiniteNumber(cam, "width", "field 'camera'"), h = FiniteNumber(cam, "height", "field 'camera'");
     Require(w == k.width && h == k.height, "field 'camera' says ", w, "x", h, " but field 'depth' is ", k.width, "x",
@@ -150,12 +160,19 @@ DetectRequest Parse(const std::map<std::string, std::string>& fields, const Requ
             " but field 'depth' is ", k.width, "x", k.height);
   }
   if (pixels) {
-    const ImageU16 raw = DecodeImageU16(*field("depth"), "field 'depth'");
-    Require(raw.width == k.width && raw.height == k.height, "field 'depth': its pixels disagree with its header");
-    r.frame.depth = DepthFromRaw(raw, depth_scale);
+    if (!colour_only) {
+      const ImageU16 raw = DecodeImageU16(*field("depth"), "field 'depth'");
+      Require(raw.width == k.width && raw.height == k.height, "field 'depth': its pixels disagree with its header");
+      r.frame.depth = DepthFromRaw(raw, depth_scale);
+    }
     if (color && !color->empty()) r.frame.color = DecodeImageU8(*color, "field 'color'");
-    const std::string frame_why = r.frame.Check();
-    Require(frame_why.empty(), "the frame: ", frame_why);
+    if (colour_only) {  // RgbdFrame::Check wants depth; the colour's size is the intrinsics' by construction
+      Require(r.frame.color.width == k.width && r.frame.color.height == k.height && r.frame.color.channels == 3,
+              "field 'color': its pixels disagree with its header");
+    } else {
+      const std::string frame_why = r.frame.Check();
+      Require(frame_why.empty(), "the frame: ", frame_why);
+    }
   }
 
   if (const std::string* ids = field("obj_ids"); ids && !ids->empty()) r.obj_ids = ParseIds(*ids, limits);
@@ -163,8 +180,8 @@ DetectRequest Parse(const std::map<std::string, std::string>& fields, const Requ
   if (const std::string* roi = field("roi"); roi && !roi->empty()) {
     try {
       r.roi = ParseRoi(*roi);
-      ImageF probe = pixels ? ImageF() : ImageF(k.width, k.height, 1, 0.0f);  // the bounds check alone
-      MaskDepthOutsideRoi(pixels ? r.frame.depth : probe, *r.roi);
+      ImageF probe = pixels && !colour_only ? ImageF() : ImageF(k.width, k.height, 1, 0.0f);  // the bounds check alone
+      MaskDepthOutsideRoi(pixels && !colour_only ? r.frame.depth : probe, *r.roi);
     } catch (const Error& e) {
       Fail("field 'roi': ", e.what());
     }

@@ -2,14 +2,15 @@
 // /v1/stream/CLIENT, multipart/form-data) parsed into a frame and the detection's settings.
 //
 // Fuzzing entry point: ParseDetectRequest(fields, limits) with any field map; it either returns a
-// request that passes RgbdFrame::Check() or throws pickpose::Error naming the field and problem.
+// request that passes RgbdFrame::Check() (colour-only keypoint requests: a colour image of the
+// intrinsics' size, no depth) or throws pickpose::Error naming the field and problem.
 //
 // Fields (docs/server.md):
-//   depth             16-bit PNG, raw * depth_scale = mm (required: the depth methods need it)
+//   depth             16-bit PNG, raw * depth_scale = mm (required, except with method keypoints)
 //   color             PNG or JPEG, the depth image's size (optional; cppf uses it, the page shows it)
 //   camera            JSON {"fx","fy","cx","cy","depth_scale"} (+ optional "width","height")
 //   obj_ids           "1,5,8" (optional: every loaded object)
-//   method            ppf | cppf | lpppf (optional: the server's default)
+//   method            ppf | cppf | lpppf | keypoints (optional: the server's default)
 //   roi               "u0,v0,u1,v1": only these pixels are searched (optional)
 //   base_from_camera  JSON {"R": 9 numbers row-major, "t": 3 numbers in metres} (optional)
 //   judge             "1": the photo verdict of each detection (judge/judge.h)

@@ -110,6 +110,20 @@ TEST(DetectRequest, CheckReadsHeadersOnly) {
   EXPECT_THROW(CheckDetectFields(f), Error);
 }
 
+// The keypoint method reads colour only: its frames may come without depth, never without colour.
+TEST(DetectRequest, KeypointFramesNeedNoDepth) {
+  auto f = Fields();
+  f.erase("depth");
+  EXPECT_NE(Message(f).find("field 'depth' is missing"), std::string::npos);
+  f["method"] = "keypoints";
+  const DetectRequest r = ParseDetectRequest(f);
+  EXPECT_TRUE(r.frame.depth.Empty());
+  EXPECT_EQ(r.frame.color.width, 8);
+  EXPECT_EQ(r.frame.intrinsics.height, 6);
+  f.erase("color");
+  EXPECT_NE(Message(f).find("field 'color' is missing"), std::string::npos);
+}
+
 TEST(DetectRequest, PoseJsonRoundTrips) {
   Pose p = Pose::Identity();
   p.linear() = Eigen::AngleAxisd(0.7, Vec3d(1, 2, 3).normalized()).toRotationMatrix();

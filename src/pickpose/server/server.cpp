@@ -68,7 +68,13 @@ json DetectionToJson(const ServedDetection& s, const std::optional<Pose>& base_f
   } else {
     j["photo"] = nullptr;
   }
-  j["mask_check"] = nullptr;  // the keypoint (RGB) method's check; the depth methods have none
+  if (s.mask_check) {  // the keypoint (RGB) method's check (Eq. 5); the depth methods have none
+    const ServedMaskCheck& m = *s.mask_check;
+    j["mask_check"] = {{"accepted", m.accepted}, {"overlap", m.overlap}, {"sigma", m.sigma}, {"iou", m.iou},
+                       {"segmented_px", m.segmented}, {"projected_px", m.projected}};
+  } else {
+    j["mask_check"] = nullptr;
+  }
   if (s.grasp) {
     const SuctionGrasp& g = *s.grasp;
     const std::string frame = base_from_camera ? "base" : "camera";

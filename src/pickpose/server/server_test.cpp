@@ -31,6 +31,11 @@ using json = nlohmann::json;
 
 const std::string kLmoModels = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
 bool HaveLmo() { return std::filesystem::exists(kLmoModels + "/models_info.json"); }
+// The shipped keypoint network of the LM-O cat (data/weights/), in builds with the keypoint method.
+bool HaveKeypointWeights() {
+  return std::filesystem::exists(std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/keypoints_obj_000006.pkw") &&
+         DetectionServiceHasKeypoints();
+}
 
 struct Frame {
   std::string depth_png, color_png, camera;
@@ -79,6 +84,7 @@ class Server : public ::testing::Test {
     s.cache_dir = cache_->File("cache");
     s.obj_ids = {6, 9};
     s.threads = 2;
+    if (HaveKeypointWeights()) s.methods = {"ppf", "keypoints"};
     service_ = std::make_shared<DetectionService>(s);
     ServerOptions o;
     o.port = 0;
@@ -258,6 +264,31 @@ TEST_F(Server, StreamReplacesWaitingFramesInsteadOfQueueing) {
   auto metrics = c.Get("/v1/metrics");
   ASSERT_TRUE(metrics);
   EXPECT_NE(metrics->body.find("pickpose_stream_dropped_total "), std::string::npos);
+}
+
+// The keypoint (RGB) method: colour only (no depth field), the mask check in each detection.
+TEST_F(Server, KeypointMethodReadsColourOnly) {
+  if (!HaveKeypointWeights()) GTEST_SKIP() << "no keypoint method in this build";
+  auto c = Client();
+  const Frame& f = CatFrame();
+  httplib::MultipartFormDataItems form = {{"color", f.color_png, "color.png", "image/png"},
+                                          {"camera", f.camera, "", ""},
+                                          {"method", "keypoints", "", ""}};
+  auto res = c.Post("/v1/detect", form);
+  ASSERT_TRUE(res);
+  ASSERT_EQ(res->status, 200) << res->body;
+  const json body = json::parse(res->body);
+  EXPECT_EQ(body["method"], "keypoints");
+  for (const auto& d : body["detections"]) {
+    EXPECT_EQ(d["obj_id"], 6);
+    ASSERT_TRUE(d["mask_check"].is_object());
+    EXPECT_EQ(d["mask_check"]["sigma"], 0.85);
+  }
+  form.push_back({"obj_ids", "9", "", ""});  // the duck has no keypoint weights
+  auto duck = c.Post("/v1/detect", form);
+  ASSERT_TRUE(duck);
+  EXPECT_EQ(duck->status, 404) << duck->body;
+  EXPECT_NE(duck->body.find("has no keypoint weights"), std::string::npos) << duck->body;
 }
 
 TEST_F(Server, EventsCarryEachResult) {

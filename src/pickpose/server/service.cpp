@@ -7,6 +7,15 @@
 #include "pickpose/core/options.h"
 #include "pickpose/geometry/cloud.h"
 #include "pickpose/io/config.h"
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+#include <cstdio>
+#include <filesystem>
+
+#include "pickpose/keypoints/detector.h"
+#include "pickpose/keypoints/keypoints.h"
+#include "pickpose/keypoints/network.h"
+#include "pickpose/learn/autoencoder.h"
+#endif
 
 namespace pickpose {
 namespace {
@@ -27,6 +36,26 @@ constexpr const char* kUnknownMethod = "unknown method: ";
 
 }  // namespace
 
+bool DetectionServiceHasKeypoints() {
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+  return true;
+#else
+  return false;
+#endif
+}
+
+// The keypoint networks of the objects that have weights, each checked against its mesh's sha256.
+struct DetectionService::Keypoints {
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+  struct Object {
+    std::unique_ptr<KeypointNetwork> net;
+    Mesh mesh;
+  };
+  std::map<int, Object> objects;
+  KeypointDetectorOptions options;
+#endif
+};
+
 DetectionService::DetectionService(const ServiceOptions& options) : options_(options) {
   Require(!options_.methods.empty(), "serve: no methods to serve");
   models_ = ReadBopModels(options_.models_dir);
@@ -44,7 +73,31 @@ DetectionService::DetectionService(const ServiceOptions& options) : options_(opt
   if (ids.empty())
     for (const auto& [id, info] : models_.objects) ids.push_back(id);
   for (const std::string& method : options_.methods) {
-    Require(!configs_.count(method), "serve: method ", method, " given twice");
+    Require(!configs_.count(method) && !(method == "keypoints" && keypoints_), "serve: method ", method, " given twice");
+    if (method == "keypoints") {
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+      auto k = std::make_shared<Keypoints>();
+      const std::string dir = options_.keypoint_weights.empty() ? std::string(PICKPOSE_SOURCE_DIR) + "/data/weights"
+                                                                : options_.keypoint_weights;
+      for (int id : ids) {
+        char name[64];
+        std::snprintf(name, sizeof name, "/keypoints_obj_%06d.pkw", id);
+        if (!std::filesystem::exists(dir + name)) continue;  // objects without weights: depth methods only
+        Keypoints::Object o;
+        o.net = std::make_unique<KeypointNetwork>(KeypointNetwork::Load(dir + name));
+        Require(o.net->obj_id() == id, dir + name, ": weights of object ", o.net->obj_id(), ", not ", id);
+        o.net->RequireMesh(MeshFileSha256(models_.MeshPath(id)), models_.MeshPath(id));
+        o.mesh = models_.Load(id);
+        k->objects.emplace(id, std::move(o));
+      }
+      Require(!k->objects.empty(), "serve: --methods keypoints, but ", dir,
+              " has no keypoints_obj_%06d.pkw of the loaded objects (train them: pickpose train keypoints)");
+      keypoints_ = k;
+      continue;
+#else
+      Fail("serve: method keypoints: this build has no libtorch (the keypoint network)");
+#endif
+    }
     DetectorConfig c = LoadDetectorConfig(options_.config, method, options_.threads);
     configs_[method] = c;
     sets_[method] = std::make_shared<const ObjectDetectors>(models_, ids, c, options_.cache_dir + "/" + method);
@@ -62,10 +115,27 @@ std::shared_ptr<const ObjectDetectors> DetectionService::Detectors(const std::st
   return it->second;
 }
 
-std::vector<int> DetectionService::loaded_ids() const { return Detectors(default_method())->ids(); }
+// The depth method that holds every loaded object (the keypoint method holds only those with weights).
+static std::string DepthMethodOf(const std::vector<std::string>& methods) {
+  for (const std::string& m : methods)
+    if (m != "keypoints") return m;
+  return "";
+}
+
+std::vector<int> DetectionService::loaded_ids() const {
+  const std::string depth = DepthMethodOf(options_.methods);
+  if (!depth.empty()) return Detectors(depth)->ids();
+  std::vector<int> ids;
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+  for (const auto& [id, o] : keypoints_->objects) ids.push_back(id);
+#endif
+  return ids;
+}
 
 std::shared_ptr<const PpfModel> DetectionService::model(int obj_id) const {
-  const auto set = Detectors(default_method());
+  const std::string depth = DepthMethodOf(options_.methods);
+  if (depth.empty()) return nullptr;
+  const auto set = Detectors(depth);
   const auto& ids = set->ids();
   if (std::find(ids.begin(), ids.end(), obj_id) == ids.end()) return nullptr;
   return set->model(obj_id);
@@ -88,6 +158,7 @@ void DetectionService::LoadObject(int obj_id) {
   std::lock_guard<std::mutex> one(loading_);
   std::vector<std::pair<std::string, std::shared_ptr<const ObjectDetectors>>> rebuilt;
   for (const std::string& method : options_.methods) {
+    if (method == "keypoints") continue;  // its networks are trained per object; loaded at start
     std::vector<int> ids = Detectors(method)->ids();
     if (std::find(ids.begin(), ids.end(), obj_id) != ids.end()) continue;
     ids.push_back(obj_id);
@@ -107,10 +178,15 @@ nlohmann::json DetectionService::ModelsJson() const {
   const std::vector<int> loaded = loaded_ids();
   j["objects"] = nlohmann::json::array();
   for (const auto& [id, info] : models_.objects) {
+    bool keypoints = false;
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+    keypoints = keypoints_ && keypoints_->objects.count(id) > 0;
+#endif
     j["objects"].push_back({{"obj_id", id},
                             {"diameter_m", info.diameter},
                             {"symmetric", info.Symmetric()},
-                            {"loaded", std::find(loaded.begin(), loaded.end(), id) != loaded.end()}});
+                            {"loaded", std::find(loaded.begin(), loaded.end(), id) != loaded.end()},
+                            {"keypoint_weights", keypoints}});
   }
   return j;
 }
@@ -118,6 +194,10 @@ nlohmann::json DetectionService::ModelsJson() const {
 DetectResult DetectionService::Detect(const DetectRequest& request) const {
   DetectResult result;
   result.method = request.method.empty() ? default_method() : request.method;
+  if (result.method == "keypoints" && keypoints_) {
+    DetectKeypoints(request, result);
+    return result;
+  }
   const std::shared_ptr<const ObjectDetectors> set = Detectors(result.method);
   const std::vector<int>& ids = set->ids();
   std::vector<int> max_estimates(ids.size(), request.obj_ids.empty() ? -1 : 0);
@@ -185,6 +265,48 @@ DetectResult DetectionService::Detect(const DetectRequest& request) const {
     result.stage_ms["grasp"] = Ms(t);
   }
   return result;
+}
+
+void DetectionService::DetectKeypoints(const DetectRequest& request, DetectResult& result) const {
+#if defined(PICKPOSE_SERVER_KEYPOINTS)
+  Require(!request.frame.color.Empty(), "method keypoints: field 'color' is missing (the keypoint method reads colour only)");
+  std::vector<int> ids = request.obj_ids;
+  if (ids.empty())
+    for (const auto& [id, o] : keypoints_->objects) ids.push_back(id);
+  for (int id : ids)
+    if (!keypoints_->objects.count(id))
+      Fail(kUnknownObject, id, " has no keypoint weights (", keypoints_->objects.size(), " objects have; the depth methods serve the others)");
+  const auto t = Clock::now();
+  for (int id : ids) {
+    const Keypoints::Object& o = keypoints_->objects.at(id);
+    const KeypointDetection d =
+        DetectWithKeypoints(*o.net, request.frame.color, request.frame.intrinsics, o.mesh, keypoints_->options);
+    if (!d.found) continue;
+    ServedDetection s;
+    s.obj_id = id;
+    s.score = d.score;
+    s.camera_from_object = d.camera_from_object;
+    if (request.base_from_camera) s.base_from_object = *request.base_from_camera * d.camera_from_object;
+    s.detection.score = d.score;
+    s.detection.confidence = d.score;
+    ServedMaskCheck m;
+    m.overlap = d.mask_check.overlap;
+    m.iou = d.mask_check.iou;
+    m.segmented = d.mask_check.segmented;
+    m.projected = d.mask_check.projected;
+    m.accepted = d.mask_check.accepted;
+    m.sigma = keypoints_->options.mask_check.min_overlap;
+    s.mask_check = m;
+    result.detections.push_back(std::move(s));
+  }
+  result.stage_ms["detect"] = Ms(t);
+  std::stable_sort(result.detections.begin(), result.detections.end(),
+                   [](const ServedDetection& a, const ServedDetection& b) { return a.score > b.score; });
+  if (request.max_detections >= 0 && result.detections.size() > static_cast<std::size_t>(request.max_detections))
+    result.detections.resize(static_cast<std::size_t>(request.max_detections));
+#else
+  Fail(kUnknownMethod, "'keypoints' is not served (this build has no libtorch)");
+#endif
 }
 
 }  // namespace pickpose

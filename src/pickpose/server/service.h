@@ -19,13 +19,27 @@
 
 namespace pickpose {
 
+// Whether this build serves the keypoint (RGB) method (it needs libtorch).
+bool DetectionServiceHasKeypoints();
+
 struct ServiceOptions {
   std::string models_dir;               // BOP models folder (models_info.json, obj_%06d.ply in mm)
   std::string config;                   // detector config file (ppf_model, ppf, ...; judge_agreement, suction_gripper, suction_plan)
   std::string cache_dir;                // databases; "" = MODELS_DIR.pickpose_cache beside the folder
   std::vector<std::string> methods{"ppf"};  // served methods, built at start; the first is the default
+                                        // (ppf, cppf, lpppf: depth; keypoints: colour only)
+  std::string keypoint_weights;         // keypoints: folder of keypoints_obj_%06d.pkw ("" = data/weights/)
   std::vector<int> obj_ids;             // objects loaded at start; empty = every object of models_info.json
   int threads = 0;                      // detection threads per request (0 = every core)
+};
+
+// The keypoint method's mask reprojection check (PVNet picking paper Eq. 5).
+struct ServedMaskCheck {
+  double overlap = 0;  // |M_S n M_P| / |M_S|
+  double iou = 0;
+  int segmented = 0, projected = 0;
+  bool accepted = false;  // overlap > sigma
+  double sigma = 0.85;
 };
 
 struct ServedDetection {
@@ -36,6 +50,7 @@ struct ServedDetection {
   Detection detection;                  // the detector's own fields (votes, fitness, ...)
   std::optional<AgreementJudgment> photo;  // judge = 1
   std::optional<SuctionGrasp> grasp;       // grasp = suction (in the base frame, or the camera's without one)
+  std::optional<ServedMaskCheck> mask_check;  // the keypoint method
 };
 
 struct DetectResult {
@@ -70,6 +85,8 @@ class DetectionService {
  private:
   std::shared_ptr<const ObjectDetectors> Detectors(const std::string& method) const;
   std::shared_ptr<const Mesh> MeshOf(int obj_id) const;
+  void DetectKeypoints(const DetectRequest& request, DetectResult& result) const;
+  struct Keypoints;  // the keypoint networks (keypoints_net), when built with libtorch
 
   ServiceOptions options_;
   BopModels models_;
@@ -81,6 +98,7 @@ class DetectionService {
   mutable std::mutex mutex_;  // guards sets_ and meshes_ (the sets themselves are read-only)
   std::map<std::string, std::shared_ptr<const ObjectDetectors>> sets_;
   mutable std::map<int, std::shared_ptr<const Mesh>> meshes_;
+  std::shared_ptr<const Keypoints> keypoints_;
 };
 
 }  // namespace pickpose
