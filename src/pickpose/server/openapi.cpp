@@ -52,13 +52,13 @@ std::string OpenApiJson() {
         {"details", {{"type", "object"}, {"description", "votes, fitness, probability, ... as the detector reports them"}}}}}};
   json detect_form = {
       {"type", "object"},
-      {"required", {"depth", "camera"}},
+      {"required", {"camera"}},
       {"properties",
-       {{"depth", {{"type", "string"}, {"format", "binary"}, {"description", "16-bit PNG; raw * depth_scale = mm"}}},
-        {"color", {{"type", "string"}, {"format", "binary"}, {"description", "PNG or JPEG of the depth image's size"}}},
+       {{"depth", {{"type", "string"}, {"format", "binary"}, {"description", "16-bit PNG; raw * depth_scale = mm (required except with method keypoints)"}}},
+        {"color", {{"type", "string"}, {"format", "binary"}, {"description", "PNG or JPEG of the depth image's size (required with method keypoints)"}}},
         {"camera", {{"type", "string"}, {"description", "JSON {fx, fy, cx, cy, depth_scale[, width, height]}"}}},
         {"obj_ids", {{"type", "string"}, {"description", "comma-separated object ids (default: every loaded object)"}}},
-        {"method", {{"type", "string"}, {"description", "ppf | cppf | lpppf (default: the server's first method)"}}},
+        {"method", {{"type", "string"}, {"description", "ppf | cppf | lpppf | keypoints (colour only; default: the server's first method)"}}},
         {"roi", {{"type", "string"}, {"description", "u0,v0,u1,v1: search only these pixels"}}},
         {"base_from_camera", {{"type", "string"}, {"description", "JSON pose {R, t}: detections also in the base frame"}}},
         {"judge", {{"type", "string"}, {"enum", {"0", "1"}}}},
