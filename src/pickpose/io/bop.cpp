@@ -326,7 +326,10 @@ BopDataset BopDataset::Open(const std::string& dir, const BopReadOptions& option
   Require(!ec, split_dir, ": cannot list folder (", ec.message(), ")");
   std::sort(scenes.begin(), scenes.end());
   const int width = ds.camera_ ? ds.camera_->width : 0, height = ds.camera_ ? ds.camera_->height : 0;
-  for (const auto& [scene_id, scene_dir] : scenes) {
+  for (const auto& scene : scenes) {
+    // Not a structured binding: C++17 lambdas (below) cannot capture those (clang refuses).
+    const int scene_id = scene.first;
+    const std::string& scene_dir = scene.second;
     const std::string cam_file = JoinPath(scene_dir, "scene_camera.json");
     Require(IsFile(cam_file) || ds.camera_, cam_file,
             ": missing (every scene folder needs scene_camera.json unless the dataset has camera.json)");

@@ -7,6 +7,9 @@ pickpose_test(ppf_feature_test SOURCES feature_test.cpp DEPS pickpose::ppf)
 pickpose_test(ppf_calibration_test SOURCES calibration_test.cpp DEPS pickpose::ppf pickpose::io)
 
 # Synthetic scenes (point-splat renderer) shared by the tests and benchmarks; not installed.
+if(NOT TARGET pickpose::eval OR NOT (PICKPOSE_BUILD_TESTS OR PICKPOSE_BUILD_BENCHMARKS))
+  return()  # a fuzz build (fuzz/) needs the library only
+endif()
 add_library(pickpose_ppf_test_scene STATIC test_scene.cpp)
 target_link_libraries(pickpose_ppf_test_scene PUBLIC pickpose::ppf pickpose::eval pickpose::io)
 target_compile_options(pickpose_ppf_test_scene PRIVATE -Wall -Wextra -Wno-unused-parameter)
