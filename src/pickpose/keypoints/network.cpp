@@ -297,8 +297,13 @@ KeypointNetwork KeypointNetwork::Load(const std::string& path) {
   Require(version == kVersion, path, ": weights file version ", version, ", this build reads version ", kVersion);
   const std::string options = r.Blob(), model = r.Blob(), metadata = r.Blob(), params = r.Blob();
   const auto checksum = r.Pod<std::uint64_t>();
+  // Fuzz builds skip the comparison so that the fuzzer reaches the parsing after it (fuzz/).
+#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
   Require(checksum == Fnv1a(params, Fnv1a(metadata, Fnv1a(model, Fnv1a(options)))), path,
           ": corrupt weights (checksum mismatch)");
+#else
+  (void)checksum;
+#endif
   Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
   auto impl = std::make_unique<Impl>();
   ApplyOptions(Parse(options, path + ": corrupt options block"), impl->options, path + ": options");

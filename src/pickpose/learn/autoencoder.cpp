@@ -240,7 +240,12 @@ PatchAutoencoder PatchAutoencoder::Load(const std::string& path) {
   }
   const std::string params = r.Blob();
   const auto checksum = r.Pod<std::uint64_t>();
+  // Fuzz builds skip the comparison so that the fuzzer reaches the parsing after it (fuzz/).
+#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
   Require(checksum == Fnv1a(params), path, ": corrupt weights (checksum mismatch)");
+#else
+  (void)checksum;
+#endif
   Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
   impl->net = std::make_shared<Net>(impl->options);
   DeserializeModule(*impl->net, params, path);
