@@ -3,12 +3,16 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <unordered_map>
+
+#include <unistd.h>
 
 #include <Eigen/Eigenvalues>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/fnv1a.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/random.h"
 #include "pickpose/geometry/cloud.h"
@@ -20,7 +24,8 @@ namespace {
 
 constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
 constexpr char kMagic[8] = {'P', 'I', 'C', 'K', 'P', 'P', 'F', '\0'};
-constexpr std::uint32_t kVersion = 1;
+// Version 2 ends with the FNV-1a checksum of every byte before it (version 1 had none).
+constexpr std::uint32_t kVersion = 2;
 
 // Keeps points whose normal differs by more than `angle` from every kept point of its voxel
 // (Vidal et al. 2018, Sec. 3.1; Hinterstoisser et al. 2016).
@@ -70,7 +75,11 @@ void RequireNotDegenerate(const std::vector<Vec3f>& points, double diameter, con
 // ---- binary I/O -------------------------------------------------------------------------------
 struct Writer {
   std::ofstream& out;
-  void Bytes(const void* p, std::size_t n) { out.write(static_cast<const char*>(p), static_cast<std::streamsize>(n)); }
+  Fnv1a hash;
+  void Bytes(const void* p, std::size_t n) {
+    out.write(static_cast<const char*>(p), static_cast<std::streamsize>(n));
+    hash.Add(p, n);
+  }
   template <class T> void Pod(const T& v) { Bytes(&v, sizeof(T)); }
   void String(const std::string& s) { Pod(static_cast<std::uint32_t>(s.size())); Bytes(s.data(), s.size()); }
   template <class T> void Vector(const std::vector<T>& v) {
@@ -83,11 +92,13 @@ struct Reader {
   std::ifstream& in;
   std::string path;
   std::uint64_t remaining;
+  Fnv1a hash;
   void Bytes(void* p, std::size_t n) {
     Require(n <= remaining, path, ": truncated PPF model file (needs ", n, " more bytes, ", remaining, " left)");
     in.read(static_cast<char*>(p), static_cast<std::streamsize>(n));
     Require(static_cast<std::size_t>(in.gcount()) == n, path, ": read error");
     remaining -= n;
+    hash.Add(p, n);
   }
   template <class T> T Pod() { T v; Bytes(&v, sizeof(T)); return v; }
   std::string String() {
@@ -99,8 +110,8 @@ struct Reader {
   }
   template <class T> std::vector<T> Vector() {
     const auto n = Pod<std::uint64_t>();
-    Require(n <= remaining / sizeof(T), path, ": array of ", n, " elements does not fit the ",
-            remaining, " bytes left in the file");
+    Require(n <= remaining / sizeof(T), path, ": truncated or corrupt PPF model file (an array of ", n,
+            " elements does not fit the ", remaining, " bytes left)");
     std::vector<T> v(n);
     if (n) Bytes(v.data(), n * sizeof(T));
     return v;
@@ -324,8 +335,11 @@ void PpfModel::Build() {
 }
 
 void PpfModel::Save(const std::string& path) const {
-  std::ofstream out(path, std::ios::binary);
-  Require(out.good(), path, ": cannot open for writing");
+  // Another process (a second `detect` sharing the cache) may read `path` while this one writes:
+  // it sees the old file or the new one, never a prefix.
+  const std::string tmp = path + ".tmp" + std::to_string(getpid());
+  std::ofstream out(tmp, std::ios::binary);
+  Require(out.good(), path, ": cannot open for writing (", tmp, ")");
   Writer w{out};
   w.Bytes(kMagic, sizeof(kMagic));
   w.Pod(kVersion);
@@ -341,7 +355,19 @@ void PpfModel::Save(const std::string& path) const {
   w.Vector(slot_keys_);
   w.Vector(slot_begin_);
   w.Vector(entries_);
-  Require(out.good(), path, ": write error");
+  const std::uint64_t checksum = w.hash.value;
+  w.Pod(checksum);
+  out.close();
+  std::error_code ec;
+  if (!out.good()) {
+    std::filesystem::remove(tmp, ec);
+    Fail(path, ": write error (disk full?)");
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    Fail(path, ": cannot replace the file (", ec.message(), ")");
+  }
 }
 
 PpfModel PpfModel::Load(const std::string& path) {
@@ -349,7 +375,7 @@ PpfModel PpfModel::Load(const std::string& path) {
   Require(in.good(), path, ": cannot open PPF model file");
   const auto size = static_cast<std::uint64_t>(in.tellg());
   in.seekg(0);
-  Reader r{in, path, size};
+  Reader r{in, path, size, {}};
   char magic[8];
   r.Bytes(magic, sizeof(magic));
   Require(std::memcmp(magic, kMagic, sizeof(magic)) == 0, path, ": not a pickpose PPF model file (bad magic)");
@@ -376,13 +402,24 @@ PpfModel PpfModel::Load(const std::string& path) {
   m.slot_keys_ = r.Vector<std::uint64_t>();
   m.slot_begin_ = r.Vector<std::uint32_t>();
   m.entries_ = r.Vector<Entry>();
+  const std::uint64_t expected = r.hash.value;
+  const auto checksum = r.Pod<std::uint64_t>();
+  Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
+  // Before the table is checked, so that a flipped bit reads as what it is. Fuzz builds skip the
+  // comparison, or the fuzzer would never get past it to the checks below (fuzz/).
+#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+  Require(checksum == expected, path, ": corrupt PPF model file (checksum mismatch: truncated, damaged or "
+          "half-written; delete it to rebuild)");
+#else
+  (void)checksum;
+  (void)expected;
+#endif
   const std::size_t cap = m.slot_keys_.size();
   Require(cap >= 16 && (cap & (cap - 1)) == 0 && m.slot_begin_.size() == cap + 1 &&
           m.slot_begin_.back() == m.entries_.size() && m.num_keys_ <= cap / 2, path, ": inconsistent hash table");
   for (std::size_t s = 0; s < cap; ++s) Require(m.slot_begin_[s] <= m.slot_begin_[s + 1], path, ": corrupt table offsets");
   for (const Entry& e : m.entries_)
     Require(e.ref < m.cloud_.size() && e.alpha_bin < m.options_.alpha_bins, path, ": corrupt table entry (point ", e.ref, ")");
-  Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
   m.quantizer_.distance_step = static_cast<float>(m.options_.tau_d * m.diameter_);
   m.quantizer_.angle_bins = m.options_.angle_bins;
   m.quantizer_.distance_bins = static_cast<int>(std::ceil(m.options_.max_pair_distance / m.options_.tau_d)) + 1;

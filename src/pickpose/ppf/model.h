@@ -78,7 +78,10 @@ class PpfModel {
   // collinear or coincident clouds.
   static PpfModel FromCloud(const PointCloud& cloud, const PpfModelOptions& options = {});
 
-  // Binary file: magic "PICKPPF\0", version, options, sizes (checked against the file size).
+  // Binary file: magic "PICKPPF\0", version (2), options, sizes (checked against the file size),
+  // the arrays, then the FNV-1a checksum of all bytes before it. Save writes a temporary file
+  // beside `path` and renames it, so `path` is never seen half-written. Load throws Error naming
+  // the file for a truncated, bit-flipped (checksum mismatch) or older-version file.
   void Save(const std::string& path) const;
   static PpfModel Load(const std::string& path);
 

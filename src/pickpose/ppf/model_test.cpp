@@ -2,6 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -93,6 +98,110 @@ TEST(PpfModel, SaveLoadRoundTrip) {
   std::remove(path.c_str());
   std::remove(TempPath("trunc.ppf").c_str());
   std::remove(TempPath("foreign.ppf").c_str());
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+std::string LoadError(const std::string& path) {
+  try {
+    PpfModel::Load(path);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// A database damaged on disk (a half-copied cache, a flipped bit) is refused with a message that
+// names the file, never loaded as a different table: the checksum covers every byte.
+TEST(PpfModel, TruncatedOrBitFlippedDatabaseIsRefused) {
+  PpfModelOptions o;
+  o.tau_d = 0.1;
+  const PpfModel m = PpfModel::FromMesh(testing_scene::BoxMesh(Vec3f(0.08f, 0.05f, 0.03f)), o);
+  const std::string path = TempPath("fault.ppf"), bad = TempPath("fault_bad.ppf");
+  m.Save(path);
+  const std::string bytes = ReadBytes(path);
+  ASSERT_GT(bytes.size(), 1000u);
+  EXPECT_EQ(LoadError(path), "");
+  const auto write = [&](const std::string& content) { std::ofstream(bad, std::ios::binary) << content; };
+  for (std::size_t cut : {std::size_t{0}, std::size_t{4}, std::size_t{11}, std::size_t{40}, bytes.size() / 3,
+                          bytes.size() / 2, bytes.size() - 9, bytes.size() - 1}) {
+    write(bytes.substr(0, cut));
+    const std::string e = LoadError(bad);
+    EXPECT_NE(e.find(bad), std::string::npos) << cut << ": " << e;
+    EXPECT_TRUE(e.find("truncated") != std::string::npos || e.find("bad magic") != std::string::npos) << cut << ": " << e;
+  }
+  // One bit in every region: options, points, normals, the table and the checksum itself.
+  int checksum_refusals = 0;
+  for (std::size_t at = 13; at < bytes.size(); at += bytes.size() / 97) {
+    for (std::size_t pos : {at, bytes.size() - 1 - at % 8}) {
+      std::string flipped = bytes;
+      flipped[pos] = static_cast<char>(flipped[pos] ^ 0x10);
+      write(flipped);
+      const std::string e = LoadError(bad);
+      EXPECT_NE(e, "") << "bit flip at byte " << pos << " of " << bytes.size() << " was loaded";
+      EXPECT_NE(e.find(bad), std::string::npos) << e;
+      checksum_refusals += e.find("checksum mismatch") != std::string::npos;
+    }
+  }
+  EXPECT_GT(checksum_refusals, 100);  // most flips reach the checksum; the rest fail a size check before it
+  // Appended bytes, and a version 1 file (no checksum) from an older build.
+  write(bytes + "x");
+  EXPECT_NE(LoadError(bad).find("unexpected bytes"), std::string::npos) << LoadError(bad);
+  std::string v1 = bytes;
+  v1[8] = 1;
+  write(v1);
+  EXPECT_NE(LoadError(bad).find("version 1, this build reads version 2"), std::string::npos) << LoadError(bad);
+  std::remove(path.c_str());
+  std::remove(bad.c_str());
+}
+
+// Save goes through a temporary file and a rename: a failed save leaves neither a partial
+// database nor the temporary behind, and a good save leaves only the database.
+TEST(PpfModel, SaveIsAtomicAndFailsClearly) {
+  const PpfModel m = PpfModel::FromMesh(testing_scene::BoxMesh(Vec3f(0.08f, 0.05f, 0.03f)));
+  const std::filesystem::path dir = TempPath("save_dir");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  m.Save((dir / "m.ppf").string());
+  EXPECT_EQ(LoadError((dir / "m.ppf").string()), "");
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1);
+  // A parent that is a regular file cannot hold a folder, even for root (CI runs as root).
+  const std::string under_file = (dir / "m.ppf" / "x.ppf").string();
+  try {
+    m.Save(under_file);
+    FAIL() << "saved under a regular file";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot open for writing"), std::string::npos) << e.what();
+  }
+  // A full disk, simulated by a file size limit (works as root, unlike a read-only folder): in a
+  // child process, SIGXFSZ ignored so that writes fail with EFBIG as they would with ENOSPC.
+  const std::string full = (dir / "full.ppf").string();
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    std::signal(SIGXFSZ, SIG_IGN);
+    const rlimit limit{1000, 1000};
+    setrlimit(RLIMIT_FSIZE, &limit);
+    try {
+      m.Save(full);
+    } catch (const Error& e) {
+      _exit(std::string(e.what()).find("write error") != std::string::npos ? 0 : 2);
+    }
+    _exit(1);
+  }
+  int status = 0;
+  waitpid(child, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status;
+  files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1) << "the failed save left a file behind";
+  EXPECT_FALSE(std::filesystem::exists(full));
+  std::filesystem::remove_all(dir);
 }
 
 TEST(PpfModel, DegenerateInputsGiveClearErrors) {
