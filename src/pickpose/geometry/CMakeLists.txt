@@ -38,3 +38,5 @@ if(TARGET pickpose::io AND TARGET geometry_icp_test)
   target_link_libraries(geometry_icp_test PRIVATE pickpose::io)
   target_compile_definitions(geometry_icp_test PRIVATE PICKPOSE_TEST_WITH_IO=1)
 endif()
+# NaN / inf / zero depth, coincident points, 1-point clouds, far points (docs/hardening.md).
+pickpose_test(geometry_robustness_test SOURCES robustness_test.cpp DEPS pickpose::geometry)

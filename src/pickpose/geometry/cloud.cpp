@@ -204,9 +204,12 @@ PointCloud VoxelDownsampleWithNormals(const PointCloud& cloud, float voxel, cons
     const Vec3f& p = cloud.points[i];
     if (!p.allFinite()) continue;
     if (has_normals && !cloud.normals[i].allFinite()) continue;
-    const Eigen::Vector3i c((p / voxel).array().floor().cast<int>());
-    Require((c.array().abs() < (1 << 20)).all(), "VoxelDownsampleWithNormals: point ", i,
+    // Checked before the conversion: a float beyond int's range converts to int with undefined
+    // behaviour (a point at 1e30 m, say, from a corrupt file).
+    const Eigen::Array3f q = (p / voxel).array().floor();
+    Require((q.abs() < static_cast<float>(1 << 20)).all(), "VoxelDownsampleWithNormals: point ", i,
             " is too far from the origin for the voxel size");
+    const Eigen::Vector3i c(q.cast<int>());
     const std::uint64_t key = VoxelKey(c);
     if (key != last_key) {
       auto [it, inserted] = index.try_emplace(key, static_cast<int>(voxels.size()));
