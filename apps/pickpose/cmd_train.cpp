@@ -22,6 +22,7 @@
 #include "pickpose/core/random.h"
 #include "pickpose/io/bop.h"
 #include "pickpose/io/config.h"
+#include "pickpose/io/output.h"
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/learn/patch_dataset.h"
 #include "pickpose/sim/content.h"
@@ -72,6 +73,7 @@ void RunTrainPatches(TrainArgs a) {
   RequireValid(a.network, "network options");
   RequireValid(a.training, "training options");
   RequireValid(a.patch, "patch options");
+  RequireWritableOutput(a.out);  // before hours of training, not after
   Require(a.view_pairs >= 0 && a.scans >= 0 && a.view_pairs + a.scans >= 2, "--view-pairs and --scans must give at least 2 samples");
   Require(a.boards >= 1, "--boards must be at least 1");
   SetTorchThreads(RequestedThreads());
@@ -168,6 +170,7 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   RequireValid(a.training, "training options");
   a.data.split = a.split;
   RequireValid(a.data, "training data options");
+  RequireWritableOutput(a.out);  // before hours of training, not after
   SetTorchThreads(RequestedThreads());
   const int obj_id = a.obj_ids[0];
   const auto t0 = std::chrono::steady_clock::now();

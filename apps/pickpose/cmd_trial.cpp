@@ -13,6 +13,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/io/config.h"
 #include "pickpose/io/image_io.h"
+#include "pickpose/io/output.h"
 #include "pickpose/ppf/detector.h"
 #include "pickpose/trial/plank_trial.h"
 #include "pickpose/trial/records.h"
@@ -55,11 +56,16 @@ void PrintSummary(const TrialSummary& s) {
   std::printf("\n");
 }
 
+// Staged and renamed (io/output.h): a report is there complete or not at all.
 void WriteReport(const std::string& path, const nlohmann::json& j) {
-  std::ofstream out(path);
-  Require(out.good(), path, ": cannot write the report");
-  out << j.dump(2) << "\n";
-  Require(out.good(), path, ": write failed");
+  {
+    std::ofstream out(StagingPath(path));
+    Require(out.good(), path, ": cannot write the report");
+    out << j.dump(2) << "\n";
+    out.close();
+    Require(out.good(), path, ": write failed (disk full?)");
+  }
+  CommitStaged(path);
 }
 
 void RunPlanks(TrialArgs& a) {
@@ -81,6 +87,11 @@ void RunPlanks(TrialArgs& a) {
   a.trial.picks = total / shards + (shard < total % shards ? 1 : 0);
   a.trial.first_pile = shard * 1000000;
   RequireValid(a.trial, "trial planks");
+  // Before the cell is built and the first pile settles: an unwritable output fails at once.
+  for (const std::string* out : {&a.records, &a.report, &a.map}) {
+    if (!out->empty()) RequireWritableOutput(*out);
+  }
+  if (!a.pictures.empty()) RequireWritableOutput((std::filesystem::path(a.pictures) / "pick_000000.png").string());
   PlankCell cell(a.trial.cell, a.trial.seed);
   PlankRecognizer recognize;
   if (a.trial.method == "truth") {
@@ -99,9 +110,11 @@ void RunPlanks(TrialArgs& a) {
   } else {
     recognize = MakePlankRecognizer(a.trial.method, a.weights, cell.model(), config, a.config);
   }
+  // The records go to "<records>.partial" and get their name when the trial ends: a killed run's
+  // records are never taken for a finished shard by `trial merge`.
   std::ofstream records;
   if (!a.records.empty()) {
-    records.open(a.records);
+    records.open(StagingPath(a.records));
     Require(records.good(), a.records, ": cannot write the records");
   }
   std::vector<PickRecord> all;
@@ -136,6 +149,11 @@ void RunPlanks(TrialArgs& a) {
     WritePng((std::filesystem::path(a.pictures) / name).string(), PickPicture(obs, d, r, bounds, a.trial.controller.gripper));
   };
   const TrialSummary s = RunPlankTrial(cell, a.trial, recognize, on_record, progress, {}, on_pick);
+  if (records.is_open()) {
+    records.close();
+    Require(records.good(), a.records, ": write failed (disk full?)");
+    CommitStaged(a.records);
+  }
   PrintSummary(s);
   nlohmann::json j = SummaryToJson(s);
   j["seed"] = a.trial.seed;

@@ -14,7 +14,7 @@ endif()
 
 pickpose_library(io
   SOURCES file_util.cpp mesh_util.cpp ply_io.cpp pcd_io.cpp mesh_io.cpp image_io.cpp bop.cpp
-    config.cpp
+    config.cpp output.cpp
   DEPS pickpose::core nlohmann_json::nlohmann_json
   PRIVATE_DEPS PNG::PNG JPEG::JPEG pickpose_lzf tinyobjloader::tinyobjloader yaml-cpp)
 

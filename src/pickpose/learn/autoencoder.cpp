@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <cstdio>
 #include <fstream>
 #include <numeric>
 #include <sstream>
@@ -13,6 +14,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/core/random.h"
 #include "pickpose/io/config.h"
+#include "pickpose/io/output.h"
 
 namespace pickpose {
 namespace {
@@ -197,7 +199,10 @@ std::vector<float> PatchAutoencoder::Reconstruct(const float* patches, std::size
 }
 
 void PatchAutoencoder::Save(const std::string& path) const {
-  std::ofstream file(path, std::ios::binary);
+  // Written beside and renamed (io/output.h): a full disk never leaves a truncated weights file
+  // under the final name.
+  RequireWritableOutput(path);
+  std::ofstream file(StagingPath(path), std::ios::binary);
   Require(file.good(), path, ": cannot open for writing");
   Out w{file};
   file.write(kWeightsMagic, sizeof(kWeightsMagic));
@@ -207,7 +212,12 @@ void PatchAutoencoder::Save(const std::string& path) const {
   const std::string params = SerializeModule(*impl_->net);
   w.Blob(params);
   w.Pod(Fnv1a(params));
-  Require(file.good(), path, ": write error");
+  file.close();
+  if (!file.good()) {
+    std::remove(StagingPath(path).c_str());
+    Fail(path, ": write error (disk full?)");
+  }
+  CommitStaged(path);
 }
 
 PatchAutoencoder PatchAutoencoder::Load(const std::string& path) {

@@ -19,6 +19,7 @@
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/io/output.h"
 #include "pickpose/render/renderer.h"
 #include "pickpose/render/sensor.h"
 #include "pickpose/sim/arm.h"
@@ -478,8 +479,8 @@ std::vector<int> ParseIdList(const std::string& text) {
   return ids;
 }
 
-GenerationStats GeneratePlankDataset(const DatasetOptions& d, const PlankSceneOptions& p, const PhysicsOptions& physics,
-                                     const ProgressCallback& progress) {
+static GenerationStats GeneratePlankDatasetStaged(const DatasetOptions& d, const PlankSceneOptions& p, const PhysicsOptions& physics,
+                                                  const ProgressCallback& progress) {
   const auto t0 = Clock::now();
   RequireValid(p, "sim planks");
   RequireValid(physics, "sim physics");
@@ -667,8 +668,8 @@ ImageU8 RenderPhoto(Renderer& renderer, int handle, double diameter, double thic
 
 }  // namespace
 
-GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectSceneOptions& o,
-                                      const PhysicsOptions& physics, const ProgressCallback& progress) {
+static GenerationStats GenerateObjectDatasetStaged(const DatasetOptions& d, const ObjectSceneOptions& o,
+                                            const PhysicsOptions& physics, const ProgressCallback& progress) {
   const auto t0 = Clock::now();
   RequireValid(o, "sim objects");
   RequireValid(physics, "sim physics");
@@ -798,6 +799,37 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectScene
   }
   stats.total_seconds = Seconds(t0);
   return stats;
+}
+
+// Every dataset is written into StagingPath(out_dir) and renamed to out_dir when its last scene is
+// written (io/output.h): a run that fails (full disk, kill) leaves no folder that looks complete.
+template <class Generate>
+GenerationStats WriteStaged(const DatasetOptions& d, Generate&& generate) {
+  RequireValid(d, "sim");
+  RequireWritableOutput(d.out_dir);
+  RemoveStaging(d.out_dir);
+  DatasetOptions staged = d;
+  staged.out_dir = StagingPath(d.out_dir);
+  GenerationStats stats;
+  try {
+    stats = generate(staged);
+  } catch (...) {
+    std::error_code ec;
+    fs::remove_all(staged.out_dir, ec);  // a full disk gets its space back
+    throw;
+  }
+  CommitStaged(d.out_dir);
+  return stats;
+}
+
+GenerationStats GeneratePlankDataset(const DatasetOptions& d, const PlankSceneOptions& p, const PhysicsOptions& physics,
+                                     const ProgressCallback& progress) {
+  return WriteStaged(d, [&](const DatasetOptions& staged) { return GeneratePlankDatasetStaged(staged, p, physics, progress); });
+}
+
+GenerationStats GenerateObjectDataset(const DatasetOptions& d, const ObjectSceneOptions& o,
+                                      const PhysicsOptions& physics, const ProgressCallback& progress) {
+  return WriteStaged(d, [&](const DatasetOptions& staged) { return GenerateObjectDatasetStaged(staged, o, physics, progress); });
 }
 
 }  // namespace pickpose

@@ -108,6 +108,10 @@ struct GenerationStats {
 // Called after each image with (images done, images in total). From the app, never printing here.
 using ProgressCallback = std::function<void(int done, int total)>;
 
+// The dataset is written into "<out_dir>.partial" and renamed to out_dir after its last scene
+// (io/output.h): a failed run (full disk, read-only folder: an Error naming the file) leaves
+// nothing at out_dir. An existing out_dir that is a dataset is replaced, keeping its other
+// splits; any other existing folder is refused. An unwritable out_dir fails before rendering.
 GenerationStats GeneratePlankDataset(const DatasetOptions& dataset, const PlankSceneOptions& planks,
                                      const PhysicsOptions& physics, const ProgressCallback& progress = {});
 GenerationStats GenerateObjectDataset(const DatasetOptions& dataset, const ObjectSceneOptions& objects,
