@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -224,6 +225,27 @@ TEST(Cli, DetectDatasetWritesResultsAndResolvesSharedSurfaces) {
   ASSERT_EQ(parallel.code, 0) << parallel.output;
   EXPECT_EQ(rows_without_time(dir / "serial.csv"), rows_without_time(dir / "parallel.csv"));
   EXPECT_EQ(rows_without_time(dir / "serial.csv").size(), static_cast<std::size_t>(j.at("estimates").get<int>()) + 1);
+  // A cached database damaged on disk (one flipped byte: the checksum) or cut short is rebuilt,
+  // and the results do not change.
+  const fs::path cached = dir / "cache" / "obj_000008_ppf.ppf";
+  std::string bytes;
+  {
+    std::ifstream in(cached, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  ASSERT_GT(bytes.size(), 1000u);
+  bytes[bytes.size() / 2] ^= 0x01;
+  std::ofstream(dir / "cache" / "obj_000009_ppf.ppf", std::ios::binary | std::ios::trunc) << "PICKPPF";
+  std::ofstream(cached, std::ios::binary | std::ios::trunc) << bytes;
+  const CliRun damaged = Pickpose("--threads 1 " + common + " --out " + (dir / "damaged.csv").string());
+  ASSERT_EQ(damaged.code, 0) << damaged.output;
+  EXPECT_EQ(rows_without_time(dir / "damaged.csv"), rows_without_time(dir / "serial.csv"));
+  // The same damage in a database given with --model is refused, naming the file.
+  std::ofstream(dir / "bad.ppf", std::ios::binary) << bytes;
+  const CliRun refused = Pickpose("detect --depth " + (dir / "ds" / "test" / "000000" / "depth" / "000000.png").string() +
+                                  " --camera " + (dir / "ds" / "camera.json").string() + " --model " + (dir / "bad.ppf").string());
+  EXPECT_NE(refused.code, 0);
+  EXPECT_NE(refused.output.find("checksum mismatch"), std::string::npos) << refused.output;
   fs::remove_all(dir);
 }
 
@@ -563,6 +585,90 @@ TEST(Cli, JudgeTellsObjectsFromPhotosOnASimulatedScene) {
   const CliRun missing = Pickpose("judge --dataset " + (dir / "nothing").string());
   EXPECT_NE(missing.code, 0);
   EXPECT_NE(missing.output.find("nothing"), std::string::npos) << missing.output;
+}
+
+
+// Runs pickpose under a file size limit (bash's ulimit -f, KiB): writes past it fail with EFBIG
+// as they would with ENOSPC on a full disk (SIGXFSZ ignored). Works as root, which CI is, unlike
+// a read-only folder; no mount or tmpfs needed.
+CliRun PickposeWithDiskLimit(int kib, const std::string& args) {
+  return Pickpose("x; exec bash -c \"trap '' XFSZ; ulimit -f " + std::to_string(kib) + "; exec " +
+                  std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + "\"");
+}
+
+// An output that cannot be written (its parent is a regular file: refused even for root) fails
+// at once with a message naming the path, before any simulation or training, and leaves nothing.
+TEST(Cli, UnwritableOutputsFailAtOnceAndLeaveNothing) {
+  const fs::path dir = TempDir("unwritable");
+  const fs::path blocker = dir / "a_file";
+  std::ofstream(blocker) << "not a folder";
+  struct Case { std::string args, out; };
+  std::vector<Case> cases = {
+      {"sim planks --scenes 1 --views 1 --quiet --out " + (blocker / "ds").string(), (blocker / "ds").string()},
+      {"trial planks --picks 1 --planks 3 --method truth --quiet --report " + (blocker / "r.json").string(), (blocker / "r.json").string()},
+      {"trial planks --picks 1 --planks 3 --method truth --quiet --records " + (blocker / "r.jsonl").string(), (blocker / "r.jsonl").string()}};
+  if (Pickpose("train patches --help").code == 0)
+    cases.push_back({"train patches --epochs 1 --out " + (blocker / "w.pae").string(), (blocker / "w.pae").string()});
+  for (const Case& c : cases) {
+    const auto start = std::chrono::steady_clock::now();
+    const CliRun r = Pickpose(c.args);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_NE(r.code, 0) << c.args;
+    EXPECT_NE(r.output.find("cannot"), std::string::npos) << c.args << ": " << r.output;
+    EXPECT_NE(r.output.find(c.out), std::string::npos) << c.args << ": " << r.output;
+    EXPECT_LT(seconds, 20) << c.args << ": fails before the work, not after";
+  }
+  EXPECT_TRUE(fs::is_regular_file(blocker));
+  fs::remove_all(dir);
+}
+
+// A disk that fills during `sim`: a clear error, no dataset at --out (not even a partial one that
+// BopDataset would open), the staging folder removed; a dataset written before survives a
+// failed re-run to the same folder.
+TEST(Cli, FullDiskDuringSimLeavesNoDatasetLookingComplete) {
+  const fs::path dir = TempDir("full_sim");
+  const std::string ds = (dir / "ds").string(), args = "sim planks --scenes 2 --views 1 --planks 3 --seed 5 --quiet --out " + ds;
+  const CliRun full = PickposeWithDiskLimit(300, args);
+  if (full.code != 0 && full.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << full.output;
+  EXPECT_NE(full.code, 0) << full.output;
+  EXPECT_NE(full.output.find("write"), std::string::npos) << full.output;
+  EXPECT_FALSE(fs::exists(ds)) << "a failed run left " << ds;
+  EXPECT_FALSE(fs::exists(ds + ".partial")) << "the staging folder was not removed";
+  const CliRun good = Pickpose("sim planks --scenes 1 --views 1 --planks 3 --seed 5 --quiet --out " + ds);
+  ASSERT_EQ(good.code, 0) << good.output;
+  ASSERT_TRUE(fs::exists(fs::path(ds) / "test" / "000000" / "scene_gt.json"));
+  const CliRun again = PickposeWithDiskLimit(300, args);
+  EXPECT_NE(again.code, 0) << again.output;
+  EXPECT_TRUE(fs::exists(fs::path(ds) / "test" / "000000" / "scene_gt.json")) << "the earlier dataset was damaged";
+  EXPECT_FALSE(fs::exists(fs::path(ds) / "test" / "000001")) << "half of the failed run leaked into the dataset";
+  // Another split into the same folder keeps the first.
+  const CliRun train = Pickpose("sim planks --scenes 1 --views 1 --planks 3 --seed 6 --split train --quiet --out " + ds);
+  ASSERT_EQ(train.code, 0) << train.output;
+  EXPECT_TRUE(fs::exists(fs::path(ds) / "test" / "000000" / "scene_gt.json"));
+  EXPECT_TRUE(fs::exists(fs::path(ds) / "train" / "000000" / "scene_gt.json"));
+  // A folder that is not a dataset is never replaced.
+  fs::create_directories(dir / "mine");
+  std::ofstream(dir / "mine" / "notes.txt") << "keep me";
+  const CliRun foreign = Pickpose("sim planks --scenes 1 --views 1 --planks 3 --quiet --out " + (dir / "mine").string());
+  EXPECT_NE(foreign.code, 0);
+  EXPECT_NE(foreign.output.find("not a dataset folder"), std::string::npos) << foreign.output;
+  EXPECT_TRUE(fs::exists(dir / "mine" / "notes.txt"));
+  fs::remove_all(dir);
+}
+
+// A disk that fills during `trial`: a clear error; neither the report nor the records exist
+// under their names (a killed or failed shard is never merged as if finished).
+TEST(Cli, FullDiskDuringTrialLeavesNoReport) {
+  const fs::path dir = TempDir("full_trial");
+  const std::string report = (dir / "r.json").string(), records = (dir / "r.jsonl").string();
+  const CliRun r = PickposeWithDiskLimit(64, "trial planks --picks 1 --planks 3 --seed 3 --method truth --quiet --report " +
+                                                 report + " --records " + records + " --pictures " + (dir / "pics").string());
+  if (r.code != 0 && r.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << r.output;
+  EXPECT_NE(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("write"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(report));
+  EXPECT_FALSE(fs::exists(records));
+  fs::remove_all(dir);
 }
 
 }  // namespace
