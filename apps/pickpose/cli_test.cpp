@@ -24,8 +24,7 @@ struct CliRun {
   std::string output;  // stdout and stderr
 };
 
-CliRun Pickpose(const std::string& args) {
-  const std::string cmd = std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + " 2>&1";
+CliRun RunShell(const std::string& cmd) {
   CliRun r;
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return r;
@@ -34,6 +33,10 @@ CliRun Pickpose(const std::string& args) {
   const int status = pclose(pipe);
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   return r;
+}
+
+CliRun Pickpose(const std::string& args) {
+  return RunShell(std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + " 2>&1");
 }
 
 // Per process (two runs of the suite on one machine must not remove each other's files).
@@ -592,8 +595,8 @@ TEST(Cli, JudgeTellsObjectsFromPhotosOnASimulatedScene) {
 // as they would with ENOSPC on a full disk (SIGXFSZ ignored). Works as root, which CI is, unlike
 // a read-only folder; no mount or tmpfs needed.
 CliRun PickposeWithDiskLimit(int kib, const std::string& args) {
-  return Pickpose("x; exec bash -c \"trap '' XFSZ; ulimit -f " + std::to_string(kib) + "; exec " +
-                  std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + "\"");
+  return RunShell("bash -c \"trap '' XFSZ; ulimit -f " + std::to_string(kib) + "; exec " +
+                  std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + "\" 2>&1");
 }
 
 // An output that cannot be written (its parent is a regular file: refused even for root) fails

@@ -24,3 +24,4 @@ pickpose_test(ppf_detector_long_test SOURCES detector_long_test.cpp
   DEPS pickpose::ppf pickpose_ppf_test_scene nlohmann_json::nlohmann_json LABELS long)
 # NaN / inf / zero depth, planar scenes, tiny and coincident clouds (docs/hardening.md).
 pickpose_test(ppf_robustness_test SOURCES robustness_test.cpp DEPS pickpose::ppf pickpose_ppf_test_scene)
+pickpose_test(ppf_robustness_long_test SOURCES robustness_long_test.cpp DEPS pickpose::ppf pickpose_ppf_test_scene LABELS long)
