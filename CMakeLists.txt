@@ -22,7 +22,8 @@ option(PICKPOSE_BUILD_FUZZERS "Build the libFuzzer harnesses in fuzz/ (clang)" O
 # The modules built, lowest layer first. A subset serves the sanitizer job (scripts/test-sanitize)
 # and the fuzz build, which leave out the libtorch / simulator modules.
 set(PICKPOSE_ALL_MODULES io geometry eval ppf render sim learn lpppf keypoints judge calib grasp trial pipeline server)
-set(PICKPOSE_MODULES "${PICKPOSE_ALL_MODULES}" CACHE STRING "Modules to build (subset of: ${PICKPOSE_ALL_MODULES})")
+# Empty means all, so that a build folder configured before a module was added still builds it.
+set(PICKPOSE_MODULES "" CACHE STRING "Modules to build (empty: all; else a subset of: ${PICKPOSE_ALL_MODULES})")
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(PickposeHelpers)
@@ -45,8 +46,12 @@ endif()
 
 # Layers, lowest first; each folder is one library target pickpose::<module>.
 add_subdirectory(src/pickpose/core)
+set(PICKPOSE_BUILT_MODULES ${PICKPOSE_MODULES})
+if(NOT PICKPOSE_BUILT_MODULES)
+  set(PICKPOSE_BUILT_MODULES ${PICKPOSE_ALL_MODULES})
+endif()
 foreach(module ${PICKPOSE_ALL_MODULES})
-  if(module IN_LIST PICKPOSE_MODULES AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/pickpose/${module}/CMakeLists.txt)
+  if(module IN_LIST PICKPOSE_BUILT_MODULES AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/pickpose/${module}/CMakeLists.txt)
     add_subdirectory(src/pickpose/${module})
   endif()
 endforeach()
