@@ -39,8 +39,11 @@ endif()
 if(TARGET pickpose::keypoints_net)
   pickpose_fuzzer(fuzz_keypoint_weights DEPS pickpose::keypoints_net)
 endif()
-if(EXISTS ${PROJECT_SOURCE_DIR}/src/pickpose/server/request.h AND TARGET pickpose::server)
-  pickpose_fuzzer(fuzz_detect_request DEPS pickpose::server)
+# The request parser alone (server/request.cpp depends on io and geometry only): the fuzz build
+# needs neither cpp-httplib nor the pipeline behind the server.
+if(EXISTS ${PROJECT_SOURCE_DIR}/src/pickpose/server/request.cpp)
+  pickpose_fuzzer(fuzz_detect_request DEPS pickpose::io pickpose::geometry nlohmann_json::nlohmann_json)
+  target_sources(fuzz_detect_request PRIVATE ${PROJECT_SOURCE_DIR}/src/pickpose/server/request.cpp)
 endif()
 
 # Seeds written by the library's writers (scripts/fuzz runs it before fuzzing).

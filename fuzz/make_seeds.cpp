@@ -9,6 +9,7 @@
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
 #include "pickpose/ppf/model.h"
+#include "request_fields.h"
 #ifdef PICKPOSE_FUZZ_HAS_LEARN
 #include "pickpose/learn/autoencoder.h"
 #endif
@@ -49,7 +50,7 @@ int main(int argc, char** argv) {
   }
   const fs::path out = argv[1];
   for (const char* f : {"fuzz_ply", "fuzz_pcd", "fuzz_obj", "fuzz_image", "fuzz_bop_json", "fuzz_results_csv",
-                        "fuzz_config", "fuzz_ppf_model", "fuzz_autoencoder_weights"})
+                        "fuzz_config", "fuzz_ppf_model", "fuzz_autoencoder_weights", "fuzz_detect_request"})
     fs::create_directories(out / f);
   const Mesh box = Box();
   WritePly((out / "fuzz_ply" / "box_ascii.ply").string(), box, false, 1000);
@@ -102,6 +103,30 @@ int main(int argc, char** argv) {
   PpfModel::FromMesh(box, o).Save((out / "fuzz_ppf_model" / "box_ppf.ppf").string());
   o.method = "cppf";
   PpfModel::FromMesh(box, o).Save((out / "fuzz_ppf_model" / "box_cppf.ppf").string());
+  // A detection request: 8x6 depth and colour, camera, every optional field (request_fields.h).
+  {
+    ImageU16 raw(8, 6, 1);
+    ImageU8 colour(8, 6, 3, 90);
+    for (std::size_t i = 0; i < raw.data.size(); ++i) raw.data[i] = static_cast<std::uint16_t>(i % 7 ? 600 + i : 0);
+    const fs::path d = out / "fuzz_detect_request";
+    WritePng((d / "depth.tmp").string(), raw);
+    WritePng((d / "color.tmp").string(), colour);
+    WriteJpeg((d / "color_jpg.tmp").string(), colour, 80);
+    const auto bytes = [](const fs::path& p) {
+      std::ifstream in(p, std::ios::binary);
+      return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    const std::string depth = bytes(d / "depth.tmp"), png = bytes(d / "color.tmp"), jpg = bytes(d / "color_jpg.tmp");
+    for (const char* t : {"depth.tmp", "color.tmp", "color_jpg.tmp"}) fs::remove(d / t);
+    const std::string camera = R"({"fx": 7.5, "fy": 7.5, "cx": 3.5, "cy": 2.5, "depth_scale": 1.0})";
+    using fuzz::EncodeField;
+    Text(d / "minimal.bin", EncodeField(0, depth) + EncodeField(2, camera));
+    Text(d / "full.bin", EncodeField(0, depth) + EncodeField(1, png) + EncodeField(2, camera) + EncodeField(3, "1,5,8") +
+                             EncodeField(4, "ppf") + EncodeField(5, "1,1,6,4") +
+                             EncodeField(6, R"({"R": [1, 0, 0, 0, 1, 0, 0, 0, 1], "t": [0.1, 0.2, 0.3]})") +
+                             EncodeField(7, "1") + EncodeField(8, "suction") + EncodeField(9, "3"));
+    Text(d / "jpeg.bin", EncodeField(0, depth) + EncodeField(1, jpg) + EncodeField(2, camera) + EncodeField(4, "cppf"));
+  }
 #ifdef PICKPOSE_FUZZ_HAS_LEARN
   AutoencoderOptions small;
   small.width = 4;
