@@ -85,6 +85,13 @@ nlohmann::json ReadConfigFile(const std::string& path) {
     const YAML::Node root = YAML::Load(text);
     json j = YamlToJson(root, path);
     if (j.is_null()) j = json::object();  // an empty file
+    // YAML, unlike the JSON parser, accepts any bytes in strings; nlohmann's dump() throws on
+    // invalid UTF-8 later (in an error message, say). Found by fuzz_config.
+    try {
+      (void)j.dump();
+    } catch (const json::exception&) {
+      Fail(path, ": not valid UTF-8 text (a key or string holds bytes that are no UTF-8)");
+    }
     return j;
   } catch (const YAML::Exception& e) {
     Fail(path, ": malformed YAML at line ", e.mark.line + 1, ", column ", e.mark.column + 1, ": ", e.msg);

@@ -11,6 +11,13 @@
 namespace pickpose {
 namespace detail {
 
+// A value for an error message: never throws (invalid UTF-8 is replaced) and stays short.
+inline std::string Show(const nlohmann::json& j) {
+  std::string text = j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  if (text.size() > 200) text = text.substr(0, 200) + "...";
+  return text;
+}
+
 // Strict conversions: nlohmann's get<T>() would turn true into 1 or 2.5 into 2 silently.
 inline bool StrictGet(const nlohmann::json& j, bool& out) {
   if (!j.is_boolean()) return false;
@@ -58,7 +65,7 @@ void FromJsonVisitor::operator()(const char* name, T& value, const char*, const 
   ++used;
   T parsed = value;
   if (!StrictGet(*it, parsed)) {
-    Fail(context, ".", name, ": expected a value like ", nlohmann::json(value).dump(), ", got ", it->dump());
+    Fail(context, ".", name, ": expected a value like ", Show(nlohmann::json(value)), ", got ", Show(*it));
   }
   value = parsed;
 }
@@ -73,7 +80,8 @@ struct NameVisitor {
 
 template <class Options>
 void ApplyOptions(const nlohmann::json& section, Options& options, const std::string& context) {
-  Require(section.is_object(), context, ": expected an object of options, got ", section.dump());
+  // Not Require(..., section.dump()): the message would be built (and could throw) on success too.
+  if (!section.is_object()) Fail(context, ": expected an object of options, got ", detail::Show(section));
   std::set<std::string> names;
   detail::NameVisitor nv{&names};
   options.Visit(nv);
@@ -91,7 +99,7 @@ void ApplyOptions(const nlohmann::json& section, Options& options, const std::st
 template <class Options>
 void ApplyConfigSection(const nlohmann::json& config, const std::string& section, Options& options,
                         const std::string& file) {
-  Require(config.is_object(), file, ": expected an object of sections, got ", config.dump());
+  if (!config.is_object()) Fail(file, ": expected an object of sections, got ", detail::Show(config));
   auto it = config.find(section);
   if (it == config.end()) return;
   ApplyOptions(*it, options, file + ": " + section);

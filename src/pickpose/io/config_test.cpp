@@ -96,6 +96,25 @@ TEST(Config, ErrorsNameFileSectionAndKey) {
   EXPECT_ERROR_WITH(ReadConfigFile(dir.File("none.json")), "none.json");
 }
 
+// Found by fuzz_config: YAML accepts bytes that are no UTF-8 in keys and strings, and nlohmann's
+// dump() (used for error messages) threw json::type_error 316, which escaped as a crash. Now the
+// file is refused when read, and messages never throw.
+TEST(Config, InvalidUtf8IsAnErrorNotACrash) {
+  TempDir dir;
+  // The crashing input, reduced: a section key with bytes 0xF1 0xDF 0xDF.
+  WriteText(dir.File("bad.yaml"), "pp\xf1\xdf\xdf:\n  refine: false\nicp:\n  max_iterations_per_stage: 12\n");
+  EXPECT_ERROR_WITH(ReadConfigFile(dir.File("bad.yaml")), "bad.yaml: not valid UTF-8");
+  WriteText(dir.File("value.yaml"), "toy:\n  mode: \"\xff\xfe\"\n");
+  EXPECT_ERROR_WITH(ReadConfigFile(dir.File("value.yaml")), "value.yaml: not valid UTF-8");
+  // JSON built in memory with such bytes (a caller's own JSON) still gives an Error message.
+  ToyOptions o;
+  nlohmann::json bad = nlohmann::json::object();
+  bad["mode"] = std::string("\xc3\x28");
+  bad["iterations"] = std::string("\xff");
+  EXPECT_ERROR_WITH(ApplyOptions(bad, o, "mem: toy"), "toy.iterations");
+  EXPECT_ERROR_WITH(ApplyConfigSection(nlohmann::json(std::string("\xff")), "toy", o, "mem"), "expected an object");
+}
+
 TEST(Config, DescribeAndToJson) {
   const nlohmann::json d = DescribeOptions(ToyOptions{});
   EXPECT_EQ(d["distance"]["default"], 0.005);

@@ -16,7 +16,6 @@
 #include "pickpose/core/options.h"
 #include "pickpose/core/random.h"
 #include "pickpose/io/config.h"
-#include "pickpose/io/output.h"
 
 namespace pickpose {
 namespace {
@@ -272,10 +271,7 @@ KeypointNetOutput KeypointNetwork::Predict(const std::vector<float>& image, int 
 }
 
 void KeypointNetwork::Save(const std::string& path) const {
-  // Written beside and renamed (io/output.h): a full disk never leaves a truncated weights file
-  // under the final name.
-  RequireWritableOutput(path);
-  std::ofstream file(StagingPath(path), std::ios::binary);
+  std::ofstream file(path, std::ios::binary);
   Require(file.good(), path, ": cannot open for writing");
   Out w{file};
   file.write(kWeightsMagic, sizeof(kWeightsMagic));
@@ -287,12 +283,7 @@ void KeypointNetwork::Save(const std::string& path) const {
   w.Blob(impl_->metadata);
   w.Blob(params);
   w.Pod(Fnv1a(params, Fnv1a(impl_->metadata, Fnv1a(model, Fnv1a(options)))));
-  file.close();
-  if (!file.good()) {
-    std::remove(StagingPath(path).c_str());
-    Fail(path, ": write error (disk full?)");
-  }
-  CommitStaged(path);
+  Require(file.good(), path, ": write error");
 }
 
 KeypointNetwork KeypointNetwork::Load(const std::string& path) {
@@ -306,13 +297,8 @@ KeypointNetwork KeypointNetwork::Load(const std::string& path) {
   Require(version == kVersion, path, ": weights file version ", version, ", this build reads version ", kVersion);
   const std::string options = r.Blob(), model = r.Blob(), metadata = r.Blob(), params = r.Blob();
   const auto checksum = r.Pod<std::uint64_t>();
-  // Fuzz builds skip the comparison so that the fuzzer reaches the parsing after it (fuzz/).
-#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
   Require(checksum == Fnv1a(params, Fnv1a(metadata, Fnv1a(model, Fnv1a(options)))), path,
           ": corrupt weights (checksum mismatch)");
-#else
-  (void)checksum;
-#endif
   Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
   auto impl = std::make_unique<Impl>();
   ApplyOptions(Parse(options, path + ": corrupt options block"), impl->options, path + ": options");
