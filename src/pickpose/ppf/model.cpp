@@ -147,7 +147,10 @@ std::string PpfModelOptions::Check() const {
   if (!(thin_normal_angle >= 0 && thin_normal_angle <= M_PI)) return "thin_normal_angle must be in [0, pi] radians";
   if (!(max_pair_distance > tau_d && max_pair_distance <= 2.0)) return "max_pair_distance must be in (tau_d, 2] (fraction of the diameter)";
   if (dense_samples_per_step2 < 1 || dense_samples_per_step2 > 1000) return "dense_samples_per_step2 must be in [1, 1000]";
-  if (hue_bins < 1 || saturation_bins < 1 || value_bins < 1 || hue_bins * saturation_bins * value_bins > 4096)
+  // The product in 64 bits: each count may be anything a config or database file holds (a product
+  // of ints overflowed, undefined behaviour found by fuzz_ppf_model).
+  if (hue_bins < 1 || saturation_bins < 1 || value_bins < 1 ||
+      std::int64_t{hue_bins} * saturation_bins * value_bins > 4096)
     return "hue_bins, saturation_bins and value_bins must be >= 1 with a product <= 4096";
   if (!(grey_saturation >= 0 && grey_saturation < 1)) return "grey_saturation must be in [0, 1)";
   if (cloud_normal_neighbors < 3) return "cloud_normal_neighbors must be >= 3";
@@ -340,7 +343,7 @@ void PpfModel::Save(const std::string& path) const {
   const std::string tmp = path + ".tmp" + std::to_string(getpid());
   std::ofstream out(tmp, std::ios::binary);
   Require(out.good(), path, ": cannot open for writing (", tmp, ")");
-  Writer w{out};
+  Writer w{out, {}};
   w.Bytes(kMagic, sizeof(kMagic));
   w.Pod(kVersion);
   PpfModelOptions o = options_;

@@ -204,6 +204,20 @@ TEST(PpfModel, SaveIsAtomicAndFailsClearly) {
   std::filesystem::remove_all(dir);
 }
 
+// Found by fuzz_ppf_model: colour bin counts read from a database (or a config file) whose product
+// overflows int made Check() itself undefined behaviour (UBSan: signed integer overflow).
+TEST(PpfModel, HugeColourBinCountsAreRefusedWithoutOverflow) {
+  PpfModelOptions o;
+  o.hue_bins = 1795162115;
+  EXPECT_NE(o.Check().find("product <= 4096"), std::string::npos) << o.Check();
+  o.hue_bins = 8;
+  o.saturation_bins = 1 << 20;
+  o.value_bins = 1 << 20;
+  EXPECT_NE(o.Check(), "");
+  o.saturation_bins = o.value_bins = 3;
+  EXPECT_EQ(o.Check(), "");
+}
+
 TEST(PpfModel, DegenerateInputsGiveClearErrors) {
   PointCloud line;
   for (int i = 0; i < 50; ++i) line.points.push_back(Vec3f(0.01f * i, 0.02f * i, 0));
