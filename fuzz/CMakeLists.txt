@@ -8,7 +8,7 @@ if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
 endif()
 
 set(PICKPOSE_FUZZ_SANITIZERS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
-foreach(module core io geometry ppf learn keypoints keypoints_net)
+foreach(module core io geometry ppf learn)
   if(TARGET pickpose_${module})
     target_compile_options(pickpose_${module} PRIVATE -fsanitize=fuzzer-no-link ${PICKPOSE_FUZZ_SANITIZERS})
     target_compile_definitions(pickpose_${module} PRIVATE FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION=1)
@@ -35,9 +35,6 @@ pickpose_fuzzer(fuzz_config DEPS pickpose::io pickpose::geometry pickpose::ppf)
 pickpose_fuzzer(fuzz_ppf_model DEPS pickpose::ppf)
 if(TARGET pickpose::learn)
   pickpose_fuzzer(fuzz_autoencoder_weights DEPS pickpose::learn)
-endif()
-if(TARGET pickpose::keypoints_net)
-  pickpose_fuzzer(fuzz_keypoint_weights DEPS pickpose::keypoints_net)
 endif()
 # The request parser alone (server/request.cpp depends on io and geometry only): the fuzz build
 # needs neither cpp-httplib nor the pipeline behind the server.

@@ -16,6 +16,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/core/random.h"
 #include "pickpose/io/config.h"
+#include "pickpose/io/output.h"
 
 namespace pickpose {
 namespace {
@@ -271,7 +272,10 @@ KeypointNetOutput KeypointNetwork::Predict(const std::vector<float>& image, int 
 }
 
 void KeypointNetwork::Save(const std::string& path) const {
-  std::ofstream file(path, std::ios::binary);
+  // Written beside and renamed (io/output.h): a full disk never leaves a truncated weights file
+  // under the final name.
+  RequireWritableOutput(path);
+  std::ofstream file(StagingPath(path), std::ios::binary);
   Require(file.good(), path, ": cannot open for writing");
   Out w{file};
   file.write(kWeightsMagic, sizeof(kWeightsMagic));
@@ -283,7 +287,12 @@ void KeypointNetwork::Save(const std::string& path) const {
   w.Blob(impl_->metadata);
   w.Blob(params);
   w.Pod(Fnv1a(params, Fnv1a(impl_->metadata, Fnv1a(model, Fnv1a(options)))));
-  Require(file.good(), path, ": write error");
+  file.close();
+  if (!file.good()) {
+    std::remove(StagingPath(path).c_str());
+    Fail(path, ": write error (disk full?)");
+  }
+  CommitStaged(path);
 }
 
 KeypointNetwork KeypointNetwork::Load(const std::string& path) {

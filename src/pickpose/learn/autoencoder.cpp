@@ -250,12 +250,10 @@ PatchAutoencoder PatchAutoencoder::Load(const std::string& path) {
   }
   const std::string params = r.Blob();
   const auto checksum = r.Pod<std::uint64_t>();
-  // Fuzz builds skip the comparison so that the fuzzer reaches the parsing after it (fuzz/).
-#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+  // Kept in fuzz builds: the checksum covers the parameters only, so mutated headers and JSON blocks
+  // still reach their parsing, while libtorch, whose archive reader crashes on damaged bytes
+  // (found by fuzz_autoencoder_weights), only ever sees parameters that this build wrote.
   Require(checksum == Fnv1a(params), path, ": corrupt weights (checksum mismatch)");
-#else
-  (void)checksum;
-#endif
   Require(r.remaining == 0, path, ": ", r.remaining, " unexpected bytes at the end");
   impl->net = std::make_shared<Net>(impl->options);
   DeserializeModule(*impl->net, params, path);
