@@ -126,6 +126,7 @@ int main(int argc, char** argv) {
                              EncodeField(6, R"({"R": [1, 0, 0, 0, 1, 0, 0, 0, 1], "t": [0.1, 0.2, 0.3]})") +
                              EncodeField(7, "1") + EncodeField(8, "suction") + EncodeField(9, "3"));
     Text(d / "jpeg.bin", EncodeField(0, depth) + EncodeField(1, jpg) + EncodeField(2, camera) + EncodeField(4, "cppf"));
+    Text(d / "keypoints.bin", EncodeField(1, jpg) + EncodeField(2, camera) + EncodeField(4, "keypoints"));
   }
 #ifdef PICKPOSE_FUZZ_HAS_LEARN
   AutoencoderOptions small;
