@@ -48,7 +48,7 @@ fs::path TempDir(const std::string& name) {
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
-  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim", "trial"}) {
+  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim", "trial", "serve", "judge", "train", "keypoints"}) {
     const CliRun r = Pickpose(std::string(sub) + " --help");
     EXPECT_EQ(r.code, 0) << sub << ": " << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << sub;
