@@ -295,7 +295,7 @@ struct PerceptionServer::Impl {
     return std::make_shared<DetectRequest>(ParseDetectRequest(Fields(req), options.limits));
   }
 
-  // Runs one detection (on a queue thread) and publishes it to the feed.
+  // Runs one detection (on a queue thread); errors become the status the request answers with.
   void RunDetection(const std::shared_ptr<DetectRequest>& request, Outcome& out) {
     try {
       out.result = service->Detect(*request);
