@@ -164,7 +164,8 @@ const AutoencoderOptions& PatchAutoencoder::options() const { return impl_->opti
 const std::string& PatchAutoencoder::metadata() const { return impl_->metadata; }
 void PatchAutoencoder::set_metadata(const std::string& json) {
   try {
-    (void)nlohmann::json::parse(json);
+    const nlohmann::json parsed = nlohmann::json::parse(json);  // only whether it parses
+    (void)parsed;
   } catch (const nlohmann::json::exception& e) {
     Fail("autoencoder metadata is not JSON (", e.what(), ")");
   }
@@ -244,7 +245,8 @@ PatchAutoencoder PatchAutoencoder::Load(const std::string& path) {
   RequireValid(impl->options, path + ": options");
   impl->metadata = r.Blob();
   try {
-    (void)nlohmann::json::parse(impl->metadata);
+    const nlohmann::json parsed = nlohmann::json::parse(impl->metadata);  // only whether it parses
+    (void)parsed;
   } catch (const nlohmann::json::exception& e) {
     Fail(path, ": corrupt metadata block (", e.what(), ")");
   }
