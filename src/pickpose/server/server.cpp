@@ -309,6 +309,11 @@ struct PerceptionServer::Impl {
     }
   }
 
+  // The detection's own stages (detect, judge, grasp) into a timings_ms object.
+  static void AddStages(const DetectResult& result, json& timings) {
+    for (const auto& [stage, ms] : result.stage_ms) timings[stage] = ms;
+  }
+
   json ResultJson(const DetectRequest& request, const DetectResult& result) const {
     json j;
     j["method"] = result.method;
@@ -495,11 +500,9 @@ struct PerceptionServer::Impl {
     // receive: from the end of the headers to the handler (the body read and split into parts).
     json timings = {{"receive", MsBetween(t_request_start, handler_start)}, {"decode", request->decode_ms},
                     {"queue", MsBetween(submitted, out->started)}};
-    double stages = timings["receive"].get<double>() + request->decode_ms + timings["queue"].get<double>();
-    for (const auto& [stage, ms] : out->result.stage_ms) {
-      timings[stage] = ms;
-      stages += ms;
-    }
+    AddStages(out->result, timings);
+    double stages = 0;
+    for (auto it = timings.begin(); it != timings.end(); ++it) stages += it.value().get<double>();
     const double total = MsBetween(t_request_start, Clock::now());
     timings["total"] = total;
     timings["overhead"] = std::max(0.0, total - stages);
@@ -569,11 +572,7 @@ struct PerceptionServer::Impl {
     }
     json body = out.status == 200 ? ResultJson(*request, out.result) : json{{"error", {{"status", out.status}, {"message", out.error}}}};
     json timings = {{"decode", request->decode_ms}};
-    double stages = request->decode_ms;
-    for (const auto& [stage, ms] : out.result.stage_ms) {
-      timings[stage] = ms;
-      stages += ms;
-    }
+    AddStages(out.result, timings);
     timings["total"] = MsBetween(t0, Clock::now());
     body["timings_ms"] = timings;
     json event = body;
