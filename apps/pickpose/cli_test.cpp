@@ -659,6 +659,47 @@ TEST(Cli, FullDiskDuringSimLeavesNoDatasetLookingComplete) {
   fs::remove_all(dir);
 }
 
+// A disk that fills during `train` (each file limited to 300 KiB: the tiny network's checkpoint,
+// about 560 KiB, is the first write past it): a clear error, and neither the weights, the
+// checkpoint, the loss curve nor any staging file is left under the output's name.
+TEST(Cli, FullDiskDuringTrainLeavesNoWeights) {
+  if (Pickpose("train patches --help").code != 0) GTEST_SKIP() << "built without the learn module (libtorch)";
+  const fs::path dir = TempDir("full_train");
+  const std::string w = (dir / "w.pae").string();
+  const std::string args = "--threads 1 train patches --epochs 2 --width 8 --code-dim 16 --view-pairs 0 --scans 16 "
+                           "--boards 1 --batch 8 --quiet --out " + w;
+  const CliRun full = PickposeWithDiskLimit(300, args);
+  EXPECT_NE(full.code, 0) << full.output;
+  EXPECT_NE(full.output.find("write error"), std::string::npos) << full.output;
+  EXPECT_NE(full.output.find(w + ".ckpt"), std::string::npos) << "the message names the file: " << full.output;
+  for (const auto& entry : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << entry.path();
+  const CliRun good = Pickpose(args);  // the same command with room succeeds
+  ASSERT_EQ(good.code, 0) << good.output;
+  for (const std::string f : {w, w + ".ckpt", w + ".loss.csv"}) EXPECT_TRUE(fs::exists(f)) << f;
+  fs::remove_all(dir);
+}
+
+// A disk that fills during `sim calib`: a clear error, no capture folder (not even a partial
+// one) under --out; an earlier capture set survives a failed re-run to the same folder.
+TEST(Cli, FullDiskDuringSimCalibLeavesNoCaptures) {
+  if (Pickpose("sim calib --help").code != 0) GTEST_SKIP() << "built without the calib module";
+  const fs::path dir = TempDir("full_calib");
+  const std::string set = (dir / "set").string(), args = "sim calib --captures 3 --seed 2 --out " + set;
+  const CliRun full = PickposeWithDiskLimit(64, args);
+  if (full.code != 0 && full.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << full.output;
+  EXPECT_NE(full.code, 0) << full.output;
+  EXPECT_NE(full.output.find("write"), std::string::npos) << full.output;
+  EXPECT_FALSE(fs::exists(set)) << "a failed run left " << set;
+  EXPECT_FALSE(fs::exists(set + ".partial")) << "the staging folder was not removed";
+  const CliRun good = Pickpose(args);
+  ASSERT_EQ(good.code, 0) << good.output;
+  const CliRun again = PickposeWithDiskLimit(64, args);
+  EXPECT_NE(again.code, 0) << again.output;
+  for (const char* f : {"poses.json", "camera.json", "ground_truth.json", "images/000002.png"})
+    EXPECT_TRUE(fs::exists(fs::path(set) / f)) << f << ": the earlier capture set was damaged";
+  fs::remove_all(dir);
+}
+
 // A disk that fills during `trial`: a clear error; neither the report nor the records exist
 // under their names (a killed or failed shard is never merged as if finished).
 TEST(Cli, FullDiskDuringTrialLeavesNoReport) {
@@ -671,6 +712,9 @@ TEST(Cli, FullDiskDuringTrialLeavesNoReport) {
   EXPECT_NE(r.output.find("write"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(report));
   EXPECT_FALSE(fs::exists(records));
+  if (fs::exists(dir / "pics"))  // pictures written before the disk filled are whole, none staged
+    for (const auto& entry : fs::directory_iterator(dir / "pics"))
+      EXPECT_EQ(entry.path().extension(), ".png") << "left behind: " << entry.path();
   fs::remove_all(dir);
 }
 

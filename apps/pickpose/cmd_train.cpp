@@ -12,6 +12,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include <nlohmann/json.hpp>
@@ -115,7 +116,6 @@ void RunTrainPatches(TrainArgs a) {
   std::fprintf(stderr, "train: %zu view pairs + %zu scan pairs in %.1f s\n", n_views, data.count() - n_views, data_seconds);
   PatchAutoencoder ae(a.network, a.training.seed);
   if (a.training.checkpoint.empty()) a.training.checkpoint = a.out + ".ckpt";
-  std::ofstream loss;
   const std::string loss_path = a.loss_csv.empty() ? a.out + ".loss.csv" : a.loss_csv;
   const auto on_epoch = [&](const EpochReport& r) {
     if (!a.quiet) {
@@ -128,13 +128,14 @@ void RunTrainPatches(TrainArgs a) {
     }
   };
   const auto history = ae.Train(data, a.training, a.resume, on_epoch);
-  loss.open(loss_path);
+  std::ostringstream loss;
   loss << "epoch,train_loss,validation_loss,seconds\n";
   double train_seconds = 0;
   for (const EpochReport& r : history) {
     loss << r.epoch << "," << r.train_loss << "," << r.validation_loss << "," << r.seconds << "\n";
     train_seconds += r.seconds;
   }
+  WriteFileStaged(loss_path, loss.str());
   nlohmann::json meta;
   meta["patch"] = OptionsToJson(a.patch);
   meta["training"] = {{"options", OptionsToJson(a.training)}, {"view_pairs", n_views}, {"scan_pairs", data.count() - n_views},
@@ -206,10 +207,11 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   };
   const auto history = net.Train(set.Data(), a.training, a.resume, on_epoch, on_step);
   Require(!history.empty(), "train keypoints: no epoch ran");
-  loss.close();  // rewritten whole: the resumed run's earlier epochs come from the checkpoint
-  loss.open(loss_path, std::ios::trunc);
-  loss << "epoch,loss,mask_loss,vector_loss,seconds\n";
-  for (const auto& r : history) loss << r.epoch << "," << r.loss << "," << r.mask_loss << "," << r.vector_loss << "," << r.seconds << "\n";
+  loss.close();  // rewritten whole, staged: the resumed run's earlier epochs come from the checkpoint
+  std::ostringstream whole;
+  whole << "epoch,loss,mask_loss,vector_loss,seconds\n";
+  for (const auto& r : history) whole << r.epoch << "," << r.loss << "," << r.mask_loss << "," << r.vector_loss << "," << r.seconds << "\n";
+  WriteFileStaged(loss_path, whole.str());
   double train_seconds = 0;
   for (const auto& r : history) train_seconds += r.seconds;
   const double coarse_w = std::ceil(640 * 0.25 / 8) * 8, coarse_h = std::ceil(480 * 0.25 / 8) * 8;

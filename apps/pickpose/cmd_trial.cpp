@@ -146,7 +146,9 @@ void RunPlanks(TrialArgs& a) {
     if (a.pictures.empty()) return;
     char name[32];
     std::snprintf(name, sizeof(name), "pick_%06d.png", r.pick);
-    WritePng((std::filesystem::path(a.pictures) / name).string(), PickPicture(obs, d, r, bounds, a.trial.controller.gripper));
+    // Each picture staged and renamed: a full disk never leaves a truncated one.
+    WriteFileStaged((std::filesystem::path(a.pictures) / name).string(),
+                    EncodePng(PickPicture(obs, d, r, bounds, a.trial.controller.gripper)));
   };
   const TrialSummary s = RunPlankTrial(cell, a.trial, recognize, on_record, progress, {}, on_pick);
   if (records.is_open()) {

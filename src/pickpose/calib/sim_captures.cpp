@@ -13,6 +13,7 @@
 #include "pickpose/core/transform.h"
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
+#include "pickpose/io/output.h"
 #include "pickpose/render/renderer.h"
 #include "pickpose/render/sensor.h"
 #include "pickpose/sim/arm.h"
@@ -138,7 +139,9 @@ SimCaptureSet SimulateHandEyeCaptures(const SimCalibOptions& o) {
   return set;
 }
 
-void WriteHandEyeCaptures(const SimCaptureSet& set, const std::string& dir, const SimCalibOptions& options) {
+namespace {
+
+void WriteCapturesInto(const SimCaptureSet& set, const std::string& dir, const SimCalibOptions& options) {
   namespace fs = std::filesystem;
   std::error_code ec;
   fs::create_directories(fs::path(dir) / "images", ec);
@@ -169,6 +172,25 @@ void WriteHandEyeCaptures(const SimCaptureSet& set, const std::string& dir, cons
   std::ofstream out(fs::path(dir) / "ground_truth.json");
   Require(static_cast<bool>(out), dir, "/ground_truth.json: cannot write");
   out << gt.dump(2) << "\n";
+  out.close();
+  Require(out.good(), dir, "/ground_truth.json: write error (disk full?)");
+}
+
+}  // namespace
+
+void WriteHandEyeCaptures(const SimCaptureSet& set, const std::string& dir, const SimCalibOptions& options) {
+  // Written into "<dir>.partial" and renamed when complete (io/output.h): a full disk or a kill
+  // never leaves a capture set that looks complete.
+  RequireWritableOutput(dir);
+  RemoveStaging(dir);
+  try {
+    WriteCapturesInto(set, StagingPath(dir), options);
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove_all(StagingPath(dir), ec);
+    throw;
+  }
+  CommitStaged(dir);
 }
 
 }  // namespace pickpose

@@ -42,6 +42,22 @@ void RequireWritableOutput(const std::string& path) {
   fs::remove(probe, ec);
 }
 
+void WriteFileStaged(const std::string& path, const std::string& content) {
+  const std::string staging = StagingPath(path);
+  {
+    std::ofstream out(staging, std::ios::binary | std::ios::trunc);
+    Require(out.good(), path, ": cannot open for writing");
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    out.close();
+    if (!out.good()) {
+      std::error_code ec;
+      fs::remove(staging, ec);
+      Fail(path, ": write error (disk full?)");
+    }
+  }
+  CommitStaged(path);
+}
+
 void RemoveStaging(const std::string& path) {
   std::error_code ec;
   fs::remove_all(StagingPath(path), ec);

@@ -20,6 +20,11 @@ std::string StagingPath(const std::string& path);
 // ignores permission bits, but not a parent that is a regular file or a read-only mount.
 void RequireWritableOutput(const std::string& path);
 
+// Writes `content` to StagingPath(path), then renames it to `path` (CommitStaged): a full disk
+// leaves neither a truncated `path` nor the staging file. Throws Error "<path>: write error
+// (disk full?)" or "<path>: cannot open for writing".
+void WriteFileStaged(const std::string& path, const std::string& content);
+
 // Removes a staging file or folder left by an earlier failed run (no-op when there is none).
 void RemoveStaging(const std::string& path);
 

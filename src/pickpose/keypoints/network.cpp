@@ -458,10 +458,9 @@ std::vector<KeypointEpochReport> KeypointNetwork::Train(const KeypointTrainingDa
     rep.samples_per_second = data.count / std::max(rep.seconds, 1e-9);
     history.push_back(rep);
     if (!training.checkpoint.empty()) {
-      const std::string tmp = training.checkpoint + ".tmp";
+      // Staged and renamed (io/output.h): a crash or a full disk never leaves half a checkpoint.
+      std::ostringstream file;
       {
-        std::ofstream file(tmp, std::ios::binary);
-        Require(file.good(), tmp, ": cannot open for writing");
         Out w{file};
         file.write(kCheckpointMagic, sizeof(kCheckpointMagic));
         w.Pod(kVersion);
@@ -485,9 +484,8 @@ std::vector<KeypointEpochReport> KeypointNetwork::Train(const KeypointTrainingDa
           w.Pod(h.samples_per_second);
         }
         w.Pod(Fnv1a(optim, Fnv1a(params)));
-        Require(file.good(), tmp, ": write error");
       }
-      Require(std::rename(tmp.c_str(), training.checkpoint.c_str()) == 0, training.checkpoint, ": cannot write the checkpoint");
+      WriteFileStaged(training.checkpoint, file.str());
     }
     if (on_epoch) on_epoch(rep);
   }

@@ -363,10 +363,9 @@ std::vector<EpochReport> PatchAutoencoder::Train(const PatchPairs& data, const T
     rep.samples_per_second = static_cast<double>(order.size()) / std::max(rep.seconds, 1e-9);
     history.push_back(rep);
     if (!training.checkpoint.empty()) {
-      const std::string tmp = training.checkpoint + ".tmp";
+      // Staged and renamed (io/output.h): a crash or a full disk never leaves half a checkpoint.
+      std::ostringstream file;
       {
-        std::ofstream file(tmp, std::ios::binary);
-        Require(file.good(), tmp, ": cannot open for writing");
         Out w{file};
         file.write(kCheckpointMagic, sizeof(kCheckpointMagic));
         w.Pod(kVersion);
@@ -389,9 +388,8 @@ std::vector<EpochReport> PatchAutoencoder::Train(const PatchPairs& data, const T
           w.Pod(h.samples_per_second);
         }
         w.Pod(Fnv1a(params) + Fnv1a(optim));
-        Require(file.good(), tmp, ": write error");
       }
-      std::rename(tmp.c_str(), training.checkpoint.c_str());  // a crash never leaves half a checkpoint
+      WriteFileStaged(training.checkpoint, file.str());
     }
     if (on_epoch) on_epoch(rep);
   }
