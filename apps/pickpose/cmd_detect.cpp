@@ -38,6 +38,7 @@
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
 #if defined(PICKPOSE_HAS_EVAL)
+#include "pickpose/eval/overlay.h"
 #include "pickpose/eval/pose_error.h"
 #endif
 #include "pickpose/ppf/calibration.h"
@@ -128,21 +129,6 @@ Intrinsics ReadCamera(const DetectArgs& a, double* depth_scale, int width = 0, i
   return k;
 }
 
-void DrawOverlay(ImageU8& image, const PpfModel& model, const std::vector<Detection>& dets, const Intrinsics& k) {
-  const Rgb8 colors[3] = {Rgb8(0, 255, 0), Rgb8(255, 200, 0), Rgb8(255, 0, 255)};
-  for (std::size_t i = 0; i < dets.size(); ++i) {
-    const Rgb8 c = colors[std::min<std::size_t>(i, 2)];
-    for (const Vec3f& p : model.cloud().points) {
-      const Vec3d q = dets[i].camera_from_object * p.cast<double>();
-      if (q.z() <= 0) continue;
-      const Vec2d uv = k.Project(q);
-      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
-      if (!image.Contains(u, v)) continue;
-      for (int ch = 0; ch < 3 && ch < image.channels; ++ch) image.At(u, v, ch) = c[ch];
-    }
-  }
-}
-
 // An organised PCD / PLY scene (metres, camera frame) as an RGB-D frame; its intrinsics from
 // --camera or, when absent, fitted to the cloud's pixel grid.
 RgbdFrame FrameFromCloud(const DetectArgs& a) {
@@ -228,19 +214,23 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   out["counts"] = {{"scene_points", stats.scene_points}, {"reference_points", stats.reference_points},
                    {"hypotheses", stats.hypotheses}, {"clusters", stats.clusters}};
   std::cout << out.dump(2) << std::endl;
-  if (!a.overlay.empty()) {
-    ImageU8 image = frame.color;
-    if (image.Empty()) {
-      image = ImageU8(k.width, k.height, 3, 0);
-      for (int v = 0; v < k.height; ++v)
-        for (int u = 0; u < k.width; ++u) {
-          const float z = frame.depth.At(u, v);
-          const auto g = static_cast<std::uint8_t>(z > 0 ? std::clamp(255.0 - 120.0 * z, 30.0, 255.0) : 0.0);
-          for (int ch = 0; ch < 3; ++ch) image.At(u, v, ch) = g;
-        }
+  if (!a.overlay.empty()) {  // the server viewer's drawing (eval/overlay.h): outlines and axes
+#if !defined(PICKPOSE_HAS_EVAL)
+    Fail("--overlay: this build has no eval module (PICKPOSE_MODULES)");
+#else
+    ImageU8 image = OverlayBase(frame);
+    std::vector<OverlayItem> items;
+    for (const Detection& d : dets) {
+      OverlayItem item;
+      item.model_points = &model->cloud().points;
+      item.camera_from_object = d.camera_from_object;
+      item.axis_length = 0.5 * model->diameter();
+      item.point_radius = 0.6 * model->options().tau_d * model->diameter();
+      items.push_back(item);
     }
-    DrawOverlay(image, *model, dets, k);
+    DrawOverlay(image, k, items);
     WritePng(a.overlay, image);
+#endif
   }
 }
 

@@ -12,7 +12,7 @@ endif()
 
 if(PICKPOSE_EVAL_DEPS_READY)
   pickpose_library(eval
-    SOURCES pose_error.cpp evaluate.cpp refine.cpp
+    SOURCES pose_error.cpp evaluate.cpp refine.cpp overlay.cpp
     DEPS pickpose::core pickpose::io pickpose::geometry)
   pickpose_test(eval_pose_error_test SOURCES pose_error_test.cpp DEPS pickpose::eval)
   pickpose_test(eval_evaluate_test SOURCES evaluate_test.cpp DEPS pickpose::eval)

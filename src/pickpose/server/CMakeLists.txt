@@ -9,8 +9,8 @@ if(NOT HTTPLIB_FOUND)
   return()
 endif()
 pickpose_library(server
-  SOURCES request.cpp service.cpp metrics.cpp overlay.cpp page.cpp openapi.cpp server.cpp
-  DEPS pickpose::core pickpose::io pickpose::geometry pickpose::pipeline pickpose::judge pickpose::grasp
+  SOURCES request.cpp service.cpp metrics.cpp page.cpp openapi.cpp server.cpp
+  DEPS pickpose::core pickpose::io pickpose::geometry pickpose::eval pickpose::pipeline pickpose::judge pickpose::grasp
        nlohmann_json::nlohmann_json
   PRIVATE_DEPS PkgConfig::HTTPLIB)
 target_compile_definitions(pickpose_server PRIVATE PICKPOSE_VERSION="${PROJECT_VERSION}"

@@ -20,7 +20,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/server/metrics.h"
-#include "pickpose/server/overlay.h"
+#include "pickpose/eval/overlay.h"
 #include "pickpose/server/page.h"
 
 #ifndef PICKPOSE_VERSION

@@ -1,4 +1,4 @@
-#include "pickpose/server/overlay.h"
+#include "pickpose/eval/overlay.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-// pickpose/server/overlay.h: detections drawn on a frame (the viewer's picture, `--overlay`).
+// pickpose/eval/overlay.h: detections drawn on a frame (the server viewer's picture, `detect --overlay`).
 #pragma once
 
 #include <optional>
