@@ -1,7 +1,7 @@
 // The live viewer served at `/`: one self-contained page (no external scripts: a cell's network
 // is often offline). The server writes the latest result into the page (ViewerPage's /*LATEST*/),
 // so the first paint shows it; the page then follows /v1/events (server-sent events); the
-// picture is /v1/view/latest.jpg, drawn by the server (server/overlay.h).
+// picture is /v1/view/latest.jpg, drawn by the server (eval/overlay.h).
 #include "pickpose/server/page.h"
 
 namespace pickpose {
