@@ -1,0 +1,222 @@
+#include "pickpose/grasp/parallel_jaw.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/geometry/kdtree.h"
+
+namespace pickpose {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+bool Finite(const std::vector<double>& v) {
+  return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+}
+
+}  // namespace
+
+std::string JawGripper::Check() const {
+  if (!(stroke > 0.005 && stroke < 0.5)) return "stroke must be in (5, 500) mm";
+  if (!(pad_width > 0.002 && pad_height > 0.002)) return "pad_width and pad_height must exceed 2 mm";
+  if (!(finger_thickness > 0.001)) return "finger_thickness must exceed 1 mm";
+  if (!(finger_length >= pad_height)) return "finger_length must be at least pad_height";
+  if (!(palm_x > 0 && palm_y > 0 && palm_z > 0)) return "palm sizes must be > 0";
+  if (!(flange_offset >= finger_length + palm_z - TipDepth())) return "flange_offset must reach behind the palm";
+  if (!(grip_force >= 1 && grip_force <= 1000)) return "grip_force must be in [1, 1000] N";
+  if (!(friction > 0 && friction <= 2)) return "friction must be in (0, 2]";
+  return "";
+}
+
+Pose JawGripper::HandFromTool() const {
+  Pose p = Pose::Identity();
+  p.translation() = Vec3d(0, 0, flange_offset);
+  return p;
+}
+
+std::string JawPlanOptions::Check() const {
+  if (support_normal.size() != 3 || !Finite(support_normal) ||
+      Vec3d(support_normal[0], support_normal[1], support_normal[2]).norm() < 1e-6)
+    return "support_normal must be 3 finite numbers, not all zero";
+  if (!(yaw_step_deg >= 1 && yaw_step_deg <= 90)) return "yaw_step_deg must be in [1, 90]";
+  if (!(clearance >= 0 && clearance < 0.05)) return "clearance must be in [0, 50) mm";
+  if (!(grasp_depth > 0 && grasp_depth < 0.3)) return "grasp_depth must be in (0, 300) mm";
+  if (!(support_clearance >= 0 && support_clearance < 0.1)) return "support_clearance must be in [0, 100) mm";
+  if (!(min_contact_height > 0 && min_contact_height < 0.1)) return "min_contact_height must be in (0, 100) mm";
+  if (!(exclude_margin >= 0 && exclude_margin < 0.05)) return "exclude_margin must be in [0, 50) mm";
+  if (max_blocking_points < 0) return "max_blocking_points must be >= 0";
+  if (!(pregrasp_distance >= 0 && pregrasp_distance < 1)) return "pregrasp_distance must be in [0, 1) m";
+  if (!(centre_weight >= 0 && width_weight >= 0)) return "centre_weight and width_weight must be >= 0";
+  return "";
+}
+
+std::array<JawBox, 3> JawBoxes(const JawGripper& g, double opening) {
+  std::array<JawBox, 3> boxes;
+  // Fingers: from the fingertip (z = +TipDepth, the pads' lower edge) up to the palm's face.
+  const double finger_z = g.TipDepth() - 0.5 * g.finger_length;
+  for (int i = 0; i < 2; ++i) {
+    boxes[i].tool_from_box.translation() =
+        Vec3d((i == 0 ? -1 : 1) * (0.5 * opening + 0.5 * g.finger_thickness), 0, finger_z);
+    boxes[i].size = Vec3d(g.finger_thickness, g.pad_width, g.finger_length);
+  }
+  boxes[2].tool_from_box.translation() = Vec3d(0, 0, g.TipDepth() - g.finger_length - 0.5 * g.palm_z);
+  boxes[2].size = Vec3d(std::max(g.palm_x, opening + 2 * g.finger_thickness), g.palm_y, g.palm_z);
+  return boxes;
+}
+
+JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& model_points,
+                      const std::vector<Vec3f>& points_in_base, const JawGripper& gripper, const JawPlanOptions& o) {
+  RequireValid(gripper, "jaw gripper");
+  RequireValid(o, "jaw grasp planning");
+  Require(base_from_object.matrix().allFinite(), "PlanJawGrasp: the pose is not finite");
+  JawGrasp best;
+  std::vector<Vec3d> model;  // base frame
+  std::vector<int> model_index;
+  for (std::size_t i = 0; i < model_points.size(); ++i)
+    if (model_points[i].allFinite()) {
+      model.push_back(base_from_object * model_points[i].cast<double>());
+      model_index.push_back(static_cast<int>(i));
+    }
+  if (model.empty()) {
+    best.reason = "the model has no finite points";
+    return best;
+  }
+  const Vec3d up = Vec3d(o.support_normal[0], o.support_normal[1], o.support_normal[2]).normalized();
+  const Vec3d e1 = (std::abs(up.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(up).normalized();
+  const Vec3d e2 = up.cross(e1);
+  Vec3d centre = Vec3d::Zero();
+  double top = -std::numeric_limits<double>::infinity(), bottom = std::numeric_limits<double>::infinity();
+  for (const Vec3d& p : model) {
+    centre += p;
+    top = std::max(top, up.dot(p));
+    bottom = std::min(bottom, up.dot(p));
+  }
+  centre /= static_cast<double>(model.size());
+  double radius = 0;
+  for (const Vec3d& p : model) radius = std::max(radius, (p - centre - up * up.dot(p - centre)).norm());
+  // The pads' level (up coordinate of the tool origin): grasp_depth below the top, but the
+  // fingertips support_clearance above the bottom.
+  const double level = std::max(top - o.grasp_depth, bottom + o.support_clearance + gripper.TipDepth());
+  const double overlap = std::min(top, level + 0.5 * gripper.pad_height) - std::max(bottom, level - 0.5 * gripper.pad_height);
+  if (overlap < o.min_contact_height) {
+    best.reason = "the object is too flat for the fingers (" + std::to_string(static_cast<int>(1000 * (top - bottom))) +
+                  " mm tall)";
+    return best;
+  }
+  // Measured points that could block: near the object across the approach, above the fingertips,
+  // and not on the object itself.
+  std::vector<Vec3d> obstacles;
+  {
+    std::vector<Vec3f> model_f;
+    model_f.reserve(model.size());
+    for (const Vec3d& p : model) model_f.push_back(p.cast<float>());
+    const KdTree tree(model_f);
+    const double reach = radius + gripper.stroke + std::max(gripper.palm_x, gripper.palm_y) + 0.02;
+    const double floor = level - gripper.TipDepth() - 0.002;
+    for (const Vec3f& q : points_in_base) {
+      if (!q.allFinite()) continue;
+      const Vec3d p = q.cast<double>();
+      const Vec3d d = p - centre;
+      if (up.dot(p) < floor || (d - up * up.dot(d)).norm() > reach) continue;
+      float sq = 0;
+      if (tree.Nearest(q, &sq) >= 0 && sq <= o.exclude_margin * o.exclude_margin) continue;
+      obstacles.push_back(p);
+    }
+  }
+  double best_cost = std::numeric_limits<double>::infinity();
+  int blocked = 0, too_wide = 0, empty = 0, candidates = 0;
+  for (double yaw = 0; yaw < 180 - 1e-9; yaw += o.yaw_step_deg) {
+    ++candidates;
+    const double t = yaw * kPi / 180;
+    const Vec3d x = std::cos(t) * e1 + std::sin(t) * e2;  // closing direction
+    const Vec3d z = -up;                                  // approach
+    const Vec3d y = z.cross(x);
+    // Contact slab (between the pads) and sweep (everything the fingers pass on the way down).
+    double a = std::numeric_limits<double>::infinity(), b = -a, a2 = a, b2 = -a;
+    int ia = -1, ib = -1;
+    for (std::size_t i = 0; i < model.size(); ++i) {
+      const Vec3d d = model[i] - centre;
+      const double u = x.dot(d), v = y.dot(d), w = up.dot(model[i]);
+      if (std::abs(v) <= 0.5 * gripper.pad_width + o.clearance && w >= level - gripper.TipDepth()) {
+        a2 = std::min(a2, u);
+        b2 = std::max(b2, u);
+      }
+      if (std::abs(v) <= 0.5 * gripper.pad_width && std::abs(w - level) <= 0.5 * gripper.pad_height) {
+        if (u < a) a = u, ia = static_cast<int>(i);
+        if (u > b) b = u, ib = static_cast<int>(i);
+      }
+    }
+    if (ia < 0) {
+      ++empty;
+      continue;
+    }
+    const double opening = (b2 - a2) + 2 * o.clearance;
+    if (opening > gripper.stroke) {
+      ++too_wide;
+      continue;
+    }
+    const double uc = 0.5 * (a2 + b2);
+    Pose base_from_tool = Pose::Identity();
+    Mat3d r;
+    r.col(0) = x;
+    r.col(1) = y;
+    r.col(2) = z;
+    base_from_tool.linear() = r;
+    base_from_tool.translation() = centre + uc * x + (level - up.dot(centre)) * up;
+    // The fingers and the palm swept from the grasp back to the pre-grasp.
+    const Pose tool_from_base = base_from_tool.inverse();
+    const auto boxes = JawBoxes(gripper, opening);
+    int blocking = 0;
+    for (const Vec3d& p : obstacles) {
+      const Vec3d q = tool_from_base * p;
+      for (const JawBox& box : boxes) {
+        const Vec3d l = q - box.tool_from_box.translation();
+        if (std::abs(l.x()) <= 0.5 * box.size.x() && std::abs(l.y()) <= 0.5 * box.size.y() &&
+            l.z() <= 0.5 * box.size.z() && l.z() >= -0.5 * box.size.z() - o.pregrasp_distance) {
+          ++blocking;
+          break;
+        }
+      }
+    }
+    if (blocking > o.max_blocking_points) {
+      ++blocked;
+      continue;
+    }
+    const double cost = o.centre_weight * std::abs(uc) + o.width_weight * (b - a);
+    if (cost < best_cost) {
+      best_cost = cost;
+      best.feasible = true;
+      best.base_from_tool = base_from_tool;
+      best.opening = opening;
+      best.contact_width = b - a;
+      best.contacts_in_object = {model_points[static_cast<std::size_t>(model_index[ia])].cast<double>(),
+                                 model_points[static_cast<std::size_t>(model_index[ib])].cast<double>()};
+      best.yaw_deg = yaw;
+      best.centre_offset = std::abs(uc);
+      best.blocking_points = blocking;
+    }
+  }
+  best.candidates = candidates;
+  best.blocked = blocked;
+  best.too_wide = too_wide;
+  if (best.feasible) {
+    Pose back = Pose::Identity();
+    back.translation() = Vec3d(0, 0, -o.pregrasp_distance);
+    best.base_from_pregrasp = best.base_from_tool * back;
+  } else if (blocked > 0) {
+    best.reason = "every closing direction that fits the stroke is blocked by measured points (" + std::to_string(blocked) +
+                  " of " + std::to_string(candidates) + " directions)";
+  } else if (too_wide > 0) {
+    best.reason = "the object is wider than the " + std::to_string(static_cast<int>(std::lround(1000 * gripper.stroke))) +
+                  " mm stroke in every direction";
+  } else {
+    best.reason = "no model surface between the pads at the grasp height";
+  }
+  return best;
+}
+
+}  // namespace pickpose
