@@ -263,6 +263,28 @@ void PhysicsWorld::SetCollision(int a, int b, bool collide) {
   eb.body->setIgnoreCollisionCheck(ea.body.get(), !collide);
 }
 
+namespace {
+
+// Bullet calls this for every new contact of a body flagged CF_CUSTOM_MATERIAL_CALLBACK: the
+// body's user index 2 holds its contact friction in millionths (-1: none).
+bool OverrideContactFriction(btManifoldPoint& cp, const btCollisionObjectWrapper* a, int, int,
+                             const btCollisionObjectWrapper* b, int, int) {
+  const int fa = a->getCollisionObject()->getUserIndex2(), fb = b->getCollisionObject()->getUserIndex2();
+  const int f = std::max(fa, fb);
+  if (f >= 0) cp.m_combinedFriction = btScalar(f * 1e-6);
+  return true;
+}
+
+}  // namespace
+
+void PhysicsWorld::SetContactFriction(int id, double mu) {
+  Require(std::isfinite(mu) && mu > 0 && mu <= 10, "PhysicsWorld::SetContactFriction: mu must be in (0, 10]");
+  Entry& e = impl_->Get(id);
+  gContactAddedCallback = OverrideContactFriction;
+  e.body->setUserIndex2(static_cast<int>(std::lround(mu * 1e6)));
+  e.body->setCollisionFlags(e.body->getCollisionFlags() | btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
+}
+
 void PhysicsWorld::Step() {
   impl_->world.stepSimulation(btScalar(impl_->options.time_step), 0);
   impl_->time += impl_->options.time_step;
@@ -356,6 +378,9 @@ std::vector<WorldContact> PhysicsWorld::Contacts(int id) const {
       c.other = (is_a ? b : a)->getUserIndex();
       c.point = FromBt(is_a ? pt.getPositionWorldOnA() : pt.getPositionWorldOnB());
       c.distance = pt.getDistance();
+      c.impulse = pt.getAppliedImpulse();
+      // m_normalWorldOnB points from B towards A.
+      c.normal = FromBt(is_a ? pt.m_normalWorldOnB : -pt.m_normalWorldOnB);
       out.push_back(c);
     }
   }

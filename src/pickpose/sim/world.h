@@ -34,6 +34,8 @@ struct WorldContact {
   int other = -1;                 // the other body
   Vec3d point = Vec3d::Zero();    // m, world, on the queried body
   double distance = 0;            // m: negative = penetration
+  double impulse = 0;             // N s: the normal impulse the solver applied here in the last Step
+  Vec3d normal = Vec3d::Zero();   // unit, world: from the other body towards the queried one
 };
 
 struct SettleSummary {
@@ -80,6 +82,10 @@ class PhysicsWorld {
   // Whether two bodies collide (default true); a sealed suction cup and the body it holds do
   // not: the seal's forces hold the body, the cup's collision shape would fight them.
   void SetCollision(int a, int b, bool collide);
+  // Contacts of body `id` with any other body use this Coulomb coefficient instead of Bullet's
+  // product of the two bodies' coefficients (a gripper's pads: the mu 0.5 whatever the
+  // object's own friction). Throws Error for mu outside (0, 10].
+  void SetContactFriction(int id, double mu);
 
   // One fixed time step (options.time_step).
   void Step();

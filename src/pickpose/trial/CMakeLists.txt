@@ -1,11 +1,11 @@
 # trial: closed-loop pick trials executed in the physics simulator (issue 14): the suction
-# gripper as kinematic bodies in the Bullet world (suction_physics.h), the simulated plank cell
+# gripper and the 2F-85 as kinematic bodies in the Bullet world (suction_physics.h, jaw_physics.h), the simulated plank cell
 # (plank_cell.h) and the detect / plan / grasp / re-image loop with a scorer that alone sees the
 # ground truth (plank_trial.h).
 if(NOT TARGET pickpose::sim OR NOT TARGET pickpose::grasp)
   return()
 endif()
-set(trial_sources suction_physics.cpp)
+set(trial_sources suction_physics.cpp jaw_physics.cpp)
 set(trial_deps pickpose::core pickpose::sim pickpose::grasp)
 if(TARGET pickpose::render AND TARGET pickpose::eval AND PICKPOSE_SIM_GENERATOR)
   list(APPEND trial_sources plank_cell.cpp plank_trial.cpp records.cpp)
@@ -16,6 +16,7 @@ pickpose_library(trial
   SOURCES ${trial_sources}
   DEPS ${trial_deps})
 pickpose_test(trial_suction_physics_test SOURCES suction_physics_test.cpp DEPS pickpose::trial)
+pickpose_test(trial_jaw_physics_test SOURCES jaw_physics_test.cpp DEPS pickpose::trial)
 if(PICKPOSE_TRIAL_CELLS)
   pickpose_test(trial_plank_test SOURCES plank_trial_test.cpp DEPS pickpose::trial)
 endif()
