@@ -48,7 +48,7 @@ std::string OpenApiJson() {
         {"base_from_object", {{"oneOf", {Ref("Pose"), {{"type", "null"}}}}, {"description", "base_from_camera * camera_from_object; null without base_from_camera"}}},
         {"photo", {{"type", "object"}, {"nullable", true}, {"description", "real object vs printed photo (judge=1): verdict real|photo|no data"}}},
         {"mask_check", {{"type", "object"}, {"nullable", true}, {"description", "the keypoint method's mask reprojection check; null for the depth methods"}}},
-        {"grasp", {{"type", "object"}, {"nullable", true}, {"description", "grasp=suction: feasible, tool and pre-grasp poses, approach direction (base frame)"}}},
+        {"grasp", {{"type", "object"}, {"nullable", true}, {"description", "grasp=suction or jaw: gripper, feasible, reason, frame, tool and pre-grasp poses, approach; jaw adds closing, opening, contact_width and contacts (base frame, or the camera's without base_from_camera)"}}},
         {"details", {{"type", "object"}, {"description", "votes, fitness, probability, ... as the detector reports them"}}}}}};
   json detect_form = {
       {"type", "object"},
@@ -62,7 +62,7 @@ std::string OpenApiJson() {
         {"roi", {{"type", "string"}, {"description", "u0,v0,u1,v1: search only these pixels"}}},
         {"base_from_camera", {{"type", "string"}, {"description", "JSON pose {R, t}: detections also in the base frame"}}},
         {"judge", {{"type", "string"}, {"enum", {"0", "1"}}}},
-        {"grasp", {{"type", "string"}, {"enum", {"suction"}}}},
+        {"grasp", {{"type", "string"}, {"enum", {"suction", "jaw"}}}},
         {"max_detections", {{"type", "string"}, {"description", "at most this many detections"}}}}}};
   json detect_response = {
       {"type", "object"},

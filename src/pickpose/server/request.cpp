@@ -194,7 +194,8 @@ DetectRequest Parse(const std::map<std::string, std::string>& fields, const Requ
     r.judge = *judge == "1" || *judge == "true";
   }
   if (const std::string* grasp = field("grasp")) {
-    Require(grasp->empty() || *grasp == "suction", "field 'grasp': '", *grasp, "' (the served gripper is \"suction\")");
+    Require(grasp->empty() || *grasp == "suction" || *grasp == "jaw", "field 'grasp': '", *grasp,
+            "' (the served grippers: \"suction\", the six-cup plank gripper; \"jaw\", the Robotiq 2F-85)");
     r.grasp = *grasp;
   }
   if (const std::string* m = field("max_detections")) {

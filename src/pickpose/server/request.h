@@ -14,7 +14,8 @@
 //   roi               "u0,v0,u1,v1": only these pixels are searched (optional)
 //   base_from_camera  JSON {"R": 9 numbers row-major, "t": 3 numbers in metres} (optional)
 //   judge             "1": the photo verdict of each detection (judge/judge.h)
-//   grasp             "suction": a suction grasp (grasp/suction.h) for each detection
+//   grasp             "suction": a suction grasp (grasp/suction.h) for each detection; "jaw": a
+//                     parallel-jaw grasp of the Robotiq 2F-85 (grasp/parallel_jaw.h)
 //   max_detections    at most this many detections in the answer (optional)
 #pragma once
 
@@ -41,7 +42,7 @@ struct DetectRequest {
   std::optional<PixelRoi> roi;           // already applied to frame.depth
   std::optional<Pose> base_from_camera;
   bool judge = false;
-  std::string grasp;                     // "" or "suction"
+  std::string grasp;                     // "", "suction" or "jaw"
   int max_detections = -1;               // -1: all
   double decode_ms = 0;                  // PNG/JPEG decoding and parsing
 };

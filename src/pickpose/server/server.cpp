@@ -82,6 +82,21 @@ json DetectionToJson(const ServedDetection& s, const std::optional<Pose>& base_f
                   {"tool", PoseToJson(g.base_from_tool)}, {"pregrasp", PoseToJson(g.base_from_pregrasp)},
                   {"approach", {g.base_from_tool.linear()(0, 2), g.base_from_tool.linear()(1, 2), g.base_from_tool.linear()(2, 2)}},
                   {"min_support", g.min_support}};
+  } else if (s.jaw_grasp) {
+    const JawGrasp& g = *s.jaw_grasp;
+    const std::string frame = base_from_camera ? "base" : "camera";
+    const Pose base_from_object = base_from_camera ? *base_from_camera * s.camera_from_object : s.camera_from_object;
+    json contacts = json::array();
+    for (const Vec3d& c : g.contacts_in_object) {
+      const Vec3d p = base_from_object * c;
+      contacts.push_back({p.x(), p.y(), p.z()});
+    }
+    j["grasp"] = {{"gripper", "jaw"}, {"feasible", g.feasible}, {"reason", g.reason}, {"frame", frame},
+                  {"tool", PoseToJson(g.base_from_tool)}, {"pregrasp", PoseToJson(g.base_from_pregrasp)},
+                  {"approach", {g.base_from_tool.linear()(0, 2), g.base_from_tool.linear()(1, 2), g.base_from_tool.linear()(2, 2)}},
+                  {"closing", {g.base_from_tool.linear()(0, 0), g.base_from_tool.linear()(1, 0), g.base_from_tool.linear()(2, 0)}},
+                  {"opening", g.opening}, {"contact_width", g.contact_width},
+                  {"contacts", g.feasible ? contacts : json::array()}};
   } else {
     j["grasp"] = nullptr;
   }
@@ -634,6 +649,9 @@ struct PerceptionServer::Impl {
       if (d.grasp && d.grasp->feasible) {
         item.camera_from_tool = camera_from_base * d.grasp->base_from_tool;
         item.camera_from_pregrasp = camera_from_base * d.grasp->base_from_pregrasp;
+      } else if (d.jaw_grasp && d.jaw_grasp->feasible) {
+        item.camera_from_tool = camera_from_base * d.jaw_grasp->base_from_tool;
+        item.camera_from_pregrasp = camera_from_base * d.jaw_grasp->base_from_pregrasp;
       }
       items.push_back(item);
     }

@@ -4,6 +4,8 @@
 
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
 #include <httplib.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -181,6 +183,31 @@ TEST_F(Server, DetectRoundTripFindsTheCatInBothFrames) {
   EXPECT_NEAR(d2["base_from_object"]["t"][1].get<double>(), tx, 1e-9);
   EXPECT_EQ(d2["photo"]["verdict"], "real");
   EXPECT_TRUE(b2["timings_ms"].contains("judge"));
+
+  // grasp=jaw with a camera looking straight down: a 2F-85 grasp from above in the base frame,
+  // its contacts on the model at the pose, the opening within the stroke.
+  auto res3 = c.Post("/v1/detect", Form(f, {{"obj_ids", "6"},
+                                            {"base_from_camera", R"({"R": [1,0,0, 0,-1,0, 0,0,-1], "t": [0.5, 0, 1.2]})"},
+                                            {"grasp", "jaw"}, {"max_detections", "1"}}));
+  ASSERT_TRUE(res3);
+  ASSERT_EQ(res3->status, 200) << res3->body;
+  const json g = json::parse(res3->body)["detections"][0]["grasp"];
+  ASSERT_TRUE(g.is_object()) << res3->body;
+  EXPECT_EQ(g["gripper"], "jaw");
+  EXPECT_EQ(g["frame"], "base");
+  ASSERT_TRUE(g["feasible"].get<bool>()) << g.dump();
+  EXPECT_NEAR(g["approach"][2].get<double>(), -1.0, 1e-9);
+  EXPECT_GT(g["opening"].get<double>(), g["contact_width"].get<double>());
+  EXPECT_LE(g["opening"].get<double>(), 0.085);
+  ASSERT_EQ(g["contacts"].size(), 2u);
+  const double gap = std::hypot(g["contacts"][0][0].get<double>() - g["contacts"][1][0].get<double>(),
+                                g["contacts"][0][1].get<double>() - g["contacts"][1][1].get<double>());
+  EXPECT_NEAR(gap, g["contact_width"].get<double>(), 0.01);
+  EXPECT_NEAR(g["pregrasp"]["t"][2].get<double>() - g["tool"]["t"][2].get<double>(), 0.20, 1e-9);
+  auto bad = c.Post("/v1/detect", Form(f, {{"grasp", "magnet"}}));
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 400);
+  EXPECT_NE(bad->body.find("jaw"), std::string::npos) << bad->body;
 }
 
 TEST_F(Server, MalformedRequestsGet4xxAndTheServerKeepsServing) {

@@ -65,10 +65,14 @@ DetectionService::DetectionService(const ServiceOptions& options) : options_(opt
     ApplyConfigSection(j, "judge_agreement", judge_, options_.config);
     ApplyConfigSection(j, "suction_gripper", gripper_, options_.config);
     ApplyConfigSection(j, "suction_plan", plan_, options_.config);
+    ApplyConfigSection(j, "jaw_gripper", jaw_, options_.config);
+    ApplyConfigSection(j, "jaw_plan", jaw_plan_, options_.config);
   }
   RequireValid(judge_, options_.config.empty() ? "judge_agreement options" : options_.config + ": judge_agreement");
   RequireValid(gripper_, options_.config.empty() ? "suction_gripper options" : options_.config + ": suction_gripper");
   RequireValid(plan_, options_.config.empty() ? "suction_plan options" : options_.config + ": suction_plan");
+  RequireValid(jaw_, options_.config.empty() ? "jaw_gripper options" : options_.config + ": jaw_gripper");
+  RequireValid(jaw_plan_, options_.config.empty() ? "jaw_plan options" : options_.config + ": jaw_plan");
   std::vector<int> ids = options_.obj_ids;
   if (ids.empty())
     for (const auto& [id, info] : models_.objects) ids.push_back(id);
@@ -245,7 +249,9 @@ DetectResult DetectionService::Detect(const DetectRequest& request) const {
     }
     result.stage_ms["judge"] = Ms(t);
   }
-  if (request.grasp == "suction") {  // plank paper's six-cup gripper on the top face (grasp/suction.h)
+  if (request.grasp == "suction" || request.grasp == "jaw") {
+    // The plank paper's six-cup gripper on the top face (grasp/suction.h) or the PVNet paper's
+    // 2F-85 from above (grasp/parallel_jaw.h), from the pose, the model and the measured depth.
     const auto t = Clock::now();
     const Pose base_from_camera = request.base_from_camera.value_or(Pose::Identity());
     const PointCloud cloud = CloudFromDepth(request.frame.depth, request.frame.intrinsics);
@@ -253,7 +259,23 @@ DetectResult DetectionService::Detect(const DetectRequest& request) const {
     points_in_base.reserve(cloud.size());
     for (const Vec3f& p : cloud.points)
       if (std::isfinite(p.x())) points_in_base.push_back((base_from_camera * p.cast<double>()).cast<float>());
+    JawPlanOptions jaw_plan = jaw_plan_;
+    // Without base_from_camera the grasp is in the camera frame, whose support is the surface
+    // the camera looks down on: its normal points back at the camera.
+    if (!request.base_from_camera) jaw_plan.support_normal = {0, 0, -1};
     for (ServedDetection& s : result.detections) {
+      if (request.grasp == "jaw") {
+        try {
+          const std::shared_ptr<const PpfModel> m = model(s.obj_id);
+          Require(m != nullptr, "object ", s.obj_id, " has no model points for grasp planning");
+          s.jaw_grasp = PlanJawGrasp(base_from_camera * s.camera_from_object, m->cloud().points, points_in_base, jaw_,
+                                     jaw_plan);
+        } catch (const Error& e) {
+          s.jaw_grasp = JawGrasp{};
+          s.jaw_grasp->reason = e.what();
+        }
+        continue;
+      }
       try {
         s.grasp = PlanSuctionGrasp(base_from_camera * s.camera_from_object, models_.object(s.obj_id).bounds,
                                    points_in_base, gripper_, plan_);

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pickpose/grasp/parallel_jaw.h"
 #include "pickpose/grasp/suction.h"
 #include "pickpose/judge/judge.h"
 #include "pickpose/pipeline/object_detectors.h"
@@ -50,6 +51,7 @@ struct ServedDetection {
   Detection detection;                  // the detector's own fields (votes, fitness, ...)
   std::optional<AgreementJudgment> photo;  // judge = 1
   std::optional<SuctionGrasp> grasp;       // grasp = suction (in the base frame, or the camera's without one)
+  std::optional<JawGrasp> jaw_grasp;       // grasp = jaw (the 2F-85; same frames)
   std::optional<ServedMaskCheck> mask_check;  // the keypoint method
 };
 
@@ -94,6 +96,8 @@ class DetectionService {
   AgreementJudgeOptions judge_;
   SuctionGripper gripper_;
   SuctionPlanOptions plan_;
+  JawGripper jaw_;
+  JawPlanOptions jaw_plan_;
   std::mutex loading_;        // one LoadObject at a time
   mutable std::mutex mutex_;  // guards sets_ and meshes_ (the sets themselves are read-only)
   std::map<std::string, std::shared_ptr<const ObjectDetectors>> sets_;
