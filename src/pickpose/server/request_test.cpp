@@ -89,7 +89,7 @@ TEST(DetectRequest, NamesTheFieldAndTheProblem) {
             std::string::npos);
   EXPECT_NE(Message(with("base_from_camera", R"({"R": [1,0,0], "t": [0,0,0]})")).find("9 numbers"), std::string::npos);
   EXPECT_NE(Message(with("judge", "yes")).find("field 'judge'"), std::string::npos);
-  EXPECT_NE(Message(with("grasp", "jaw")).find("field 'grasp'"), std::string::npos);
+  EXPECT_NE(Message(with("grasp", "magnet")).find("field 'grasp'"), std::string::npos);
   EXPECT_NE(Message(with("max_detections", "-2")).find("field 'max_detections'"), std::string::npos);
   RequestLimits small;
   small.max_side = 7;
