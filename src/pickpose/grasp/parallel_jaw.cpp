@@ -29,6 +29,7 @@ std::string JawGripper::Check() const {
   if (!(flange_offset >= finger_length + palm_z - TipDepth())) return "flange_offset must reach behind the palm";
   if (!(grip_force >= 1 && grip_force <= 1000)) return "grip_force must be in [1, 1000] N";
   if (!(friction > 0 && friction <= 2)) return "friction must be in (0, 2]";
+  if (!(pad_torsion >= 0 && pad_torsion <= 0.05)) return "pad_torsion must be in [0, 50] mm";
   return "";
 }
 
@@ -50,7 +51,12 @@ std::string JawPlanOptions::Check() const {
   if (!(exclude_margin >= 0 && exclude_margin < 0.05)) return "exclude_margin must be in [0, 50) mm";
   if (max_blocking_points < 0) return "max_blocking_points must be >= 0";
   if (!(pregrasp_distance >= 0 && pregrasp_distance < 1)) return "pregrasp_distance must be in [0, 1) m";
-  if (!(centre_weight >= 0 && width_weight >= 0)) return "centre_weight and width_weight must be >= 0";
+  if (!(centre_weight >= 0 && width_weight >= 0 && depth_weight >= 0)) return "centre_weight, width_weight and depth_weight must be >= 0";
+  if (!(level_step > 0.001 && level_step < 0.1)) return "level_step must be in (1, 100) mm";
+  if (!(max_overhang >= 0 && max_overhang < 0.05)) return "max_overhang must be in [0, 50) mm";
+  if (!(max_contact_angle_deg > 0 && max_contact_angle_deg < 90)) return "max_contact_angle_deg must be in (0, 90)";
+  if (!(contact_patch > 0 && contact_patch < 0.02)) return "contact_patch must be in (0, 20) mm";
+  if (!(pad_edge_margin >= 0 && pad_edge_margin < 0.015)) return "pad_edge_margin must be in [0, 15) mm";
   return "";
 }
 
@@ -70,15 +76,25 @@ std::array<JawBox, 3> JawBoxes(const JawGripper& g, double opening) {
 
 JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& model_points,
                       const std::vector<Vec3f>& points_in_base, const JawGripper& gripper, const JawPlanOptions& o) {
+  PointCloud model;
+  model.points = model_points;
+  return PlanJawGrasp(base_from_object, model, points_in_base, gripper, o);
+}
+
+JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_cloud, const std::vector<Vec3f>& points_in_base,
+                      const JawGripper& gripper, const JawPlanOptions& o) {
+  const std::vector<Vec3f>& model_points = model_cloud.points;
+  const bool with_normals = model_cloud.HasNormals();
   RequireValid(gripper, "jaw gripper");
   RequireValid(o, "jaw grasp planning");
   Require(base_from_object.matrix().allFinite(), "PlanJawGrasp: the pose is not finite");
   JawGrasp best;
-  std::vector<Vec3d> model;  // base frame
+  std::vector<Vec3d> model, normal;  // base frame
   std::vector<int> model_index;
   for (std::size_t i = 0; i < model_points.size(); ++i)
-    if (model_points[i].allFinite()) {
+    if (model_points[i].allFinite() && (!with_normals || model_cloud.normals[i].allFinite())) {
       model.push_back(base_from_object * model_points[i].cast<double>());
+      if (with_normals) normal.push_back(base_from_object.linear() * model_cloud.normals[i].cast<double>());
       model_index.push_back(static_cast<int>(i));
     }
   if (model.empty()) {
@@ -98,11 +114,15 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& mo
   centre /= static_cast<double>(model.size());
   double radius = 0;
   for (const Vec3d& p : model) radius = std::max(radius, (p - centre - up * up.dot(p - centre)).norm());
-  // The pads' level (up coordinate of the tool origin): grasp_depth below the top, but the
-  // fingertips support_clearance above the bottom.
-  const double level = std::max(top - o.grasp_depth, bottom + o.support_clearance + gripper.TipDepth());
-  const double overlap = std::min(top, level + 0.5 * gripper.pad_height) - std::max(bottom, level - 0.5 * gripper.pad_height);
-  if (overlap < o.min_contact_height) {
+  // The pads' levels tried (up coordinate of the tool origin): from grasp_depth below the top
+  // down in level_step steps to where the fingertips are support_clearance above the bottom.
+  const double lowest = bottom + o.support_clearance + gripper.TipDepth();
+  std::vector<double> levels;
+  for (double l = std::max(top - o.grasp_depth, lowest); l >= lowest - 1e-9 && levels.size() < 20; l -= o.level_step) {
+    const double overlap = std::min(top, l + 0.5 * gripper.pad_height) - std::max(bottom, l - 0.5 * gripper.pad_height);
+    if (overlap >= o.min_contact_height) levels.push_back(l);
+  }
+  if (levels.empty()) {
     best.reason = "the object is too flat for the fingers (" + std::to_string(static_cast<int>(1000 * (top - bottom))) +
                   " mm tall)";
     return best;
@@ -116,7 +136,7 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& mo
     for (const Vec3d& p : model) model_f.push_back(p.cast<float>());
     const KdTree tree(model_f);
     const double reach = radius + gripper.stroke + std::max(gripper.palm_x, gripper.palm_y) + 0.02;
-    const double floor = level - gripper.TipDepth() - 0.002;
+    const double floor = levels.back() - gripper.TipDepth() - 0.002;
     for (const Vec3f& q : points_in_base) {
       if (!q.allFinite()) continue;
       const Vec3d p = q.cast<double>();
@@ -129,80 +149,123 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& mo
   }
   double best_cost = std::numeric_limits<double>::infinity();
   int blocked = 0, too_wide = 0, empty = 0, candidates = 0;
+  int overhang = 0, slanted = 0, edge = 0;
   for (double yaw = 0; yaw < 180 - 1e-9; yaw += o.yaw_step_deg) {
-    ++candidates;
     const double t = yaw * kPi / 180;
     const Vec3d x = std::cos(t) * e1 + std::sin(t) * e2;  // closing direction
     const Vec3d z = -up;                                  // approach
     const Vec3d y = z.cross(x);
-    // Contact slab (between the pads) and sweep (everything the fingers pass on the way down).
-    double a = std::numeric_limits<double>::infinity(), b = -a, a2 = a, b2 = -a;
-    int ia = -1, ib = -1;
-    for (std::size_t i = 0; i < model.size(); ++i) {
-      const Vec3d d = model[i] - centre;
-      const double u = x.dot(d), v = y.dot(d), w = up.dot(model[i]);
-      if (std::abs(v) <= 0.5 * gripper.pad_width + o.clearance && w >= level - gripper.TipDepth()) {
-        a2 = std::min(a2, u);
-        b2 = std::max(b2, u);
-      }
-      if (std::abs(v) <= 0.5 * gripper.pad_width && std::abs(w - level) <= 0.5 * gripper.pad_height) {
-        if (u < a) a = u, ia = static_cast<int>(i);
-        if (u > b) b = u, ib = static_cast<int>(i);
-      }
-    }
-    if (ia < 0) {
-      ++empty;
-      continue;
-    }
-    const double opening = (b2 - a2) + 2 * o.clearance;
-    if (opening > gripper.stroke) {
-      ++too_wide;
-      continue;
-    }
-    const double uc = 0.5 * (a2 + b2);
-    Pose base_from_tool = Pose::Identity();
-    Mat3d r;
-    r.col(0) = x;
-    r.col(1) = y;
-    r.col(2) = z;
-    base_from_tool.linear() = r;
-    base_from_tool.translation() = centre + uc * x + (level - up.dot(centre)) * up;
-    // The fingers and the palm swept from the grasp back to the pre-grasp.
-    const Pose tool_from_base = base_from_tool.inverse();
-    const auto boxes = JawBoxes(gripper, opening);
-    int blocking = 0;
-    for (const Vec3d& p : obstacles) {
-      const Vec3d q = tool_from_base * p;
-      for (const JawBox& box : boxes) {
-        const Vec3d l = q - box.tool_from_box.translation();
-        if (std::abs(l.x()) <= 0.5 * box.size.x() && std::abs(l.y()) <= 0.5 * box.size.y() &&
-            l.z() <= 0.5 * box.size.z() && l.z() >= -0.5 * box.size.z() - o.pregrasp_distance) {
-          ++blocking;
-          break;
+    for (std::size_t li = 0; li < levels.size(); ++li) {
+      const double level = levels[li];
+      ++candidates;
+      // Contact slab (between the pads) and sweep (everything the fingers pass on the way down).
+      double a = std::numeric_limits<double>::infinity(), b = -a, a2 = a, b2 = -a;
+      int ia = -1, ib = -1;
+      for (std::size_t i = 0; i < model.size(); ++i) {
+        const Vec3d d = model[i] - centre;
+        const double u = x.dot(d), v = y.dot(d), w = up.dot(model[i]);
+        if (std::abs(v) <= 0.5 * gripper.pad_width + o.clearance && w >= level - gripper.TipDepth()) {
+          a2 = std::min(a2, u);
+          b2 = std::max(b2, u);
+        }
+        if (std::abs(v) <= 0.5 * gripper.pad_width && std::abs(w - level) <= 0.5 * gripper.pad_height) {
+          if (u < a) a = u, ia = static_cast<int>(i);
+          if (u > b) b = u, ib = static_cast<int>(i);
         }
       }
-    }
-    if (blocking > o.max_blocking_points) {
-      ++blocked;
-      continue;
-    }
-    const double cost = o.centre_weight * std::abs(uc) + o.width_weight * (b - a);
-    if (cost < best_cost) {
-      best_cost = cost;
-      best.feasible = true;
-      best.base_from_tool = base_from_tool;
-      best.opening = opening;
-      best.contact_width = b - a;
-      best.contacts_in_object = {model_points[static_cast<std::size_t>(model_index[ia])].cast<double>(),
-                                 model_points[static_cast<std::size_t>(model_index[ib])].cast<double>()};
-      best.yaw_deg = yaw;
-      best.centre_offset = std::abs(uc);
-      best.blocking_points = blocking;
+      if (ia < 0) {
+        ++empty;
+        continue;
+      }
+      const double opening = (b2 - a2) + 2 * o.clearance;
+      if (opening > gripper.stroke) {
+        ++too_wide;
+        continue;
+      }
+      // The pads must close on the widest part of what they pass: where the object is wider
+      // above the pads, squeezing drives it up and out of the grip.
+      if ((a - a2) > o.max_overhang || (b2 - b) > o.max_overhang) {
+        ++overhang;
+        continue;
+      }
+      // Each pad's contact patch (the model points within contact_patch of its extreme) must lie
+      // on the pad's face, not at its edge (an edge contact rocks and slips), and, with normals,
+      // face the pad (antipodal: its mean normal near -x for pad 0, +x for pad 1).
+      {
+        Vec3d na = Vec3d::Zero(), nb = Vec3d::Zero();
+        double wa = 0, wb = 0;
+        int ca = 0, cb = 0;
+        for (std::size_t i = 0; i < model.size(); ++i) {
+          const Vec3d dd = model[i] - centre;
+          const double u = x.dot(dd), v = y.dot(dd), w = up.dot(model[i]);
+          if (std::abs(v) > 0.5 * gripper.pad_width || std::abs(w - level) > 0.5 * gripper.pad_height) continue;
+          if (u <= a + o.contact_patch) {
+            wa += w, ++ca;
+            if (with_normals) na += normal[i];
+          }
+          if (u >= b - o.contact_patch) {
+            wb += w, ++cb;
+            if (with_normals) nb += normal[i];
+          }
+        }
+        const double face = 0.5 * gripper.pad_height - o.pad_edge_margin;
+        if (std::abs(wa / ca - level) > face || std::abs(wb / cb - level) > face) {
+          ++edge;
+          continue;
+        }
+        const double cos_max = std::cos(o.max_contact_angle_deg * kPi / 180);
+        if (with_normals &&
+            (na.norm() < 1e-9 || nb.norm() < 1e-9 || -x.dot(na.normalized()) < cos_max || x.dot(nb.normalized()) < cos_max)) {
+          ++slanted;
+          continue;
+        }
+      }
+      const double uc = 0.5 * (a2 + b2);
+      Pose base_from_tool = Pose::Identity();
+      Mat3d r;
+      r.col(0) = x;
+      r.col(1) = y;
+      r.col(2) = z;
+      base_from_tool.linear() = r;
+      base_from_tool.translation() = centre + uc * x + (level - up.dot(centre)) * up;
+      // The fingers and the palm swept from the grasp back to the pre-grasp.
+      const Pose tool_from_base = base_from_tool.inverse();
+      const auto boxes = JawBoxes(gripper, opening);
+      int blocking = 0;
+      for (const Vec3d& p : obstacles) {
+        const Vec3d q = tool_from_base * p;
+        for (const JawBox& box : boxes) {
+          const Vec3d l = q - box.tool_from_box.translation();
+          if (std::abs(l.x()) <= 0.5 * box.size.x() && std::abs(l.y()) <= 0.5 * box.size.y() &&
+              l.z() <= 0.5 * box.size.z() && l.z() >= -0.5 * box.size.z() - o.pregrasp_distance) {
+            ++blocking;
+            break;
+          }
+        }
+      }
+      if (blocking > o.max_blocking_points) {
+        ++blocked;
+        continue;
+      }
+      const double cost = o.centre_weight * std::abs(uc) + o.width_weight * (b - a) + o.depth_weight * (levels[0] - level);
+      if (cost < best_cost) {
+        best_cost = cost;
+        best.feasible = true;
+        best.base_from_tool = base_from_tool;
+        best.opening = opening;
+        best.contact_width = b - a;
+        best.contacts_in_object = {model_points[static_cast<std::size_t>(model_index[ia])].cast<double>(),
+                                   model_points[static_cast<std::size_t>(model_index[ib])].cast<double>()};
+        best.yaw_deg = yaw;
+        best.centre_offset = std::abs(uc);
+        best.blocking_points = blocking;
+      }
     }
   }
   best.candidates = candidates;
   best.blocked = blocked;
   best.too_wide = too_wide;
+  best.slanted = slanted + edge;
   if (best.feasible) {
     Pose back = Pose::Identity();
     back.translation() = Vec3d(0, 0, -o.pregrasp_distance);
@@ -210,6 +273,14 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& mo
   } else if (blocked > 0) {
     best.reason = "every closing direction that fits the stroke is blocked by measured points (" + std::to_string(blocked) +
                   " of " + std::to_string(candidates) + " directions)";
+  } else if (slanted > 0 || edge > 0) {
+    best.reason = "no grasp has both contact patches on the pads' faces (" + std::to_string(edge) +
+                  " grasps touch with a pad's edge) and facing the pads within " +
+                  std::to_string(static_cast<int>(o.max_contact_angle_deg)) + " degrees (" + std::to_string(slanted) +
+                  " would leave the friction cones)";
+  } else if (overhang > 0) {
+    best.reason = "the object is wider above the pads than between them in every direction that fits (" +
+                  std::to_string(overhang) + " of " + std::to_string(candidates) + " grasps): squeezing would push it out";
   } else if (too_wide > 0) {
     best.reason = "the object is wider than the " + std::to_string(static_cast<int>(std::lround(1000 * gripper.stroke))) +
                   " mm stroke in every direction";

@@ -668,6 +668,11 @@ ImageU8 RenderPhoto(Renderer& renderer, int handle, double diameter, double thic
 
 }  // namespace
 
+ImageU8 RenderObjectPhoto(Renderer& renderer, int mesh_handle, double diameter, double thickness, Rng& rng,
+                          double* metres_per_px, Pose* card_from_object) {
+  return RenderPhoto(renderer, mesh_handle, diameter, thickness, rng, metres_per_px, card_from_object);
+}
+
 static GenerationStats GenerateObjectDatasetStaged(const DatasetOptions& d, const ObjectSceneOptions& o,
                                             const PhysicsOptions& physics, const ProgressCallback& progress) {
   const auto t0 = Clock::now();

@@ -122,6 +122,14 @@ GenerationStats GenerateObjectDataset(const DatasetOptions& dataset, const Objec
 // `fallback` when there are none.
 Vec3d PileTarget(const std::vector<Vec3d>& objects, const Vec3d& fallback, double fallen = 0.4);
 
+class Renderer;
+// A printed photo of a model (the renderer's mesh `mesh_handle`, of `diameter` m) as `sim objects
+// --photos` makes them: rendered alone from a random view, cropped, on white paper, life-size.
+// Gives the print's metres per pixel and card_from_object: the pose at which the photographed
+// object appears to a camera looking straight at the card (MakePhotoCard's frame, `thickness`).
+ImageU8 RenderObjectPhoto(Renderer& renderer, int mesh_handle, double diameter, double thickness, Rng& rng,
+                          double* metres_per_px, Pose* card_from_object);
+
 // Parses "1,5,6" (throws Error naming the text for anything else; empty gives empty).
 std::vector<int> ParseIdList(const std::string& text);
 

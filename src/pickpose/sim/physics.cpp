@@ -2,6 +2,7 @@
 
 #include <btBulletDynamicsCommon.h>
 #include <BulletCollision/CollisionShapes/btShapeHull.h>
+#include <LinearMath/btConvexHullComputer.h>
 
 #include <algorithm>
 #include <cmath>
@@ -375,6 +376,22 @@ double HullPenetration(const std::vector<Vec3f>& a, const Pose& world_from_a, co
     if (depth <= 0) return 0;
   }
   return depth;
+}
+
+std::vector<Vec3f> ConvexHullVertices(const std::vector<Vec3f>& points) {
+  std::vector<Vec3f> finite;
+  finite.reserve(points.size());
+  for (const Vec3f& p : points)
+    if (p.allFinite()) finite.push_back(p);
+  if (finite.size() < 4) return finite;
+  btConvexHullComputer hull;
+  hull.compute(&finite[0].x(), static_cast<int>(sizeof(Vec3f)), static_cast<int>(finite.size()), 0, 0);
+  std::vector<Vec3f> out;
+  out.reserve(static_cast<std::size_t>(hull.vertices.size()));
+  for (int i = 0; i < hull.vertices.size(); ++i)
+    out.emplace_back(static_cast<float>(hull.vertices[i].x()), static_cast<float>(hull.vertices[i].y()),
+                     static_cast<float>(hull.vertices[i].z()));
+  return out.size() >= 4 ? out : finite;
 }
 
 int HighestBody(const std::vector<Pose>& base_from_body, const std::vector<int>& candidates) {

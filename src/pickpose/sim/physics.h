@@ -106,6 +106,13 @@ double HullPenetration(const std::vector<Vec3f>& a, const Pose& world_from_a, co
 // Smallest mean depth: smallest mean z in the camera frame of the body's points (e.g. its mesh
 // vertices) among the candidates. Both return -1 for an empty set.
 int HighestBody(const std::vector<Pose>& base_from_body, const std::vector<int>& candidates);
+
+// The vertices of the exact convex hull of `points` (Bullet's btConvexHullComputer), for a body
+// whose shape must not shrink: PhysicsOptions::max_hull_points reduces a hull to the support
+// points of a few fixed directions, an inner approximation that can be centimetres narrower
+// than the object (a gripper then closes past where the model says the surface is). Non-finite
+// points are skipped; fewer than 4 points are returned as they are.
+std::vector<Vec3f> ConvexHullVertices(const std::vector<Vec3f>& points);
 int SmallestMeanDepth(const std::vector<Pose>& world_from_body, const std::vector<const std::vector<Vec3f>*>& points,
                       const Pose& camera_from_world, const std::vector<int>& candidates);
 

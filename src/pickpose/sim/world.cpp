@@ -1,6 +1,8 @@
 #include "pickpose/sim/world.h"
 
 #include <btBulletDynamicsCommon.h>
+#include <BulletCollision/Gimpact/btGImpactCollisionAlgorithm.h>
+#include <BulletCollision/Gimpact/btGImpactShape.h>
 #include <LinearMath/btConvexHullComputer.h>
 
 #include <algorithm>
@@ -97,6 +99,10 @@ struct Entry {
   std::vector<std::unique_ptr<btCollisionShape>> children;  // compound parts
   std::unique_ptr<btDefaultMotionState> state;
   std::unique_ptr<btRigidBody> body;
+  // AddMesh: the triangles the GImpact shape reads (it keeps pointers into them).
+  std::vector<float> mesh_vertices;
+  std::vector<int> mesh_indices;
+  std::unique_ptr<btTriangleIndexVertexArray> mesh_array;
   bool present = false;
 };
 
@@ -163,6 +169,7 @@ PhysicsWorld::PhysicsWorld(const PhysicsOptions& options) : impl_(std::make_uniq
   impl_->options = options;
   impl_->world.setGravity(btVector3(0, 0, btScalar(-options.gravity)));
   impl_->world.getSolverInfo().m_numIterations = 20;
+  btGImpactCollisionAlgorithm::registerAlgorithm(&impl_->dispatcher);  // AddMesh bodies
 }
 
 PhysicsWorld::~PhysicsWorld() = default;
@@ -179,6 +186,37 @@ int PhysicsWorld::Add(const PhysicsBody& body, const Pose& world_from_body) {
   e.shape = MakeShape(body, impl_->options, &min_half);
   e.ray_parts.push_back(PartPlanes(body, Pose::Identity()));
   return impl_->Insert(std::move(e), world_from_body, body.friction, body.restitution, body.rolling_friction, min_half);
+}
+
+int PhysicsWorld::AddMesh(const Mesh& mesh, double mass, double friction, const Pose& world_from_body) {
+  Require(!mesh.faces.empty() && !mesh.vertices.empty(), "PhysicsWorld::AddMesh: the mesh has no faces");
+  Require(std::isfinite(mass) && mass > 0, "PhysicsWorld::AddMesh: mass must be > 0");
+  Require(std::isfinite(friction) && friction >= 0, "PhysicsWorld::AddMesh: friction must be >= 0");
+  Require(world_from_body.matrix().allFinite(), "PhysicsWorld::AddMesh: pose is not finite");
+  Entry e;
+  e.kind = Kind::kDynamic;
+  e.mass = mass;
+  for (const Vec3f& v : mesh.vertices) {
+    Require(v.allFinite(), "PhysicsWorld::AddMesh: a vertex is not finite");
+    e.mesh_vertices.insert(e.mesh_vertices.end(), {v.x(), v.y(), v.z()});
+  }
+  for (const auto& f : mesh.faces)
+    for (int k = 0; k < 3; ++k) {
+      Require(f[k] >= 0 && f[k] < static_cast<int>(mesh.vertices.size()), "PhysicsWorld::AddMesh: a face indexes no vertex");
+      e.mesh_indices.push_back(f[k]);
+    }
+  e.mesh_array = std::make_unique<btTriangleIndexVertexArray>(
+      static_cast<int>(mesh.faces.size()), e.mesh_indices.data(), 3 * static_cast<int>(sizeof(int)),
+      static_cast<int>(mesh.vertices.size()), e.mesh_vertices.data(), 3 * static_cast<int>(sizeof(float)));
+  auto shape = std::make_unique<btGImpactMeshShape>(e.mesh_array.get());
+  shape->setMargin(btScalar(std::min(impl_->options.collision_margin, 0.0005)));
+  shape->updateBound();
+  e.shape = std::move(shape);
+  PhysicsBody hull;
+  hull.hull = ConvexHullVertices(mesh.vertices);
+  e.ray_parts.push_back(PartPlanes(hull, Pose::Identity()));
+  const Bounds b = ComputeBounds(mesh.vertices);
+  return impl_->Insert(std::move(e), world_from_body, friction, 0.05, 0.002, 0.5 * (b.max - b.min).minCoeff());
 }
 
 int PhysicsWorld::AddKinematic(const std::vector<PhysicsBody>& parts, const Pose& world_from_body) {
@@ -266,22 +304,31 @@ void PhysicsWorld::SetCollision(int a, int b, bool collide) {
 namespace {
 
 // Bullet calls this for every new contact of a body flagged CF_CUSTOM_MATERIAL_CALLBACK: the
-// body's user index 2 holds its contact friction in millionths (-1: none).
+// body's user index 2 holds its contact friction in millionths (-1: none), index 3 its torsion.
 bool OverrideContactFriction(btManifoldPoint& cp, const btCollisionObjectWrapper* a, int, int,
                              const btCollisionObjectWrapper* b, int, int) {
-  const int fa = a->getCollisionObject()->getUserIndex2(), fb = b->getCollisionObject()->getUserIndex2();
-  const int f = std::max(fa, fb);
-  if (f >= 0) cp.m_combinedFriction = btScalar(f * 1e-6);
+  const btCollisionObject* oa = a->getCollisionObject();
+  const btCollisionObject* ob = b->getCollisionObject();
+  const btCollisionObject* o = oa->getUserIndex2() >= ob->getUserIndex2() ? oa : ob;
+  if (o->getUserIndex2() < 0) return true;
+  cp.m_combinedFriction = btScalar(o->getUserIndex2() * 1e-6);
+  const btScalar torsion = btScalar(std::max(0, o->getUserIndex3()) * 1e-6);  // user index 3: torsion in micrometres
+  if (torsion > 0) {
+    cp.m_combinedSpinningFriction = torsion;
+    cp.m_combinedRollingFriction = torsion;
+  }
   return true;
 }
 
 }  // namespace
 
-void PhysicsWorld::SetContactFriction(int id, double mu) {
+void PhysicsWorld::SetContactFriction(int id, double mu, double torsion) {
   Require(std::isfinite(mu) && mu > 0 && mu <= 10, "PhysicsWorld::SetContactFriction: mu must be in (0, 10]");
+  Require(std::isfinite(torsion) && torsion >= 0 && torsion <= 0.1, "PhysicsWorld::SetContactFriction: torsion must be in [0, 0.1] m");
   Entry& e = impl_->Get(id);
   gContactAddedCallback = OverrideContactFriction;
   e.body->setUserIndex2(static_cast<int>(std::lround(mu * 1e6)));
+  e.body->setUserIndex3(static_cast<int>(std::lround(torsion * 1e6)));
   e.body->setCollisionFlags(e.body->getCollisionFlags() | btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
 }
 

@@ -58,6 +58,12 @@ class PhysicsWorld {
   // ignored) and returns its id (ids count up from 0, never reused). Throws Error for invalid
   // bodies (as DropPile).
   int Add(const PhysicsBody& body, const Pose& world_from_body);
+  // A dynamic body with the concave shape of `mesh` (triangles, metres, body frame; Bullet's
+  // GImpact mesh shape), for bodies whose hollows matter (a gripper's fingers close on the real
+  // surface, not on a convex hull that fills it). Slower than a hull: keep the triangles few
+  // (SimplifyMesh in physics.h). Ray casts see the mesh's convex hull. Throws Error for a mesh
+  // without faces, a non-positive mass or a non-finite pose.
+  int AddMesh(const Mesh& mesh, double mass, double friction, const Pose& world_from_body);
   // A kinematic body: collides with dynamic bodies, moved only by SetKinematicPose. `parts` are
   // boxes (or hulls) placed by their world_from_body, read as body_from_part (a compound shape).
   int AddKinematic(const std::vector<PhysicsBody>& parts, const Pose& world_from_body);
@@ -84,8 +90,10 @@ class PhysicsWorld {
   void SetCollision(int a, int b, bool collide);
   // Contacts of body `id` with any other body use this Coulomb coefficient instead of Bullet's
   // product of the two bodies' coefficients (a gripper's pads: the mu 0.5 whatever the
-  // object's own friction). Throws Error for mu outside (0, 10].
-  void SetContactFriction(int id, double mu);
+  // object's own friction), and `torsion` (m) as their spinning and rolling friction (torque
+  // resisted = torsion x normal force: an elastic pad's contact patch, which a point contact
+  // lacks). Throws Error for mu outside (0, 10] or torsion outside [0, 0.1] m.
+  void SetContactFriction(int id, double mu, double torsion = 0);
 
   // One fixed time step (options.time_step).
   void Step();

@@ -129,3 +129,33 @@ TEST(PhysicsWorld, BodiesFallingOffAreLostAndBadInputIsRefused) {
 
 }  // namespace
 }  // namespace pickpose
+
+namespace pickpose {
+namespace {
+
+// A triangle-mesh body (AddMesh, GImpact) rests on its triangles: a cube lands on a face at
+// its half height; an empty mesh, a zero mass and a negative pad torsion are refused.
+TEST(PhysicsWorld, MeshBodiesRestOnTheirTrianglesAndBadMeshesAreRefused) {
+  PhysicsWorld world;
+  PhysicsBody table;
+  table.box_size = Vec3d(1, 1, 0.1);
+  table.mass = 0;
+  world.Add(table, MakePose(Mat3d::Identity(), Vec3d(0, 0, -0.05)));
+  Mesh cube;
+  for (int c = 0; c < 8; ++c)
+    cube.vertices.emplace_back((c & 1) ? 0.03f : -0.03f, ((c >> 1) & 1) ? 0.03f : -0.03f, ((c >> 2) & 1) ? 0.03f : -0.03f);
+  const int f[12][3] = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
+                        {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
+  for (const auto& t : f) cube.faces.emplace_back(t[0], t[1], t[2]);
+  const int id = world.AddMesh(cube, 0.3, 0.6, MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.05)));
+  world.Settle(3.0);
+  EXPECT_NEAR(world.PoseOf(id).translation().z(), 0.03, 0.003) << "the cube rests on its bottom face";
+  EXPECT_TRUE(world.IsDynamic(id));
+  EXPECT_THROW(world.AddMesh(Mesh{}, 0.3, 0.6, Pose::Identity()), Error);
+  EXPECT_THROW(world.AddMesh(cube, 0, 0.6, Pose::Identity()), Error);
+  EXPECT_THROW(world.SetContactFriction(id, 0.5, -1), Error);
+  EXPECT_NO_THROW(world.SetContactFriction(id, 0.5, 0.003));
+}
+
+}  // namespace
+}  // namespace pickpose

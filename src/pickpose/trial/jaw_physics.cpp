@@ -24,7 +24,7 @@ std::string JawRunOptions::Check() const {
   if (!(close_speed > 0 && close_speed <= 1)) return "close_speed must be in (0, 1] m/s";
   if (!(max_close_time > 0 && max_close_time <= 30)) return "max_close_time must be in (0, 30] s";
   if (!(settle_time >= 0 && settle_time <= 5)) return "settle_time must be in [0, 5] s";
-  if (!(force_gain > 0 && force_gain < 1e-3)) return "force_gain must be in (0, 1e-3) m/(N s)";
+  if (!(initial_stiffness >= 1e3 && initial_stiffness <= 1e9)) return "initial_stiffness must be in [1e3, 1e9] N/m";
   if (!(lift_height > 0 && lift_height <= 1)) return "lift_height must be in (0, 1] m";
   if (!(lift_speed > 0 && lift_speed <= 2)) return "lift_speed must be in (0, 2] m/s";
   if (!(hold_time >= 0 && hold_time <= 30)) return "hold_time must be in [0, 30] s";
@@ -58,7 +58,7 @@ JawRun RunJawGrasp(PhysicsWorld& world, const JawGripper& g, const Pose& base_fr
   std::array<int, 2> finger_id{};
   for (int i = 0; i < 2; ++i) {
     finger_id[i] = world.AddKinematic({part(boxes[i].size)}, base_from_pregrasp * tool_from_finger(i));
-    world.SetContactFriction(finger_id[i], g.friction);
+    world.SetContactFriction(finger_id[i], g.friction, g.pad_torsion);
   }
   const std::vector<int> gripper_ids = {palm_id, finger_id[0], finger_id[1]};
   const auto is_gripper = [&](int id) { return std::find(gripper_ids.begin(), gripper_ids.end(), id) != gripper_ids.end(); };
@@ -94,11 +94,10 @@ JawRun RunJawGrasp(PhysicsWorld& world, const JawGripper& g, const Pose& base_fr
   }
   run.travel = s;
 
-  // Close: each finger moves in at close_speed until it touches a dynamic body; a touching
-  // finger is force-controlled, its position integrating the error between the grip force and
-  // the normal force on its pad (the solver's normal impulses over the step), so that it presses
-  // with about grip_force instead of a kinematic body's unlimited push. The solver's normal
-  // impulses bound the pads' friction at mu times that force, which alone holds the body.
+  // Close: each finger moves in at close_speed until it touches a dynamic body; then it is
+  // force-controlled (below), pressing with about grip_force instead of a kinematic body's
+  // unlimited push. The solver's normal impulses bound the pads' friction at mu times that
+  // force, which alone holds the body.
   const double step = o.close_speed * dt;
   struct Touch {
     int body = -1;
@@ -118,15 +117,38 @@ JawRun RunJawGrasp(PhysicsWorld& world, const JawGripper& g, const Pose& base_fr
     return best;
   };
   std::array<Touch, 2> touching;
+  // Per finger: the pad force, low-pass filtered (the solver's impulses move between a
+  // manifold's points from step to step), the contact's stiffness (N/m) estimated from the
+  // filtered force against the finger's motion, and contact kept through short losses. A
+  // finger in contact moves by half the displacement that the stiffness says would reach the
+  // grip force, at most a quarter of the free closing step; a free finger closes at close_speed.
+  std::array<double, 2> stiffness{o.initial_stiffness, o.initial_stiffness}, last_gap = gap, force{0, 0}, last_force{0, 0};
+  std::array<int, 2> lost{1000, 1000};  // steps since the pad last touched a body
   const auto control = [&](double reach) {
     for (int i = 0; i < 2; ++i) {
       touching[i] = touch(i, reach);
-      const double move = touching[i].body < 0 ? step
-                                               : std::clamp(o.force_gain * (g.grip_force - touching[i].force) * dt, -step, step);
+      lost[i] = touching[i].body >= 0 ? 0 : lost[i] + 1;
+      force[i] = 0.7 * force[i] + 0.3 * touching[i].force;
+      double move = step;
+      if (lost[i] < 12) {
+        const double dg = last_gap[i] - gap[i], df = force[i] - last_force[i];
+        if (std::abs(dg) > 1e-6) stiffness[i] = std::clamp(0.8 * stiffness[i] + 0.2 * std::abs(df / dg), 1e4, 1e8);
+        move = std::clamp(0.5 * (g.grip_force - force[i]) / stiffness[i], -0.25 * step, 0.25 * step);
+      } else {
+        force[i] = 0;
+      }
+      last_gap[i] = gap[i];
+      last_force[i] = force[i];
       gap[i] = std::clamp(gap[i] - move, 0.0, 0.5 * g.stroke);
     }
   };
-  const auto both_on = [&]() { return touching[0].body >= 0 && touching[0].body == touching[1].body; };
+  // Both pads on one body: each touched it within the last few steps.
+  int held_body = -1;
+  const auto both_on = [&]() {
+    if (touching[0].body >= 0 && touching[0].body == touching[1].body) held_body = touching[0].body;
+    return held_body >= 0 && lost[0] < 12 && lost[1] < 12 &&
+           (touching[0].body == held_body || touching[0].body < 0) && (touching[1].body == held_body || touching[1].body < 0);
+  };
   const int settle_steps = std::max(1, static_cast<int>(std::round(o.settle_time / dt)));
   int gripped = 0;
   constexpr double kFirstTouch = 0.0005, kStillTouching = 0.002;  // m
@@ -135,7 +157,7 @@ JawRun RunJawGrasp(PhysicsWorld& world, const JawGripper& g, const Pose& base_fr
     place(tool);
     world.Step();
     run.simulated_time += dt;
-    gripped = both_on() && std::min(touching[0].force, touching[1].force) >= 0.5 * g.grip_force ? gripped + 1 : 0;
+    gripped = both_on() && std::min(force[0], force[1]) >= 0.5 * g.grip_force ? gripped + 1 : 0;
     if (gap[0] + gap[1] <= 1e-4 && !both_on()) break;  // closed on nothing
   }
   run.closed_opening = gap[0] + gap[1];
@@ -148,7 +170,7 @@ JawRun RunJawGrasp(PhysicsWorld& world, const JawGripper& g, const Pose& base_fr
     remove_gripper();
     return run;
   }
-  const int body = touching[0].body;
+  const int body = held_body;
   const double z0 = world.PoseOf(body).translation().z();
 
   // Lift straight up, then hold, pressing all the while.
@@ -158,18 +180,21 @@ JawRun RunJawGrasp(PhysicsWorld& world, const JawGripper& g, const Pose& base_fr
   double force_sum = 0;
   int force_count = 0;
   for (int k = 0; k < lift_steps + hold_steps; ++k) {
-    tool.translation() = bottom + Vec3d(0, 0, o.lift_height * std::min(k + 1, lift_steps) / lift_steps);
+    // A smooth lift (smoothstep: zero speed at both ends), as an arm's trajectory is: a jerk
+    // to full speed would pull the body out of the pads' friction for no reason.
+    const double f = std::min(1.0, static_cast<double>(k + 1) / lift_steps);
+    tool.translation() = bottom + Vec3d(0, 0, o.lift_height * f * f * (3 - 2 * f));
     control(kStillTouching);
     place(tool);
     world.Step();
     run.simulated_time += dt;
     if (k >= lift_steps) {
-      force_sum += 0.5 * (touching[0].force + touching[1].force);
+      force_sum += 0.5 * (force[0] + force[1]);
       ++force_count;
     }
   }
   control(kStillTouching);
-  if (both_on() && touching[0].body == body && world.PoseOf(body).translation().z() - z0 >= o.min_lift_fraction * o.lift_height)
+  if (both_on() && held_body == body && world.PoseOf(body).translation().z() - z0 >= o.min_lift_fraction * o.lift_height)
     run.held.push_back(body);
 
   char buf[200];

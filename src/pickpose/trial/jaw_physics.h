@@ -7,9 +7,10 @@
 // contacts whatever the object's own coefficient). The arm moves the gripper from the pre-grasp
 // along the approach to the planned grasp (stopping early where a finger or the palm presses on
 // a fixed surface, as a force-limited approach does). The fingers then close symmetrically at
-// close_speed, each until it touches a body; a touching finger is force-controlled: its position
-// integrates the error between the grip force (2F-85: 20-235 N) and the normal force on its pad
-// (the solver's normal impulses over the step), so that it presses with about the grip force
+// close_speed, each until it touches a body; a touching finger is force-controlled: it moves by
+// half the displacement that the contact's estimated stiffness says would bring the normal force
+// on its pad (the solver's normal impulses over the step) to the grip force (2F-85: 20-235 N),
+// at most close_speed, so that it presses with about the grip force
 // rather than with a kinematic body's unlimited push, and the contact friction is bounded by mu
 // times that force. Closed with both pads at half the grip force or more on one body for
 // settle_time, the gripper lifts lift_height (10 cm) straight up and holds for hold_time (1 s);
@@ -31,7 +32,7 @@ struct JawRunOptions {
   double close_speed = 0.05;     // m/s per finger (2F-85: 20-150 mm/s)
   double max_close_time = 2.0;   // s: closing gives up after this
   double settle_time = 0.15;     // s: both fingers at the grip force this long before the lift
-  double force_gain = 1e-5;      // m/(N s): a touching finger moves by gain x (grip force - pad force) x dt
+  double initial_stiffness = 2e4;  // N/m: first guess of a contact's stiffness (the force controller learns it)
   double lift_height = 0.10;     // m, straight up in the world
   double lift_speed = 0.20;      // m/s
   double hold_time = 1.0;        // s held at the top
@@ -41,7 +42,7 @@ struct JawRunOptions {
     v("close_speed", close_speed, "m/s", "closing speed of each finger");
     v("max_close_time", max_close_time, "s", "longest closing");
     v("settle_time", settle_time, "s", "time gripped at the grip force before the lift");
-    v("force_gain", force_gain, "m/(N s)", "force control: finger speed per newton of force error");
+    v("initial_stiffness", initial_stiffness, "N/m", "force control: first guess of the contact stiffness");
     v("lift_height", lift_height, "m", "lift straight up");
     v("lift_speed", lift_speed, "m/s", "lift speed");
     v("hold_time", hold_time, "s", "time the body must stay held at the top");

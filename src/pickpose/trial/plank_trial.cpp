@@ -177,6 +177,9 @@ TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string
     s.recognised += r.recognised ? 1 : 0;
     s.detections += r.candidates > 0 ? 1 : 0;
     piles.insert(r.pile);
+    s.photo_detections += r.photo_candidates;
+    s.photo_rejected += r.photo_rejected;
+    s.photos_grasped += r.photo_grasped ? 1 : 0;
     cycle += r.cycle_s;
     perception += r.perception_s;
     ++s.outcomes[r.outcome];

@@ -104,12 +104,21 @@ struct PickRecord {
   bool recognised = false;         // within 3 mm and 2 degrees
   bool success = false;            // a plank held after the lift and the hold
   int held = 0;                    // bodies held (2: a double pick)
+  // Object trials (object_trial.h); 0 / false / empty in plank trials.
+  int obj_id = 0;                  // the object grasped for (the chosen candidate's)
+  int photo_candidates = 0;        // printed photos among the candidates the controller judged this pick
+  int photo_rejected = 0;          // ... of which it judged not real
+  bool photo_chosen = false;       // the chosen candidate was a photo
+  bool photo_grasped = false;      // a photo card was lifted
+  double add_mm = -1;              // ADD(-S) error of the chosen estimate vs the nearest real instance
+  std::string verify;              // re-detection after the place: "gone", "still_there" or "" (not run)
 };
 
 struct TrialSummary {
   std::string method;
   int picks = 0, successes = 0, recognised = 0, detections = 0, piles = 0;
   double recognition_rate = 0, grasp_success_rate = 0, mean_cycle_s = 0, mean_perception_s = 0;
+  int photo_detections = 0, photo_rejected = 0, photos_grasped = 0;  // object trials
   std::map<std::string, int> outcomes;
 };
 

@@ -27,7 +27,14 @@ nlohmann::json RecordToJson(const PickRecord& r) {
           {"re_deg", r.re_deg},
           {"recognised", r.recognised},
           {"success", r.success},
-          {"held", r.held}};
+          {"held", r.held},
+          {"obj_id", r.obj_id},
+          {"photo_candidates", r.photo_candidates},
+          {"photo_rejected", r.photo_rejected},
+          {"photo_chosen", r.photo_chosen},
+          {"photo_grasped", r.photo_grasped},
+          {"add_mm", r.add_mm},
+          {"verify", r.verify}};
 }
 
 PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
@@ -56,6 +63,14 @@ PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
     r.recognised = j.at("recognised").get<bool>();
     r.success = j.at("success").get<bool>();
     r.held = j.at("held").get<int>();
+    // Object-trial fields (absent in records written before them).
+    r.obj_id = j.value("obj_id", 0);
+    r.photo_candidates = j.value("photo_candidates", 0);
+    r.photo_rejected = j.value("photo_rejected", 0);
+    r.photo_chosen = j.value("photo_chosen", false);
+    r.photo_grasped = j.value("photo_grasped", false);
+    r.add_mm = j.value("add_mm", -1.0);
+    r.verify = j.value("verify", std::string());
   } catch (const nlohmann::json::exception& e) {
     Fail(context, ": not a pick record (", e.what(), ")");
   }
@@ -94,9 +109,12 @@ nlohmann::json SummaryToJson(const TrialSummary& s) {
           {"piles", s.piles},
           {"recognition_rate", s.recognition_rate},
           {"grasp_success_rate", s.grasp_success_rate},
-          {"photo_detections", 0},
-          {"photo_rejection_rate", nullptr},
-          {"photos_grasped", 0},
+          {"photo_detections", s.photo_detections},
+          {"photo_rejected", s.photo_rejected},
+          {"photo_rejection_rate", s.photo_detections > 0
+                                       ? nlohmann::json(static_cast<double>(s.photo_rejected) / s.photo_detections)
+                                       : nlohmann::json(nullptr)},
+          {"photos_grasped", s.photos_grasped},
           {"mean_cycle_s", s.mean_cycle_s},
           {"mean_perception_s", s.mean_perception_s},
           {"outcomes", outcomes}};

@@ -1,0 +1,350 @@
+#include "pickpose/trial/object_trial.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "pickpose/core/error.h"
+#include "pickpose/core/options.h"
+#include "pickpose/eval/pose_error.h"
+#include "pickpose/geometry/sampling.h"
+
+namespace pickpose {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+RgbdFrame FrameOf(const Observation& o) {
+  RgbdFrame f;
+  f.color = o.color;
+  f.depth = o.depth;
+  f.intrinsics = o.intrinsics;
+  return f;
+}
+
+Pose BaseFromCamera(const Observation& o) { return o.base_from_hand * o.hand_from_camera; }
+
+// The measured depth as points in the base frame, every `stride`-th pixel.
+std::vector<Vec3f> CloudInBase(const Observation& o, int stride) {
+  const Pose base_from_camera = BaseFromCamera(o);
+  const Intrinsics& k = o.intrinsics;
+  std::vector<Vec3f> out;
+  for (int v = 0; v < o.depth.height; v += stride)
+    for (int u = 0; u < o.depth.width; u += stride) {
+      const float z = o.depth.At(u, v);
+      if (!(z > 0) || !std::isfinite(z)) continue;
+      const Vec3d p((u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z);
+      out.push_back((base_from_camera * p).cast<float>());
+    }
+  return out;
+}
+
+bool Inside(const std::vector<double>& region, const Vec3d& p) {
+  if (region.size() != 6) return true;
+  return p.x() >= region[0] && p.y() >= region[1] && p.z() >= region[2] && p.x() <= region[3] && p.y() <= region[4] &&
+         p.z() <= region[5];
+}
+
+Vec3d BoundsCentre(const Mesh& mesh) {
+  const Bounds b = ComputeBounds(mesh.vertices);
+  return (0.5 * (b.min + b.max)).cast<double>();
+}
+
+}  // namespace
+
+std::string ObjectControllerOptions::Check() const {
+  if (max_candidates < 1 || max_candidates > 100) return "max_candidates must be in [1, 100]";
+  if (judgment != "agreement" && judgment != "slices") return "judgment must be agreement or slices";
+  if (!(review_elevation_deg >= 10 && review_elevation_deg <= 90)) return "review_elevation_deg must be in [10, 90]";
+  if (!(review_distance > 0.15 && review_distance < 1.5)) return "review_distance must be in (0.15, 1.5) m";
+  if (!(top_view_distance > 0.15 && top_view_distance < 1.5)) return "top_view_distance must be in (0.15, 1.5) m";
+  if (!(top_view_radius > 0 && top_view_radius < 0.2)) return "top_view_radius must be in (0, 0.2) m";
+  if (!workspace.empty() && workspace.size() != 6) return "workspace must be empty or 6 numbers";
+  if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
+  if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
+  if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
+  if (const std::string e = agreement.Check(); !e.empty()) return "agreement: " + e;
+  if (const std::string e = slices.Check(); !e.empty()) return "slices: " + e;
+  if (const std::string e = ik.Check(); !e.empty()) return "ik: " + e;
+  return "";
+}
+
+std::string ObjectTrialOptions::Check() const {
+  if (picks < 1 || picks > 1000000) return "picks must be in [1, 1000000]";
+  if (first_table < 0) return "first_table must be >= 0";
+  if (max_failures_per_table < 1) return "max_failures_per_table must be >= 1";
+  if (!(photo_offset >= 0 && photo_offset <= 0.5)) return "photo_offset must be in [0, 0.5] m";
+  if (!(verify_radius > 0 && verify_radius < 0.5)) return "verify_radius must be in (0, 0.5) m";
+  if (const std::string e = cell.Check(); !e.empty()) return "cell: " + e;
+  if (const std::string e = controller.Check(); !e.empty()) return "controller: " + e;
+  if (const std::string e = run.Check(); !e.empty()) return "run: " + e;
+  return "";
+}
+
+ObjectController::ObjectController(ObjectRecognizer recognize, std::map<int, Mesh> meshes, Arm arm, Pose hand_from_camera,
+                                   const ObjectControllerOptions& options)
+    : recognize_(std::move(recognize)),
+      meshes_(std::move(meshes)),
+      arm_(std::move(arm)),
+      hand_from_camera_(hand_from_camera),
+      options_(options) {
+  RequireValid(options_, "object controller");
+  Require(static_cast<bool>(recognize_), "ObjectController: no recogniser");
+  for (const auto& [id, mesh] : meshes_) {
+    Rng rng(0x5A4D + static_cast<std::uint64_t>(id));
+    points_[id] = SampleSurface(mesh, 4000, rng);
+  }
+}
+
+ObjectDecision ObjectController::Decide(const Observation& obs, const std::vector<ObjectCandidate>& candidates,
+                                        const LookFunction& look, Rng& rng) const {
+  const ObjectControllerOptions& o = options_;
+  ObjectDecision d;
+  d.candidates = static_cast<int>(candidates.size());
+  if (candidates.empty()) {
+    d.refusal = "no_detection";
+    d.reason = "nothing recognised";
+    return d;
+  }
+  const Pose base_from_camera = BaseFromCamera(obs);
+  const std::vector<Vec3f> cloud = CloudInBase(obs, o.cloud_stride);
+  const auto judge = [&](const Observation& view, const Pose& base_from_object, const Mesh& mesh) {
+    const Pose camera_from_object = BaseFromCamera(view).inverse() * base_from_object;
+    if (o.judgment == "slices") return JudgeBySlices(view.depth, view.intrinsics, camera_from_object, mesh, o.slices).verdict;
+    return JudgeByDepthAgreement(view.depth, view.intrinsics, camera_from_object, mesh, o.agreement).verdict;
+  };
+  // A feasible grasp whose pre-grasp and grasp the arm reaches, or the reason why not.
+  const auto plan = [&](const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base,
+                        JawGrasp* grasp, std::string* refusal) {
+    *grasp = PlanJawGrasp(base_from_object, points_.at(obj_id), points_in_base, o.gripper, o.plan);
+    if (!grasp->feasible) {
+      *refusal = "no_grasp";
+      return false;
+    }
+    const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
+    const auto pre = arm_.Inverse(grasp->base_from_pregrasp * tool_from_hand, rng, o.ik);
+    const auto at = pre ? arm_.Inverse(grasp->base_from_tool * tool_from_hand, rng, o.ik, &*pre) : std::nullopt;
+    if (!at) {
+      *refusal = "unreachable";
+      grasp->reason = "the arm cannot reach the " + std::string(pre ? "grasp" : "pre-grasp");
+      return false;
+    }
+    return true;
+  };
+  const int n = std::min<int>(o.max_candidates, static_cast<int>(candidates.size()));
+  for (int i = 0; i < n; ++i) {
+    const ObjectCandidate& c = candidates[static_cast<std::size_t>(i)];
+    const auto mesh = meshes_.find(c.obj_id);
+    if (mesh == meshes_.end()) continue;  // not an object to pick
+    const Pose base_from_object = base_from_camera * c.camera_from_object;  // plank paper Eq. 10
+    const Vec3d centre = base_from_object * BoundsCentre(mesh->second);
+    if (!Inside(o.workspace, centre)) {
+      if (d.refusal.empty()) d.refusal = "outside", d.reason = "the candidate lies outside the pick region";
+      continue;
+    }
+    // Judge real or photo, from the re-view when the arm reaches it (paper: about 45 degrees).
+    const auto tj = Clock::now();
+    CandidateVerdict verdict;
+    verdict.index = i;
+    std::optional<Observation> review;
+    if (o.review && look) {
+      Vec3d toward_base(-centre.x(), -centre.y(), 0);
+      toward_base = toward_base.norm() > 1e-6 ? Vec3d(toward_base.normalized()) : Vec3d(-1, 0, 0);
+      const double el = o.review_elevation_deg * 3.14159265358979323846 / 180;
+      const Vec3d eye = centre + o.review_distance * (std::cos(el) * toward_base + std::sin(el) * Vec3d::UnitZ());
+      review = look(LookAt(eye, centre, Vec3d(1, 0, 0)));
+    }
+    verdict.reviewed = review.has_value();
+    const JudgeVerdict v = judge(review ? *review : obs, base_from_object, mesh->second);
+    verdict.verdict = ToString(v);
+    d.verdicts.push_back(verdict);
+    d.perception_s += Seconds(tj);
+    if (v != JudgeVerdict::kReal) {
+      if (d.refusal.empty() || d.refusal == "outside") d.refusal = "photo", d.reason = "judged " + verdict.verdict;
+      continue;
+    }
+    const auto tp = Clock::now();
+    JawGrasp grasp;
+    std::string refusal;
+    const bool ok = plan(base_from_object, c.obj_id, cloud, &grasp, &refusal);
+    d.planning_s += Seconds(tp);
+    if (!ok) {
+      if (d.refusal.empty() || d.refusal == "outside" || d.refusal == "photo") d.refusal = refusal, d.reason = grasp.reason;
+      continue;
+    }
+    d.chosen = i;
+    d.estimate = c;
+    d.base_from_object = base_from_object;
+    d.grasp = grasp;
+    d.reachable = true;
+    break;
+  }
+  if (d.chosen < 0) return d;
+  d.refusal.clear();
+  d.reason.clear();
+  // The paper's fine-tune: look straight down at the object, re-detect, and re-plan from there.
+  if (o.top_view && look) {
+    const auto tt = Clock::now();
+    const Vec3d centre = d.base_from_object * BoundsCentre(meshes_.at(d.estimate.obj_id));
+    const std::optional<Observation> top = look(LookAt(centre + Vec3d(0, 0, o.top_view_distance), centre, Vec3d(1, 0, 0)));
+    if (top) {
+      const Pose base_from_top = BaseFromCamera(*top);
+      double best = o.top_view_radius;
+      std::optional<Pose> refined;
+      for (const ObjectCandidate& c : recognize_(FrameOf(*top), base_from_top)) {
+        if (c.obj_id != d.estimate.obj_id) continue;
+        const Pose p = base_from_top * c.camera_from_object;
+        const double dist = (p * BoundsCentre(meshes_.at(c.obj_id)) - centre).norm();
+        if (dist < best) best = dist, refined = p;
+      }
+      d.perception_s += Seconds(tt);
+      if (refined) {
+        const auto tp = Clock::now();
+        JawGrasp grasp;
+        std::string refusal;
+        if (plan(*refined, d.estimate.obj_id, CloudInBase(*top, o.cloud_stride), &grasp, &refusal)) {
+          d.base_from_object = *refined;
+          d.grasp = grasp;
+          d.top_view_refined = true;
+        }
+        d.planning_s += Seconds(tp);
+      }
+    }
+  }
+  return d;
+}
+
+TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const ObjectRecognizer& recognize,
+                            const std::function<void(const PickRecord&)>& on_record,
+                            const std::function<void(int, int)>& progress, const ObjectTruthFilter& truth_filter) {
+  RequireValid(o, "object trial");
+  std::map<int, Mesh> meshes;
+  for (double id : o.cell.obj_ids) meshes[static_cast<int>(id)] = cell.mesh(static_cast<int>(id));
+  ObjectControllerOptions controller_options = o.controller;
+  if (controller_options.workspace.empty()) controller_options.workspace = cell.TableRegion();
+  const ObjectController controller(recognize, meshes, cell.arm(), cell.hand_from_camera(), controller_options);
+  std::vector<PickRecord> records;
+  int table = o.first_table;
+  cell.NewTable(table);
+  int failures = 0;
+  const auto targets_left = [&]() {
+    for (const ObjectTruth& t : cell.Objects())
+      if (t.target) return true;
+    return false;
+  };
+  for (int pick = 0; pick < o.picks; ++pick) {
+    if (!targets_left() || failures >= o.max_failures_per_table) {
+      cell.NewTable(++table);
+      failures = 0;
+    }
+    PickRecord r;
+    r.pick = pick;
+    r.pile = table;
+    r.method = o.method;
+    Rng rng = Rng::ForItem(static_cast<std::uint64_t>(o.seed) ^ 0x0B1EC7ULL, static_cast<std::uint64_t>(pick + o.first_table * 1000003LL));
+    const Observation obs = cell.Capture(rng);
+    const auto t0 = Clock::now();
+    std::vector<ObjectCandidate> candidates = recognize(FrameOf(obs), BaseFromCamera(obs));
+    const double recognise_s = Seconds(t0);
+    // The runner's photo candidates (see the header); `photo[i]` is for the scorer only.
+    std::vector<bool> photo(candidates.size(), false);
+    if (o.present_photos) {
+      const Pose camera_from_base = BaseFromCamera(obs).inverse();
+      Rng photo_rng(static_cast<std::uint64_t>(o.seed) ^ 0xF070ULL, static_cast<std::uint64_t>(pick));
+      for (const ObjectTruth& p : cell.Photos()) {
+        ObjectCandidate c;
+        c.obj_id = p.obj_id;
+        c.camera_from_object = camera_from_base * p.base_from_object;
+        const Vec3d t = c.camera_from_object.translation();
+        c.camera_from_object.translation() = t - photo_rng.Uniform(0, o.photo_offset) * t.normalized();
+        c.score = photo_rng.Uniform(0.5, 1.0);
+        candidates.push_back(c);
+        photo.push_back(true);
+      }
+      std::vector<std::size_t> order(candidates.size());
+      for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return candidates[a].score > candidates[b].score; });
+      std::vector<ObjectCandidate> sorted;
+      std::vector<bool> sorted_photo;
+      for (std::size_t i : order) sorted.push_back(candidates[i]), sorted_photo.push_back(photo[i]);
+      candidates = std::move(sorted);
+      photo = std::move(sorted_photo);
+    }
+    const LookFunction look = [&](const Pose& base_from_camera) { return cell.Look(base_from_camera, rng); };
+    const ObjectDecision d = controller.Decide(obs, candidates, look, rng);
+    r.candidates = d.candidates;
+    r.perception_s = recognise_s + d.perception_s;
+    r.planning_s = d.planning_s;
+    r.planned = d.reachable;
+    r.reachable = d.reachable;
+    r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation() : d.base_from_object.translation();
+    // Photo candidates the controller reached (judged) and rejected; those ranked after the
+    // object it picked were not considered this pick (they come again at the next).
+    for (const CandidateVerdict& v : d.verdicts)
+      if (photo[static_cast<std::size_t>(v.index)]) {
+        ++r.photo_candidates;
+        if (v.verdict != "real") ++r.photo_rejected;
+      }
+    // The scorer: the chosen estimate against the nearest real instance of its object.
+    std::vector<ObjectTruth> truth = cell.Objects();
+    if (truth_filter) truth = truth_filter(std::move(truth));
+    if (d.chosen >= 0) {
+      r.obj_id = d.estimate.obj_id;
+      r.score = d.estimate.score;
+      r.photo_chosen = photo[static_cast<std::size_t>(d.chosen)];
+      const BopObjectInfo& info = cell.models().object(r.obj_id);
+      const bool symmetric = !info.symmetries_discrete.empty() || !info.symmetries_continuous.empty();
+      const std::vector<Vec3f>& points = cell.mesh(r.obj_id).vertices;
+      double best = std::numeric_limits<double>::infinity();
+      for (const ObjectTruth& t : truth)
+        if (t.obj_id == r.obj_id) {
+          const double e = symmetric ? AddS(points, d.base_from_object, t.base_from_object)
+                                     : Add(points, d.base_from_object, t.base_from_object);
+          best = std::min(best, e);
+        }
+      if (std::isfinite(best)) {
+        r.add_mm = 1000 * best;
+        r.recognised = best < 0.1 * info.diameter;
+      }
+    }
+    if (!d.reachable) {
+      r.outcome = d.refusal.empty() ? "no_grasp" : d.refusal;
+      r.cause = d.reason;
+    } else {
+      const JawRun run = RunJawGrasp(cell.world(), o.controller.gripper, d.grasp.base_from_pregrasp, d.grasp.base_from_tool,
+                                     d.grasp.opening, o.run);
+      r.outcome = run.outcome;
+      r.cause = run.detail;
+      r.motion_s = run.simulated_time;
+      r.held = static_cast<int>(run.held.size());
+      for (int body : run.held) {
+        for (const ObjectTruth& t : cell.Objects())
+          if (t.body == body && t.target) r.success = true;
+        for (const ObjectTruth& p : cell.Photos())
+          if (p.body == body) r.photo_grasped = true;
+      }
+      if (!run.held.empty() && !r.success) r.outcome = r.photo_grasped ? "photo_grasped" : "wrong_object";
+      for (int body : run.held) cell.TakeAway(body);  // placed away from the table
+      cell.Settle();
+      // Verify (the paper's re-detection): the object picked is no longer where it was.
+      const Observation after = cell.Capture(rng);
+      const Pose base_from_after = BaseFromCamera(after);
+      const Vec3d was = d.base_from_object * BoundsCentre(meshes.at(d.estimate.obj_id));
+      r.verify = "gone";
+      for (const ObjectCandidate& c : recognize(FrameOf(after), base_from_after))
+        if (c.obj_id == d.estimate.obj_id &&
+            ((base_from_after * c.camera_from_object) * BoundsCentre(meshes.at(c.obj_id)) - was).norm() < o.verify_radius)
+          r.verify = "still_there";
+    }
+    r.cycle_s = r.perception_s + r.planning_s + r.motion_s;
+    failures = r.success ? 0 : failures + 1;
+    records.push_back(r);
+    if (on_record) on_record(r);
+    if (progress) progress(pick + 1, o.picks);
+  }
+  return Summarize(records, o.method);
+}
+
+}  // namespace pickpose

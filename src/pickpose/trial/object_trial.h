@@ -1,0 +1,139 @@
+// pickpose/trial/object_trial.h: the PVNet paper's picking loop (section 3.4, Fig. 4), closed in
+// the physics simulator: from the preset pose, detect; for each candidate (best first) turn the
+// camera to look at it about 45 degrees from above and judge real object or printed photo; plan a
+// Robotiq 2F-85 grasp from above (grasp/parallel_jaw.h), refine it from a top view, execute it in
+// Bullet (jaw_physics.h), place the object away, then re-detect from the preset pose to verify
+// that it is gone.
+//
+// Separation of knowledge, as in plank_trial.h: the controller (ObjectController) sees only
+// observations (colour, depth, intrinsics, base_from_hand, hand_from_camera), the models and the
+// candidates it is handed; the scorer alone reads the cell's ground truth. Until the keypoint
+// method holds for every object, and beside it, the runner also presents every printed photo on
+// the table as a candidate (the rule: the photographed object at the card's pose, moved
+// 0-10 cm along the viewing ray towards the camera, the paper's Fig. 6 b-d), so that the judgment
+// is exercised; the candidates are shuffled by score, and the controller cannot tell them apart.
+#pragma once
+
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pickpose/core/types.h"
+#include "pickpose/grasp/parallel_jaw.h"
+#include "pickpose/judge/judge.h"
+#include "pickpose/sim/arm.h"
+#include "pickpose/trial/jaw_physics.h"
+#include "pickpose/trial/object_cell.h"
+#include "pickpose/trial/plank_trial.h"  // PickRecord, TrialSummary, Summarize
+
+namespace pickpose {
+
+struct ObjectCandidate {
+  int obj_id = 0;
+  Pose camera_from_object = Pose::Identity();
+  double score = 0;
+};
+// The recogniser (PPF, CPPF, keypoints, ... bound by the app) on one frame, best first; it also
+// gets where the camera was (the arm's forward kinematics, which the controller knows).
+using ObjectRecognizer = std::function<std::vector<ObjectCandidate>(const RgbdFrame& frame, const Pose& base_from_camera)>;
+// Moves the camera to base_from_camera and captures (the cell's Look); std::nullopt: unreachable.
+using LookFunction = std::function<std::optional<Observation>(const Pose& base_from_camera)>;
+
+struct ObjectControllerOptions {
+  int max_candidates = 8;            // candidates judged and planned, best first, until one is graspable
+  std::string judgment = "agreement";  // agreement (ours, judge.h) or slices (the paper's Eq. 6-7)
+  bool review = true;                // judge from a second view about 45 degrees above the candidate
+  double review_elevation_deg = 45;  // deg above the table
+  double review_distance = 0.40;     // m: camera to the candidate
+  bool top_view = true;              // re-detect from straight above before closing (the paper's fine-tune)
+  double top_view_distance = 0.35;   // m above the candidate
+  double top_view_radius = 0.03;     // m: a re-detection of the object this close replaces the estimate
+  std::vector<double> workspace;     // pick region (base frame: x0, y0, z0, x1, y1, z1); empty: anywhere
+  int cloud_stride = 2;              // pixel stride of the cloud for grasp planning
+  JawGripper gripper;
+  JawPlanOptions plan;
+  AgreementJudgeOptions agreement;
+  SliceJudgeOptions slices;
+  IkOptions ik;
+  template <class V> void Visit(V& v) {
+    v("max_candidates", max_candidates, "-", "candidates judged and planned until one is graspable");
+    v("judgment", judgment, "-", "agreement (rendered vs measured depth) or slices (the paper's Eq. 6-7)");
+    v("review", review, "-", "judge from a view about 45 degrees above the candidate");
+    v("review_elevation_deg", review_elevation_deg, "deg", "elevation of the re-view above the table");
+    v("review_distance", review_distance, "m", "camera to candidate distance of the re-view");
+    v("top_view", top_view, "-", "re-detect from straight above before closing");
+    v("top_view_distance", top_view_distance, "m", "camera height above the candidate for the top view");
+    v("top_view_radius", top_view_radius, "m", "a top-view detection this close to the estimate replaces it");
+    v("workspace", workspace, "m", "pick region in the base frame: x0, y0, z0, x1, y1, z1 (empty: anywhere)");
+    v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
+  }
+  std::string Check() const;
+};
+
+struct CandidateVerdict {
+  int index = -1;          // into the candidates handed to Decide
+  std::string verdict;     // real, photo, no data
+  bool reviewed = false;   // judged in the re-view (else in the preset view: re-view unreachable)
+};
+
+struct ObjectDecision {
+  int candidates = 0;
+  int chosen = -1;                           // index of the candidate grasped (-1: none)
+  ObjectCandidate estimate;                  // the chosen pose (camera frame of the preset view)
+  Pose base_from_object = Pose::Identity();  // Eq. 10
+  JawGrasp grasp;
+  bool reachable = false;
+  bool top_view_refined = false;             // the top view's detection replaced the estimate
+  std::vector<CandidateVerdict> verdicts;    // every candidate judged, in order
+  std::string refusal;                       // no_detection, photo, outside, no_grasp, unreachable
+  std::string reason;
+  double perception_s = 0, planning_s = 0;
+};
+
+class ObjectController {
+ public:
+  // `meshes`: the models of the objects to pick (metres), keyed by id.
+  ObjectController(ObjectRecognizer recognize, std::map<int, Mesh> meshes, Arm arm, Pose hand_from_camera,
+                   const ObjectControllerOptions& options);
+  // Judges and plans the candidates (best first, already recognised on `observation`), looking
+  // again through `look` for the re-view and the top view. `rng` draws IK restarts.
+  ObjectDecision Decide(const Observation& observation, const std::vector<ObjectCandidate>& candidates,
+                        const LookFunction& look, Rng& rng) const;
+  const ObjectRecognizer& recognizer() const { return recognize_; }
+
+ private:
+  ObjectRecognizer recognize_;
+  std::map<int, Mesh> meshes_;
+  std::map<int, PointCloud> points_;  // surface samples with normals, for grasp planning
+  Arm arm_;
+  Pose hand_from_camera_;
+  ObjectControllerOptions options_;
+};
+
+struct ObjectTrialOptions {
+  int picks = 10;
+  int seed = 0;
+  int first_table = 0;             // table indices start here (shards use disjoint ranges)
+  std::string method = "ppf";      // the recogniser's name, for the records
+  int max_failures_per_table = 3;  // consecutive failed picks before the table is replaced
+  bool present_photos = true;      // add every photo on the table to the candidates (see above)
+  double photo_offset = 0.10;      // m: largest shift of a photo candidate along the viewing ray
+  double verify_radius = 0.02;     // m: a re-detection this close to the picked object means it is still there
+  ObjectCellOptions cell;
+  ObjectControllerOptions controller;
+  JawRunOptions run;
+  std::string Check() const;
+};
+
+// Runs options.picks picks on `cell` (built with options.cell and options.seed; a table without
+// targets, or one that failed max_failures_per_table times in a row, is replaced by the next),
+// calling on_record after each and progress(done, total). `truth_filter` reaches the scorer only.
+using ObjectTruthFilter = std::function<std::vector<ObjectTruth>(std::vector<ObjectTruth>)>;
+TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& options, const ObjectRecognizer& recognize,
+                            const std::function<void(const PickRecord&)>& on_record = {},
+                            const std::function<void(int, int)>& progress = {},
+                            const ObjectTruthFilter& truth_filter = {});
+
+}  // namespace pickpose
