@@ -700,6 +700,43 @@ TEST(Cli, FullDiskDuringSimCalibLeavesNoCaptures) {
   fs::remove_all(dir);
 }
 
+// `trial objects` (the PVNet paper's loop) with the simulator's poses: a report with the issue's
+// fields, one record per pick with the photo fields, and bad options refused by name.
+TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
+  const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+  if (!fs::exists(models + "/models_info.json")) GTEST_SKIP() << "LM-O models not found in " << models;
+  if (Pickpose("trial objects --help").code != 0) GTEST_SKIP() << "built without trial objects (judge, pipeline)";
+  const fs::path dir = TempDir("trial_objects");
+  const std::string report = (dir / "r.json").string(), records = (dir / "r.jsonl").string();
+  const CliRun r = Pickpose("trial objects --models " + models + " --obj-ids 9 --picks 2 --seed 7 --photos 2 --method truth --quiet --report " +
+                            report + " --records " + records);
+  if (r.code != 0 && r.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << r.output;
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream in(report);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* k : {"picks", "recognition_rate", "grasp_success_rate", "photo_detections", "photo_rejection_rate",
+                        "photos_grasped", "mean_cycle_s"})
+    EXPECT_TRUE(j.contains(k)) << k << " missing from " << j.dump();
+  EXPECT_EQ(j.at("picks").get<int>(), 2);
+  EXPECT_GE(j.at("grasp_success_rate").get<double>(), 0.5) << j.dump();
+  std::ifstream rec(records);
+  std::string line;
+  int n = 0;
+  while (std::getline(rec, line)) {
+    const nlohmann::json p = nlohmann::json::parse(line);
+    EXPECT_TRUE(p.contains("photo_candidates") && p.contains("verify")) << line;
+    ++n;
+  }
+  EXPECT_EQ(n, 2);
+  const CliRun bad = Pickpose("trial objects --models " + models + " --obj-ids 9 --picks 1 --method lpppf --quiet");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("lpppf"), std::string::npos) << bad.output;
+  const CliRun unknown = Pickpose("trial objects --models " + models + " --obj-ids 77 --picks 1 --method truth --quiet");
+  EXPECT_NE(unknown.code, 0);
+  EXPECT_NE(unknown.output.find("77"), std::string::npos) << unknown.output;
+  fs::remove_all(dir);
+}
+
 // A disk that fills during `trial`: a clear error; neither the report nor the records exist
 // under their names (a killed or failed shard is never merged as if finished).
 TEST(Cli, FullDiskDuringTrialLeavesNoReport) {

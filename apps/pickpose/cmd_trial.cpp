@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -18,6 +19,12 @@
 #include "pickpose/trial/plank_trial.h"
 #include "pickpose/trial/records.h"
 #include "trial_cli.h"
+#if defined(PICKPOSE_HAS_JUDGE) && defined(PICKPOSE_HAS_PIPELINE)
+#define PICKPOSE_TRIAL_OBJECTS 1
+#include "pickpose/pipeline/object_detectors.h"
+#include "pickpose/sim/generator.h"  // ParseIdList
+#include "pickpose/trial/object_trial.h"
+#endif
 
 namespace pickpose::app {
 namespace {
@@ -68,6 +75,47 @@ void WriteReport(const std::string& path, const nlohmann::json& j) {
   CommitStaged(path);
 }
 
+// Per-pick records written to "<records>.partial" and renamed when the trial ends: a killed
+// run's records are never taken for a finished shard by `trial merge`.
+class RecordsFile {
+ public:
+  explicit RecordsFile(const std::string& path) : path_(path) {
+    if (path_.empty()) return;
+    out_.open(StagingPath(path_));
+    Require(out_.good(), path_, ": cannot write the records");
+  }
+  void Write(const PickRecord& r) {
+    if (!out_.is_open()) return;
+    out_ << RecordToJson(r).dump() << "\n";
+    out_.flush();
+    Require(out_.good(), path_, ": write failed");
+  }
+  void Commit() {
+    if (!out_.is_open()) return;
+    out_.close();
+    Require(out_.good(), path_, ": write failed (disk full?)");
+    CommitStaged(path_);
+  }
+
+ private:
+  std::string path_;
+  std::ofstream out_;
+};
+
+// The progress bar of a trial: picks done and held so far.
+std::function<void(int, int)> ProgressBar(bool quiet, const std::vector<PickRecord>& all) {
+  return [quiet, &all](int done, int n) {
+    if (quiet) return;
+    const int width = 30, filled = n > 0 ? done * width / n : width;
+    int ok = 0;
+    for (const auto& r : all) ok += r.success ? 1 : 0;
+    std::fprintf(stderr, "\r[%s%s] %d/%d picks, %d held", std::string(filled, '#').c_str(),
+                 std::string(width - filled, '.').c_str(), done, n, ok);
+    if (done == n) std::fprintf(stderr, "\n");
+    std::fflush(stderr);
+  };
+}
+
 void RunPlanks(TrialArgs& a) {
   nlohmann::json config = nlohmann::json::object();
   if (!a.config.empty()) config = ReadConfigFile(a.config);
@@ -110,32 +158,13 @@ void RunPlanks(TrialArgs& a) {
   } else {
     recognize = MakePlankRecognizer(a.trial.method, a.weights, cell.model(), config, a.config);
   }
-  // The records go to "<records>.partial" and get their name when the trial ends: a killed run's
-  // records are never taken for a finished shard by `trial merge`.
-  std::ofstream records;
-  if (!a.records.empty()) {
-    records.open(StagingPath(a.records));
-    Require(records.good(), a.records, ": cannot write the records");
-  }
+  RecordsFile records(a.records);
   std::vector<PickRecord> all;
   const auto on_record = [&](const PickRecord& r) {
     all.push_back(r);
-    if (records.is_open()) {
-      records << RecordToJson(r).dump() << "\n";
-      records.flush();
-      Require(records.good(), a.records, ": write failed");
-    }
+    records.Write(r);
   };
-  const auto progress = [&](int done, int n) {
-    if (a.quiet) return;
-    const int width = 30, filled = n > 0 ? done * width / n : width;
-    int ok = 0;
-    for (const auto& r : all) ok += r.success ? 1 : 0;
-    std::fprintf(stderr, "\r[%s%s] %d/%d picks, %d held", std::string(filled, '#').c_str(),
-                 std::string(width - filled, '.').c_str(), done, n, ok);
-    if (done == n) std::fprintf(stderr, "\n");
-    std::fflush(stderr);
-  };
+  const auto progress = ProgressBar(a.quiet, all);
   const Bounds bounds = ComputeBounds(cell.model().vertices);
   if (!a.pictures.empty()) {
     std::error_code ec;
@@ -151,11 +180,7 @@ void RunPlanks(TrialArgs& a) {
                     EncodePng(PickPicture(obs, d, r, bounds, a.trial.controller.gripper)));
   };
   const TrialSummary s = RunPlankTrial(cell, a.trial, recognize, on_record, progress, {}, on_pick);
-  if (records.is_open()) {
-    records.close();
-    Require(records.good(), a.records, ": write failed (disk full?)");
-    CommitStaged(a.records);
-  }
+  records.Commit();
   PrintSummary(s);
   nlohmann::json j = SummaryToJson(s);
   j["seed"] = a.trial.seed;
@@ -167,7 +192,96 @@ void RunPlanks(TrialArgs& a) {
   if (!a.map.empty()) WriteWorkspaceMap(a.map, all);
 }
 
-const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics simulator (planks; merge shards)",
+#if defined(PICKPOSE_TRIAL_OBJECTS)
+struct ObjectTrialArgs {
+  ObjectTrialOptions trial;
+  std::string obj_ids = "6", models, shard, records, report, config, cache_dir;
+  bool quiet = false;
+};
+
+// The LM-O models beside the checkout (../shared/data/lmo/models), from the working folder or the
+// source tree.
+std::string DefaultLmoModels() {
+  for (const std::string& d : {std::string("../shared/data/lmo/models"), std::string(PICKPOSE_SOURCE_DIR) + "/../shared/data/lmo/models"})
+    if (std::filesystem::exists(d + "/models_info.json")) return d;
+  return "../shared/data/lmo/models";
+}
+
+void RunObjects(ObjectTrialArgs& a) {
+  nlohmann::json config = nlohmann::json::object();
+  if (!a.config.empty()) config = ReadConfigFile(a.config);
+  ApplyConfigSection(config, "object_cell", a.trial.cell, a.config);
+  ApplyConfigSection(config, "object_controller", a.trial.controller, a.config);
+  ApplyConfigSection(config, "jaw_gripper", a.trial.controller.gripper, a.config);
+  ApplyConfigSection(config, "jaw_plan", a.trial.controller.plan, a.config);
+  ApplyConfigSection(config, "jaw_run", a.trial.run, a.config);
+  ApplyConfigSection(config, "judge_agreement", a.trial.controller.agreement, a.config);
+  ApplyConfigSection(config, "judge_slices", a.trial.controller.slices, a.config);
+  ApplyConfigSection(config, "sim_physics", a.trial.cell.physics, a.config);
+  a.trial.cell.models_dir = a.models.empty() ? DefaultLmoModels() : a.models;
+  a.trial.cell.obj_ids.clear();
+  for (int id : ParseIdList(a.obj_ids)) a.trial.cell.obj_ids.push_back(id);
+  int shard = 0, shards = 1;
+  if (!a.shard.empty()) std::tie(shard, shards) = ParseShard(a.shard);
+  const int total = a.trial.picks;
+  Require(total >= shards, "--picks ", total, " is smaller than the ", shards, " shards");
+  a.trial.picks = total / shards + (shard < total % shards ? 1 : 0);
+  a.trial.first_table = shard * 1000000;
+  RequireValid(a.trial, "trial objects");
+  for (const std::string* out : {&a.records, &a.report})
+    if (!out->empty()) RequireWritableOutput(*out);
+  ObjectCell cell(a.trial.cell, a.trial.seed);
+  std::vector<int> ids;
+  for (double id : a.trial.cell.obj_ids) ids.push_back(static_cast<int>(id));
+  ObjectRecognizer recognize;
+  std::shared_ptr<const ObjectDetectors> detectors;
+  if (a.trial.method == "truth") {
+    // Diagnostic only: the simulator's poses of the real objects to pick (never a controller's
+    // input), so that judging, planning and the physics are measured alone.
+    recognize = [&cell](const RgbdFrame&, const Pose& base_from_camera) {
+      std::vector<ObjectCandidate> out;
+      for (const ObjectTruth& t : cell.Objects())
+        if (t.target) out.push_back({t.obj_id, base_from_camera.inverse() * t.base_from_object, 1.0});
+      return out;
+    };
+  } else {
+    Require(HasDepthMethod(a.trial.method) && a.trial.method != "lpppf", "--method '", a.trial.method,
+            "': trial objects runs ppf, cppf or truth");
+    const std::string cache = a.cache_dir.empty() ? (std::filesystem::temp_directory_path() / "pickpose_trial_cache").string() : a.cache_dir;
+    detectors = std::make_shared<ObjectDetectors>(cell.models(), ids, LoadDetectorConfig(a.config, a.trial.method), cache);
+    recognize = [detectors](const RgbdFrame& frame, const Pose&) {
+      std::vector<ObjectDetections> found = detectors->Detect(frame, {});
+      detectors->Interpret(found, frame);
+      std::vector<ObjectCandidate> out;
+      for (const ObjectDetections& o : found)
+        for (const Detection& d : o.detections) out.push_back({o.obj_id, d.camera_from_object, d.confidence});
+      std::stable_sort(out.begin(), out.end(), [](const ObjectCandidate& x, const ObjectCandidate& y) { return x.score > y.score; });
+      return out;
+    };
+  }
+  RecordsFile records(a.records);
+  std::vector<PickRecord> all;
+  const auto on_record = [&](const PickRecord& r) {
+    all.push_back(r);
+    records.Write(r);
+  };
+  const TrialSummary s = RunObjectTrial(cell, a.trial, recognize, on_record, ProgressBar(a.quiet, all));
+  records.Commit();
+  PrintSummary(s);
+  std::printf("photos: %d judged, %d rejected, %d grasped\n", s.photo_detections, s.photo_rejected, s.photos_grasped);
+  nlohmann::json j = SummaryToJson(s);
+  j["seed"] = a.trial.seed;
+  j["shard"] = a.shard.empty() ? "0/1" : a.shard;
+  j["obj_ids"] = ids;
+  j["photos_per_table"] = a.trial.cell.photos;
+  j["models"] = a.trial.cell.models_dir;
+  j["judgment"] = a.trial.controller.judgment;
+  j["renderer"] = cell.renderer();
+  if (!a.report.empty()) WriteReport(a.report, j);
+}
+#endif
+
+const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics simulator (planks, objects; merge shards)",
     [](CLI::App& sub) {
       sub.require_subcommand(1);
       {
@@ -191,6 +305,29 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         p->add_flag("--quiet", a->quiet, "no progress bar");
         p->callback([a]() { RunPlanks(*a); });
       }
+#if defined(PICKPOSE_TRIAL_OBJECTS)
+      {
+        auto a = std::make_shared<ObjectTrialArgs>();
+        CLI::App* o = sub.add_subcommand(
+            "objects", "PVNet paper loop: detect, re-view and judge real or photo, 2F-85 grasp from above, lift, verify");
+        o->add_option("--obj-ids", a->obj_ids, "objects to pick (comma-separated ids)")->capture_default_str();
+        o->add_option("--photos", a->trial.cell.photos, "printed photos of the objects per table")->capture_default_str();
+        o->add_option("--picks", a->trial.picks, "picks to attempt (tables without objects left are replaced)")->capture_default_str();
+        o->add_option("--seed", a->trial.seed, "random seed (tables, noise)")->capture_default_str();
+        o->add_option("--models", a->models, "BOP models folder (default: ../shared/data/lmo/models)");
+        o->add_option("--method", a->trial.method, "recogniser: ppf or cppf; truth = the simulator's poses (diagnostic: measures judging, grasping and physics alone)")->capture_default_str();
+        o->add_option("--instances", a->trial.cell.instances, "real instances of each object per table")->capture_default_str();
+        o->add_option("--others", a->trial.cell.others, "other models of the folder per table")->capture_default_str();
+        o->add_option("--judgment", a->trial.controller.judgment, "agreement (rendered vs measured depth) or slices (the paper's Eq. 6-7)")->capture_default_str();
+        o->add_option("--shard", a->shard, "I/N: this process runs shard I of N (merge with `trial merge`)");
+        o->add_option("--records", a->records, "per-pick records, JSON lines");
+        o->add_option("--report", a->report, "summary as JSON");
+        o->add_option("--cache-dir", a->cache_dir, "PPF databases (default: a folder in the temporary directory)");
+        o->add_option("--config", a->config, "config file: object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices, sim_physics, ppf_model, ppf");
+        o->add_flag("--quiet", a->quiet, "no progress bar");
+        o->callback([a]() { RunObjects(*a); });
+      }
+#endif
       {
         auto files = std::make_shared<std::vector<std::string>>();
         auto report = std::make_shared<std::string>();
