@@ -587,6 +587,15 @@ PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<
   model_spacing_ = PointSpacing(model_->cloud().points);  // ICP's surfel size, once per model
 }
 
+PpfDetector::PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<HypothesisSource> source,
+                         const PpfOptions& options, std::vector<Pose> symmetries)
+    : model_(std::move(model)), source_(std::move(source)), options_(options), symmetries_(std::move(symmetries)) {
+  Require(model_ != nullptr, "PpfDetector: no model");
+  Require(source_ != nullptr, "PpfDetector: no hypothesis source");
+  RequireValid(options_, "PPF detector options");
+  model_spacing_ = PointSpacing(model_->cloud().points);
+}
+
 PpfDetector::~PpfDetector() = default;
 
 std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* stats) const {
@@ -605,7 +614,8 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     const std::string why = intrinsics->Check();
     Require(why.empty(), "PPF detection: invalid intrinsics: ", why);
   }
-  Require(!matcher_->NeedsColor() || scene_in.HasColors(), "CPPF detection: the scene has no colours");
+  const bool needs_color = matcher_ && matcher_->NeedsColor();
+  Require(!needs_color || scene_in.HasColors(), "CPPF detection: the scene has no colours");
   auto t0 = Clock::now();
   const PpfModel& model = *model_;
   const double d = model.diameter();
@@ -614,7 +624,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   bare.points = scene_in.points;
   bare.colors = scene_in.colors;
   PointCloud scene = VoxelDownsampleWithNormals(bare, static_cast<float>(options_.scene_step * d), Vec3f::Zero(), false);
-  if (!matcher_->NeedsColor()) scene.colors.clear();
+  if (!needs_color) scene.colors.clear();
   std::vector<Detection> detections;
   if (scene.size() < 3) {
     st.preprocess = Seconds(t0, Clock::now());
@@ -714,19 +724,25 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   st.scene_points = static_cast<int>(scene.size());
   auto t1 = Clock::now();
   st.preprocess = Seconds(t0, t1);
-  // The matcher's per-frame data (LPPPF: patch codes of the scene points).
-  const std::unique_ptr<MatchContext> context =
-      matcher_->Prepare(scene, scene_in.Organized() ? &scene_in : nullptr, organised ? &depth : nullptr, intrinsics);
-  const auto t1b = Clock::now();
-  st.describe = Seconds(t1, t1b);
-  t1 = t1b;
+  std::vector<PoseHypothesis> hypotheses;
+  if (source_) {
+    // 2-3. Hypotheses from the source (its descriptor time in st.describe, the rest as voting).
+    hypotheses = source_->Generate(scene, scene_in.Organized() ? &scene_in : nullptr, organised ? &depth : nullptr,
+                                   intrinsics, st);
+  } else {
+    // The matcher's per-frame data (LPPPF: patch codes of the scene points).
+    const std::unique_ptr<MatchContext> context =
+        matcher_->Prepare(scene, scene_in.Organized() ? &scene_in : nullptr, organised ? &depth : nullptr, intrinsics);
+    const auto t1b = Clock::now();
+    st.describe = Seconds(t1, t1b);
+    t1 = t1b;
 
-  // 2-3. Voting.
-  std::vector<PoseHypothesis> hypotheses =
-      VoteHypotheses(scene, model, *matcher_, options_, &st.reference_points, context.get());
+    // 2-3. Voting.
+    hypotheses = VoteHypotheses(scene, model, *matcher_, options_, &st.reference_points, context.get());
+  }
   st.hypotheses = static_cast<int>(hypotheses.size());
   auto t2 = Clock::now();
-  st.voting = Seconds(t1, t2);
+  st.voting = Seconds(t1, t2) - (source_ ? st.describe : 0.0);
 
   // 4. Clustering.
   std::vector<PoseHypothesis> clusters = ClusterPoses(std::move(hypotheses), model.center(),

@@ -176,12 +176,31 @@ std::vector<PoseHypothesis> ClusterPoses(std::vector<PoseHypothesis> hypotheses,
                                          double max_translation, double max_rotation,
                                          const std::vector<Pose>& symmetries);
 
+// Steps 2-3 by something other than pair voting: pose hypotheses from the front end's scene
+// (step 1) and the frame, which then go through clustering, verification and ICP (steps 4-6) as
+// votes do (the LPI baseline's code correspondences and RANSAC, lpppf/lpi.h). Generate may run
+// from several threads at once.
+class HypothesisSource {
+ public:
+  virtual ~HypothesisSource() = default;
+  // `scene`: subsampled, with normals, after the front end (support planes, top cluster);
+  // `organised`, `depth`, `intrinsics`: the frame, each null when the input is a bare cloud.
+  // A hypothesis's `votes` is its evidence (LPI: inlier correspondences). May set
+  // stats.describe (seconds spent on descriptors) and stats.reference_points.
+  virtual std::vector<PoseHypothesis> Generate(const PointCloud& scene, const PointCloud* organised, const ImageF* depth,
+                                               const Intrinsics* intrinsics, PpfStats& stats) const = 0;
+};
+
 class PpfDetector {
  public:
   PpfDetector(std::shared_ptr<const PpfModel> model, const PpfOptions& options = {},
               std::vector<Pose> symmetries = {});
   // With a custom matcher (e.g. LPPPF's learned codes).
   PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<PairMatcher> matcher,
+              const PpfOptions& options, std::vector<Pose> symmetries = {});
+  // With another source of pose hypotheses instead of voting (steps 2-3; the front end and
+  // steps 4-6 as above).
+  PpfDetector(std::shared_ptr<const PpfModel> model, std::unique_ptr<HypothesisSource> source,
               const PpfOptions& options, std::vector<Pose> symmetries = {});
   ~PpfDetector();
 
@@ -198,7 +217,8 @@ class PpfDetector {
 
  private:
   std::shared_ptr<const PpfModel> model_;
-  std::unique_ptr<PairMatcher> matcher_;
+  std::unique_ptr<PairMatcher> matcher_;       // null with a hypothesis source
+  std::unique_ptr<HypothesisSource> source_;  // null when voting
   PpfOptions options_;
   std::vector<Pose> symmetries_;
   double model_spacing_ = 0;  // PointSpacing of the model's points (ICP visibility surfels)
