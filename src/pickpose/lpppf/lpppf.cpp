@@ -75,6 +75,29 @@ LpppfModel LpppfModel::Build(const Mesh& mesh, const PpfModelOptions& model_opti
   return m;
 }
 
+Eigen::MatrixXf ScenePatchCodes(const PointCloud& subsampled, const PointCloud& organised, const ImageF& depth,
+                                const Intrinsics& intrinsics, const PatchAutoencoder& encoder, const PatchOptions& patch,
+                                std::vector<int>* which) {
+  which->clear();
+  if (!organised.HasColors() || subsampled.empty()) return {};
+  Require(subsampled.HasNormals(), "LPPPF: the scene has no normals");
+  ImageU8 color(organised.width, organised.height, 3);
+  for (std::size_t i = 0; i < organised.colors.size(); ++i)
+    for (int c = 0; c < 3; ++c) color.data[3 * i + c] = organised.colors[i][c];
+  const ImageF grey = GreyImage(color);
+  const PatchFrame frame{&grey, &depth, &intrinsics};
+  std::vector<float> patches, one;
+  for (std::size_t i = 0; i < subsampled.size(); ++i) {
+    if (!SampleScenePatch(frame, subsampled.points[i], subsampled.normals[i], patch, &one)) continue;
+    patches.insert(patches.end(), one.begin(), one.end());
+    which->push_back(static_cast<int>(i));
+  }
+  if (which->empty()) return {};
+  Eigen::MatrixXf codes = encoder.Encode(patches.data(), which->size());
+  NormalizeRows(codes);
+  return codes;
+}
+
 LpppfMatcher::LpppfMatcher(std::shared_ptr<const LpppfModel> model, std::shared_ptr<const PatchAutoencoder> encoder,
                            const LpppfMatchOptions& options)
     : model_(std::move(model)), encoder_(std::move(encoder)), options_(options) {
@@ -123,27 +146,14 @@ std::size_t LpppfMatcher::NumModelReferences() const { return model_->geometry()
 std::unique_ptr<MatchContext> LpppfMatcher::Prepare(const PointCloud& subsampled, const PointCloud* organised,
                                                     const ImageF* depth, const Intrinsics* intrinsics) const {
   if (!organised || !depth || !intrinsics || !organised->HasColors() || subsampled.empty()) return nullptr;
-  Require(subsampled.HasNormals(), "LPPPF: the scene has no normals");
-  ImageU8 color(organised->width, organised->height, 3);
-  for (std::size_t i = 0; i < organised->colors.size(); ++i)
-    for (int c = 0; c < 3; ++c) color.data[3 * i + c] = organised->colors[i][c];
-  const ImageF grey = GreyImage(color);
-  const PatchFrame frame{&grey, depth, intrinsics};
-  const PatchOptions& patch = model_->patch_options();
-  std::vector<float> patches, one;
   std::vector<int> which;
-  for (std::size_t i = 0; i < subsampled.size(); ++i) {
-    if (!SampleScenePatch(frame, subsampled.points[i], subsampled.normals[i], patch, &one)) continue;
-    patches.insert(patches.end(), one.begin(), one.end());
-    which.push_back(static_cast<int>(i));
-  }
+  const Eigen::MatrixXf codes =
+      ScenePatchCodes(subsampled, *organised, *depth, *intrinsics, *encoder_, model_->patch_options(), &which);
   const std::size_t n_model = model_->geometry()->cloud().size();
   auto ctx = std::make_unique<LpppfContext>();
   ctx->words = (n_model + 63) / 64;
   ctx->candidates.assign(subsampled.size() * ctx->words, 0);
   if (which.empty()) return ctx;
-  Eigen::MatrixXf codes = encoder_->Encode(patches.data(), which.size());
-  NormalizeRows(codes);
   // Eq. 7 on unit codes: |a - b|^2 = 2 - 2 a.b; the nearer of each model point's two codes.
   const Eigen::MatrixXf dots = codes * model_->codes().transpose();  // scene x (2 x model)
   const float min_dot = static_cast<float>(1.0 - 0.5 * options_.max_code_distance * options_.max_code_distance);

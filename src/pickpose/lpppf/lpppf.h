@@ -68,6 +68,15 @@ class LpppfModel {
   PatchOptions patch_;
 };
 
+// The unit codes of the scene points' patches (plank paper Sec. 4.2: the tangent-plane patch of
+// every point of `subsampled` in the organised frame's colour and depth, encoded in one batch).
+// `which` gets, per row, the index into `subsampled` of a point with a valid patch; points
+// without one (off the image, too little surface) have no row. Empty when none has a patch or
+// the organised cloud has no colours.
+Eigen::MatrixXf ScenePatchCodes(const PointCloud& subsampled, const PointCloud& organised, const ImageF& depth,
+                                const Intrinsics& intrinsics, const PatchAutoencoder& encoder, const PatchOptions& patch,
+                                std::vector<int>* which);
+
 // The LPPPF pair matcher. It keeps a reference to the encoder (codes of the scene patches are
 // computed in Prepare, once per frame) and the model.
 class LpppfMatcher : public PairMatcher {
