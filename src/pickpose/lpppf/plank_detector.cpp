@@ -46,9 +46,15 @@ PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoe
   RequireValid(config.detect, "ppf options");
   RequireValid(config.match, "lpppf_match options");
   RequireValid(config.outline, "lpppf_outline options");
+  RequireValid(config.lpi, "lpi options");
+  Require(config.method == "lpppf" || config.method == "lpi", "PlankDetector: unknown method '", config.method,
+          "' (lpppf or lpi)");
   auto model = std::make_shared<LpppfModel>(LpppfModel::Build(board, config.model, *encoder, patch));
-  detector_ = std::make_unique<PpfDetector>(model->geometry(), std::make_unique<LpppfMatcher>(model, encoder, config.match),
-                                            config.detect);
+  if (config.method == "lpi")
+    detector_ = MakeLpiDetector(model, encoder, config.lpi, config.detect);
+  else
+    detector_ = std::make_unique<PpfDetector>(model->geometry(), std::make_unique<LpppfMatcher>(model, encoder, config.match),
+                                              config.detect);
 }
 
 std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* stats, double* outline_seconds) const {

@@ -12,6 +12,7 @@
 
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/learn/patch.h"
+#include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
 #include "pickpose/ppf/detector.h"
@@ -19,10 +20,12 @@
 namespace pickpose {
 
 struct PlankDetectorConfig {
+  std::string method = "lpppf"; // lpppf, or lpi: Table 2's baseline, codes + RANSAC instead of pair voting (lpi.h)
   PpfModelOptions model;        // config section ppf_model
   PpfOptions detect;            // ppf
   LpppfMatchOptions match;      // lpppf_match
   OutlineRefineOptions outline; // lpppf_outline
+  LpiOptions lpi;               // lpi (method lpi only)
 };
 
 // The measured LPPPF defaults (docs/planks.md): the board sampled at 2.5 % of its diameter (a
@@ -36,8 +39,8 @@ PatchOptions PatchOptionsOf(const PatchAutoencoder& encoder, const std::string& 
 
 class PlankDetector {
  public:
-  // `board`: the textured model in metres (its scan). Throws Error for invalid options or a
-  // board without texture.
+  // `board`: the textured model in metres (its scan). Throws Error for invalid options, an
+  // unknown method or a board without texture.
   PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder, const PatchOptions& patch,
                 const PlankDetectorConfig& config);
   // Detections best first; the best config.outline.detections are outline-refined.
