@@ -108,9 +108,9 @@ TEST(Cli, TrialPlanksWritesRecordsReportAndMapAndShardsMerge) {
   CliRun bad = Pickpose("trial planks --picks 2 --shard 2/2");
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("--shard"), std::string::npos) << bad.output;
-  bad = Pickpose("trial planks --picks 1 --method lpi");
+  bad = Pickpose("trial planks --picks 1 --method lpx");
   EXPECT_NE(bad.code, 0);
-  EXPECT_NE(bad.output.find("lpi"), std::string::npos) << bad.output;
+  EXPECT_NE(bad.output.find("lpx"), std::string::npos) << bad.output;
   bad = Pickpose("trial planks --picks 1 --textures /nonexistent/boards");
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("/nonexistent/boards"), std::string::npos) << bad.output;
@@ -479,6 +479,53 @@ TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
   const CliRun refused = Pickpose(frame + " --weights " + (dir / "bad.pae").string());
   EXPECT_NE(refused.code, 0);
   EXPECT_NE(refused.output.find("bad.pae"), std::string::npos) << refused.output;
+  fs::remove_all(dir);
+}
+
+// The LPI baseline (Table 2, lpppf/lpi.h) end to end: `detect --dataset --method lpi` on
+// simulated piles (BOP CSV with per-image times), one frame, one pick trial; a bad lpi config
+// section is refused by name.
+TEST(Cli, LpiFindsTheTopBoardOfSimulatedPiles) {
+  const fs::path dir = TempDir("lpi");
+  const CliRun sim = Pickpose("sim planks --scenes 4 --views 1 --seed 77 --quiet --out " + (dir / "piles").string());
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  const CliRun det = Pickpose("--threads 2 detect --dataset " + (dir / "piles").string() + " --method lpi --out " +
+                              (dir / "res.csv").string());
+  ASSERT_EQ(det.code, 0) << det.output;
+  {
+    std::ifstream csv(dir / "res.csv");
+    std::string header, row;
+    std::getline(csv, header);
+    EXPECT_EQ(header, "scene_id,im_id,obj_id,score,R,t,time");
+    ASSERT_TRUE(static_cast<bool>(std::getline(csv, row))) << "no estimate";
+    EXPECT_GT(std::stod(row.substr(row.rfind(',') + 1)), 0.0) << row;  // the image's wall time
+  }
+  const CliRun ev = Pickpose("eval --dataset " + (dir / "piles").string() + " --results " + (dir / "res.csv").string());
+  ASSERT_EQ(ev.code, 0) << ev.output;
+  const auto at = ev.output.rfind("RESULT ");
+  ASSERT_NE(at, std::string::npos) << ev.output;
+  const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
+  // docs/planks.md measures LPI on 60 piles; at least 1 of these 4.
+  EXPECT_GE(result.at("pick_rate").get<double>(), 0.25) << ev.output;
+  const fs::path scene = dir / "piles" / "test" / "000000";
+  const std::string frame = "detect --method lpi --rgb " + (scene / "rgb" / "000000.png").string() + " --depth " +
+                            (scene / "depth" / "000000.png").string() + " --camera " +
+                            (scene / "scene_camera.json").string() + " --image-id 0 --model " +
+                            (dir / "piles" / "models" / "obj_000001.ply").string() + " --scale 0.001";
+  const CliRun one = Pickpose(frame);
+  ASSERT_EQ(one.code, 0) << one.output;
+  EXPECT_NE(one.output.find("\"method\": \"lpi\""), std::string::npos) << one.output;
+  { std::ofstream(dir / "bad.json") << "{\"lpi\": {\"neighbours\": 0}}\n"; }
+  const CliRun refused = Pickpose(frame + " --config " + (dir / "bad.json").string());
+  EXPECT_NE(refused.code, 0);
+  EXPECT_NE(refused.output.find("lpi"), std::string::npos) << refused.output;
+  EXPECT_NE(refused.output.find("neighbours"), std::string::npos) << refused.output;
+  const CliRun trial = Pickpose("--threads 2 trial planks --picks 1 --planks 3 --seed 4 --method lpi --quiet --report " +
+                                (dir / "trial.json").string());
+  ASSERT_EQ(trial.code, 0) << trial.output;
+  std::ifstream in(dir / "trial.json");
+  EXPECT_EQ(nlohmann::json::parse(in)["method"], "lpi");
   fs::remove_all(dir);
 }
 

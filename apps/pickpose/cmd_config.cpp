@@ -36,6 +36,7 @@
 #endif
 #ifdef PICKPOSE_HAS_SIM
 #ifdef PICKPOSE_HAS_LPPPF
+#include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
 #endif
@@ -109,6 +110,7 @@ const std::vector<OptionsSection>& Sections() {
 #ifdef PICKPOSE_HAS_LPPPF
       Section<LpppfMatchOptions>("lpppf_match"),
       Section<OutlineRefineOptions>("lpppf_outline"),
+      Section<LpiOptions>("lpi"),
 #endif
 #ifdef PICKPOSE_HAS_JUDGE
       Section<SliceJudgeOptions>("judge_slices"),

@@ -48,6 +48,7 @@
 #include "pickpose/pipeline/object_detectors.h"
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/learn/autoencoder.h"
+#include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
 #include "pickpose/lpppf/plank_detector.h"
@@ -65,7 +66,7 @@ using Clock = std::chrono::steady_clock;
 DetectorConfig LoadConfig(const std::string& path, const std::string& method) {
   DetectorConfig c = LoadDetectorConfig(path, method, 0);
 #if defined(PICKPOSE_HAS_LPPPF)
-  if (method == "lpppf" && ThreadsGiven()) SetTorchThreads(RequestedThreads());
+  if ((method == "lpppf" || method == "lpi") && ThreadsGiven()) SetTorchThreads(RequestedThreads());
 #endif
   if (ThreadsGiven()) c.detect.threads = RequestedThreads();
   return c;
@@ -168,8 +169,8 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   std::shared_ptr<const PpfModel> model;
   std::unique_ptr<PpfDetector> detector_ptr;
 #if defined(PICKPOSE_HAS_LPPPF)
-  Mesh board;  // LPPPF: the textured model, for the outline refinement
-  if (c.method == "lpppf") {
+  Mesh board;  // LPPPF, LPI: the textured model, for the outline refinement
+  if (c.method == "lpppf" || c.method == "lpi") {
     const std::string path = a.weights.empty() ? DefaultPatchWeightsPath() : a.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     const PatchOptions patch = PatchOptionsOf(*encoder, path);
@@ -180,8 +181,11 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
             "; if the file is in millimetres pass --scale 0.001");
     auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(board, c.model, *encoder, patch));
     model = lpppf->geometry();
-    detector_ptr = std::make_unique<PpfDetector>(model, std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
-                                                 c.detect);
+    if (c.method == "lpi")
+      detector_ptr = MakeLpiDetector(lpppf, encoder, c.lpi, c.detect);
+    else
+      detector_ptr = std::make_unique<PpfDetector>(model, std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
+                                                   c.detect);
   }
 #endif
   if (!model) {
@@ -196,7 +200,7 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   const double describe_seconds = stats.describe;
   double outline_seconds = 0;
 #if defined(PICKPOSE_HAS_LPPPF)
-  if (c.method == "lpppf") {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
+  if (c.method == "lpppf" || c.method == "lpi") {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
     const auto t_outline = Clock::now();
     for (int d = 0; d < std::min<int>(c.outline.detections, static_cast<int>(dets.size())); ++d)
       dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, c.outline).camera_from_object;
@@ -540,9 +544,9 @@ const RegisterCommand kDetect{{
     "PPF / CPPF detection: a BOP dataset (--dataset, BOP CSV) or one frame (--depth --camera --model, JSON)",
     [](CLI::App& sub) {
       auto args = std::make_shared<DetectArgs>();
-      sub.add_option("--method", args->method, "ppf, cppf, lpppf (boards: patch codes + PPF) or keypoints (colour only: `keypoints detect`)")
-          ->check(CLI::IsMember({"ppf", "cppf", "lpppf", "keypoints"}))->capture_default_str();
-      sub.add_option("--weights", args->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae); keypoints: the network's (default: data/weights/keypoints_obj_%06d.pkw)");
+      sub.add_option("--method", args->method, "ppf, cppf, lpppf (boards: patch codes + PPF), lpi (boards: patch-code correspondences + RANSAC, Table 2's baseline) or keypoints (colour only: `keypoints detect`)")
+          ->check(CLI::IsMember({"ppf", "cppf", "lpppf", "lpi", "keypoints"}))->capture_default_str();
+      sub.add_option("--weights", args->weights, "lpppf, lpi: patch autoencoder weights (default: data/weights/patch_autoencoder.pae); keypoints: the network's (default: data/weights/keypoints_obj_%06d.pkw)");
       sub.add_option("--models", args->models, "keypoints: the meshes the weights are checked against (default: DATASET/models; simulated sets re-export them)");
       sub.add_option("--dataset", args->dataset, "BOP dataset folder (every image of the split)");
       sub.add_option("--split", args->split, "split folder")->capture_default_str();

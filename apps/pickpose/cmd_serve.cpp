@@ -69,7 +69,7 @@ const RegisterCommand kServe{{
       sub.add_option("--models", a->service.models_dir, "BOP models folder (models_info.json, obj_%06d.ply in mm)")->required();
       sub.add_option("--port", a->server.port, "TCP port (0: any free port, printed)")->capture_default_str();
       sub.add_option("--host", a->server.host, "address to listen on (0.0.0.0: every interface)")->capture_default_str();
-      sub.add_option("--methods", a->service.methods, "served methods, built at start; the first is the default (ppf, cppf, lpppf; keypoints: colour only)")
+      sub.add_option("--methods", a->service.methods, "served methods, built at start; the first is the default (ppf, cppf, lpppf, lpi; keypoints: colour only)")
           ->delimiter(',')->capture_default_str();
       sub.add_option("--obj-ids", a->service.obj_ids, "objects loaded at start (default: all; POST /v1/models/ID adds one)")->delimiter(',');
       sub.add_option("--keypoint-weights", a->service.keypoint_weights, "method keypoints: folder of keypoints_obj_%06d.pkw (default: data/weights/)");

@@ -175,8 +175,8 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         CLI::App* p = sub.add_subcommand("planks", "plank paper loop: recognise the top plank, suction grasp, lift, re-image");
         p->add_option("--picks", a->trial.picks, "picks to attempt (emptied piles are replaced)")->capture_default_str();
         p->add_option("--seed", a->trial.seed, "random seed (piles, noise)")->capture_default_str();
-        p->add_option("--method", a->trial.method, "recogniser: lpppf, ppf or cppf; truth = the simulator's poses of the planks, highest first (diagnostic: measures the grasping stages alone)")->capture_default_str();
-        p->add_option("--weights", a->weights, "lpppf: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
+        p->add_option("--method", a->trial.method, "recogniser: lpppf, lpi (patch-code correspondences + RANSAC, Table 2's baseline), ppf or cppf; truth = the simulator's poses of the planks, highest first (diagnostic: measures the grasping stages alone)")->capture_default_str();
+        p->add_option("--weights", a->weights, "lpppf, lpi: patch autoencoder weights (default: data/weights/patch_autoencoder.pae)");
         p->add_option("--planks", a->trial.cell.planks, "planks per pile")->capture_default_str();
         p->add_option("--textures", a->trial.cell.textures_dir, "folder of board photos (default: procedural wood)");
         p->add_option("--model-texture", a->trial.cell.model_texture, "photo of the model's board");
@@ -187,7 +187,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         p->add_option("--report", a->report, "summary as JSON");
         p->add_option("--map", a->map, "workspace map of the picks (PNG, seen from above)");
         p->add_option("--pictures", a->pictures, "folder for a picture of every pick (estimate and planned cups)");
-        p->add_option("--config", a->config, "config file: trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, sim_physics, plank, wood, ppf_model, ppf, lpppf_match, lpppf_outline");
+        p->add_option("--config", a->config, "config file: trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, sim_physics, plank, wood, ppf_model, ppf, lpppf_match, lpppf_outline, lpi");
         p->add_flag("--quiet", a->quiet, "no progress bar");
         p->callback([a]() { RunPlanks(*a); });
       }

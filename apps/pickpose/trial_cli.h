@@ -24,17 +24,19 @@ namespace pickpose::app {
 inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std::string& weights, const Mesh& model,
                                     const nlohmann::json& config, const std::string& config_path) {
   const int threads = ThreadsGiven() ? RequestedThreads() : 0;
-  if (method == "lpppf") {
+  if (method == "lpppf" || method == "lpi") {
 #if defined(PICKPOSE_HAS_LPPPF)
     const std::string path = weights.empty() ? DefaultPatchWeightsPath() : weights;
     if (ThreadsGiven()) SetTorchThreads(RequestedThreads());
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     PlankDetectorConfig c = DefaultPlankDetectorConfig();
+    c.method = method;
     c.detect.threads = threads;
     ApplyConfigSection(config, "ppf_model", c.model, config_path);
     ApplyConfigSection(config, "ppf", c.detect, config_path);
     ApplyConfigSection(config, "lpppf_match", c.match, config_path);
     ApplyConfigSection(config, "lpppf_outline", c.outline, config_path);
+    ApplyConfigSection(config, "lpi", c.lpi, config_path);
     auto detector = std::make_shared<PlankDetector>(model, encoder, PatchOptionsOf(*encoder, path), c);
     return [detector](const RgbdFrame& frame) {
       std::vector<PoseCandidate> out;
@@ -42,7 +44,7 @@ inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std:
       return out;
     };
 #else
-    Fail("--method lpppf: this build has no libtorch (the learn module); install libtorch-dev and rebuild");
+    Fail("--method ", method, ": this build has no libtorch (the learn module); install libtorch-dev and rebuild");
 #endif
   }
   if (method == "ppf" || method == "cppf") {
@@ -59,7 +61,7 @@ inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std:
       return out;
     };
   }
-  Fail("--method '", method, "': known methods are lpppf, ppf, cppf (lpi is not built yet)");
+  Fail("--method '", method, "': known methods are lpppf, lpi, ppf, cppf");
 }
 
 // The plank paper's workspace view: where each pick was tried in the bin, seen from above

@@ -21,6 +21,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+// Draws per sample's second and third match before the sample is given up (lpi.cpp, RANSAC).
+constexpr int kTries = 200;
+
 // Kabsch / Umeyama 1991 (Eq. 40-42, scale fixed at 1): the rigid motion minimising
 // sum_j |scene_j - (R model_j + t)|^2 over the given pairs.
 Pose FitRigid(const std::vector<Vec3f>& scene_points, const std::vector<Vec3f>& model_points,
@@ -140,7 +143,6 @@ std::vector<RansacPose> RansacRigidPoses(const std::vector<Vec3f>& scene_points,
     // Fischler & Bolles 1981: minimal samples of 3 correspondences, each from its own stream.
     const int workers = WorkerCount(threads, static_cast<std::size_t>(options.iterations));
     std::vector<Evidence> best(static_cast<std::size_t>(workers));
-    std::vector<std::vector<int>> scratch(static_cast<std::size_t>(workers));
     RunWorkers(workers, [&](int w) {
       Evidence& mine = best[static_cast<std::size_t>(w)];
       for (int i = w; i < options.iterations; i += workers) {
@@ -148,21 +150,26 @@ std::vector<RansacPose> RansacRigidPoses(const std::vector<Vec3f>& scene_points,
                                      static_cast<std::uint64_t>(i);
         Rng rng = Rng::ForItem(static_cast<std::uint64_t>(options.seed), sample);
         // Guided by rigidity (a rigid motion keeps distances): the first match at random, the
-        // second among the matches consistent with it (scene points spread apart, scene and model
-        // distances equal within 2 inlier distances), the third among those consistent with both.
+        // second drawn until it is consistent with the first (scene points spread apart, scene
+        // and model distances equal within 2 inlier distances), the third until consistent with
+        // both: by rejection, uniform over the consistent matches, at most kTries draws each.
         int chosen[3];
         chosen[0] = active[rng.Below(n_active)];
-        std::vector<int>& partners = scratch[static_cast<std::size_t>(w)];
-        partners.clear();
-        for (int k : active)
-          if (consistent(matches[static_cast<std::size_t>(chosen[0])], matches[static_cast<std::size_t>(k)])) partners.push_back(k);
-        if (partners.size() < 2) continue;
-        chosen[1] = partners[rng.Below(static_cast<std::uint32_t>(partners.size()))];
-        std::size_t kept = 0;
-        for (int k : partners)
-          if (consistent(matches[static_cast<std::size_t>(chosen[1])], matches[static_cast<std::size_t>(k)])) partners[kept++] = k;
-        if (kept == 0) continue;
-        chosen[2] = partners[rng.Below(static_cast<std::uint32_t>(kept))];
+        const PointMatch& first = matches[static_cast<std::size_t>(chosen[0])];
+        bool drawn = false;
+        for (int tries = 0; tries < kTries && !drawn; ++tries) {
+          chosen[1] = active[rng.Below(n_active)];
+          drawn = consistent(first, matches[static_cast<std::size_t>(chosen[1])]);
+        }
+        if (!drawn) continue;
+        const PointMatch& second = matches[static_cast<std::size_t>(chosen[1])];
+        drawn = false;
+        for (int tries = 0; tries < kTries && !drawn; ++tries) {
+          chosen[2] = active[rng.Below(n_active)];
+          const PointMatch& third = matches[static_cast<std::size_t>(chosen[2])];
+          drawn = consistent(first, third) && consistent(second, third);
+        }
+        if (!drawn) continue;
         const PointMatch& a = matches[static_cast<std::size_t>(chosen[0])];
         const PointMatch& b = matches[static_cast<std::size_t>(chosen[1])];
         const PointMatch& c = matches[static_cast<std::size_t>(chosen[2])];

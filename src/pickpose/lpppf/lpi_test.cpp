@@ -73,6 +73,9 @@ TEST(Lpi, RansacRecoversAKnownPoseAmongOutliers) {
   const Correspondences c = MakeCorrespondences(40, 120, 7);
   LpiOptions o;
   o.poses = 1;
+  for (double normal_angle : {0.0, 0.5}) {
+  o.inlier_normal_angle = normal_angle;
+  SCOPED_TRACE(normal_angle);
   const std::vector<RansacPose> serial =
       RansacRigidPoses(c.scene_points, c.scene_normals, c.model_points, c.model_normals, c.matches, 0.32, o, 1);
   ASSERT_EQ(serial.size(), 1u);
@@ -90,6 +93,7 @@ TEST(Lpi, RansacRecoversAKnownPoseAmongOutliers) {
   ASSERT_EQ(parallel.size(), 1u);
   EXPECT_TRUE(parallel[0].camera_from_object.isApprox(found, 0));
   EXPECT_EQ(parallel[0].inliers, serial[0].inliers);
+  }
 }
 
 TEST(Lpi, RansacFindsNothingInRandomMatches) {

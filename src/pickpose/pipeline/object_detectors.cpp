@@ -43,7 +43,7 @@ void RequirePlausibleSize(const Mesh& mesh, const std::string& path, double scal
 
 bool HasDepthMethod(const std::string& method) {
 #if defined(PICKPOSE_PIPELINE_LPPPF)
-  if (method == "lpppf") return true;
+  if (method == "lpppf" || method == "lpi") return true;
 #endif
   return method == "ppf" || method == "cppf";
 }
@@ -51,21 +51,23 @@ bool HasDepthMethod(const std::string& method) {
 std::string DefaultPatchWeightsPath() { return std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/patch_autoencoder.pae"; }
 
 DetectorConfig LoadDetectorConfig(const std::string& path, const std::string& method, int threads) {
-  Require(method == "ppf" || method == "cppf" || method == "lpppf", "unknown depth method '", method,
-          "' (ppf, cppf or lpppf)");
+  Require(method == "ppf" || method == "cppf" || method == "lpppf" || method == "lpi", "unknown depth method '", method,
+          "' (ppf, cppf, lpppf or lpi)");
   Require(HasDepthMethod(method), "method ", method, ": this build has no libtorch (the learn module); install libtorch-dev and rebuild");
   DetectorConfig c;
   c.method = method;
   c.model.method = method == "cppf" ? "cppf" : "ppf";
 #if defined(PICKPOSE_PIPELINE_LPPPF)
-  if (method == "lpppf") {
+  if (method == "lpppf" || method == "lpi") {
     // The measured LPPPF defaults (docs/planks.md): the board sampled at 2.5 % of its diameter,
-    // the top cluster only, every pair voting; config sections override.
+    // the top cluster only, every pair voting; config sections override. LPI shares the model,
+    // the front end, verification, ICP and the outline, and has its own matching (section lpi).
     const PlankDetectorConfig plank = DefaultPlankDetectorConfig();
     c.model = plank.model;
     c.detect = plank.detect;
     c.lpppf_match = plank.match;
     c.outline = plank.outline;
+    c.lpi = plank.lpi;
   }
 #endif
   if (threads >= 0) c.detect.threads = threads;
@@ -79,6 +81,7 @@ DetectorConfig LoadDetectorConfig(const std::string& path, const std::string& me
 #if defined(PICKPOSE_PIPELINE_LPPPF)
     if (j.is_object() && j.contains("lpppf_match")) ApplyOptions(j.at("lpppf_match"), c.lpppf_match, path + ": lpppf_match");
     if (j.is_object() && j.contains("lpppf_outline")) ApplyOptions(j.at("lpppf_outline"), c.outline, path + ": lpppf_outline");
+    if (j.is_object() && j.contains("lpi")) ApplyOptions(j.at("lpi"), c.lpi, path + ": lpi");
 #endif
   }
   // The database's kind follows the method, whatever a config's ppf_model says.
@@ -89,6 +92,7 @@ DetectorConfig LoadDetectorConfig(const std::string& path, const std::string& me
 #if defined(PICKPOSE_PIPELINE_LPPPF)
   RequireValid(c.lpppf_match, where + ": lpppf_match");
   RequireValid(c.outline, where + ": lpppf_outline");
+  RequireValid(c.lpi, where + ": lpi");
 #endif
   return c;
 }
@@ -126,7 +130,7 @@ struct ObjectDetectors::Impl {
   std::vector<std::shared_ptr<const PpfModel>> models;
   std::vector<std::size_t> order;  // the order in which workers take the objects
 #if defined(PICKPOSE_PIPELINE_LPPPF)
-  std::vector<Mesh> meshes;  // lpppf: the textured models, for the outline refinement
+  std::vector<Mesh> meshes;  // lpppf, lpi: the textured models, for the outline refinement
 #endif
 };
 
@@ -144,7 +148,7 @@ ObjectDetectors::ObjectDetectors(const BopModels& models, const std::vector<int>
   PpfOptions per_object = config.detect;
   if (impl_->workers > 1) per_object.threads = 1;
 #if defined(PICKPOSE_PIPELINE_LPPPF)
-  if (config.method == "lpppf") {
+  if (config.method == "lpppf" || config.method == "lpi") {
     const std::string path = config.weights.empty() ? DefaultPatchWeightsPath() : config.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     const PatchOptions patch = PatchOptionsOf(*encoder, path);
@@ -152,13 +156,17 @@ ObjectDetectors::ObjectDetectors(const BopModels& models, const std::vector<int>
       impl_->meshes.push_back(models.Load(id));
       auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(impl_->meshes.back(), config.model, *encoder, patch));
       impl_->models.push_back(lpppf->geometry());
-      impl_->detectors.push_back(std::make_unique<PpfDetector>(
-          lpppf->geometry(), std::make_unique<LpppfMatcher>(lpppf, encoder, config.lpppf_match), per_object,
-          models.object(id).symmetries_discrete));
+      if (config.method == "lpi")
+        impl_->detectors.push_back(
+            MakeLpiDetector(lpppf, encoder, config.lpi, per_object, models.object(id).symmetries_discrete));
+      else
+        impl_->detectors.push_back(std::make_unique<PpfDetector>(
+            lpppf->geometry(), std::make_unique<LpppfMatcher>(lpppf, encoder, config.lpppf_match), per_object,
+            models.object(id).symmetries_discrete));
     }
   }
 #endif
-  if (config.method != "lpppf") {
+  if (config.method != "lpppf" && config.method != "lpi") {
     fs::create_directories(cache_);
     for (int id : ids_) {
       char name[64];
@@ -208,7 +216,7 @@ std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, co
       dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
 #if defined(PICKPOSE_PIPELINE_LPPPF)
       // Boards slide along their length under ICP: the outline fixes them (lpppf/outline.h).
-      if (config_.method == "lpppf")
+      if (config_.method == "lpppf" || config_.method == "lpi")
         for (int d = 0; d < std::min<int>(config_.outline.detections, static_cast<int>(dets.size())); ++d)
           dets[d].camera_from_object = RefineOutline(impl_->meshes[todo[k]], dets[d].camera_from_object, frame.depth,
                                                      frame.intrinsics, config_.outline)

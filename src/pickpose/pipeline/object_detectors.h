@@ -6,7 +6,8 @@
 //   std::vector<ObjectDetections> found = set.Detect(frame);          // every object, best first
 //
 // Methods: "ppf" (Drost et al. 2010), "cppf" (colour PPF) and, in builds with libtorch, "lpppf"
-// (the plank paper's patch codes gating the PPF voting, then the outline refinement). The
+// (the plank paper's patch codes gating the PPF voting, then the outline refinement) and "lpi"
+// (Table 2's baseline: patch-code correspondences, RANSAC, ICP, the outline; lpppf/lpi.h). The
 // detectors are built once and only read afterwards: Detect may run from several threads.
 #pragma once
 
@@ -19,6 +20,7 @@
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
 #if defined(PICKPOSE_PIPELINE_LPPPF)
+#include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
 #endif
@@ -26,22 +28,23 @@
 namespace pickpose {
 
 // One depth method's settings; config sections: ppf_model, ppf, interpretation (and for lpppf
-// lpppf_match, lpppf_outline).
+// lpppf_match, lpppf_outline; for lpi lpi, lpppf_outline).
 struct DetectorConfig {
-  std::string method = "ppf";  // ppf, cppf or lpppf
+  std::string method = "ppf";  // ppf, cppf, lpppf or lpi
   PpfModelOptions model;
   PpfOptions detect;
   InterpretationOptions interpretation;
 #if defined(PICKPOSE_PIPELINE_LPPPF)
   LpppfMatchOptions lpppf_match;
   OutlineRefineOptions outline;  // its `detections` best detections get the outline refinement
+  LpiOptions lpi;
 #endif
-  std::string weights;  // lpppf: the patch autoencoder ("" = the shipped one)
+  std::string weights;  // lpppf, lpi: the patch autoencoder ("" = the shipped one)
 };
 
-// Whether this build has the method (lpppf needs libtorch).
+// Whether this build has the method (lpppf and lpi need libtorch).
 bool HasDepthMethod(const std::string& method);
-// The method's defaults (lpppf: the measured plank defaults, lpppf/plank_detector.h), then the
+// The method's defaults (lpppf, lpi: the measured plank defaults, lpppf/plank_detector.h), then the
 // sections of `config_path` when not empty. threads >= 0 replaces the default thread count
 // before the config is applied (a config's ppf.threads wins over it; the CLI passes 0, every
 // core). Throws Error for an unknown method, a malformed file or invalid options, naming the

@@ -58,7 +58,7 @@ std::string OpenApiJson() {
         {"color", {{"type", "string"}, {"format", "binary"}, {"description", "PNG or JPEG of the depth image's size (required with method keypoints)"}}},
         {"camera", {{"type", "string"}, {"description", "JSON {fx, fy, cx, cy, depth_scale[, width, height]}"}}},
         {"obj_ids", {{"type", "string"}, {"description", "comma-separated object ids (default: every loaded object)"}}},
-        {"method", {{"type", "string"}, {"description", "ppf | cppf | lpppf | keypoints (colour only; default: the server's first method)"}}},
+        {"method", {{"type", "string"}, {"description", "ppf | cppf | lpppf | lpi | keypoints (colour only; default: the server's first method)"}}},
         {"roi", {{"type", "string"}, {"description", "u0,v0,u1,v1: search only these pixels"}}},
         {"base_from_camera", {{"type", "string"}, {"description", "JSON pose {R, t}: detections also in the base frame"}}},
         {"judge", {{"type", "string"}, {"enum", {"0", "1"}}}},
