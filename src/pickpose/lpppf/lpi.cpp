@@ -63,6 +63,7 @@ std::string LpiOptions::Check() const {
   if (!(min_sample_distance >= 0 && min_sample_distance < 1)) return "min_sample_distance must be in [0, 1) (fraction of the diameter)";
   if (min_inliers < 3) return "min_inliers must be at least 3 (a sample's own points)";
   if (poses < 1) return "poses must be at least 1";
+  if (candidates < 1 || candidates > 1000) return "candidates must be in [1, 1000]";
   if (refits < 0) return "refits must be >= 0";
   if (seed < 0) return "seed must be >= 0";
   return "";
@@ -128,6 +129,9 @@ std::vector<RansacPose> RansacRigidPoses(const std::vector<Vec3f>& scene_points,
     return n;
   };
 
+  Vec3d model_center = Vec3d::Zero();
+  for (const Vec3f& p : model_points) model_center += p.cast<double>();
+  if (!model_points.empty()) model_center /= static_cast<double>(model_points.size());
   std::vector<RansacPose> out;
   std::vector<int> active;  // matches of unexplained scene points
   for (int round = 0; round < options.poses; ++round) {
@@ -142,9 +146,9 @@ std::vector<RansacPose> RansacRigidPoses(const std::vector<Vec3f>& scene_points,
     const auto n_active = static_cast<std::uint32_t>(active.size());
     // Fischler & Bolles 1981: minimal samples of 3 correspondences, each from its own stream.
     const int workers = WorkerCount(threads, static_cast<std::size_t>(options.iterations));
-    std::vector<Evidence> best(static_cast<std::size_t>(workers));
+    std::vector<std::vector<Evidence>> found(static_cast<std::size_t>(workers));
     RunWorkers(workers, [&](int w) {
-      Evidence& mine = best[static_cast<std::size_t>(w)];
+      std::vector<Evidence>& mine = found[static_cast<std::size_t>(w)];
       for (int i = w; i < options.iterations; i += workers) {
         const std::uint64_t sample = static_cast<std::uint64_t>(round) * static_cast<std::uint64_t>(options.iterations) +
                                      static_cast<std::uint64_t>(i);
@@ -182,36 +186,57 @@ std::vector<RansacPose> RansacRigidPoses(const std::vector<Vec3f>& scene_points,
         e.inliers = count(pose, nullptr);
         e.sample = sample;
         e.pose = pose;
-        if (e.Better(mine)) mine = e;
+        if (e.inliers >= options.min_inliers) mine.push_back(e);
       }
     });
-    Evidence top;
-    for (const Evidence& e : best)
-      if (e.Better(top)) top = e;
-    if (top.inliers < options.min_inliers) break;
-    // Least-squares refits on the inliers (each inlier's nearest fitting match), kept while they
-    // explain at least as many scene points.
-    std::vector<int> support;
-    count(top.pose, &support);
-    for (int f = 0; f < options.refits && support.size() >= 3; ++f) {
-      const Pose refit = FitRigid(scene_points, model_points, matches, support.data(), static_cast<int>(support.size()));
-      if (!refit.matrix().allFinite()) break;
-      std::vector<int> next;
-      const int n = count(refit, &next);
-      if (n < top.inliers) break;
-      top.pose = refit;
-      top.inliers = n;
-      support = std::move(next);
+    // Every worker's samples, best first (ties: the earlier sample): the same order on any
+    // number of threads.
+    std::vector<Evidence> ranked;
+    for (const auto& f : found) ranked.insert(ranked.end(), f.begin(), f.end());
+    std::sort(ranked.begin(), ranked.end(), [](const Evidence& a, const Evidence& b) { return a.Better(b); });
+    if (ranked.empty()) break;
+    // The best `candidates` samples whose poses differ (model centres 10 % of the diameter or
+    // 12 degrees apart, as the PPF pose clustering's defaults); only the best one's inliers
+    // leave the pool.
+    std::vector<Evidence> chosen_poses;
+    for (const Evidence& e : ranked) {
+      if (static_cast<int>(chosen_poses.size()) >= options.candidates) break;
+      bool distinct = true;
+      for (const Evidence& c : chosen_poses) {
+        const double shift = (e.pose * model_center - c.pose * model_center).norm();
+        const double turn = Eigen::AngleAxisd(e.pose.linear().transpose() * c.pose.linear()).angle();
+        if (shift < 0.1 * model_diameter && turn < 0.2094) { distinct = false; break; }
+      }
+      if (distinct) chosen_poses.push_back(e);
     }
-    RansacPose rp;
-    rp.camera_from_object = top.pose;
-    for (int k : support) rp.inliers.push_back(matches[static_cast<std::size_t>(k)].scene);
-    std::sort(rp.inliers.begin(), rp.inliers.end());
-    // The explained scene points leave the pool of the next pose.
+    std::vector<RansacPose> round_poses;
+    for (Evidence top : chosen_poses) {
+      // Least-squares refits on the inliers (each inlier's nearest fitting match), kept while they
+      // explain at least as many scene points.
+      std::vector<int> support;
+      count(top.pose, &support);
+      for (int f = 0; f < options.refits && support.size() >= 3; ++f) {
+        const Pose refit = FitRigid(scene_points, model_points, matches, support.data(), static_cast<int>(support.size()));
+        if (!refit.matrix().allFinite()) break;
+        std::vector<int> next;
+        const int n = count(refit, &next);
+        if (n < top.inliers) break;
+        top.pose = refit;
+        top.inliers = n;
+        support = std::move(next);
+      }
+      RansacPose rp;
+      rp.camera_from_object = top.pose;
+      for (int k : support) rp.inliers.push_back(matches[static_cast<std::size_t>(k)].scene);
+      std::sort(rp.inliers.begin(), rp.inliers.end());
+      round_poses.push_back(std::move(rp));
+    }
+    // The best pose's scene points leave the pool of the next round.
+    const std::vector<int>& first = round_poses.front().inliers;
     for (int g = 0; g < num_groups; ++g)
-      if (std::binary_search(rp.inliers.begin(), rp.inliers.end(), matches[static_cast<std::size_t>(groups.begin[g])].scene))
+      if (std::binary_search(first.begin(), first.end(), matches[static_cast<std::size_t>(groups.begin[g])].scene))
         explained[static_cast<std::size_t>(g)] = 1;
-    out.push_back(std::move(rp));
+    for (RansacPose& rp : round_poses) out.push_back(std::move(rp));
   }
   return out;
 }

@@ -39,7 +39,8 @@ struct LpiOptions {
   double inlier_normal_angle = 0.0;    // radians: > 0: and its normal this close to the scene's (0.5 measured worse, docs/planks.md)
   double min_sample_distance = 0.05;   // fraction of the diameter: a sample's scene points lie further apart
   int min_inliers = 8;                 // poses with fewer inlier scene points are not returned
-  int poses = 5;                       // sequential RANSAC: at most this many poses per frame
+  int poses = 5;                       // sequential RANSAC: at most this many rounds per frame
+  int candidates = 1;                  // poses per round: its best samples with distinct poses
   int refits = 3;                      // least-squares refits of the best sample on its inliers
   int seed = 1;                        // RANSAC samples: sample i of pose p draws from Rng::ForItem(seed, p * iterations + i)
 
@@ -53,6 +54,7 @@ struct LpiOptions {
     v("min_sample_distance", min_sample_distance, "1", "the 3 scene points of a sample lie further apart than this (fraction of the diameter)");
     v("min_inliers", min_inliers, "count", "poses with fewer inlier scene points are not kept");
     v("poses", poses, "count", "sequential RANSAC: at most this many poses, each from the correspondences the previous ones left");
+    v("candidates", candidates, "count", "poses per round: the round's best samples whose poses differ (10 % of the diameter or 12 degrees); the first one's inliers leave the pool");
     v("refits", refits, "count", "least-squares refits of the best sample's pose on its inliers");
     v("seed", seed, "-", "RANSAC random streams (results do not depend on the thread count)");
   }

@@ -96,7 +96,7 @@ TEST(Lpi, RansacRecoversAKnownPoseAmongOutliers) {
   }
 }
 
-TEST(Lpi, RansacFindsNothingInRandomMatches) {
+TEST(Lpi, RansacFindsNothingInRandomMatchesAndSeveralPosesInTwoCopies) {
   // No true match: no pose reaches 12 inliers (the gate that keeps noise out of the detector).
   const Correspondences c = MakeCorrespondences(0, 160, 8);
   LpiOptions o;
@@ -120,6 +120,16 @@ TEST(Lpi, RansacFindsNothingInRandomMatches) {
   const double x0 = poses[0].camera_from_object.translation().x(), x1 = poses[1].camera_from_object.translation().x();
   EXPECT_NEAR(std::min(x0, x1), KnownPose().translation().x(), 0.002);
   EXPECT_NEAR(std::max(x0, x1), second.translation().x(), 0.002);
+  // Or both from one round: its best two samples with distinct poses.
+  LpiOptions o3;
+  o3.poses = 1;
+  o3.candidates = 2;
+  const std::vector<RansacPose> round =
+      RansacRigidPoses(two.scene_points, two.scene_normals, two.model_points, two.model_normals, two.matches, 0.32, o3);
+  ASSERT_EQ(round.size(), 2u);
+  const double r0 = round[0].camera_from_object.translation().x(), r1 = round[1].camera_from_object.translation().x();
+  EXPECT_NEAR(std::min(r0, r1), KnownPose().translation().x(), 0.002);
+  EXPECT_NEAR(std::max(r0, r1), second.translation().x(), 0.002);
 }
 
 TEST(Lpi, OptionsCheckRefusesBadValues) {
@@ -139,6 +149,7 @@ TEST(Lpi, OptionsCheckRefusesBadValues) {
   EXPECT_NE(bad([](LpiOptions& o) { o.min_sample_distance = 1; }), "");
   EXPECT_NE(bad([](LpiOptions& o) { o.min_inliers = 2; }), "");
   EXPECT_NE(bad([](LpiOptions& o) { o.poses = 0; }), "");
+  EXPECT_NE(bad([](LpiOptions& o) { o.candidates = 0; }), "");
   EXPECT_NE(bad([](LpiOptions& o) { o.seed = -1; }), "");
   LpiOptions o;
   o.neighbours = 0;
