@@ -516,6 +516,10 @@ TEST(Cli, LpiFindsTheTopBoardOfSimulatedPiles) {
   const CliRun one = Pickpose(frame);
   ASSERT_EQ(one.code, 0) << one.output;
   EXPECT_NE(one.output.find("\"method\": \"lpi\""), std::string::npos) << one.output;
+  const std::string no_rgb = frame.substr(0, frame.find(" --rgb ")) + frame.substr(frame.find(" --depth "));
+  const CliRun colourless = Pickpose(no_rgb);
+  EXPECT_NE(colourless.code, 0);
+  EXPECT_NE(colourless.output.find("--rgb"), std::string::npos) << colourless.output;
   { std::ofstream(dir / "bad.json") << "{\"lpi\": {\"neighbours\": 0}}\n"; }
   const CliRun refused = Pickpose(frame + " --config " + (dir / "bad.json").string());
   EXPECT_NE(refused.code, 0);

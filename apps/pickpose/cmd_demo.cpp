@@ -215,10 +215,10 @@ const RegisterCommand kDemo{{
       auto args = std::make_shared<DemoArgs>();
       sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
       sub.add_option("--out", args->out, "output folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline (planks)");
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi (planks)");
       sub.add_option("--picks", args->picks, "plank picks")->capture_default_str();
       sub.add_option("--seed", args->seed, "seed of the simulated piles")->capture_default_str();
-      sub.add_option("--method", args->method, "plank recogniser: lpppf (default when built) or ppf, cppf");
+      sub.add_option("--method", args->method, "plank recogniser: lpppf (default when built) or lpi, ppf, cppf");
       sub.callback([args] { RunDemo(*args); });
     },
     0}};

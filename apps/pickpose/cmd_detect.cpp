@@ -165,6 +165,9 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
     frame = ReadRgbdFrame(a.rgb, a.depth, camera, depth_scale);
   }
   if (!a.roi.empty()) MaskDepthOutsideRoi(frame.depth, ParseRoi(a.roi));
+  // LPI's correspondences are the patch codes alone: without colour it could find nothing.
+  Require(c.method != "lpi" || !frame.color.Empty(),
+          "detect --method lpi needs a colour image (--rgb, or a --cloud with colours) for the patch codes");
   const Intrinsics& k = frame.intrinsics;
   std::shared_ptr<const PpfModel> model;
   std::unique_ptr<PpfDetector> detector_ptr;
