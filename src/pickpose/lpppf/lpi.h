@@ -36,7 +36,7 @@ struct LpiOptions {
   double ratio = 1.0;                  // Lowe: keep a scene point when d_k <= ratio * d_(k+1) (1: off)
   int iterations = 4000;               // RANSAC samples per pose
   double inlier_distance = 0.02;       // fraction of the diameter: an inlier's model point lies this close
-  double inlier_normal_angle = 0.0;    // radians: > 0: and its normal this close to the scene's (0.5 measured worse, docs/planks.md)
+  double inlier_normal_angle = 0.0;    // radians: > 0: and its turned normal this close to the scene's (docs/planks.md compares 0.5)
   double min_sample_distance = 0.05;   // fraction of the diameter: a sample's scene points lie further apart
   int min_inliers = 8;                 // poses with fewer inlier scene points are not returned
   int poses = 5;                       // sequential RANSAC: at most this many rounds per frame

@@ -5,6 +5,8 @@
 // board's sides kept), scene patches encoded once per frame, LPPPF matching (Eq. 6-7) through
 // the PPF voting engine (Eq. 8-9), pose clustering, ICP, then the outline refinement
 // (outline.h) of the best detections, which fixes the slide along the board that ICP leaves.
+// With method "lpi" the matching and voting are replaced by Table 2's LPI baseline (lpi.h:
+// patch-code correspondences and RANSAC); front end, verification, ICP and outline stay.
 #pragma once
 
 #include <memory>
