@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
@@ -83,6 +84,18 @@ TEST(ObjectDetectors, RefusesWhatCannotWork) {
   EXPECT_NE(message([&] { ReadBopModels(dir.File("none")); }).find("not a folder"), std::string::npos);
   EXPECT_NE(message([&] { ReadBopModels(dir.path()); }).find("models_info.json: missing"), std::string::npos);
   EXPECT_NE(message([] { LoadDetectorConfig("", "sift"); }).find("unknown depth method 'sift'"), std::string::npos);
+#if defined(PICKPOSE_PIPELINE_LPPPF)
+  // LPI (lpppf/lpi.h): the plank defaults, and its config section checked by name.
+  EXPECT_TRUE(HasDepthMethod("lpi"));
+  const DetectorConfig lpi = LoadDetectorConfig("", "lpi");
+  EXPECT_TRUE(lpi.detect.segment);
+  EXPECT_EQ(lpi.lpi.Check(), "");
+  {
+    std::ofstream(dir.File("lpi.json")) << "{\"lpi\": {\"iterations\": 0}}";
+  }
+  EXPECT_NE(message([&] { LoadDetectorConfig(dir.File("lpi.json"), "lpi"); }).find("lpi"), std::string::npos);
+  EXPECT_NE(message([&] { LoadDetectorConfig(dir.File("lpi.json"), "lpi"); }).find("iterations"), std::string::npos);
+#endif
   // A models folder with one box; an unknown id and a frame without depth are refused.
   Mesh box = ts::BoxMesh(Vec3f(0.08f, 0.05f, 0.03f));
   WritePly(dir.File("obj_000003.ply"), box, true, 1000.0);
