@@ -5,6 +5,8 @@
 // board's sides kept), scene patches encoded once per frame, LPPPF matching (Eq. 6-7) through
 // the PPF voting engine (Eq. 8-9), pose clustering, ICP, then the outline refinement
 // (outline.h) of the best detections, which fixes the slide along the board that ICP leaves.
+// With method "lpi" the matching and voting are replaced by Table 2's LPI baseline (lpi.h:
+// patch-code correspondences and RANSAC); front end, verification, ICP and outline stay.
 #pragma once
 
 #include <memory>
@@ -12,6 +14,7 @@
 
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/learn/patch.h"
+#include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
 #include "pickpose/ppf/detector.h"
@@ -19,10 +22,12 @@
 namespace pickpose {
 
 struct PlankDetectorConfig {
+  std::string method = "lpppf"; // lpppf, or lpi: Table 2's baseline, codes + RANSAC instead of pair voting (lpi.h)
   PpfModelOptions model;        // config section ppf_model
   PpfOptions detect;            // ppf
   LpppfMatchOptions match;      // lpppf_match
   OutlineRefineOptions outline; // lpppf_outline
+  LpiOptions lpi;               // lpi (method lpi only)
 };
 
 // The measured LPPPF defaults (docs/planks.md): the board sampled at 2.5 % of its diameter (a
@@ -36,8 +41,8 @@ PatchOptions PatchOptionsOf(const PatchAutoencoder& encoder, const std::string& 
 
 class PlankDetector {
  public:
-  // `board`: the textured model in metres (its scan). Throws Error for invalid options or a
-  // board without texture.
+  // `board`: the textured model in metres (its scan). Throws Error for invalid options, an
+  // unknown method or a board without texture.
   PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder, const PatchOptions& patch,
                 const PlankDetectorConfig& config);
   // Detections best first; the best config.outline.detections are outline-refined.
