@@ -726,7 +726,7 @@ TEST(Cli, FullDiskDuringTrainLeavesNoWeights) {
   for (const auto& entry : fs::directory_iterator(dir)) ADD_FAILURE() << "left behind: " << entry.path();
   const CliRun good = Pickpose(args);  // the same command with room succeeds
   ASSERT_EQ(good.code, 0) << good.output;
-  for (const std::string f : {w, w + ".ckpt", w + ".loss.csv"}) EXPECT_TRUE(fs::exists(f)) << f;
+  for (const std::string& f : {w, w + ".ckpt", w + ".loss.csv"}) EXPECT_TRUE(fs::exists(f)) << f;
   fs::remove_all(dir);
 }
 
@@ -800,9 +800,11 @@ TEST(Cli, FullDiskDuringTrialLeavesNoReport) {
   EXPECT_NE(r.output.find("write"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(report));
   EXPECT_FALSE(fs::exists(records));
-  if (fs::exists(dir / "pics"))  // pictures written before the disk filled are whole, none staged
-    for (const auto& entry : fs::directory_iterator(dir / "pics"))
+  if (fs::exists(dir / "pics")) {  // pictures written before the disk filled are whole, none staged
+    for (const auto& entry : fs::directory_iterator(dir / "pics")) {
       EXPECT_EQ(entry.path().extension(), ".png") << "left behind: " << entry.path();
+    }
+  }
   fs::remove_all(dir);
 }
 
