@@ -12,6 +12,7 @@
 #include "pickpose/render/sensor.h"
 #include "pickpose/sim/content.h"
 #include "pickpose/sim/generator.h"
+#include "pickpose/trial/capture.h"
 
 namespace pickpose {
 namespace {
@@ -117,30 +118,7 @@ struct ObjectCell::Impl {
       ri.instance_id = d.body + 1;
       instances.push_back(ri);
     }
-    const Pose camera_from_world = v.base_from_camera.inverse();
-    Light light;
-    light.direction_in_camera = Vec3d(rng.Uniform(-0.4, 0.4), rng.Uniform(-0.6, 0.2), 1.0).normalized();
-    RenderOutput out = renderer->Render(instances, camera_from_world, camera.color, light);
-    ImageF depth;
-    if (camera.separate_depth) {
-      const Pose depth_from_world = camera.color_from_depth.inverse() * camera_from_world;
-      RenderOutput dr = renderer->Render(instances, depth_from_world, camera.depth, light);
-      depth = std::move(dr.depth);
-      if (options.noise) ApplyDepthNoise(depth, camera.depth, camera.depth_noise, rng);
-      depth = RegisterDepth(depth, camera.depth, camera.color, camera.color_from_depth);
-    } else {
-      depth = std::move(out.depth);
-      if (options.noise) ApplyDepthNoise(depth, camera.color, camera.depth_noise, rng);
-    }
-    if (options.noise) ApplyColorNoise(out.color, camera.color_noise, rng);
-    Observation obs;
-    obs.color = std::move(out.color);
-    obs.depth = std::move(depth);
-    obs.intrinsics = camera.color;
-    obs.base_from_hand = v.base_from_hand;
-    obs.hand_from_camera = hand_from_camera;
-    obs.joints = v.joints;
-    return obs;
+    return RenderObservation(*renderer, instances, camera, v, hand_from_camera, options.noise, rng);
   }
 };
 

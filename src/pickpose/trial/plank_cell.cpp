@@ -9,6 +9,7 @@
 #include "pickpose/render/renderer.h"
 #include "pickpose/render/sensor.h"
 #include "pickpose/sim/textures.h"
+#include "pickpose/trial/capture.h"
 
 namespace pickpose {
 namespace {
@@ -159,31 +160,7 @@ Observation PlankCell::Capture(Rng& rng) {
     ri.instance_id = d.body + 1;
     instances.push_back(ri);
   }
-  const CameraModel& cam = m.camera;
-  const Pose camera_from_world = m.view.base_from_camera.inverse();
-  Light light;
-  light.direction_in_camera = Vec3d(rng.Uniform(-0.4, 0.4), rng.Uniform(-0.6, 0.2), 1.0).normalized();
-  RenderOutput out = m.renderer->Render(instances, camera_from_world, cam.color, light);
-  ImageF depth;
-  if (cam.separate_depth) {
-    const Pose depth_from_world = cam.color_from_depth.inverse() * camera_from_world;
-    RenderOutput dr = m.renderer->Render(instances, depth_from_world, cam.depth, light);
-    depth = std::move(dr.depth);
-    if (m.options.noise) ApplyDepthNoise(depth, cam.depth, cam.depth_noise, rng);
-    depth = RegisterDepth(depth, cam.depth, cam.color, cam.color_from_depth);
-  } else {
-    depth = std::move(out.depth);
-    if (m.options.noise) ApplyDepthNoise(depth, cam.color, cam.depth_noise, rng);
-  }
-  if (m.options.noise) ApplyColorNoise(out.color, cam.color_noise, rng);
-  Observation obs;
-  obs.color = std::move(out.color);
-  obs.depth = std::move(depth);
-  obs.intrinsics = cam.color;
-  obs.base_from_hand = m.view.base_from_hand;
-  obs.hand_from_camera = m.hand_from_camera;
-  obs.joints = m.view.joints;
-  return obs;
+  return RenderObservation(*m.renderer, instances, m.camera, m.view, m.hand_from_camera, m.options.noise, rng);
 }
 
 std::vector<PlankTruth> PlankCell::Planks() const {

@@ -1,0 +1,33 @@
+#include "pickpose/trial/capture.h"
+
+namespace pickpose {
+
+Observation RenderObservation(Renderer& renderer, const std::vector<RenderInstance>& instances, const CameraModel& cam,
+                              const ArmView& view, const Pose& hand_from_camera, bool noise, Rng& rng) {
+  const Pose camera_from_world = view.base_from_camera.inverse();
+  Light light;
+  light.direction_in_camera = Vec3d(rng.Uniform(-0.4, 0.4), rng.Uniform(-0.6, 0.2), 1.0).normalized();
+  RenderOutput out = renderer.Render(instances, camera_from_world, cam.color, light);
+  ImageF depth;
+  if (cam.separate_depth) {
+    const Pose depth_from_world = cam.color_from_depth.inverse() * camera_from_world;
+    RenderOutput dr = renderer.Render(instances, depth_from_world, cam.depth, light);
+    depth = std::move(dr.depth);
+    if (noise) ApplyDepthNoise(depth, cam.depth, cam.depth_noise, rng);
+    depth = RegisterDepth(depth, cam.depth, cam.color, cam.color_from_depth);
+  } else {
+    depth = std::move(out.depth);
+    if (noise) ApplyDepthNoise(depth, cam.color, cam.depth_noise, rng);
+  }
+  if (noise) ApplyColorNoise(out.color, cam.color_noise, rng);
+  Observation obs;
+  obs.color = std::move(out.color);
+  obs.depth = std::move(depth);
+  obs.intrinsics = cam.color;
+  obs.base_from_hand = view.base_from_hand;
+  obs.hand_from_camera = hand_from_camera;
+  obs.joints = view.joints;
+  return obs;
+}
+
+}  // namespace pickpose
