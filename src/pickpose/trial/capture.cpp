@@ -1,6 +1,20 @@
 #include "pickpose/trial/capture.h"
 
+#include "pickpose/core/error.h"
+
 namespace pickpose {
+
+ArmView ReachView(const Arm& arm, const Pose& hand_from_camera, const Pose& base_from_camera, const std::string& cell,
+                  const std::string& where) {
+  Rng ik_rng(0x1C0FFEE);
+  const auto q = arm.Inverse(base_from_camera * hand_from_camera.inverse(), ik_rng);
+  Require(q.has_value(), cell, ": the ", arm.name(), " cannot reach ", where);
+  ArmView view;
+  view.joints = *q;
+  view.base_from_hand = arm.Forward(*q);
+  view.base_from_camera = view.base_from_hand * hand_from_camera;
+  return view;
+}
 
 Observation RenderObservation(Renderer& renderer, const std::vector<RenderInstance>& instances, const CameraModel& cam,
                               const ArmView& view, const Pose& hand_from_camera, bool noise, Rng& rng) {

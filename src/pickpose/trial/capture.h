@@ -1,6 +1,7 @@
 // pickpose/trial/capture.h: one RGB-D observation of a simulated cell, as its camera sees it.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "pickpose/core/random.h"
@@ -10,6 +11,12 @@
 #include "pickpose/trial/plank_cell.h"  // Observation
 
 namespace pickpose {
+
+// The arm pose that puts the camera at `base_from_camera` (IK from a fixed seed, so that a cell's
+// preset view is the same in every run), with base_from_camera recomputed by FK. Throws Error
+// "<cell>: the <arm> cannot reach <where>" when no IK solution is found.
+ArmView ReachView(const Arm& arm, const Pose& hand_from_camera, const Pose& base_from_camera, const std::string& cell,
+                  const std::string& where);
 
 // Renders `instances` from `view` (base_from_camera; the arm's joints and base_from_hand go into
 // the observation) with the camera model's intrinsics: colour, and depth from the depth camera

@@ -141,14 +141,8 @@ ObjectCell::ObjectCell(const ObjectCellOptions& options, int seed) {
   const double tilt = options.view_tilt_deg * kPi / 180;
   const Vec3d target(kTableCentre.x(), kTableCentre.y(), 0.0);
   const Vec3d eye = target + options.view_distance * Vec3d(-std::sin(tilt), 0, std::cos(tilt));
-  const Pose base_from_camera = LookAt(eye, target, Vec3d(1, 0, 0));
-  Rng ik_rng(0x1C0FFEE);
-  const auto q = m.arm.Inverse(base_from_camera * m.hand_from_camera.inverse(), ik_rng);
-  Require(q.has_value(), "object cell: the ", options.arm, " cannot reach the imaging pose ", options.view_distance,
-          " m from the table");
-  m.view.joints = *q;
-  m.view.base_from_hand = m.arm.Forward(*q);
-  m.view.base_from_camera = m.view.base_from_hand * m.hand_from_camera;
+  m.view = ReachView(m.arm, m.hand_from_camera, LookAt(eye, target, Vec3d(1, 0, 0)), "object cell",
+                     "the imaging pose " + std::to_string(options.view_distance) + " m from the table");
 }
 
 ObjectCell::~ObjectCell() = default;

@@ -80,13 +80,8 @@ PlankCell::PlankCell(const PlankCellOptions& options, int seed) {
   // The preset imaging pose: straight above the bin's centre, reached by IK.
   const Vec3d target(kBinCentre.x(), kBinCentre.y(), 0.0);
   const Pose base_from_camera = LookAt(target + Vec3d(0, 0, options.view_height), target, Vec3d(1, 0, 0));
-  Rng ik_rng(0x1C0FFEE);
-  const auto q = m.arm.Inverse(base_from_camera * m.hand_from_camera.inverse(), ik_rng);
-  Require(q.has_value(), "plank cell: the ", options.arm, " cannot reach the imaging pose ", options.view_height,
-          " m above the bin");
-  m.view.joints = *q;
-  m.view.base_from_hand = m.arm.Forward(*q);
-  m.view.base_from_camera = m.view.base_from_hand * m.hand_from_camera;
+  m.view = ReachView(m.arm, m.hand_from_camera, base_from_camera, "plank cell",
+                     "the imaging pose " + std::to_string(options.view_height) + " m above the bin");
 }
 
 PlankCell::~PlankCell() = default;
