@@ -95,6 +95,7 @@ ObjectController::ObjectController(ObjectRecognizer recognize, std::map<int, Mes
   for (const auto& [id, mesh] : meshes_) {
     Rng rng(0x5A4D + static_cast<std::uint64_t>(id));
     points_[id] = SampleSurface(mesh, 4000, rng);
+    centres_[id] = BoundsCentre(mesh);
   }
 }
 
@@ -139,7 +140,7 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
     const auto mesh = meshes_.find(c.obj_id);
     if (mesh == meshes_.end()) continue;  // not an object to pick
     const Pose base_from_object = base_from_camera * c.camera_from_object;  // plank paper Eq. 10
-    const Vec3d centre = base_from_object * BoundsCentre(mesh->second);
+    const Vec3d centre = base_from_object * centres_.at(c.obj_id);
     if (!Inside(o.workspace, centre)) {
       if (d.refusal.empty()) d.refusal = "outside", d.reason = "the candidate lies outside the pick region";
       continue;
@@ -187,7 +188,7 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
   // The paper's fine-tune: look straight down at the object, re-detect, and re-plan from there.
   if (o.top_view && look) {
     const auto tt = Clock::now();
-    const Vec3d centre = d.base_from_object * BoundsCentre(meshes_.at(d.estimate.obj_id));
+    const Vec3d centre = d.base_from_object * centres_.at(d.estimate.obj_id);
     const std::optional<Observation> top = look(LookAt(centre + Vec3d(0, 0, o.top_view_distance), centre, Vec3d(1, 0, 0)));
     if (top) {
       const Pose base_from_top = BaseFromCamera(*top);
@@ -196,7 +197,7 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
       for (const ObjectCandidate& c : recognize_(FrameOf(*top), base_from_top)) {
         if (c.obj_id != d.estimate.obj_id) continue;
         const Pose p = base_from_top * c.camera_from_object;
-        const double dist = (p * BoundsCentre(meshes_.at(c.obj_id)) - centre).norm();
+        const double dist = (p * centres_.at(c.obj_id) - centre).norm();
         if (dist < best) best = dist, refined = p;
       }
       d.perception_s += Seconds(tt);
@@ -331,11 +332,12 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
       // Verify (the paper's re-detection): the object picked is no longer where it was.
       const Observation after = cell.Capture(rng);
       const Pose base_from_after = BaseFromCamera(after);
-      const Vec3d was = d.base_from_object * BoundsCentre(meshes.at(d.estimate.obj_id));
+      const Vec3d centre = BoundsCentre(meshes.at(d.estimate.obj_id));
+      const Vec3d was = d.base_from_object * centre;
       r.verify = "gone";
       for (const ObjectCandidate& c : recognize(FrameOf(after), base_from_after))
         if (c.obj_id == d.estimate.obj_id &&
-            ((base_from_after * c.camera_from_object) * BoundsCentre(meshes.at(c.obj_id)) - was).norm() < o.verify_radius)
+            ((base_from_after * c.camera_from_object) * centre - was).norm() < o.verify_radius)
           r.verify = "still_there";
     }
     r.cycle_s = r.perception_s + r.planning_s + r.motion_s;

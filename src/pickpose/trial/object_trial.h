@@ -101,12 +101,12 @@ class ObjectController {
   // again through `look` for the re-view and the top view. `rng` draws IK restarts.
   ObjectDecision Decide(const Observation& observation, const std::vector<ObjectCandidate>& candidates,
                         const LookFunction& look, Rng& rng) const;
-  const ObjectRecognizer& recognizer() const { return recognize_; }
 
  private:
   ObjectRecognizer recognize_;
   std::map<int, Mesh> meshes_;
   std::map<int, PointCloud> points_;  // surface samples with normals, for grasp planning
+  std::map<int, Vec3d> centres_;      // bounding-box centres (object frame)
   Arm arm_;
   Pose hand_from_camera_;
   ObjectControllerOptions options_;
