@@ -215,7 +215,8 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
                         {"threads", c.detect.threads}};
   out["detections"] = nlohmann::json::array();
   for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
-  out["stages_s"] = {{"preprocess", stats.preprocess}, {"describe", describe_seconds}, {"voting", stats.voting},
+  out["stages_s"] = {{"preprocess", stats.preprocess}, {"subsample", stats.subsample}, {"planes", stats.planes},
+                     {"describe", describe_seconds}, {"voting", stats.voting},
                      {"clustering", stats.clustering}, {"verification", stats.verification}, {"refinement", stats.refinement},
                      {"outline", outline_seconds}};
   out["counts"] = {{"scene_points", stats.scene_points}, {"reference_points", stats.reference_points},

@@ -625,6 +625,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   bare.colors = scene_in.colors;
   PointCloud scene = VoxelDownsampleWithNormals(bare, static_cast<float>(options_.scene_step * d), Vec3f::Zero(), false);
   if (!needs_color) scene.colors.clear();
+  st.subsample = Seconds(t0, Clock::now());
   std::vector<Detection> detections;
   if (scene.size() < 3) {
     st.preprocess = Seconds(t0, Clock::now());
@@ -639,7 +640,9 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     // votes for wrong poses and time. A plane no larger than the object (a plank's face) stays.
     // Planes are removed one after the other (a table, then the floor seen past its edge, or
     // the walls of a bin) while they qualify, at most `support_planes`.
+    const auto tp = Clock::now();
     scene = WithoutSupportPlanes(std::move(scene), options_, d);
+    st.planes = Seconds(tp, Clock::now());
     if (scene.size() < 3) {
       st.preprocess = Seconds(t0, Clock::now());
       return detections;

@@ -154,6 +154,7 @@ struct Detection {
 // Times of the stages of the last Detect call, seconds.
 struct PpfStats {
   double preprocess = 0, describe = 0, voting = 0, clustering = 0, verification = 0, refinement = 0;  // describe: PairMatcher::Prepare (LPPPF codes)
+  double subsample = 0, planes = 0;  // parts of preprocess: voxel grid and normals, support planes
   int scene_points = 0, reference_points = 0, hypotheses = 0, clusters = 0;
 };
 
