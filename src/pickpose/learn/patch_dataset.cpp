@@ -89,6 +89,11 @@ void AlignFlip(const std::vector<float>& reference, std::vector<float>& pick) {
 
 PatchPairs ViewPairsFromBop(const BopDataset& dataset, const PatchOptions& patch, const ViewPairOptions& options) {
   RequireValid(patch, "patch options");
+  Require(options.pairs >= 0, "view pairs: pairs must be >= 0, got ", options.pairs);
+  Require(options.max_view_angle_deg > 0 && options.max_view_angle_deg <= 90,
+          "view pairs: max_view_angle_deg must be in (0, 90], got ", options.max_view_angle_deg);
+  Require(options.min_view_change_deg >= 0 && options.min_view_change_deg < 180,
+          "view pairs: min_view_change_deg must be in [0, 180), got ", options.min_view_change_deg);
   std::map<int, std::vector<const BopImage*>> scenes;
   for (const BopImage& im : dataset.images())
     if (im.camera_from_world && !im.rgb_path.empty() && !im.depth_path.empty()) scenes[im.scene_id].push_back(&im);
@@ -121,6 +126,12 @@ PatchPairs ViewPairsFromBop(const BopDataset& dataset, const PatchOptions& patch
       const Vec3f pb = (b_from_a * pa.cast<double>()).cast<float>();
       const Vec3f nb = (b_from_a.linear() * na.cast<double>()).cast<float>();
       if (!(pb.z() > 0) || std::abs(nb.dot(pb.normalized())) < cos_max) continue;
+      if (options.min_view_change_deg > 0) {
+        // The rays from the point to both cameras, in view a's frame.
+        const Vec3f to_b = (b_from_a.inverse().translation().cast<float>() - pa).normalized();
+        const float change = std::acos(std::clamp(to_b.dot(-pa.normalized()), -1.0f, 1.0f));
+        if (change < static_cast<float>(options.min_view_change_deg * M_PI / 180.0)) continue;
+      }
       const Vec2d uv = vb.intrinsics.Project(pb.cast<double>());
       const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
       if (!vb.depth.Contains(u, v)) continue;

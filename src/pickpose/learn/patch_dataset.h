@@ -26,6 +26,7 @@ struct ViewPairOptions {
   int seed = 1;
   double visibility_tolerance = 0.005;  // m: the point's depth in the second view must agree
   double max_view_angle_deg = 70;   // the surface's normal within this of each view's ray
+  double min_view_change_deg = 0;   // the two views' rays to the point differ by at least this
 };
 
 struct ScanOptions {
