@@ -463,6 +463,22 @@ TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
   const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
   // On 60 piles the rate is 0.63-0.70 (docs/planks.md); PPF's is 0. At least 2 of these 4.
   EXPECT_GE(result.at("pick_rate").get<double>(), 0.5) << ev.output;
+  // The board's LPPPF database was cached (named by the board's content); a second run loads it
+  // and writes the same rows.
+  int databases = 0;
+  for (const auto& e : fs::directory_iterator(dir / "res.csv.ppf_cache"))
+    databases += e.path().extension() == ".lppf";
+  EXPECT_EQ(databases, 1);
+  const CliRun again = Pickpose("--threads 2 detect --dataset " + (dir / "piles").string() + " --method lpppf --out " +
+                                (dir / "res2.csv").string() + " --cache-dir " + (dir / "res.csv.ppf_cache").string());
+  ASSERT_EQ(again.code, 0) << again.output;
+  const auto rows = [](const fs::path& csv) {
+    std::ifstream in(csv);
+    std::string line, out;
+    while (std::getline(in, line)) out += line.substr(0, line.rfind(',')) + "\n";  // all but the time
+    return out;
+  };
+  EXPECT_EQ(rows(dir / "res.csv"), rows(dir / "res2.csv"));
   const fs::path scene = dir / "piles" / "test" / "000000";
   const std::string frame = "detect --method lpppf --rgb " + (scene / "rgb" / "000000.png").string() + " --depth " +
                             (scene / "depth" / "000000.png").string() + " --camera " +

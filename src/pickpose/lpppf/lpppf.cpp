@@ -1,12 +1,20 @@
 // pickpose/lpppf/lpppf.cpp: LPPPF model codes and pair matcher (lpppf.h).
 #include "pickpose/lpppf/lpppf.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <functional>
+#include <sstream>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/fnv1a.h"
 #include "pickpose/core/options.h"
+#include "pickpose/io/config.h"
 #include "pickpose/ppf/feature.h"
 
 namespace pickpose {
@@ -72,6 +80,167 @@ LpppfModel LpppfModel::Build(const Mesh& mesh, const PpfModelOptions& model_opti
     m.valid_[which[w]] = 1;
   }
   m.geometry_ = std::move(geometry);
+  return m;
+}
+
+namespace {
+
+constexpr char kLpppfMagic[8] = {'P', 'I', 'C', 'K', 'L', 'P', 'F', '\0'};
+constexpr std::uint32_t kLpppfVersion = 1;
+
+// The encoder's fingerprint: the codes of two fixed patches (a ramp and a checkerboard), which
+// any change of the weights moves.
+Eigen::MatrixXf ProbeCodes(const PatchAutoencoder& encoder) {
+  const int side = encoder.options().patch_size;
+  std::vector<float> probes(2 * static_cast<std::size_t>(side) * side);
+  for (int v = 0; v < side; ++v)
+    for (int u = 0; u < side; ++u) {
+      probes[static_cast<std::size_t>(v) * side + u] = static_cast<float>(u + v) / (2.0f * side);
+      probes[static_cast<std::size_t>(side * side + v * side + u)] = ((u / 3 + v / 3) % 2) ? 0.8f : 0.2f;
+    }
+  return encoder.Encode(probes.data(), 2);
+}
+
+struct BlobWriter {
+  std::ostringstream out{std::ios::binary};
+  Fnv1a hash;
+  void Bytes(const void* p, std::size_t n) {
+    out.write(static_cast<const char*>(p), static_cast<std::streamsize>(n));
+    hash.Add(p, n);
+  }
+  template <class T> void Pod(const T& v) { Bytes(&v, sizeof(T)); }
+  void Blob(const std::string& b) { Pod(static_cast<std::uint64_t>(b.size())); Bytes(b.data(), b.size()); }
+};
+
+struct BlobReader {
+  const std::string& bytes;
+  const std::string& path;
+  std::size_t at = 0;
+  Fnv1a hash;
+  void Bytes(void* p, std::size_t n) {
+    Require(n <= bytes.size() - at, path, ": truncated LPPPF database (needs ", n, " more bytes, ",
+            bytes.size() - at, " left)");
+    std::memcpy(p, bytes.data() + at, n);
+    hash.Add(bytes.data() + at, n);
+    at += n;
+  }
+  template <class T> T Pod() { T v; Bytes(&v, sizeof(T)); return v; }
+  std::string Blob() {
+    const auto n = Pod<std::uint64_t>();
+    Require(n <= bytes.size() - at, path, ": truncated or corrupt LPPPF database (a block of ", n,
+            " bytes does not fit the ", bytes.size() - at, " left)");
+    std::string b(static_cast<std::size_t>(n), '\0');
+    if (n) Bytes(b.data(), static_cast<std::size_t>(n));
+    return b;
+  }
+};
+
+std::string MatrixBytes(const Eigen::MatrixXf& m) {
+  BlobWriter w;
+  w.Pod(static_cast<std::uint64_t>(m.rows()));
+  w.Pod(static_cast<std::uint64_t>(m.cols()));
+  // Row-major on disk, whatever Eigen's storage order.
+  for (Eigen::Index r = 0; r < m.rows(); ++r)
+    for (Eigen::Index c = 0; c < m.cols(); ++c) w.Pod(m(r, c));
+  return std::move(w.out).str();
+}
+
+Eigen::MatrixXf MatrixFromBytes(const std::string& b, const std::string& path, const char* what) {
+  BlobReader r{b, path, 0, {}};
+  const auto rows = r.Pod<std::uint64_t>(), cols = r.Pod<std::uint64_t>();
+  Require(cols > 0 && cols <= 4096 && rows <= (b.size() - r.at) / (4 * cols) && rows * cols * 4 == b.size() - r.at, path,
+          ": corrupt LPPPF database (", what, ": ", rows, " x ", cols, " floats in ", b.size() - r.at, " bytes)");
+  Eigen::MatrixXf m(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+  for (Eigen::Index i = 0; i < m.rows(); ++i)
+    for (Eigen::Index c = 0; c < m.cols(); ++c) m(i, c) = r.Pod<float>();
+  return m;
+}
+
+}  // namespace
+
+void LpppfModel::Save(const std::string& path, const PatchAutoencoder& encoder) const {
+  Require(geometry_ != nullptr, path, ": no LPPPF model to save");
+  Require(encoder.options().code_dim == code_dim(), path, ": the encoder makes ", encoder.options().code_dim,
+          "-D codes, the model holds ", code_dim(), "-D ones");
+  BlobWriter w;
+  w.Bytes(kLpppfMagic, sizeof(kLpppfMagic));
+  w.Pod(kLpppfVersion);
+  w.Blob(OptionsToJson(patch_).dump());
+  w.Blob(MatrixBytes(ProbeCodes(encoder)));
+  w.Blob(geometry_->Serialize());
+  w.Blob(std::string(valid_.begin(), valid_.end()));
+  w.Blob(MatrixBytes(codes_));
+  const std::uint64_t checksum = w.hash.value;
+  w.Pod(checksum);
+  const std::string bytes = std::move(w.out).str();
+  // A second process sharing the cache sees the old file or the new one, never a prefix.
+  const std::string tmp = path + ".tmp" + std::to_string(getpid());
+  std::error_code ec;
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    Require(out.good(), path, ": cannot open for writing (", tmp, ")");
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    out.close();
+    if (!out.good()) {
+      std::filesystem::remove(tmp, ec);
+      Fail(path, ": write error (disk full?)");
+    }
+  }
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    Fail(path, ": cannot replace the file (", ec.message(), ")");
+  }
+}
+
+LpppfModel LpppfModel::Load(const std::string& path, const PatchAutoencoder& encoder) {
+  std::ifstream file(path, std::ios::binary);
+  Require(file.good(), path, ": cannot open LPPPF database");
+  std::ostringstream buffer(std::ios::binary);
+  buffer << file.rdbuf();
+  Require(!file.bad(), path, ": read error");
+  const std::string bytes = std::move(buffer).str();
+  BlobReader r{bytes, path, 0, {}};
+  char magic[8];
+  r.Bytes(magic, sizeof(magic));
+  Require(std::memcmp(magic, kLpppfMagic, sizeof(magic)) == 0, path, ": not a pickpose LPPPF database (bad magic)");
+  const auto version = r.Pod<std::uint32_t>();
+  Require(version == kLpppfVersion, path, ": LPPPF database version ", version, ", this build reads version ",
+          kLpppfVersion);
+  const std::string patch_json = r.Blob();
+  const std::string probe = r.Blob();
+  const std::string geometry = r.Blob();
+  const std::string valid = r.Blob();
+  const std::string codes = r.Blob();
+  const std::uint64_t expected = r.hash.value;
+  const auto checksum = r.Pod<std::uint64_t>();
+  Require(r.at == bytes.size(), path, ": ", bytes.size() - r.at, " unexpected bytes at the end");
+  Require(checksum == expected, path, ": corrupt LPPPF database (checksum mismatch: truncated, damaged or "
+          "half-written; delete it to rebuild)");
+  LpppfModel m;
+  try {
+    ApplyOptions(nlohmann::json::parse(patch_json), m.patch_, path + ": patch options");
+  } catch (const nlohmann::json::exception& e) {
+    Fail(path, ": corrupt LPPPF database (patch options: ", e.what(), ")");
+  }
+  RequireValid(m.patch_, path + ": patch options");
+  Require(m.patch_.size == encoder.options().patch_size, path, ": the database's patches have ", m.patch_.size,
+          " cells, the encoder takes ", encoder.options().patch_size);
+  const Eigen::MatrixXf stored_probe = MatrixFromBytes(probe, path, "encoder fingerprint");
+  const Eigen::MatrixXf probe_now = ProbeCodes(encoder);
+  Require(stored_probe.rows() == probe_now.rows() && stored_probe.cols() == probe_now.cols() &&
+              (stored_probe - probe_now).cwiseAbs().maxCoeff() <= 1e-3f * (1.0f + probe_now.cwiseAbs().maxCoeff()),
+          path, ": the codes were made with other patch weights than the ones given (the encoder's fingerprint "
+          "differs); rebuild the database with these weights");
+  m.geometry_ = std::make_shared<PpfModel>(PpfModel::Deserialize(geometry, path));
+  const std::size_t n = m.geometry_->cloud().size();
+  m.valid_.assign(valid.begin(), valid.end());
+  m.codes_ = MatrixFromBytes(codes, path, "codes");
+  Require(m.valid_.size() == n && static_cast<std::size_t>(m.codes_.rows()) == 2 * n &&
+              m.codes_.cols() == encoder.options().code_dim,
+          path, ": corrupt LPPPF database (", m.valid_.size(), " flags and ", m.codes_.rows(), " x ", m.codes_.cols(),
+          " codes for ", n, " points and ", encoder.options().code_dim, "-D codes)");
+  Require(m.codes_.allFinite(), path, ": corrupt LPPPF database (codes not finite)");
   return m;
 }
 

@@ -53,6 +53,16 @@ class LpppfModel {
   static LpppfModel Build(const Mesh& mesh, const PpfModelOptions& model_options, const PatchAutoencoder& encoder,
                           const PatchOptions& patch);
 
+  // The database file (`pickpose detect --dataset --method lpppf` caches it beside the PPF
+  // ones): magic "PICKLPF\0", version 1, the patch options (JSON), the encoder's fingerprint
+  // (the codes of two fixed probe patches), the geometry (PpfModel::Serialize), the valid
+  // flags and the codes, then the FNV-1a checksum of all bytes before it. Save writes a
+  // temporary file beside `path` and renames it. Load throws Error naming the file when it is
+  // truncated, damaged or of another version, or when `encoder` is not the network the codes
+  // were made with (its probe codes differ).
+  void Save(const std::string& path, const PatchAutoencoder& encoder) const;
+  static LpppfModel Load(const std::string& path, const PatchAutoencoder& encoder);
+
   const std::shared_ptr<const PpfModel>& geometry() const { return geometry_; }
   // Unit codes, 2 rows per model point (2i: the patch, 2i + 1: turned by 180 degrees); rows of
   // points without a valid patch are zero.

@@ -5,6 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+
+#include <unistd.h>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
@@ -42,6 +48,70 @@ TEST(Lpppf, ModelCodesAreUnitAndTwoPerPoint) {
   Mesh bare = board;
   bare.texture = ImageU8();
   EXPECT_THROW(LpppfModel::Build(bare, mo, encoder, PatchOptions{}), Error);
+}
+
+std::string ReadBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+void WriteBytes(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+TEST(Lpppf, DatabaseSavesAndLoadsAndRefusesOtherWeightsOrDamage) {
+  const Mesh board = TexturedBoard(3);
+  AutoencoderOptions ao;
+  ao.width = 4;
+  ao.code_dim = 8;
+  const PatchAutoencoder encoder(ao, 1);
+  PpfModelOptions mo;
+  mo.tau_d = 0.05;
+  const LpppfModel model = LpppfModel::Build(board, mo, encoder, PatchOptions{});
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("pickpose_lpppf_db_" + std::to_string(getpid()) + ".lppf")).string();
+  model.Save(path, encoder);
+  const LpppfModel back = LpppfModel::Load(path, encoder);
+  // Bit-identical: codes, flags, patch options and the geometry (its own bytes).
+  EXPECT_EQ(back.codes().rows(), model.codes().rows());
+  EXPECT_TRUE((back.codes().array() == model.codes().array()).all());
+  EXPECT_EQ(back.valid(), model.valid());
+  EXPECT_EQ(back.patch_options().size, model.patch_options().size);
+  EXPECT_EQ(back.geometry()->Serialize(), model.geometry()->Serialize());
+  EXPECT_EQ(back.geometry()->cloud().points, model.geometry()->cloud().points);
+  // Other weights of the same shape: refused, naming the file and the weights.
+  const PatchAutoencoder other(ao, 2);
+  try {
+    LpppfModel::Load(path, other);
+    ADD_FAILURE() << "other weights were accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("other patch weights"), std::string::npos) << e.what();
+  }
+  // Another code size.
+  AutoencoderOptions small = ao;
+  small.code_dim = 4;
+  EXPECT_THROW(LpppfModel::Load(path, PatchAutoencoder(small, 1)), Error);
+  // Truncated anywhere, a flipped byte, trailing bytes, bad magic, a missing file.
+  const std::string bytes = ReadBytes(path);
+  const std::string cut = path + ".cut";
+  for (std::size_t at : {std::size_t{0}, std::size_t{5}, std::size_t{40}, bytes.size() / 2, bytes.size() - 1}) {
+    WriteBytes(cut, bytes.substr(0, at));
+    EXPECT_THROW(LpppfModel::Load(cut, encoder), Error) << "cut at " << at;
+  }
+  std::string flipped = bytes;
+  flipped[bytes.size() / 3] = static_cast<char>(flipped[bytes.size() / 3] ^ 0x10);
+  WriteBytes(cut, flipped);
+  EXPECT_THROW(LpppfModel::Load(cut, encoder), Error);
+  WriteBytes(cut, bytes + "x");
+  EXPECT_THROW(LpppfModel::Load(cut, encoder), Error);
+  std::string magic = bytes;
+  magic[0] = 'X';
+  WriteBytes(cut, magic);
+  EXPECT_THROW(LpppfModel::Load(cut, encoder), Error);
+  std::filesystem::remove(cut);
+  std::filesystem::remove(path);
+  EXPECT_THROW(LpppfModel::Load(path, encoder), Error);
 }
 
 TEST(Lpppf, WithoutAFrameNothingMatches) {

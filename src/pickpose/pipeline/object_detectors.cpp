@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/fnv1a.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/parallel.h"
 #include "pickpose/geometry/cloud.h"
@@ -124,6 +125,49 @@ std::shared_ptr<PpfModel> CachedPpfModel(const std::string& source, double scale
   return m;
 }
 
+#if defined(PICKPOSE_PIPELINE_LPPPF)
+namespace {
+
+// FNV-1a of a mesh's geometry, texture coordinates and texture.
+std::uint64_t MeshContentHash(const Mesh& mesh) {
+  Fnv1a h;
+  const auto add = [&h](const auto& v) {
+    const std::uint64_t n = v.size();
+    h.Add(&n, sizeof n);
+    if (n) h.Add(v.data(), n * sizeof(v[0]));
+  };
+  add(mesh.vertices);
+  add(mesh.faces);
+  add(mesh.uvs);
+  add(mesh.texture.data);
+  const int dims[3] = {mesh.texture.width, mesh.texture.height, mesh.texture.channels};
+  h.Add(dims, sizeof dims);
+  return h.value;
+}
+
+// The LPPPF database of `board` from `cache_file` when it was made with these options and
+// weights (LpppfModel::Load checks the weights), else built and saved there.
+std::shared_ptr<LpppfModel> CachedLpppfModel(const Mesh& board, const PpfModelOptions& options,
+                                             const PatchAutoencoder& encoder, const PatchOptions& patch,
+                                             const std::string& cache_file) {
+  if (fs::exists(cache_file)) {
+    try {
+      LpppfModel m = LpppfModel::Load(cache_file, encoder);
+      if (OptionsToJson(m.geometry()->options()) == OptionsToJson(options) &&
+          OptionsToJson(m.patch_options()) == OptionsToJson(patch))
+        return std::make_shared<LpppfModel>(std::move(m));
+    } catch (const Error&) {
+      // Stale (other weights or options), foreign or corrupt: rebuilt below.
+    }
+  }
+  auto m = std::make_shared<LpppfModel>(LpppfModel::Build(board, options, encoder, patch));
+  m->Save(cache_file, encoder);
+  return m;
+}
+
+}  // namespace
+#endif
+
 struct ObjectDetectors::Impl {
   int workers = 1;
   std::vector<std::unique_ptr<PpfDetector>> detectors;
@@ -152,9 +196,15 @@ ObjectDetectors::ObjectDetectors(const BopModels& models, const std::vector<int>
     const std::string path = config.weights.empty() ? DefaultPatchWeightsPath() : config.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     const PatchOptions patch = PatchOptionsOf(*encoder, path);
+    fs::create_directories(cache_);
     for (int id : ids_) {
       impl_->meshes.push_back(models.Load(id));
-      auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(impl_->meshes.back(), config.model, *encoder, patch));
+      // The file name carries the board's content hash: another scan under the same id (a new
+      // dataset sharing the cache folder) is another database.
+      char name[96];
+      std::snprintf(name, sizeof name, "obj_%06d_lpppf_%016llx.lppf", id,
+                    static_cast<unsigned long long>(MeshContentHash(impl_->meshes.back())));
+      auto lpppf = CachedLpppfModel(impl_->meshes.back(), config.model, *encoder, patch, (fs::path(cache_) / name).string());
       impl_->models.push_back(lpppf->geometry());
       if (config.method == "lpi")
         impl_->detectors.push_back(

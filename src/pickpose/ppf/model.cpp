@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <unordered_map>
 
 #include <unistd.h>
@@ -74,7 +75,7 @@ void RequireNotDegenerate(const std::vector<Vec3f>& points, double diameter, con
 
 // ---- binary I/O -------------------------------------------------------------------------------
 struct Writer {
-  std::ofstream& out;
+  std::ostream& out;
   Fnv1a hash;
   void Bytes(const void* p, std::size_t n) {
     out.write(static_cast<const char*>(p), static_cast<std::streamsize>(n));
@@ -89,7 +90,7 @@ struct Writer {
 };
 
 struct Reader {
-  std::ifstream& in;
+  std::istream& in;
   std::string path;
   std::uint64_t remaining;
   Fnv1a hash;
@@ -337,12 +338,8 @@ void PpfModel::Build() {
   BuildDenseIndex();
 }
 
-void PpfModel::Save(const std::string& path) const {
-  // Another process (a second `detect` sharing the cache) may read `path` while this one writes:
-  // it sees the old file or the new one, never a prefix.
-  const std::string tmp = path + ".tmp" + std::to_string(getpid());
-  std::ofstream out(tmp, std::ios::binary);
-  Require(out.good(), path, ": cannot open for writing (", tmp, ")");
+std::string PpfModel::Serialize() const {
+  std::ostringstream out(std::ios::binary);
   Writer w{out, {}};
   w.Bytes(kMagic, sizeof(kMagic));
   w.Pod(kVersion);
@@ -360,6 +357,17 @@ void PpfModel::Save(const std::string& path) const {
   w.Vector(entries_);
   const std::uint64_t checksum = w.hash.value;
   w.Pod(checksum);
+  return std::move(out).str();
+}
+
+void PpfModel::Save(const std::string& path) const {
+  const std::string bytes = Serialize();
+  // Another process (a second `detect` sharing the cache) may read `path` while this one writes:
+  // it sees the old file or the new one, never a prefix.
+  const std::string tmp = path + ".tmp" + std::to_string(getpid());
+  std::ofstream out(tmp, std::ios::binary);
+  Require(out.good(), path, ": cannot open for writing (", tmp, ")");
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   out.close();
   std::error_code ec;
   if (!out.good()) {
@@ -374,11 +382,17 @@ void PpfModel::Save(const std::string& path) const {
 }
 
 PpfModel PpfModel::Load(const std::string& path) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  Require(in.good(), path, ": cannot open PPF model file");
-  const auto size = static_cast<std::uint64_t>(in.tellg());
-  in.seekg(0);
-  Reader r{in, path, size, {}};
+  std::ifstream file(path, std::ios::binary);
+  Require(file.good(), path, ": cannot open PPF model file");
+  std::ostringstream bytes(std::ios::binary);
+  bytes << file.rdbuf();
+  Require(!file.bad(), path, ": read error");
+  return Deserialize(std::move(bytes).str(), path);
+}
+
+PpfModel PpfModel::Deserialize(const std::string& bytes, const std::string& path) {
+  std::istringstream in(bytes, std::ios::binary);
+  Reader r{in, path, static_cast<std::uint64_t>(bytes.size()), {}};
   char magic[8];
   r.Bytes(magic, sizeof(magic));
   Require(std::memcmp(magic, kMagic, sizeof(magic)) == 0, path, ": not a pickpose PPF model file (bad magic)");

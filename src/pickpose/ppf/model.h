@@ -84,6 +84,10 @@ class PpfModel {
   // the file for a truncated, bit-flipped (checksum mismatch) or older-version file.
   void Save(const std::string& path) const;
   static PpfModel Load(const std::string& path);
+  // The same bytes in memory (a PPF model inside another file, e.g. an LPPPF database);
+  // `name` names the source in errors.
+  std::string Serialize() const;
+  static PpfModel Deserialize(const std::string& bytes, const std::string& name);
 
   const PpfModelOptions& options() const { return options_; }
   const PointCloud& cloud() const { return cloud_; }    // sampled points, normals (colours)
