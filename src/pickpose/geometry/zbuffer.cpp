@@ -7,7 +7,8 @@
 
 namespace pickpose {
 
-DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& K, int margin) {
+DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& K, int margin,
+                                  bool cull_back_faces) {
   DepthWindow win;
   const std::size_t nv = mesh.vertices.size();
   std::vector<Vec3d> cam(nv);
@@ -29,6 +30,8 @@ DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_obje
   win.u0 = u0; win.v0 = v0; win.w = u1 - u0 + 1; win.h = v1 - v0 + 1;
   win.z.assign(static_cast<std::size_t>(win.w) * win.h, 0.0f);
   for (const Vec3i& f : mesh.faces) {
+    // A closed mesh's faces turned away from the camera are hidden by its front faces.
+    if (cull_back_faces && (cam[f[1]] - cam[f[0]]).cross(cam[f[2]] - cam[f[0]]).dot(cam[f[0]]) >= 0) continue;
     const Vec2d &a = px[f[0]], &b = px[f[1]], &c = px[f[2]];
     const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
     if (std::abs(area) < 1e-12) continue;
@@ -37,8 +40,28 @@ DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_obje
     const int bv0 = std::max(v0, static_cast<int>(std::ceil(std::min({a.y(), b.y(), c.y()}))));
     const int bv1 = std::min(v1, static_cast<int>(std::floor(std::max({a.y(), b.y(), c.y()}))));
     const double iza = 1.0 / cam[f[0]].z(), izb = 1.0 / cam[f[1]].z(), izc = 1.0 / cam[f[2]].z();
-    for (int v = bv0; v <= bv1; ++v)
-      for (int u = bu0; u <= bu1; ++u) {
+    // Edge functions along a row are linear in u: each row's pixels inside the triangle lie in
+    // an interval, found per edge and widened by a pixel; the exact test below decides at the
+    // borders, so the coverage is the one of testing every pixel of the bounding box.
+    const Vec2d* const corners[3][2] = {{&b, &c}, {&c, &a}, {&a, &b}};
+    for (int v = bv0; v <= bv1; ++v) {
+      double lo = bu0, hi = bu1;
+      for (const auto& edge : corners) {
+        const Vec2d &p0 = *edge[0], &p1 = *edge[1];
+        // cross(p0 - p, p1 - p) at p = (u, v): k + slope * u, with the sign of `area` inside.
+        const double slope = p0.y() - p1.y();
+        const double k = p0.x() * (p1.y() - v) - (p0.y() - v) * p1.x();
+        const double s = area > 0 ? 1.0 : -1.0;
+        if (std::abs(slope) < 1e-12) {
+          if (s * k < -1e-9 * std::abs(area)) { lo = 1; hi = 0; }  // the whole row is outside this edge
+          continue;
+        }
+        const double root = -k / slope;
+        if (s * slope > 0) lo = std::max(lo, std::floor(root) - 1);  // inside for u >= root
+        else hi = std::min(hi, std::ceil(root) + 1);                 // inside for u <= root
+      }
+      if (lo > hi) continue;
+      for (int u = static_cast<int>(lo); u <= static_cast<int>(hi); ++u) {
         const Vec2d p(u, v);
         const double w0 = ((b - p).x() * (c - p).y() - (b - p).y() * (c - p).x()) / area;
         const double w1 = ((c - p).x() * (a - p).y() - (c - p).y() * (a - p).x()) / area;
@@ -48,6 +71,7 @@ DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_obje
         float& cell = win.z[static_cast<std::size_t>(v - v0) * win.w + (u - u0)];
         if (cell == 0.0f || z < cell) cell = z;
       }
+    }
   }
   return win;
 }

@@ -25,8 +25,10 @@ struct DepthWindow {
 // The mesh's depth in the window around its projection grown by `margin` pixels and clipped to
 // the image; nearest surface wins. Empty when a vertex lies within 1 mm of the camera plane or
 // behind it, or when nothing projects into the image. The intrinsics must be valid.
+// `cull_back_faces`: skip the faces turned away from the camera (faces counter-clockwise seen
+// from outside); the same depths for a closed mesh, in about half the time.
 DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_object, const Intrinsics& intrinsics,
-                                  int margin = 0);
+                                  int margin = 0, bool cull_back_faces = false);
 
 // Depth (metres, z along the optical axis; 0 where the mesh does not cover) of `mesh` (metres)
 // at `camera_from_object` over the whole image: RenderMeshDepthWindow pasted into an image of

@@ -22,7 +22,7 @@ struct Agreement {
 Agreement Score(const Mesh& mesh, const Pose& pose, const ImageF& depth, const Intrinsics& K,
                 const OutlineRefineOptions& o) {
   Agreement out;
-  const DepthWindow win = RenderMeshDepthWindow(mesh, pose, K, o.band);
+  const DepthWindow win = RenderMeshDepthWindow(mesh, pose, K, o.band, /*cull_back_faces=*/true);  // a closed board
   if (win.z.empty()) return out;
   const float tol = static_cast<float>(o.depth_tolerance);
   int agree = 0, free_space = 0, continuing = 0, rendered = 0;

@@ -15,6 +15,8 @@
 // around the best, with turns of +-`search_turn`), and the centre of the plateau of shifts that
 // agree about as well (a board a little shorter than the model), then the roll about x whose
 // agreeing pixels have the smallest depth residual. Planks: x is the long axis, z the normal.
+// The renderings cull back faces (geometry/zbuffer.h): the mesh must be closed (a board) or a
+// surface seen from its front.
 #pragma once
 
 #include <string>
