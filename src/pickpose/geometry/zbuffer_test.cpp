@@ -9,20 +9,10 @@
 #include <cmath>
 
 #include "pickpose/core/random.h"
+#include "pickpose/core/test_support.h"
 
 namespace pickpose {
 namespace {
-
-Intrinsics Kinect() {
-  Intrinsics k;
-  k.fx = 572.4;
-  k.fy = 573.6;
-  k.cx = 325.3;
-  k.cy = 242.0;
-  k.width = 640;
-  k.height = 480;
-  return k;
-}
 
 // Every pixel of every face's bounding box, the same arithmetic per pixel.
 DepthWindow BruteForce(const Mesh& mesh, const Pose& pose, const Intrinsics& K, int margin) {
@@ -64,17 +54,7 @@ DepthWindow BruteForce(const Mesh& mesh, const Pose& pose, const Intrinsics& K, 
 }
 
 // A closed box (a board), faces counter-clockwise seen from outside.
-Mesh Box(float x, float y, float z) {
-  Mesh m;
-  for (int i = 0; i < 8; ++i)
-    m.vertices.emplace_back((i & 1 ? 0.5f : -0.5f) * x, (i & 2 ? 0.5f : -0.5f) * y, (i & 4 ? 0.5f : -0.5f) * z);
-  const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
-  for (const auto& q : quads) {
-    m.faces.emplace_back(q[0], q[1], q[2]);
-    m.faces.emplace_back(q[0], q[2], q[3]);
-  }
-  return m;
-}
+Mesh Box(float x, float y, float z) { return test_support::BoxMesh(Vec3f(0.5f * x, 0.5f * y, 0.5f * z)); }
 
 Pose RandomPose(Rng& rng) {
   const Vec3d axis = Vec3d(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-1, 1)).normalized();
@@ -99,7 +79,7 @@ void ExpectSame(const DepthWindow& a, const DepthWindow& b) {
 }
 
 TEST(Zbuffer, RowIntervalsCoverWhatEveryPixelOfTheBoxCovers) {
-  const Intrinsics k = Kinect();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   Rng rng(5);
   // Random triangles (an open soup, some slivers) and boxes, at random poses.
   Mesh soup;
@@ -120,7 +100,7 @@ TEST(Zbuffer, RowIntervalsCoverWhatEveryPixelOfTheBoxCovers) {
 }
 
 TEST(Zbuffer, CullingTheBackFacesOfAClosedBoxChangesNoDepth) {
-  const Intrinsics k = Kinect();
+  const Intrinsics k = test_support::LmoKinectIntrinsics();
   Rng rng(9);
   const Mesh board = Box(0.6f, 0.1f, 0.02f), cube = Box(0.1f, 0.1f, 0.1f);
   for (int trial = 0; trial < 20; ++trial) {

@@ -19,6 +19,13 @@
 namespace pickpose {
 namespace {
 
+// The codes of a small textured board (TexturedBoard(3), sampled at 5 % of its diameter).
+LpppfModel SmallBoardModel(const PatchAutoencoder& encoder) {
+  PpfModelOptions mo;
+  mo.tau_d = 0.05;
+  return LpppfModel::Build(TexturedBoard(3), mo, encoder, PatchOptions{});
+}
+
 TEST(Lpppf, ModelCodesAreUnitAndTwoPerPoint) {
   const Mesh board = TexturedBoard(3);
   AutoencoderOptions ao;
@@ -27,7 +34,7 @@ TEST(Lpppf, ModelCodesAreUnitAndTwoPerPoint) {
   const PatchAutoencoder encoder(ao, 1);
   PpfModelOptions mo;
   mo.tau_d = 0.05;
-  const LpppfModel model = LpppfModel::Build(board, mo, encoder, PatchOptions{});
+  const LpppfModel model = SmallBoardModel(encoder);
   const std::size_t n = model.geometry()->cloud().size();
   ASSERT_GT(n, 20u);
   EXPECT_EQ(static_cast<std::size_t>(model.codes().rows()), 2 * n);
@@ -60,14 +67,11 @@ void WriteBytes(const std::string& path, const std::string& bytes) {
 }
 
 TEST(Lpppf, DatabaseSavesAndLoadsAndRefusesOtherWeightsOrDamage) {
-  const Mesh board = TexturedBoard(3);
   AutoencoderOptions ao;
   ao.width = 4;
   ao.code_dim = 8;
   const PatchAutoencoder encoder(ao, 1);
-  PpfModelOptions mo;
-  mo.tau_d = 0.05;
-  const LpppfModel model = LpppfModel::Build(board, mo, encoder, PatchOptions{});
+  const LpppfModel model = SmallBoardModel(encoder);
   const std::string path =
       (std::filesystem::temp_directory_path() / ("pickpose_lpppf_db_" + std::to_string(getpid()) + ".lppf")).string();
   model.Save(path, encoder);
