@@ -23,10 +23,8 @@ namespace {
 // Per subsampled scene point, which model points its code may match (a bit per model point).
 struct LpppfContext : MatchContext {
   std::size_t words = 0;                 // 64-bit words per scene point
-  std::vector<std::uint64_t> candidates;  // scene points x words
-  bool Allows(int scene_point, std::uint32_t model_point) const {
-    return (candidates[static_cast<std::size_t>(scene_point) * words + (model_point >> 6)] >> (model_point & 63)) & 1u;
-  }
+  std::vector<std::uint64_t> candidates;  // scene points x words; model point m is bit m & 63 of word m >> 6
+  const std::uint64_t* Bits(int scene_point) const { return candidates.data() + static_cast<std::size_t>(scene_point) * words; }
 };
 
 // Per-thread scratch of matched entries (spans point into it until the next MatchBatch).
@@ -366,6 +364,9 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
     const auto begin = static_cast<std::uint32_t>(s.entries.size());
     const auto* ctx = static_cast<const LpppfContext*>(pair.context);
     if (ctx != nullptr) {
+      // The candidate bits of both scene points, read in the loop below.
+      const std::uint64_t* ref_bits = ctx->Bits(pair.ref);
+      const std::uint64_t* other_bits = ctx->Bits(pair.other);
       // The 4-D key and its neighbours near bin borders (Vidal 2018, as HashPairMatcher).
       float coord[4];
       q.Coordinates(pair.feature, coord);
@@ -384,15 +385,16 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
           for (int i2 = 0; i2 < counts[2]; ++i2)
             for (int i3 = 0; i3 < counts[3]; ++i3) {
               const std::uint32_t key = parts[0][i0] + parts[1][i1] + parts[2][i2] + parts[3][i3];
-              for (std::uint32_t k = key_begin_[key]; k < key_begin_[key + 1]; ++k) {
+              const std::uint32_t end = key_begin_[key + 1];
+              for (std::uint32_t k = key_begin_[key]; k < end; ++k) {
                 const Pair& mp = pairs_[k];
                 // Eq. 7's code part: both points' codes near the scene points' codes (a
                 // reference ruled out skips its whole run).
-                if (!ctx->Allows(pair.ref, mp.ref)) {
+                if (!((ref_bits[mp.ref >> 6] >> (mp.ref & 63)) & 1u)) {
                   k = run_end_[k] - 1;
                   continue;
                 }
-                if (!ctx->Allows(pair.other, mp.other)) continue;
+                if (!((other_bits[mp.other >> 6] >> (mp.other & 63)) & 1u)) continue;
                 PpfModel::Entry e;
                 e.ref = mp.ref;
                 e.alpha_bin = mp.alpha_bin;
