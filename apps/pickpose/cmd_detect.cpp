@@ -205,8 +205,10 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
 #if defined(PICKPOSE_HAS_LPPPF)
   if (c.method == "lpppf" || c.method == "lpi") {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
     const auto t_outline = Clock::now();
-    for (int d = 0; d < std::min<int>(c.outline.detections, static_cast<int>(dets.size())); ++d)
-      dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, c.outline).camera_from_object;
+    OutlineRefineOptions outline = c.outline;
+    outline.threads = detector.options().threads;  // the detector's thread policy
+    for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
+      dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
     outline_seconds = std::chrono::duration<double>(Clock::now() - t_outline).count();
   }
 #endif

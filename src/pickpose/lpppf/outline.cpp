@@ -8,6 +8,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
+#include "pickpose/core/parallel.h"
 #include "pickpose/geometry/zbuffer.h"
 
 namespace pickpose {
@@ -89,6 +90,7 @@ std::string OutlineRefineOptions::Check() const {
   if (band < 1 || band > 20) return "band must be in [1, 20] pixels";
   if (!(plateau >= 0 && plateau < 1)) return "plateau must be in [0, 1)";
   if (!(search_roll >= 0 && search_roll < 0.5 && roll_step > 0)) return "search_roll must be in [0, 0.5) rad and roll_step positive";
+  if (threads < 0 || threads > 256) return "threads must be in [0, 256] (0 = hardware concurrency)";
   return "";
 }
 
@@ -103,48 +105,65 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& camera_from_object, const
   const Agreement start = Score(mesh, camera_from_object, depth, intrinsics, options);
   if (start.rendered == 0) return fit;
   fit.initial = start.value;
+  // Each stage scores a list of candidate poses, in parallel (each into its own slot), then
+  // chooses among them in list order: the result does not depend on the number of threads.
+  struct Candidate {
+    double dx, dy, turn, roll;
+  };
+  std::vector<Agreement> scores;
+  const auto evaluate = [&](const std::vector<Candidate>& list) {
+    scores.assign(list.size(), Agreement{});
+    const int workers = WorkerCount(options.threads, list.size());
+    RunWorkers(workers, [&](int t) {
+      for (std::size_t i = static_cast<std::size_t>(t); i < list.size(); i += static_cast<std::size_t>(workers)) {
+        const Candidate& c = list[i];
+        scores[i] = Score(mesh, Shifted(camera_from_object, c.dx, c.dy, c.turn, c.roll), depth, intrinsics, options);
+      }
+    });
+  };
   Agreement best = start;
   double bx = 0, by = 0, bt = 0;
+  std::vector<Candidate> list;
   const int nx = static_cast<int>(std::floor(options.search_x / options.coarse_step + 1e-9));
   const int ny = static_cast<int>(std::floor(options.search_y / options.coarse_step + 1e-9));
   for (int i = -nx; i <= nx; ++i)
-    for (int j = -ny; j <= ny; ++j) {
-      const double dx = i * options.coarse_step, dy = j * options.coarse_step;
-      const Agreement a = Score(mesh, Shifted(camera_from_object, dx, dy, 0), depth, intrinsics, options);
-      if (a.value > best.value) { best = a; bx = dx; by = dy; }
-    }
+    for (int j = -ny; j <= ny; ++j) list.push_back({i * options.coarse_step, j * options.coarse_step, 0.0, 0.0});
+  evaluate(list);
+  for (std::size_t k = 0; k < list.size(); ++k)
+    if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; }
   const int nf = static_cast<int>(std::ceil(options.coarse_step / options.fine_step - 1e-9));
   const int nt = static_cast<int>(std::floor(options.search_turn / options.turn_step + 1e-9));
+  // The fine grid of shifts around (cx, cy) at `turn`.
+  const auto fine_grid = [&](double cx, double cy, double turn) {
+    std::vector<Candidate> grid;
+    for (int i = -nf; i <= nf; ++i)
+      for (int j = -nf; j <= nf; ++j) grid.push_back({cx + i * options.fine_step, cy + j * options.fine_step, turn, 0.0});
+    return grid;
+  };
   // Fine: shifts around the coarse best, then turns there, then shifts once more.
   const auto shifts = [&](double turn) {
-    const double cx = bx, cy = by;
-    for (int i = -nf; i <= nf; ++i)
-      for (int j = -nf; j <= nf; ++j) {
-        const double dx = cx + i * options.fine_step, dy = cy + j * options.fine_step;
-        const Agreement a = Score(mesh, Shifted(camera_from_object, dx, dy, turn), depth, intrinsics, options);
-        if (a.value > best.value) { best = a; bx = dx; by = dy; bt = turn; }
-      }
+    list = fine_grid(bx, by, turn);
+    evaluate(list);
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; bt = turn; }
   };
   shifts(0.0);
-  for (int t = -nt; t <= nt; ++t) {
-    if (t == 0) continue;
-    const double turn = t * options.turn_step;
-    const Agreement a = Score(mesh, Shifted(camera_from_object, bx, by, turn), depth, intrinsics, options);
-    if (a.value > best.value) { best = a; bt = turn; }
-  }
+  list.clear();
+  for (int t = -nt; t <= nt; ++t)
+    if (t != 0) list.push_back({bx, by, t * options.turn_step, 0.0});
+  evaluate(list);
+  for (std::size_t k = 0; k < list.size(); ++k)
+    if (scores[k].value > best.value) { best = scores[k]; bt = list[k].turn; }
   shifts(bt);
   // A board a few millimetres shorter or narrower than the model (size jitter) fits equally
   // well over a plateau of shifts: take the plateau's centre, not its first cell.
   {
-    const double cx = bx, cy = by;
+    list = fine_grid(bx, by, bt);
+    evaluate(list);
     double sx = 0, sy = 0;
     int count = 0;
-    for (int i = -nf; i <= nf; ++i)
-      for (int j = -nf; j <= nf; ++j) {
-        const double dx = cx + i * options.fine_step, dy = cy + j * options.fine_step;
-        const Agreement a = Score(mesh, Shifted(camera_from_object, dx, dy, bt), depth, intrinsics, options);
-        if (a.value >= best.value - options.plateau) { sx += dx; sy += dy; ++count; }
-      }
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (scores[k].value >= best.value - options.plateau) { sx += list[k].dx; sy += list[k].dy; ++count; }
     if (count > 0) {
       bx = sx / count;
       by = sy / count;
@@ -156,13 +175,16 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& camera_from_object, const
   double br = 0;
   if (options.search_roll > 0) {
     const int nr = static_cast<int>(std::floor(options.search_roll / options.roll_step + 1e-9));
+    list.clear();
+    for (int r = -nr; r <= nr; ++r)
+      if (r != 0) list.push_back({bx, by, bt, r * options.roll_step});
+    evaluate(list);
     Agreement best_roll = best;
-    for (int r = -nr; r <= nr; ++r) {
-      if (r == 0) continue;
-      const double roll = r * options.roll_step;
-      const Agreement a = Score(mesh, Shifted(camera_from_object, bx, by, bt, roll), depth, intrinsics, options);
-      if (a.value >= best.value - options.plateau && a.residual < best_roll.residual) { best_roll = a; br = roll; }
-    }
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (scores[k].value >= best.value - options.plateau && scores[k].residual < best_roll.residual) {
+        best_roll = scores[k];
+        br = list[k].roll;
+      }
     best = best_roll;
   }
   fit.camera_from_object = Shifted(camera_from_object, bx, by, bt, br);

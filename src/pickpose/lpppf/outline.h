@@ -38,6 +38,8 @@ struct OutlineRefineOptions {
   double search_roll = 0.07;       // rad: rolls about the object's x axis (4 degrees), +-, by the depth residual
   double roll_step = 0.0087;       // rad (0.5 degree)
   double plateau = 0.01;           // shifts whose agreement is within this of the best form the plateau whose centre is kept
+  int threads = 1;                 // worker threads scoring each stage's poses (the result does not depend on it;
+                                   // detect and the pick trials set the detector's count)
 
   template <class V> void Visit(V& v) {
     v("detections", detections, "count", "detect: the best detections whose pose is refined (0: off)");
@@ -52,6 +54,7 @@ struct OutlineRefineOptions {
     v("search_roll", search_roll, "rad", "rolls about the object's x axis searched last, +-, chosen by the depth residual (0: none)");
     v("roll_step", roll_step, "rad", "roll step");
     v("plateau", plateau, "1", "fine shifts within this of the best agreement form a plateau; its centre is kept (size tolerance)");
+    v("threads", threads, "count", "worker threads scoring the candidate poses (0: every core; the result does not depend on it)");
   }
   std::string Check() const;
 };

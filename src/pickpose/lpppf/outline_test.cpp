@@ -69,6 +69,25 @@ TEST(Outline, ABoardSlidAlongItsLengthComesBack) {
   }
 }
 
+TEST(Outline, ThreadsGiveTheSerialResult) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  const Pose truth = BoardPose();
+  const ImageF depth = Scene(board, truth);
+  Pose start = truth;
+  start.translation() += truth.linear() * Vec3d(0.019, -0.003, 0);
+  start.linear() = start.linear() * Eigen::AngleAxisd(0.01, Vec3d::UnitZ()).toRotationMatrix();
+  OutlineRefineOptions serial, threaded;
+  threaded.threads = 3;
+  const OutlineFit a = RefineOutline(board, start, depth, Camera(), serial);
+  const OutlineFit b = RefineOutline(board, start, depth, Camera(), threaded);
+  EXPECT_TRUE(a.camera_from_object.matrix() == b.camera_from_object.matrix());
+  EXPECT_EQ(a.agreement, b.agreement);
+  EXPECT_EQ(a.rendered, b.rendered);
+  OutlineRefineOptions bad;
+  bad.threads = -1;
+  EXPECT_THROW(RefineOutline(board, start, depth, Camera(), bad), Error);
+}
+
 TEST(Outline, BadInputIsRefused) {
   const Mesh board = Box(0.6f, 0.1f, 0.02f);
   ImageF small(320, 240, 1, 1.0f);

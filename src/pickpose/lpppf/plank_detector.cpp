@@ -60,9 +60,11 @@ PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoe
 std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* stats, double* outline_seconds) const {
   std::vector<Detection> dets = detector_->Detect(frame, stats);
   const auto t0 = std::chrono::steady_clock::now();
-  for (int d = 0; d < std::min<int>(config_.outline.detections, static_cast<int>(dets.size())); ++d)
+  OutlineRefineOptions outline = config_.outline;
+  outline.threads = detector_->options().threads;  // the detector's thread policy
+  for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
     dets[d].camera_from_object =
-        RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, config_.outline).camera_from_object;
+        RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
   if (outline_seconds) *outline_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return dets;
 }

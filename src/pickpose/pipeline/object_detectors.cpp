@@ -266,11 +266,14 @@ std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, co
       dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
 #if defined(PICKPOSE_PIPELINE_LPPPF)
       // Boards slide along their length under ICP: the outline fixes them (lpppf/outline.h).
-      if (config_.method == "lpppf" || config_.method == "lpi")
-        for (int d = 0; d < std::min<int>(config_.outline.detections, static_cast<int>(dets.size())); ++d)
+      if (config_.method == "lpppf" || config_.method == "lpi") {
+        OutlineRefineOptions outline = config_.outline;
+        outline.threads = impl_->detectors[todo[k]]->options().threads;  // 1 while objects run in parallel
+        for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
           dets[d].camera_from_object = RefineOutline(impl_->meshes[todo[k]], dets[d].camera_from_object, frame.depth,
-                                                     frame.intrinsics, config_.outline)
+                                                     frame.intrinsics, outline)
                                            .camera_from_object;
+      }
 #endif
     }
   });
