@@ -52,10 +52,7 @@ DepthWindow RenderMeshDepthWindow(const Mesh& mesh, const Pose& camera_from_obje
         const double slope = p0.y() - p1.y();
         const double k = p0.x() * (p1.y() - v) - (p0.y() - v) * p1.x();
         const double s = area > 0 ? 1.0 : -1.0;
-        if (std::abs(slope) < 1e-12) {
-          if (s * k < -1e-9 * std::abs(area)) { lo = 1; hi = 0; }  // the whole row is outside this edge
-          continue;
-        }
+        if (std::abs(slope) < 1e-12) continue;  // a (nearly) horizontal edge: the exact test decides
         const double root = -k / slope;
         if (s * slope > 0) lo = std::max(lo, std::floor(root) - 1);  // inside for u >= root
         else hi = std::min(hi, std::ceil(root) + 1);                 // inside for u <= root
