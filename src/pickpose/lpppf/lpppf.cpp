@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -22,6 +23,7 @@ namespace {
 
 // Per subsampled scene point, which model points its code may match (a bit per model point).
 struct LpppfContext : MatchContext {
+  std::uint64_t id = 0;                  // unique per Prepare call (keys the per-thread run cache)
   std::size_t words = 0;                 // 64-bit words per scene point
   std::vector<std::uint64_t> candidates;  // scene points x words; model point m is bit m & 63 of word m >> 6
   const std::uint64_t* Bits(int scene_point) const { return candidates.data() + static_cast<std::size_t>(scene_point) * words; }
@@ -34,6 +36,24 @@ struct Scratch {
   std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;  // per pair: [begin, end)
 };
 thread_local Scratch scratch;
+
+// Per thread, for one (context, scene reference point): the runs of a key's model pairs whose
+// reference point the scene reference's code allows. A scene reference pairs with hundreds of
+// partners, many with the same key (a board's face: every pair at one distance), so the runs it
+// rules out are skipped once per key instead of once per partner.
+struct RunCache {
+  std::uint64_t context = 0;
+  int ref = -1;
+  std::uint32_t generation = 0;
+  std::vector<std::uint32_t> stamp;  // per cached key (LpppfMatcher::cache_slot_): the generation that filled it
+  std::vector<std::uint32_t> first;  // per cached key: its first run in `runs`
+  std::vector<std::uint32_t> count;  // per cached key: its number of runs
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> runs;  // [begin, end) into the pairs
+};
+thread_local RunCache run_cache;
+std::atomic<std::uint64_t> next_context_id{1};
+// Keys with fewer model pairs are scanned directly (the cache's bookkeeping would cost more).
+constexpr std::uint32_t kCachedKeyPairs = 32;
 
 }  // namespace
 
@@ -306,6 +326,10 @@ LpppfMatcher::LpppfMatcher(std::shared_ptr<const LpppfModel> model, std::shared_
       run_end_[p] = (p + 1 < e && pairs_[p + 1].ref == pairs_[p].ref) ? run_end_[p + 1] : p + 1;
     }
   }
+  // Keys with many pairs get a slot in the per-thread run cache (MatchBatch).
+  cache_slot_.assign(num_keys, -1);
+  for (std::size_t k = 0; k < num_keys; ++k)
+    if (key_begin_[k + 1] - key_begin_[k] >= kCachedKeyPairs) cache_slot_[k] = static_cast<std::int32_t>(cache_slots_++);
 }
 
 std::size_t LpppfMatcher::NumModelReferences() const { return model_->geometry()->cloud().size(); }
@@ -318,6 +342,7 @@ std::unique_ptr<MatchContext> LpppfMatcher::Prepare(const PointCloud& subsampled
       ScenePatchCodes(subsampled, *organised, *depth, *intrinsics, *encoder_, model_->patch_options(), &which);
   const std::size_t n_model = model_->geometry()->cloud().size();
   auto ctx = std::make_unique<LpppfContext>();
+  ctx->id = next_context_id++;
   ctx->words = (n_model + 63) / 64;
   ctx->candidates.assign(subsampled.size() * ctx->words, 0);
   if (which.empty()) return ctx;
@@ -367,6 +392,18 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
       // The candidate bits of both scene points, read in the loop below.
       const std::uint64_t* ref_bits = ctx->Bits(pair.ref);
       const std::uint64_t* other_bits = ctx->Bits(pair.other);
+      RunCache& rc = run_cache;
+      if (rc.context != ctx->id || rc.ref != pair.ref) {  // another reference: a new generation
+        if (rc.stamp.size() != cache_slots_ || ++rc.generation == 0) {
+          rc.stamp.assign(cache_slots_, 0);
+          rc.first.assign(cache_slots_, 0);
+          rc.count.assign(cache_slots_, 0);
+          rc.generation = 1;
+        }
+        rc.context = ctx->id;
+        rc.ref = pair.ref;
+        rc.runs.clear();
+      }
       // The 4-D key and its neighbours near bin borders (Vidal 2018, as HashPairMatcher).
       float coord[4];
       q.Coordinates(pair.feature, coord);
@@ -386,6 +423,30 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
             for (int i3 = 0; i3 < counts[3]; ++i3) {
               const std::uint32_t key = parts[0][i0] + parts[1][i1] + parts[2][i2] + parts[3][i3];
               const std::uint32_t end = key_begin_[key + 1];
+              if (const std::int32_t slot = cache_slot_[key]; slot >= 0) {
+                // The allowed runs of this key for this reference, found once (RunCache).
+                if (rc.stamp[slot] != rc.generation) {
+                  rc.stamp[slot] = rc.generation;
+                  rc.first[slot] = static_cast<std::uint32_t>(rc.runs.size());
+                  for (std::uint32_t k = key_begin_[key]; k < end; k = run_end_[k]) {
+                    const std::uint32_t m = pairs_[k].ref;
+                    if ((ref_bits[m >> 6] >> (m & 63)) & 1u) rc.runs.emplace_back(k, run_end_[k]);
+                  }
+                  rc.count[slot] = static_cast<std::uint32_t>(rc.runs.size()) - rc.first[slot];
+                }
+                for (std::uint32_t r = rc.first[slot], r_end = r + rc.count[slot]; r < r_end; ++r)
+                  for (std::uint32_t k = rc.runs[r].first; k < rc.runs[r].second; ++k) {
+                    const Pair& mp = pairs_[k];
+                    if (!((other_bits[mp.other >> 6] >> (mp.other & 63)) & 1u)) continue;
+                    PpfModel::Entry e;
+                    e.ref = mp.ref;
+                    e.alpha_bin = mp.alpha_bin;
+                    e.alpha = mp.alpha;
+                    s.entries.push_back(e);
+                    s.codes.push_back((e.ref << 5) | e.alpha_bin);
+                  }
+                continue;
+              }
               for (std::uint32_t k = key_begin_[key]; k < end; ++k) {
                 const Pair& mp = pairs_[k];
                 // Eq. 7's code part: both points' codes near the scene points' codes (a

@@ -119,6 +119,9 @@ class LpppfMatcher : public PairMatcher {
   // Pairs of one key are ordered by their reference point: run_end_[k] is the end of the run of
   // pair k's reference (a reference the scene point's code rules out is skipped as a whole).
   std::vector<std::uint32_t> run_end_;
+  // Keys with many pairs: their slot in the per-thread cache of allowed runs (-1: none).
+  std::vector<std::int32_t> cache_slot_;
+  std::uint32_t cache_slots_ = 0;
 };
 
 // PpfOptions for LPPPF on a pile: the top cluster only (Sec. 4.1), every pair votes (no common
