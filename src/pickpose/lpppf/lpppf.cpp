@@ -384,6 +384,15 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
   const int limits[4] = {q.distance_bins, q.angle_bins, q.angle_bins, q.angle_bins};
   const std::uint32_t strides[4] = {a * a * a, a * a, a, 1};  // PpfQuantizer::KeyOfBins
   const float margin = static_cast<float>(options_.spread_margin);
+  // A matched model pair: its entry and its vote code.
+  const auto emit = [&s](const Pair& mp) {
+    PpfModel::Entry e;
+    e.ref = mp.ref;
+    e.alpha_bin = mp.alpha_bin;
+    e.alpha = mp.alpha;
+    s.entries.push_back(e);
+    s.codes.push_back((e.ref << 5) | e.alpha_bin);
+  };
   for (int p = 0; p < count; ++p) {
     const ScenePair& pair = pairs[p];
     const auto begin = static_cast<std::uint32_t>(s.entries.size());
@@ -438,12 +447,7 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
                   for (std::uint32_t k = rc.runs[r].first; k < rc.runs[r].second; ++k) {
                     const Pair& mp = pairs_[k];
                     if (!((other_bits[mp.other >> 6] >> (mp.other & 63)) & 1u)) continue;
-                    PpfModel::Entry e;
-                    e.ref = mp.ref;
-                    e.alpha_bin = mp.alpha_bin;
-                    e.alpha = mp.alpha;
-                    s.entries.push_back(e);
-                    s.codes.push_back((e.ref << 5) | e.alpha_bin);
+                    emit(mp);
                   }
                 continue;
               }
@@ -456,12 +460,7 @@ void LpppfMatcher::MatchBatch(const ScenePair* pairs, int count, std::vector<Mat
                   continue;
                 }
                 if (!((other_bits[mp.other >> 6] >> (mp.other & 63)) & 1u)) continue;
-                PpfModel::Entry e;
-                e.ref = mp.ref;
-                e.alpha_bin = mp.alpha_bin;
-                e.alpha = mp.alpha;
-                s.entries.push_back(e);
-                s.codes.push_back((e.ref << 5) | e.alpha_bin);
+                emit(mp);
               }
             }
     }
