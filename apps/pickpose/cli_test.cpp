@@ -498,6 +498,45 @@ TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
   fs::remove_all(dir);
 }
 
+// `model scan` on a real capture of ../shared/data/palletizer: the small box taught from its
+// top face's corners (a textured PLY and its RGBA texture written), then found in the other
+// capture by `detect --method lpppf` with the shipped box configuration; clicked corners that
+// are not the box's, or not four, are refused by name.
+TEST(Cli, ModelScanTeachesABoxThatDetectFindsInTheOtherCapture) {
+  const std::string pallet = std::string(PICKPOSE_SHARED_DATA) + "/palletizer";
+  if (!fs::exists(pallet + "/small_box/raw_depth.png")) GTEST_SKIP() << pallet << " absent";
+  const fs::path dir = TempDir("scan");
+  const std::string a = pallet + "/medium_box/", b = pallet + "/small_box/";
+  const std::string scan = "model scan --mesh " + b + "small_box_mesh.ply --scale 0.001 --rgb " + a +
+                           "color_image.png --depth " + a + "raw_depth.png --camera " + a + "intrinsics.json --out " +
+                           (dir / "small.ply").string();
+  const CliRun taught = Pickpose(scan + " --corners 340,323,441,330,444,396,335,387");
+  ASSERT_EQ(taught.code, 0) << taught.output;
+  const nlohmann::json j = nlohmann::json::parse(taught.output);
+  EXPECT_NEAR(j.at("face_measured_mm")[0].get<double>(), 265, 15) << taught.output;
+  EXPECT_GT(j.at("texels_seen").get<int>(), 10000) << taught.output;
+  ASSERT_TRUE(fs::exists(dir / "small.png"));
+  const CliRun det = Pickpose("--threads 2 detect --method lpppf --config " + std::string(PICKPOSE_SOURCE_DIR) +
+                              "/data/configs/boxes.json --roi 105,298,575,479 --model " + (dir / "small.ply").string() +
+                              " --scale 0.001 --rgb " + b + "color_image.png --depth " + b + "raw_depth.png --camera " +
+                              b + "intrinsics.json");
+  ASSERT_EQ(det.code, 0) << det.output;
+  const nlohmann::json found = nlohmann::json::parse(det.output);
+  ASSERT_FALSE(found.at("detections").empty()) << det.output;
+  // The best detection's print agrees with the taught one and it lies on the top layer (its
+  // centre 1.55-1.65 m away: on a small box, or, with only this model, the taller medium box:
+  // the pipeline test sorts the two with both models).
+  EXPECT_GT(found.at("detections")[0].at("appearance_ncc").get<double>(), 0.3) << det.output;
+  EXPECT_NEAR(found.at("detections")[0].at("camera_from_object")[11].get<double>(), 1.6, 0.06) << det.output;
+  const CliRun floor = Pickpose(scan + " --corners 10,400,60,400,60,440,10,440");
+  EXPECT_NE(floor.code, 0);
+  EXPECT_NE(floor.output.find("largest face"), std::string::npos) << floor.output;
+  const CliRun three = Pickpose(scan + " --corners 340,323,441,330,444,396");
+  EXPECT_NE(three.code, 0);
+  EXPECT_NE(three.output.find("8 expected"), std::string::npos) << three.output;
+  fs::remove_all(dir);
+}
+
 // The LPI baseline (Table 2, lpppf/lpi.h) end to end: `detect --dataset --method lpi` on
 // simulated piles (BOP CSV with per-image times), one frame, one pick trial; a bad lpi config
 // section is refused by name.

@@ -36,6 +36,7 @@
 #endif
 #ifdef PICKPOSE_HAS_SIM
 #ifdef PICKPOSE_HAS_LPPPF
+#include "pickpose/lpppf/appearance.h"
 #include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
@@ -111,6 +112,7 @@ const std::vector<OptionsSection>& Sections() {
       Section<LpppfMatchOptions>("lpppf_match"),
       Section<OutlineRefineOptions>("lpppf_outline"),
       Section<LpiOptions>("lpi"),
+      Section<AppearanceOptions>("lpppf_appearance"),
 #endif
 #ifdef PICKPOSE_HAS_JUDGE
       Section<SliceJudgeOptions>("judge_slices"),

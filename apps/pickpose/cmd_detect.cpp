@@ -171,52 +171,50 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   const Intrinsics& k = frame.intrinsics;
   std::shared_ptr<const PpfModel> model;
   std::unique_ptr<PpfDetector> detector_ptr;
+  PpfStats stats;
+  std::vector<Detection> dets;
+  std::vector<double> appearance;  // lpppf_appearance.enabled: each detection's NCC
+  bool appearance_on = false;
+  double outline_seconds = 0, seconds = 0;
 #if defined(PICKPOSE_HAS_LPPPF)
-  Mesh board;  // LPPPF, LPI: the textured model, for the outline refinement
   if (c.method == "lpppf" || c.method == "lpi") {
+    // As in dataset mode (pipeline/): the plank recogniser, region by region, with the outline
+    // and the optional appearance check (lpppf/plank_detector.h).
     const std::string path = a.weights.empty() ? DefaultPatchWeightsPath() : a.weights;
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     const PatchOptions patch = PatchOptionsOf(*encoder, path);
-    board = ReadMesh(a.model, a.scale);
+    const Mesh board = ReadMesh(a.model, a.scale);
     const Bounds bounds = ComputeBounds(board.vertices);
     const double span = bounds.Valid() ? (bounds.max - bounds.min).cast<double>().norm() : 0.0;
     Require(span <= 5.0, a.model, ": the model spans ", span, " m after --scale ", a.scale,
             "; if the file is in millimetres pass --scale 0.001");
+    const PlankDetectorConfig plank = PlankConfigOf(c);
     auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(board, c.model, *encoder, patch));
     model = lpppf->geometry();
-    if (c.method == "lpi")
-      detector_ptr = MakeLpiDetector(lpppf, encoder, c.lpi, c.detect);
-    else
-      detector_ptr = std::make_unique<PpfDetector>(model, std::make_unique<LpppfMatcher>(lpppf, encoder, c.lpppf_match),
-                                                   c.detect);
+    const PlankDetector detector(board, lpppf, encoder, plank);
+    const auto t0 = Clock::now();
+    dets = detector.Detect(frame, &stats, &outline_seconds, nullptr, &appearance);
+    appearance_on = plank.appearance.enabled;
+    seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   }
 #endif
   if (!model) {
     if (fs::path(a.model).extension() == ".ppf") model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
     else model = std::make_shared<PpfModel>(BuildPpfModel(a.model, a.scale, c.model));
-    detector_ptr = std::make_unique<PpfDetector>(model, c.detect);
+    const PpfDetector detector(model, c.detect);
+    const auto t0 = Clock::now();
+    dets = detector.Detect(frame, &stats);
+    seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   }
-  const PpfDetector& detector = *detector_ptr;
-  PpfStats stats;
-  const auto t0 = Clock::now();
-  std::vector<Detection> dets = detector.Detect(frame, &stats);
   const double describe_seconds = stats.describe;
-  double outline_seconds = 0;
-#if defined(PICKPOSE_HAS_LPPPF)
-  if (c.method == "lpppf" || c.method == "lpi") {  // as in dataset mode: the best boards' outline (lpppf/outline.h)
-    const auto t_outline = Clock::now();
-    OutlineRefineOptions outline = c.outline;
-    outline.threads = detector.options().threads;  // the detector's thread policy
-    for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
-      dets[d].camera_from_object = RefineOutline(board, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
-    outline_seconds = std::chrono::duration<double>(Clock::now() - t_outline).count();
-  }
-#endif
-  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   nlohmann::json out = {{"model", a.model}, {"method", c.method}, {"time_s", seconds},
                         {"threads", c.detect.threads}};
   out["detections"] = nlohmann::json::array();
-  for (const auto& d : dets) out["detections"].push_back(DetectionJson(d));
+  for (std::size_t i = 0; i < dets.size(); ++i) {
+    nlohmann::json d = DetectionJson(dets[i]);
+    if (appearance_on && i < appearance.size()) d["appearance_ncc"] = appearance[i];
+    out["detections"].push_back(d);
+  }
   out["stages_s"] = {{"preprocess", stats.preprocess}, {"subsample", stats.subsample}, {"planes", stats.planes},
                      {"describe", describe_seconds}, {"voting", stats.voting},
                      {"clustering", stats.clustering}, {"verification", stats.verification}, {"refinement", stats.refinement},

@@ -116,7 +116,7 @@ struct Mesh {
   std::vector<Rgb8> colors;
   std::vector<Vec2f> uvs;
   std::vector<Vec3i> faces;     // counter-clockwise seen from outside
-  ImageU8 texture;              // RGB, optional
+  ImageU8 texture;              // RGB, or RGBA whose alpha 0 marks texels of unknown colour; optional
 
   bool HasNormals() const { return !normals.empty() && normals.size() == vertices.size(); }
   bool HasColors() const { return !colors.empty() && colors.size() == vertices.size(); }

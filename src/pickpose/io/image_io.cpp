@@ -421,6 +421,20 @@ ImageU16 ReadImageU16(const std::string& path) {
   return ReadU16(f.get(), static_cast<std::uint64_t>(size), path);
 }
 
+ImageU8 ReadTextureU8(const std::string& path) {
+  const ImageU8 raw = ReadImageU8(path, true);
+  if (raw.channels == 3 || raw.channels == 4) return raw;
+  const bool alpha = raw.channels == 2;
+  ImageU8 out(raw.width, raw.height, alpha ? 4 : 3);
+  const std::size_t n = static_cast<std::size_t>(raw.width) * raw.height;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint8_t* s = raw.data.data() + i * raw.channels;
+    for (int c = 0; c < 3; ++c) out.data[i * out.channels + c] = s[0];
+    if (alpha) out.data[i * 4 + 3] = s[1];
+  }
+  return out;
+}
+
 ImageU8 DecodeImageU8(const std::string& bytes, const std::string& name, bool keep_channels) {
   FilePtr f = OpenMemory(bytes, name);
   return ReadU8(f.get(), bytes.size(), name, keep_channels);

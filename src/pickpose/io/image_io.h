@@ -24,6 +24,10 @@ ImageInfo DecodeImageInfo(const std::string& bytes, const std::string& name);  /
 // 8-bit image from a PNG or JPEG (detected by content, not extension): colour files come back as 3-channel RGB (alpha dropped, grey expanded) unless
 // keep_channels is true; masks are read with keep_channels = true (1 channel).
 ImageU8 ReadImageU8(const std::string& path, bool keep_channels = false);
+// A mesh's texture: 3-channel RGB, or 4-channel RGBA when the file has an alpha channel (grey
+// expanded). Alpha 0 marks texels of unknown colour (lpppf/capture_scan.h: faces a capture did
+// not see); patch codes treat them as off the surface.
+ImageU8 ReadTextureU8(const std::string& path);
 // 16-bit single-channel PNG (8-bit files are widened). Throws for multi-channel files.
 ImageU16 ReadImageU16(const std::string& path);
 // The same readers on an image held in memory (e.g. a request's upload); `name` labels errors.

@@ -76,7 +76,7 @@ Mesh ReadObj(const std::string& path, double scale) {
     if (m.diffuse_texname.empty()) continue;
     const std::string tex = io_detail::JoinPath(io_detail::DirName(path), m.diffuse_texname);
     Require(io_detail::IsFile(tex), path, ": texture '", m.diffuse_texname, "' (", tex, ") does not exist");
-    mesh.texture = ReadImageU8(tex);
+    mesh.texture = ReadTextureU8(tex);
     break;
   }
   return mesh;

@@ -78,7 +78,22 @@ TEST(Ply, TextureIsWrittenAndReadBeside) {
   const Mesh r = ReadPly(dir.File("tex.ply"));
   ASSERT_TRUE(r.HasTexture());
   EXPECT_EQ(r.texture.width, 4);
+  EXPECT_EQ(r.texture.channels, 3);
   EXPECT_EQ(r.texture.At(3, 1, 0), 200);
+  // RGBA (alpha 0: unknown colour, as `model scan` writes it) comes back with its alpha; a grey
+  // texture as RGB.
+  m.texture = ImageU8(4, 2, 4, 255);
+  m.texture.At(1, 0, 3) = 0;
+  WritePly(dir.File("rgba.ply"), m, true);
+  const Mesh a = ReadPly(dir.File("rgba.ply"));
+  ASSERT_EQ(a.texture.channels, 4);
+  EXPECT_EQ(a.texture.At(1, 0, 3), 0);
+  EXPECT_EQ(a.texture.At(2, 0, 3), 255);
+  m.texture = ImageU8(4, 2, 1, 9);
+  WritePly(dir.File("grey.ply"), m, true);
+  const Mesh g = ReadPly(dir.File("grey.ply"));
+  ASSERT_EQ(g.texture.channels, 3);
+  EXPECT_EQ(g.texture.At(3, 1, 2), 9);
 }
 
 TEST(Ply, BigEndianWithSkippedElementsAndLists) {

@@ -390,7 +390,7 @@ Mesh ReadPly(const std::string& path, double scale) {
   if (!h.texture_file.empty()) {
     const std::string tex = io_detail::JoinPath(io_detail::DirName(path), h.texture_file);
     Require(io_detail::IsFile(tex), path, ": texture file '", h.texture_file, "' (", tex, ") does not exist");
-    mesh.texture = ReadImageU8(tex);
+    mesh.texture = ReadTextureU8(tex);
   }
   return mesh;
 }

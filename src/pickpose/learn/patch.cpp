@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "pickpose/core/error.h"
 
@@ -128,14 +129,16 @@ bool SampleTangentPatch(const SurfaceLookup& lookup, const Vec3f& point, const V
 void FlipPatch(float* patch, int cells) { std::reverse(patch, patch + cells); }
 
 ImageF GreyImage(const ImageU8& image) {
-  Require(!image.Empty() && (image.channels == 1 || image.channels == 3),
-          "grey image: need a non-empty 1- or 3-channel image, got ", image.width, " x ", image.height, " x ",
+  Require(!image.Empty() && (image.channels == 1 || image.channels == 3 || image.channels == 4),
+          "grey image: need a non-empty 1-, 3- or 4-channel image, got ", image.width, " x ", image.height, " x ",
           image.channels);
   ImageF grey(image.width, image.height, 1);
   for (int v = 0; v < image.height; ++v)
     for (int u = 0; u < image.width; ++u) {
       if (image.channels == 1) {
         grey.At(u, v) = image.At(u, v) / 255.0f;
+      } else if (image.channels == 4 && image.At(u, v, 3) == 0) {
+        grey.At(u, v) = std::numeric_limits<float>::quiet_NaN();  // unknown colour (a scan's unseen texel)
       } else {
         grey.At(u, v) = (0.299f * image.At(u, v, 0) + 0.587f * image.At(u, v, 1) + 0.114f * image.At(u, v, 2)) / 255.0f;
       }
@@ -222,7 +225,7 @@ SurfaceLookup TexturedMeshLookup(const Mesh& mesh, const ImageF& grey_texture, c
       // the file's v); pixel centres at (i + 0.5) / size.
       const double x = uv.x() * grey_texture.width - 0.5, y = uv.y() * grey_texture.height - 0.5;
       *g = Bilinear(grey_texture, std::clamp(x, 0.0, grey_texture.width - 1.0), std::clamp(y, 0.0, grey_texture.height - 1.0));
-      return true;
+      return std::isfinite(*g);  // next to a texel of unknown colour: off the surface
     }
     return false;
   };

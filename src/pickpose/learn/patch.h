@@ -59,7 +59,8 @@ bool SampleTangentPatch(const SurfaceLookup& lookup, const Vec3f& point, const V
 // The patch turned by 180 degrees in its plane (the array reversed).
 void FlipPatch(float* patch, int cells);
 
-// Grey image in [0, 1] (Rec. 601 luma) of an RGB or single-channel 8-bit image.
+// Grey image in [0, 1] (Rec. 601 luma) of an RGB, RGBA or single-channel 8-bit image; NaN
+// where an RGBA image's alpha is 0 (unknown colour).
 ImageF GreyImage(const ImageU8& image);
 
 // A scene frame for patch sampling: grey image and metric depth (0 or NaN = no measurement)
@@ -77,7 +78,8 @@ bool SampleScenePatch(const PatchFrame& frame, const Vec3f& point, const Vec3f& 
 
 // Orthographic "scan" lookup of a textured mesh (metres, uvs and texture): a point is on the
 // surface where it lies within `tolerance` of a triangle whose normal is within 10 degrees of
-// `normal` (the faces coplanar with the patch's), and its grey level is the texture's there.
+// `normal` (the faces coplanar with the patch's), and its grey level is the texture's there;
+// texels of unknown colour (RGBA alpha 0, GreyImage's NaN) and their neighbours are off.
 // Throws Error when the mesh has no texture.
 SurfaceLookup TexturedMeshLookup(const Mesh& mesh, const ImageF& grey_texture, const Vec3f& normal, double tolerance);
 

@@ -109,6 +109,15 @@ TEST(Patch, ScenePatchOfATexturedPlaneMatchesItsScan) {
   EXPECT_GT(other, 2 * same);
 }
 
+TEST(Patch, UnknownTexelsOfAnRgbaTextureAreNaNInGrey) {
+  ImageU8 rgba(3, 1, 4, 200);
+  rgba.At(1, 0, 3) = 0;
+  const ImageF grey = GreyImage(rgba);
+  EXPECT_NEAR(grey.At(0, 0), 200 / 255.0, 1e-6);
+  EXPECT_TRUE(std::isnan(grey.At(1, 0)));
+  EXPECT_NEAR(grey.At(2, 0), 200 / 255.0, 1e-6);
+}
+
 TEST(Patch, OptionsAreChecked) {
   PatchOptions o;
   EXPECT_EQ(o.Check(), "");

@@ -4,7 +4,7 @@ if(NOT TARGET pickpose::learn)
   return()
 endif()
 pickpose_library(lpppf
-  SOURCES lpppf.cpp lpi.cpp outline.cpp plank_detector.cpp
+  SOURCES lpppf.cpp lpi.cpp outline.cpp plank_detector.cpp capture_scan.cpp appearance.cpp
   DEPS pickpose::core pickpose::ppf pickpose::learn pickpose::io)
 pickpose_test(lpppf_test SOURCES lpppf_test.cpp DEPS pickpose::lpppf)
 if(TARGET pickpose::sim)
@@ -17,3 +17,5 @@ if(TARGET pickpose::sim AND TARGET lpppf_lpi_test)
   target_compile_definitions(lpppf_lpi_test PRIVATE PICKPOSE_LPI_TEST_SIM=1)
 endif()
 pickpose_test(lpppf_outline_test SOURCES outline_test.cpp DEPS pickpose::lpppf)
+pickpose_test(lpppf_capture_scan_test SOURCES capture_scan_test.cpp DEPS pickpose::lpppf)
+pickpose_test(lpppf_appearance_test SOURCES appearance_test.cpp DEPS pickpose::lpppf)

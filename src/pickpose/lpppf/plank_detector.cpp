@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pickpose/core/error.h"
+#include "pickpose/geometry/cloud.h"
 #include "pickpose/core/options.h"
 #include "pickpose/io/config.h"
 
@@ -23,6 +24,7 @@ PlankDetectorConfig DefaultPlankDetectorConfig() {
   c.detect.segment_plane_distance = 0.005;  // a board's 20 mm edge ends its face's region
   c.detect.segment_min_width = 0.5;         // not a bin's rim
   c.detect.segment_normal_angle = 0.35;     // 20 degrees: the top board's face, not the pile it lies on
+  c.detect.segment_regions = 3;             // the next regions down when the top one gives nothing
   return c;
 }
 
@@ -38,34 +40,99 @@ PatchOptions PatchOptionsOf(const PatchAutoencoder& encoder, const std::string& 
   return patch;
 }
 
-PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder,
-                             const PatchOptions& patch, const PlankDetectorConfig& config)
-    : board_(board), config_(config) {
-  Require(encoder != nullptr, "PlankDetector: no encoder");
+namespace {
+
+void RequireValidConfig(const PlankDetectorConfig& config) {
   RequireValid(config.model, "ppf_model options");
   RequireValid(config.detect, "ppf options");
   RequireValid(config.match, "lpppf_match options");
   RequireValid(config.outline, "lpppf_outline options");
   RequireValid(config.lpi, "lpi options");
+  RequireValid(config.appearance, "lpppf_appearance options");
   Require(config.method == "lpppf" || config.method == "lpi", "PlankDetector: unknown method '", config.method,
           "' (lpppf or lpi)");
-  auto model = std::make_shared<LpppfModel>(LpppfModel::Build(board, config.model, *encoder, patch));
-  if (config.method == "lpi")
-    detector_ = MakeLpiDetector(model, encoder, config.lpi, config.detect);
-  else
-    detector_ = std::make_unique<PpfDetector>(model->geometry(), std::make_unique<LpppfMatcher>(model, encoder, config.match),
-                                              config.detect);
 }
 
-std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* stats, double* outline_seconds) const {
-  std::vector<Detection> dets = detector_->Detect(frame, stats);
-  const auto t0 = std::chrono::steady_clock::now();
-  OutlineRefineOptions outline = config_.outline;
-  outline.threads = detector_->options().threads;  // the detector's thread policy
-  for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
-    dets[d].camera_from_object =
-        RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
-  if (outline_seconds) *outline_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}  // namespace
+
+PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder,
+                             const PatchOptions& patch, const PlankDetectorConfig& config)
+    : PlankDetector(board,
+                    [&] {
+                      Require(encoder != nullptr, "PlankDetector: no encoder");
+                      RequireValidConfig(config);
+                      return std::make_shared<LpppfModel>(LpppfModel::Build(board, config.model, *encoder, patch));
+                    }(),
+                    encoder, config) {}
+
+PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const LpppfModel> model,
+                             std::shared_ptr<const PatchAutoencoder> encoder, const PlankDetectorConfig& config,
+                             std::vector<Pose> symmetries)
+    : board_(board), config_(config) {
+  Require(encoder != nullptr && model != nullptr, "PlankDetector: no encoder or model");
+  RequireValidConfig(config);
+  if (config.method == "lpi")
+    detector_ = MakeLpiDetector(model, encoder, config.lpi, config.detect, std::move(symmetries));
+  else
+    detector_ = std::make_unique<PpfDetector>(model->geometry(), std::make_unique<LpppfMatcher>(model, encoder, config.match),
+                                              config.detect, std::move(symmetries));
+  if (config.appearance.enabled) appearance_ = MakeAppearanceModel(board, config.appearance.sample_spacing);
+}
+
+std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* stats, double* outline_seconds,
+                                             const PointCloud* cloud, std::vector<double>* appearance) const {
+  const std::string why = frame.Check();
+  Require(why.empty(), "LPPPF detection: invalid frame: ", why);
+  PointCloud own;
+  if (cloud == nullptr) {
+    own = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
+    cloud = &own;
+  }
+  const bool check = config_.appearance.enabled;
+  Require(!check || !frame.color.Empty(), "LPPPF appearance check: the frame has no colour image");
+  const ImageF grey = check ? GreyImage(frame.color) : ImageF();
+  PpfStats total;
+  double seconds = 0;
+  std::vector<Detection> dets;
+  std::vector<double> ncc;
+  const int regions = config_.detect.segment ? config_.detect.segment_regions : 1;
+  for (int region = 0; region < regions; ++region) {
+    PpfStats st;
+    bool no_region = false;
+    dets = detector_->DetectInRegion(*cloud, &frame.intrinsics, region, &st, &no_region);
+    AddStats(total, st);
+    const auto t0 = std::chrono::steady_clock::now();
+    OutlineRefineOptions outline = config_.outline;
+    outline.threads = detector_->options().threads;  // the detector's thread policy
+    for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
+      dets[d].camera_from_object =
+          RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
+    ncc.assign(dets.size(), 0.0);
+    if (check) {
+      // The print decides: refined in the plane, checked, ranked by NCC (appearance.h).
+      std::vector<std::pair<double, Detection>> kept;
+      for (int d = 0; d < std::min<int>(config_.appearance.detections, static_cast<int>(dets.size())); ++d) {
+        const AppearanceFit fit = RefineAppearance(appearance_, dets[d].camera_from_object, grey, frame.depth,
+                                                   frame.intrinsics, config_.appearance);
+        if (fit.ncc < config_.appearance.min_ncc) continue;
+        Detection det = dets[d];
+        det.camera_from_object = fit.camera_from_object;
+        kept.emplace_back(fit.ncc, det);
+      }
+      std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      dets.clear();
+      ncc.clear();
+      for (auto& [value, det] : kept) {
+        ncc.push_back(value);
+        dets.push_back(std::move(det));
+      }
+    }
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!dets.empty() || no_region) break;
+  }
+  if (stats) *stats = total;
+  if (outline_seconds) *outline_seconds = seconds;
+  if (appearance) *appearance = ncc;
   return dets;
 }
 

@@ -14,6 +14,7 @@
 
 #include "pickpose/learn/autoencoder.h"
 #include "pickpose/learn/patch.h"
+#include "pickpose/lpppf/appearance.h"
 #include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
@@ -28,11 +29,13 @@ struct PlankDetectorConfig {
   LpppfMatchOptions match;      // lpppf_match
   OutlineRefineOptions outline; // lpppf_outline
   LpiOptions lpi;               // lpi (method lpi only)
+  AppearanceOptions appearance; // lpppf_appearance (off by default: appearance.h)
 };
 
 // The measured LPPPF defaults (docs/planks.md): the board sampled at 2.5 % of its diameter (a
 // 600 mm board: 15 mm), scene voxel 2.5 %, every second reference point, the top near-planar
-// region with its 25 mm surroundings; threads = 1.
+// region with its 25 mm surroundings (the next two regions down when it gives no board);
+// threads = 1.
 PlankDetectorConfig DefaultPlankDetectorConfig();
 
 // The patch options recorded in the weights' metadata ("patch"), else the defaults. Throws
@@ -45,8 +48,19 @@ class PlankDetector {
   // unknown method or a board without texture.
   PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder, const PatchOptions& patch,
                 const PlankDetectorConfig& config);
-  // Detections best first; the best config.outline.detections are outline-refined.
-  std::vector<Detection> Detect(const RgbdFrame& frame, PpfStats* stats = nullptr, double* outline_seconds = nullptr) const;
+  // The same with a database built or loaded before (a cache; LpppfModel::Load), and the
+  // model's discrete symmetries (object_from_object) for pose clustering.
+  PlankDetector(const Mesh& board, std::shared_ptr<const LpppfModel> model, std::shared_ptr<const PatchAutoencoder> encoder,
+                const PlankDetectorConfig& config, std::vector<Pose> symmetries = {});
+  // Detections best first. Region by region from the top (config.detect.segment_regions of
+  // them, while a region gives nothing): the PPF engine's detections, the best
+  // config.outline.detections outline-refined, then, with config.appearance.enabled, the best
+  // config.appearance.detections refined by their appearance, those under min_ncc dropped and
+  // the rest ranked by NCC (Detection::outline keeps the depth score; the NCC goes to
+  // `appearance` when given, one per detection). `cloud`: the frame's back-projection
+  // (CloudFromDepth with colour) when the caller has it.
+  std::vector<Detection> Detect(const RgbdFrame& frame, PpfStats* stats = nullptr, double* outline_seconds = nullptr,
+                                const PointCloud* cloud = nullptr, std::vector<double>* appearance = nullptr) const;
   const PpfModel& geometry() const { return detector_->model(); }
   const PlankDetectorConfig& config() const { return config_; }
 
@@ -54,6 +68,7 @@ class PlankDetector {
   Mesh board_;
   PlankDetectorConfig config_;
   std::unique_ptr<PpfDetector> detector_;
+  AppearanceModel appearance_;  // with config.appearance.enabled
 };
 
 }  // namespace pickpose

@@ -8,6 +8,7 @@
 
 #include "pickpose/core/random.h"
 #include "pickpose/core/types.h"
+#include "pickpose/geometry/zbuffer.h"
 
 namespace pickpose {
 
@@ -45,6 +46,32 @@ inline Mesh TexturedBoard(int seed) {
   quad({L, -W, -T}, {L, W, -T}, {L, W, T}, {L, -W, T}, g0, g1, g2, g3);      // +x
   quad({-L, W, -T}, {-L, -W, -T}, {-L, -W, T}, {-L, W, T}, g0, g1, g2, g3);  // -x
   return m;
+}
+
+// A synthetic RGB-D capture of TexturedBoard at `camera_from_board`: its depth over a floor
+// `floor` metres from the camera, its top face's texture in colour, grey 90 elsewhere.
+inline RgbdFrame TexturedBoardCapture(const Mesh& board, const Pose& camera_from_board, const Intrinsics& k,
+                                      float floor) {
+  RgbdFrame f;
+  f.intrinsics = k;
+  f.depth = RenderMeshDepth(board, camera_from_board, k);
+  f.color = ImageU8(k.width, k.height, 3, 90);
+  const Pose board_from_camera = camera_from_board.inverse();
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) {
+      float& z = f.depth.At(u, v);
+      if (z <= 0) {
+        z = floor;
+        continue;
+      }
+      const Vec3d q = board_from_camera * k.Backproject(u, v, z);
+      if (std::abs(q.z() - 0.01) > 1e-3) continue;  // a side face
+      // The top face's uv layout: u = (x + L) / 2L, v over rows 0..99 of 120.
+      const int tx = std::clamp(static_cast<int>((q.x() + 0.15) / 0.3 * 300), 0, 299);
+      const int ty = std::clamp(static_cast<int>((q.y() + 0.05) / 0.1 * 100), 0, 99);
+      for (int c = 0; c < 3; ++c) f.color.At(u, v, c) = board.texture.At(tx, ty, c);
+    }
+  return f;
 }
 
 }  // namespace pickpose

@@ -15,3 +15,8 @@ endif()
 # The shipped weights (data/weights/) are found beside the sources, as the demo's data.
 target_compile_definitions(pickpose_pipeline PRIVATE PICKPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 pickpose_test(pipeline_test SOURCES object_detectors_test.cpp DEPS pickpose::pipeline pickpose_ppf_test_scene)
+# The real stacked-box captures of ../shared/data/palletizer (skipped when absent) with the
+# shipped box configuration; eval draws the overlay.
+if(TARGET pickpose::lpppf AND TARGET pickpose::eval)
+  pickpose_test(pipeline_palletizer_test SOURCES palletizer_test.cpp DEPS pickpose::pipeline pickpose::eval)
+endif()

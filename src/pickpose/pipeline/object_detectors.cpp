@@ -69,6 +69,7 @@ DetectorConfig LoadDetectorConfig(const std::string& path, const std::string& me
     c.lpppf_match = plank.match;
     c.outline = plank.outline;
     c.lpi = plank.lpi;
+    c.appearance = plank.appearance;
   }
 #endif
   if (threads >= 0) c.detect.threads = threads;
@@ -83,6 +84,8 @@ DetectorConfig LoadDetectorConfig(const std::string& path, const std::string& me
     if (j.is_object() && j.contains("lpppf_match")) ApplyOptions(j.at("lpppf_match"), c.lpppf_match, path + ": lpppf_match");
     if (j.is_object() && j.contains("lpppf_outline")) ApplyOptions(j.at("lpppf_outline"), c.outline, path + ": lpppf_outline");
     if (j.is_object() && j.contains("lpi")) ApplyOptions(j.at("lpi"), c.lpi, path + ": lpi");
+    if (j.is_object() && j.contains("lpppf_appearance"))
+      ApplyOptions(j.at("lpppf_appearance"), c.appearance, path + ": lpppf_appearance");
 #endif
   }
   // The database's kind follows the method, whatever a config's ppf_model says.
@@ -94,6 +97,7 @@ DetectorConfig LoadDetectorConfig(const std::string& path, const std::string& me
   RequireValid(c.lpppf_match, where + ": lpppf_match");
   RequireValid(c.outline, where + ": lpppf_outline");
   RequireValid(c.lpi, where + ": lpi");
+  RequireValid(c.appearance, where + ": lpppf_appearance");
 #endif
   return c;
 }
@@ -174,9 +178,23 @@ struct ObjectDetectors::Impl {
   std::vector<std::shared_ptr<const PpfModel>> models;
   std::vector<std::size_t> order;  // the order in which workers take the objects
 #if defined(PICKPOSE_PIPELINE_LPPPF)
-  std::vector<Mesh> meshes;  // lpppf, lpi: the textured models, for the outline refinement
+  std::vector<std::unique_ptr<PlankDetector>> planks;  // lpppf, lpi (then `detectors` is empty)
 #endif
 };
+
+#if defined(PICKPOSE_PIPELINE_LPPPF)
+PlankDetectorConfig PlankConfigOf(const DetectorConfig& config) {
+  PlankDetectorConfig plank;
+  plank.method = config.method;
+  plank.model = config.model;
+  plank.detect = config.detect;
+  plank.match = config.lpppf_match;
+  plank.outline = config.outline;
+  plank.lpi = config.lpi;
+  plank.appearance = config.appearance;
+  return plank;
+}
+#endif
 
 ObjectDetectors::ObjectDetectors(const BopModels& models, const std::vector<int>& obj_ids, const DetectorConfig& config,
                                  const std::string& cache_dir)
@@ -197,22 +215,19 @@ ObjectDetectors::ObjectDetectors(const BopModels& models, const std::vector<int>
     auto encoder = std::make_shared<PatchAutoencoder>(PatchAutoencoder::Load(path));
     const PatchOptions patch = PatchOptionsOf(*encoder, path);
     fs::create_directories(cache_);
+    PlankDetectorConfig plank = PlankConfigOf(config);
+    plank.detect = per_object;
     for (int id : ids_) {
-      impl_->meshes.push_back(models.Load(id));
+      const Mesh mesh = models.Load(id);
       // The file name carries the board's content hash: another scan under the same id (a new
       // dataset sharing the cache folder) is another database.
       char name[96];
       std::snprintf(name, sizeof name, "obj_%06d_lpppf_%016llx.lppf", id,
-                    static_cast<unsigned long long>(MeshContentHash(impl_->meshes.back())));
-      auto lpppf = CachedLpppfModel(impl_->meshes.back(), config.model, *encoder, patch, (fs::path(cache_) / name).string());
+                    static_cast<unsigned long long>(MeshContentHash(mesh)));
+      auto lpppf = CachedLpppfModel(mesh, config.model, *encoder, patch, (fs::path(cache_) / name).string());
       impl_->models.push_back(lpppf->geometry());
-      if (config.method == "lpi")
-        impl_->detectors.push_back(
-            MakeLpiDetector(lpppf, encoder, config.lpi, per_object, models.object(id).symmetries_discrete));
-      else
-        impl_->detectors.push_back(std::make_unique<PpfDetector>(
-            lpppf->geometry(), std::make_unique<LpppfMatcher>(lpppf, encoder, config.lpppf_match), per_object,
-            models.object(id).symmetries_discrete));
+      impl_->planks.push_back(
+          std::make_unique<PlankDetector>(mesh, lpppf, encoder, plank, models.object(id).symmetries_discrete));
     }
   }
 #endif
@@ -263,18 +278,15 @@ std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, co
   RunWorkers(std::min<int>(impl_->workers, static_cast<int>(std::max<std::size_t>(todo.size(), 1))), [&](int) {
     for (std::size_t k = next++; k < todo.size(); k = next++) {
       std::vector<Detection>& dets = found[todo[k]].detections;
-      dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
 #if defined(PICKPOSE_PIPELINE_LPPPF)
-      // Boards slide along their length under ICP: the outline fixes them (lpppf/outline.h).
-      if (config_.method == "lpppf" || config_.method == "lpi") {
-        OutlineRefineOptions outline = config_.outline;
-        outline.threads = impl_->detectors[todo[k]]->options().threads;  // 1 while objects run in parallel
-        for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
-          dets[d].camera_from_object = RefineOutline(impl_->meshes[todo[k]], dets[d].camera_from_object, frame.depth,
-                                                     frame.intrinsics, outline)
-                                           .camera_from_object;
+      // Boards: region by region, the outline (boards slide along their length under ICP) and
+      // the optional appearance check (lpppf/plank_detector.h).
+      if (!impl_->planks.empty()) {
+        dets = impl_->planks[todo[k]]->Detect(frame, nullptr, nullptr, &cloud);
+        continue;
       }
 #endif
+      dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
     }
   });
   return found;

@@ -20,9 +20,11 @@
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
 #if defined(PICKPOSE_PIPELINE_LPPPF)
+#include "pickpose/lpppf/appearance.h"
 #include "pickpose/lpppf/lpi.h"
 #include "pickpose/lpppf/lpppf.h"
 #include "pickpose/lpppf/outline.h"
+#include "pickpose/lpppf/plank_detector.h"
 #endif
 
 namespace pickpose {
@@ -38,6 +40,7 @@ struct DetectorConfig {
   LpppfMatchOptions lpppf_match;
   OutlineRefineOptions outline;  // its `detections` best detections get the outline refinement
   LpiOptions lpi;
+  AppearanceOptions appearance;  // off by default (lpppf/appearance.h)
 #endif
   std::string weights;  // lpppf, lpi: the patch autoencoder ("" = the shipped one)
 };
@@ -50,6 +53,10 @@ bool HasDepthMethod(const std::string& method);
 // core). Throws Error for an unknown method, a malformed file or invalid options, naming the
 // file and section.
 DetectorConfig LoadDetectorConfig(const std::string& config_path, const std::string& method, int threads = -1);
+#if defined(PICKPOSE_PIPELINE_LPPPF)
+// The plank recogniser's configuration (lpppf/plank_detector.h) of an lpppf or lpi config.
+PlankDetectorConfig PlankConfigOf(const DetectorConfig& config);
+#endif
 
 // The shipped patch autoencoder: data/weights/patch_autoencoder.pae beside the sources.
 std::string DefaultPatchWeightsPath();

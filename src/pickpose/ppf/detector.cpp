@@ -448,6 +448,7 @@ std::string PpfOptions::Check() const {
   if (!(plane_max_behind >= 0)) return "plane_max_behind must be >= 0 (fraction of the plane's points)";
   if (support_planes < 0 || support_planes > 10) return "support_planes must be in [0, 10]";
   if (segment_min_points < 1) return "segment_min_points must be >= 1";
+  if (segment_regions < 1 || segment_regions > 100) return "segment_regions must be in [1, 100]";
   if (!up_axis.empty() && (up_axis.size() != 3 || !(Vec3d(up_axis[0], up_axis[1], up_axis[2]).norm() > 0)))
     return "up_axis must be empty or 3 numbers, not all zero";
   if (threads < 0 || threads > 256) return "threads must be in [0, 256] (0 = hardware concurrency)";
@@ -605,10 +606,41 @@ std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* sta
   return Detect(cloud, &frame.intrinsics, stats);
 }
 
+void AddStats(PpfStats& total, const PpfStats& part) {
+  total.preprocess += part.preprocess;
+  total.describe += part.describe;
+  total.voting += part.voting;
+  total.clustering += part.clustering;
+  total.verification += part.verification;
+  total.refinement += part.refinement;
+  total.subsample += part.subsample;
+  total.planes += part.planes;
+  total.scene_points = part.scene_points;
+  total.reference_points = part.reference_points;
+  total.hypotheses = part.hypotheses;
+  total.clusters = part.clusters;
+}
+
 std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Intrinsics* intrinsics,
                                            PpfStats* stats) const {
-  PpfStats local;
-  PpfStats& st = stats ? *stats : local;
+  // With segment: the top region first, then the next ones down while a region gives nothing.
+  const int tries = options_.segment ? options_.segment_regions : 1;
+  PpfStats total;
+  std::vector<Detection> found;
+  for (int rank = 0; rank < tries; ++rank) {
+    PpfStats st;
+    bool no_region = false;
+    found = DetectInRegion(scene_in, intrinsics, rank, &st, &no_region);
+    AddStats(total, st);
+    if (!found.empty() || no_region) break;
+  }
+  if (stats) *stats = total;
+  return found;
+}
+
+std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, const Intrinsics* intrinsics, int region,
+                                                   PpfStats* stats, bool* no_region) const {
+  PpfStats& st = *stats;
   st = PpfStats{};
   if (intrinsics) {
     const std::string why = intrinsics->Check();
@@ -629,6 +661,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   std::vector<Detection> detections;
   if (scene.size() < 3) {
     st.preprocess = Seconds(t0, Clock::now());
+    *no_region = true;
     return detections;  // nothing (or too little) measured: no object
   }
   ImageF depth;
@@ -645,6 +678,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     st.planes = Seconds(tp, Clock::now());
     if (scene.size() < 3) {
       st.preprocess = Seconds(t0, Clock::now());
+      *no_region = true;
       return detections;
     }
   }
@@ -657,12 +691,11 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     const auto clusters = EuclideanClusters(scene, {}, cluster_options);
     if (clusters.empty()) {
       st.preprocess = Seconds(t0, Clock::now());
+      *no_region = true;
       return detections;
     }
     // Plank paper 4.1: the top cluster (highest along up, else nearest to the camera).
-    double best = -std::numeric_limits<double>::infinity();
-    std::size_t best_i = 0;
-    bool any = false;
+    std::vector<std::pair<double, std::size_t>> ranked;  // (height, cluster) of the qualifying clusters
     double model_middle_side = 0;
     {
       const Bounds mb = ComputeBounds(model.cloud().points);
@@ -696,17 +729,19 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
         const Vec3d ev = Eigen::SelfAdjointEigenSolver<Mat3d>(cov).eigenvalues();  // ascending
         if (2.0 * std::sqrt(3.0 * std::max(ev[1], 0.0)) < options_.segment_min_width * model_middle_side) continue;
       }
-      any = true;
       const double height = options_.up_axis.empty()
                                 ? -mean.z()
                                 : mean.dot(Vec3d(options_.up_axis[0], options_.up_axis[1], options_.up_axis[2]).normalized());
-      if (height > best) { best = height; best_i = c; }
+      ranked.emplace_back(height, c);
     }
-    if (!any) {
+    // The top one, or the region-th below it (stable: equal heights keep cluster order).
+    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+    if (static_cast<int>(ranked.size()) <= region) {
       st.preprocess = Seconds(t0, Clock::now());
+      *no_region = true;
       return detections;
     }
-    std::vector<int> keep = clusters[best_i];
+    std::vector<int> keep = clusters[ranked[region].second];
     if (options_.segment_margin > 0) {
       // The region's surroundings within the margin: a board's sides and edges, which a smooth
       // region leaves out but which tell where the board ends.

@@ -85,6 +85,7 @@ struct PpfOptions {
   double segment_plane_distance = 0.0; // metres: with segment_normal_angle, neighbours lie within this of the tangent plane
   double segment_min_width = 0.0;    // > 0: clusters narrower than this times the model's middle bounding-box side are not the top (bin rims)
   double segment_margin = 0.0;       // metres: the top cluster also takes the scene points this close to it (a board's sides)
+  int segment_regions = 1;           // clusters tried from the top down until one gives a detection (1: the top only)
   std::vector<double> up_axis;       // camera frame; empty: top cluster = smallest mean depth
   int threads = 1;                   // worker threads for voting (results do not depend on it)
 
@@ -130,6 +131,7 @@ struct PpfOptions {
     v("segment_plane_distance", segment_plane_distance, "m", "with segment_normal_angle: neighbours must lie within this of a point's tangent plane (a depth step ends a region)");
     v("segment_min_width", segment_min_width, "1", "> 0: clusters narrower (second principal extent) than this times the model's middle bounding-box side are not the top (rims, cables)");
     v("segment_margin", segment_margin, "m", "the top cluster also takes the scene points this close to it (a smooth region's edges and sides)");
+    v("segment_regions", segment_regions, "count", "segment: qualifying clusters tried from the top down until one gives a detection (1: the top only)");
     v("segment_normal_angle", segment_normal_angle, "rad", "> 0: clusters are smooth regions whose neighbouring normals differ by less than this (a plank's top face)");
     v("up_axis", up_axis, "camera frame", "direction of up; empty: the top cluster has the smallest mean depth");
     v("threads", threads, "count", "worker threads for voting (the result does not depend on it)");
@@ -157,6 +159,9 @@ struct PpfStats {
   double subsample = 0, planes = 0;  // parts of preprocess: voxel grid and normals, support planes
   int scene_points = 0, reference_points = 0, hypotheses = 0, clusters = 0;
 };
+
+// Adds `part`'s stage times to `total`; its counts replace total's (the last region tried).
+void AddStats(PpfStats& total, const PpfStats& part);
 
 // One vote peak: a pose hypothesis with its vote count.
 struct PoseHypothesis {
@@ -212,6 +217,13 @@ class PpfDetector {
   // the cloud are ignored (re-estimated on the subsampled scene).
   std::vector<Detection> Detect(const PointCloud& scene, const Intrinsics* intrinsics,
                                 PpfStats* stats = nullptr) const;
+
+  // Steps 1-6 on one region: with segment, the region-th qualifying cluster from the top (0: the
+  // top one; Detect tries segment_regions of them); without, the whole scene (region 0).
+  // `no_region` is set when there is no such region (nothing further down to try); `stats` is
+  // required.
+  std::vector<Detection> DetectInRegion(const PointCloud& scene, const Intrinsics* intrinsics, int region,
+                                        PpfStats* stats, bool* no_region) const;
 
   const PpfModel& model() const { return *model_; }
   const PpfOptions& options() const { return options_; }

@@ -11,6 +11,7 @@
 #include <set>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/test_support.h"
 #include "pickpose/core/transform.h"
 #include "pickpose/ppf/detector_test_util.h"
 #include "pickpose/ppf/test_scene.h"
@@ -507,6 +508,33 @@ TEST(PpfDetector, SegmentMatchesOnlyTheTopCluster) {
   for (const Detection& d : deepest) EXPECT_GT(d.camera_from_object.translation().z(), 0.85);
 }
 
+// segment_regions: when the top cluster holds no duck (a box nearer the camera), the next
+// cluster down is tried; with one region only, nothing is found.
+TEST(PpfDetector, SegmentTriesTheNextRegionWhenTheTopOneGivesNothing) {
+  if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
+  const Mesh duck = LoadLmo(9);
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(duck));
+  Rng rng(32);
+  std::vector<SceneObject> objects(2);
+  objects[0].surface = DenseSurface(test_support::BoxMesh(Vec3f(0.06f, 0.05f, 0.02f)), 0.0015, rng);  // a box, near
+  objects[0].camera_from_object = MakePose(RandomRotation(rng), Vec3d(-0.1, 0.0, 0.72));
+  objects[1].surface = DenseSurface(duck, 0.0015, rng);  // the duck, far
+  objects[1].camera_from_object = MakePose(RandomRotation(rng), Vec3d(0.1, 0.05, 0.95));
+  objects[0].id = 1, objects[1].id = 2;
+  const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
+  PpfOptions options;
+  options.segment = true;
+  options.min_score = 0.8;  // the duck fitted onto the box's faces scores 0.58-0.65: nothing there
+  const auto top = PpfDetector(model, options).Detect(s.frame);
+  EXPECT_TRUE(top.empty()) << "one region: the box's, and the duck behind it is not searched";
+  options.segment_regions = 3;
+  PpfStats stats;
+  const auto next = PpfDetector(model, options).Detect(s.frame, &stats);
+  ASSERT_FALSE(next.empty());
+  EXPECT_LT(Add(duck.vertices, next[0].camera_from_object, objects[1].camera_from_object), 0.1 * model->diameter());
+  EXPECT_GT(stats.preprocess, 0);
+}
+
 TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(LoadLmo(8)));  // driller
@@ -556,13 +584,16 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 44);
+  EXPECT_EQ(c.n, 45);
   o = PpfOptions{};
   o.vote_weight = -0.1;
   EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);
   o = PpfOptions{};
   o.segment_normal_angle = -1;
   EXPECT_NE(o.Check().find("segment_normal_angle"), std::string::npos);
+  o = PpfOptions{};
+  o.segment_regions = 0;
+  EXPECT_NE(o.Check().find("segment_regions"), std::string::npos);
 }
 
 }  // namespace
