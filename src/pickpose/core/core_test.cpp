@@ -1,8 +1,12 @@
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/file_bytes.h"
 #include "pickpose/core/parallel.h"
 #include "pickpose/core/random.h"
 #include "pickpose/core/transform.h"
@@ -29,6 +33,34 @@ TEST(Parallel, EveryWorkerRunsAndErrorsReachTheCaller) {
                  Error);
     EXPECT_EQ(done[bad == 0 ? 1 : 0], 1) << "the other workers finish";
   }
+}
+
+TEST(FileBytes, ReplaceWritesTheWholeFileAndReadErrorsNameIt) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("pickpose_core_bytes_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string path = (dir / "a.bin").string();
+  const std::string bytes("one\0two", 7);
+  ReplaceFileBytes(path, bytes);
+  EXPECT_EQ(ReadFileBytes(path), bytes);
+  ReplaceFileBytes(path, "x");  // replaced as a whole
+  EXPECT_EQ(ReadFileBytes(path), "x");
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1) << "a temporary file was left behind";
+  try {
+    ReadFileBytes((dir / "none.bin").string(), "test database");
+    ADD_FAILURE() << "read a missing file";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("none.bin: cannot open test database"), std::string::npos) << e.what();
+  }
+  // Under a regular file no folder can exist (even for root): the write fails, nothing is left.
+  EXPECT_THROW(ReplaceFileBytes(path + "/b.bin", "y"), Error);
+  files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1);
+  fs::remove_all(dir);
 }
 
 TEST(Intrinsics, ProjectInvertsBackproject) {

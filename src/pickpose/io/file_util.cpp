@@ -18,26 +18,6 @@ struct FileCloser {
 };
 }  // namespace
 
-std::string ReadFileBytes(const std::string& path) {
-  const std::int64_t size = FileSize(path);
-  if (size < 0) Fail(path, ": cannot open (no such file or not a regular file)");
-  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "rb"));
-  if (!f) Fail(path, ": cannot open for reading (", std::strerror(errno), ")");
-  std::string bytes(static_cast<std::size_t>(size), '\0');
-  const std::size_t got = size > 0 ? std::fread(bytes.data(), 1, bytes.size(), f.get()) : 0;
-  if (got != bytes.size()) Fail(path, ": read ", got, " of ", size, " bytes");
-  return bytes;
-}
-
-void WriteFileBytes(const std::string& path, const std::string& bytes) {
-  std::unique_ptr<std::FILE, FileCloser> f(std::fopen(path.c_str(), "wb"));
-  if (!f) Fail(path, ": cannot open for writing (", std::strerror(errno), ")");
-  const std::size_t put = bytes.empty() ? 0 : std::fwrite(bytes.data(), 1, bytes.size(), f.get());
-  if (put != bytes.size() || std::fflush(f.get()) != 0) Fail(path, ": write failed (", std::strerror(errno), ")");
-  std::FILE* raw = f.release();
-  if (std::fclose(raw) != 0) Fail(path, ": write failed on close (", std::strerror(errno), ")");
-}
-
 std::int64_t FileSize(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return -1;

@@ -11,12 +11,13 @@
 #include <string_view>
 #include <vector>
 
+#include "pickpose/core/file_bytes.h"
+
 namespace pickpose::io_detail {
 
-// Whole file as bytes; throws Error "<path>: cannot open ..." when it cannot be read.
-std::string ReadFileBytes(const std::string& path);
-// Writes bytes; throws Error naming the path on failure.
-void WriteFileBytes(const std::string& path, const std::string& bytes);
+// Whole files as bytes (core/file_bytes.h).
+using ::pickpose::ReadFileBytes;
+using ::pickpose::WriteFileBytes;
 // Size of a file in bytes, -1 when it does not exist or is not a regular file.
 std::int64_t FileSize(const std::string& path);
 bool IsDirectory(const std::string& path);

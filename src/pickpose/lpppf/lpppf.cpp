@@ -1,18 +1,15 @@
 // pickpose/lpppf/lpppf.cpp: LPPPF model codes and pair matcher (lpppf.h).
 #include "pickpose/lpppf/lpppf.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <functional>
 #include <sstream>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/file_bytes.h"
 #include "pickpose/core/fnv1a.h"
 #include "pickpose/core/options.h"
 #include "pickpose/io/config.h"
@@ -192,32 +189,11 @@ void LpppfModel::Save(const std::string& path, const PatchAutoencoder& encoder) 
   w.Pod(checksum);
   const std::string bytes = std::move(w.out).str();
   // A second process sharing the cache sees the old file or the new one, never a prefix.
-  const std::string tmp = path + ".tmp" + std::to_string(getpid());
-  std::error_code ec;
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    Require(out.good(), path, ": cannot open for writing (", tmp, ")");
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out.good()) {
-      std::filesystem::remove(tmp, ec);
-      Fail(path, ": write error (disk full?)");
-    }
-  }
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    Fail(path, ": cannot replace the file (", ec.message(), ")");
-  }
+  ReplaceFileBytes(path, bytes);
 }
 
 LpppfModel LpppfModel::Load(const std::string& path, const PatchAutoencoder& encoder) {
-  std::ifstream file(path, std::ios::binary);
-  Require(file.good(), path, ": cannot open LPPPF database");
-  std::ostringstream buffer(std::ios::binary);
-  buffer << file.rdbuf();
-  Require(!file.bad(), path, ": read error");
-  const std::string bytes = std::move(buffer).str();
+  const std::string bytes = ReadFileBytes(path, "LPPPF database");
   BlobReader r{bytes, path, 0, {}};
   char magic[8];
   r.Bytes(magic, sizeof(magic));

@@ -3,16 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <unordered_map>
-
-#include <unistd.h>
 
 #include <Eigen/Eigenvalues>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/file_bytes.h"
 #include "pickpose/core/fnv1a.h"
 #include "pickpose/core/options.h"
 #include "pickpose/core/random.h"
@@ -90,14 +87,14 @@ struct Writer {
 };
 
 struct Reader {
-  std::istream& in;
+  const char* data;  // the next unread byte
   std::string path;
   std::uint64_t remaining;
   Fnv1a hash;
   void Bytes(void* p, std::size_t n) {
     Require(n <= remaining, path, ": truncated PPF model file (needs ", n, " more bytes, ", remaining, " left)");
-    in.read(static_cast<char*>(p), static_cast<std::streamsize>(n));
-    Require(static_cast<std::size_t>(in.gcount()) == n, path, ": read error");
+    if (n) std::memcpy(p, data, n);
+    data += n;
     remaining -= n;
     hash.Add(p, n);
   }
@@ -361,38 +358,17 @@ std::string PpfModel::Serialize() const {
 }
 
 void PpfModel::Save(const std::string& path) const {
-  const std::string bytes = Serialize();
   // Another process (a second `detect` sharing the cache) may read `path` while this one writes:
   // it sees the old file or the new one, never a prefix.
-  const std::string tmp = path + ".tmp" + std::to_string(getpid());
-  std::ofstream out(tmp, std::ios::binary);
-  Require(out.good(), path, ": cannot open for writing (", tmp, ")");
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  std::error_code ec;
-  if (!out.good()) {
-    std::filesystem::remove(tmp, ec);
-    Fail(path, ": write error (disk full?)");
-  }
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    Fail(path, ": cannot replace the file (", ec.message(), ")");
-  }
+  ReplaceFileBytes(path, Serialize());
 }
 
 PpfModel PpfModel::Load(const std::string& path) {
-  std::ifstream file(path, std::ios::binary);
-  Require(file.good(), path, ": cannot open PPF model file");
-  std::ostringstream bytes(std::ios::binary);
-  bytes << file.rdbuf();
-  Require(!file.bad(), path, ": read error");
-  return Deserialize(std::move(bytes).str(), path);
+  return Deserialize(ReadFileBytes(path, "PPF model file"), path);
 }
 
 PpfModel PpfModel::Deserialize(const std::string& bytes, const std::string& path) {
-  std::istringstream in(bytes, std::ios::binary);
-  Reader r{in, path, static_cast<std::uint64_t>(bytes.size()), {}};
+  Reader r{bytes.data(), path, static_cast<std::uint64_t>(bytes.size()), {}};
   char magic[8];
   r.Bytes(magic, sizeof(magic));
   Require(std::memcmp(magic, kMagic, sizeof(magic)) == 0, path, ": not a pickpose PPF model file (bad magic)");
