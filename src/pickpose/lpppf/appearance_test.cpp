@@ -14,11 +14,7 @@
 namespace pickpose {
 namespace {
 
-Intrinsics Camera() {
-  Intrinsics k;
-  k.width = 640; k.height = 480; k.fx = k.fy = 600; k.cx = 319.5; k.cy = 239.5;
-  return k;
-}
+Intrinsics Camera() { return TestBoardCamera(); }
 
 // TexturedBoard with its top face printed like a carton: plain, with a label (a dark frame
 // around text-like bars) and a barcode, nothing periodic.

@@ -13,11 +13,7 @@
 namespace pickpose {
 namespace {
 
-Intrinsics Camera() {
-  Intrinsics k;
-  k.width = 640; k.height = 480; k.fx = k.fy = 600; k.cx = 319.5; k.cy = 239.5;
-  return k;
-}
+Intrinsics Camera() { return TestBoardCamera(); }
 
 // The board 0.6 m below a camera looking down, turned 25 degrees about its normal and tilted
 // 15 degrees, on a floor 0.1 m below it.

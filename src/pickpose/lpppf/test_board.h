@@ -48,6 +48,17 @@ inline Mesh TexturedBoard(int seed) {
   return m;
 }
 
+// The 640 x 480 camera (f 600 px) of the synthetic captures.
+inline Intrinsics TestBoardCamera() {
+  Intrinsics k;
+  k.width = 640;
+  k.height = 480;
+  k.fx = k.fy = 600;
+  k.cx = 319.5;
+  k.cy = 239.5;
+  return k;
+}
+
 // A synthetic RGB-D capture of TexturedBoard at `camera_from_board`: its depth over a floor
 // `floor` metres from the camera, its top face's texture in colour, grey 90 elsewhere.
 inline RgbdFrame TexturedBoardCapture(const Mesh& board, const Pose& camera_from_board, const Intrinsics& k,
