@@ -170,7 +170,6 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
           "detect --method lpi needs a colour image (--rgb, or a --cloud with colours) for the patch codes");
   const Intrinsics& k = frame.intrinsics;
   std::shared_ptr<const PpfModel> model;
-  std::unique_ptr<PpfDetector> detector_ptr;
   PpfStats stats;
   std::vector<Detection> dets;
   std::vector<double> appearance;  // lpppf_appearance.enabled: each detection's NCC

@@ -4,8 +4,9 @@
 #include <nlohmann/json.hpp>
 
 #include "pickpose/core/error.h"
-#include "pickpose/geometry/cloud.h"
 #include "pickpose/core/options.h"
+#include "pickpose/core/parallel.h"
+#include "pickpose/geometry/cloud.h"
 #include "pickpose/io/config.h"
 
 namespace pickpose {
@@ -109,15 +110,22 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
           RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
     ncc.assign(dets.size(), 0.0);
     if (check) {
-      // The print decides: refined in the plane, checked, ranked by NCC (appearance.h).
+      // The print decides: refined in the plane, checked, ranked by NCC (appearance.h). The
+      // detections are independent: one per worker, each to its own slot.
+      const int n = std::min<int>(config_.appearance.detections, static_cast<int>(dets.size()));
+      std::vector<AppearanceFit> fits(n);
+      const int workers = WorkerCount(detector_->options().threads, static_cast<std::size_t>(n));
+      RunWorkers(workers, [&](int t) {
+        for (int d = t; d < n; d += workers)
+          fits[d] = RefineAppearance(appearance_, dets[d].camera_from_object, grey, frame.depth, frame.intrinsics,
+                                     config_.appearance);
+      });
       std::vector<std::pair<double, Detection>> kept;
-      for (int d = 0; d < std::min<int>(config_.appearance.detections, static_cast<int>(dets.size())); ++d) {
-        const AppearanceFit fit = RefineAppearance(appearance_, dets[d].camera_from_object, grey, frame.depth,
-                                                   frame.intrinsics, config_.appearance);
-        if (fit.ncc < config_.appearance.min_ncc) continue;
+      for (int d = 0; d < n; ++d) {
+        if (fits[d].ncc < config_.appearance.min_ncc) continue;
         Detection det = dets[d];
-        det.camera_from_object = fit.camera_from_object;
-        kept.emplace_back(fit.ncc, det);
+        det.camera_from_object = fits[d].camera_from_object;
+        kept.emplace_back(fits[d].ncc, det);
       }
       std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
       dets.clear();

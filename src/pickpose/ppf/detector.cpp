@@ -642,6 +642,10 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
                                                    PpfStats* stats, bool* no_region) const {
   PpfStats& st = *stats;
   st = PpfStats{};
+  if (region > 0 && !options_.segment) {  // without segment the whole scene is the only region
+    *no_region = true;
+    return {};
+  }
   if (intrinsics) {
     const std::string why = intrinsics->Check();
     Require(why.empty(), "PPF detection: invalid intrinsics: ", why);
