@@ -498,6 +498,37 @@ TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
   fs::remove_all(dir);
 }
 
+// A plank library (`sim planks --library`): every board is its own BOP object whose model is the
+// board's own scan; `detect` with the shipped library configuration writes rows that name
+// boards, and `eval` reports the image pick rate (the right board, at the right pose).
+TEST(Cli, PlankLibraryNamesEveryBoardAsItsOwnObject) {
+  const fs::path dir = TempDir("library");
+  const CliRun sim = Pickpose("sim planks --scenes 1 --planks 3 --views 1 --seed 5 --library --quiet --out " +
+                              (dir / "piles").string());
+  if (sim.code != 0 && sim.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << sim.output;
+  ASSERT_EQ(sim.code, 0) << sim.output;
+  std::ifstream info_file(dir / "piles" / "models" / "models_info.json");
+  const nlohmann::json info = nlohmann::json::parse(info_file);
+  EXPECT_EQ(info.size(), 3u);
+  std::ifstream gt_file(dir / "piles" / "test" / "000000" / "scene_gt.json");
+  const nlohmann::json gt = nlohmann::json::parse(gt_file);
+  std::set<int> ids;
+  for (const auto& g : gt.at("0")) ids.insert(g.at("obj_id").get<int>());
+  EXPECT_EQ(ids, (std::set<int>{1, 2, 3}));
+  for (int id = 1; id <= 3; ++id) EXPECT_TRUE(fs::exists(dir / "piles" / "models" / ("obj_00000" + std::to_string(id) + ".png")));
+  const CliRun det = Pickpose("--threads 2 detect --dataset " + (dir / "piles").string() + " --method lpppf --config " +
+                              std::string(PICKPOSE_SOURCE_DIR) + "/data/configs/plank_library.json --out " +
+                              (dir / "res.csv").string());
+  ASSERT_EQ(det.code, 0) << det.output;
+  const CliRun ev = Pickpose("eval --dataset " + (dir / "piles").string() + " --results " + (dir / "res.csv").string());
+  ASSERT_EQ(ev.code, 0) << ev.output;
+  const auto at = ev.output.rfind("RESULT ");
+  ASSERT_NE(at, std::string::npos) << ev.output;
+  const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
+  EXPECT_TRUE(result.contains("image_pick_rate")) << ev.output;
+  fs::remove_all(dir);
+}
+
 // `model scan` on a real capture of ../shared/data/palletizer: the small box taught from its
 // top face's corners (a textured PLY and its RGBA texture written), then found in the other
 // capture by `detect --method lpppf` with the shipped box configuration; clicked corners that

@@ -68,6 +68,8 @@ void RunEval(const EvalArgs& args) {
   std::cout << "object   instances  images  ADD(-S)  3mm/2deg      MSSD      MSPD  time [s]  estimates  false\n";
   for (const auto& [id, s] : report.per_object) PrintRow(std::to_string(id), s);
   PrintRow("all", report.overall);
+  std::cout << "image pick rate (each image's best estimate of any object, right object and pose): "
+            << Fixed(report.image_pick_rate, 4) << "\n";
   if (!args.instances_out.empty()) {
     std::FILE* out = std::fopen(args.instances_out.c_str(), "w");
     Require(out != nullptr, args.instances_out, ": cannot open for writing");
@@ -81,6 +83,7 @@ void RunEval(const EvalArgs& args) {
   }
   nlohmann::json result = ScoresJson(report.overall);
   result["ignored_rows"] = report.ignored_estimates;
+  result["image_pick_rate"] = report.image_pick_rate;
   nlohmann::json per_object = nlohmann::json::object();
   for (const auto& [id, s] : report.per_object) per_object[std::to_string(id)] = ScoresJson(s);
   result["per_object"] = per_object;

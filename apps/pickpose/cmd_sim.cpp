@@ -141,6 +141,7 @@ const RegisterCommand kSim({
         p->add_option("--planks", a->planks.planks, "planks per scene")->capture_default_str();
         p->add_option("--textures", a->planks.textures_dir, "folder of board photos (default: procedural wood)");
         p->add_option("--model-texture", a->planks.model_texture, "photo of the model's board, never used in the pile (default: the first --textures region, held out; else procedural)");
+        p->add_flag("--library", a->planks.library, "plank library: every board is its own BOP object, its model the board's own scan (obj_id says which board)");
         p->callback([a, p]() {
           ApplyConfig(*a, "sim_planks", true, *p);
           const auto stats = GeneratePlankDataset(a->dataset, a->planks, a->physics, Bar(a->quiet));

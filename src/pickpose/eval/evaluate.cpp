@@ -162,8 +162,11 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
   Tally overall;  // images counts (image, object) pairs here, for the picking rate
   int distinct_images = 0;
   const double pick_rotation = options.pick_rotation_deg * M_PI / 180.0;
+  int image_picks = 0;
   for (const BopImage& image : dataset.images()) {
     bool image_counted = false;
+    double best_score = -std::numeric_limits<double>::infinity();  // the image's best estimate, any object
+    bool best_correct = false;
     for (int obj_id : selected) {
       // A targets file (test_targets_bop19.json) says which objects of the image are scored,
       // as the BOP toolkit does.
@@ -182,6 +185,16 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
       if (const auto all_it = by_target.find({image.scene_id, image.im_id, obj_id}); all_it != by_target.end()) {
         const ObjectModel& model = model_of(obj_id);
         const std::vector<const PoseEstimate*>& list = all_it->second;
+        if (!list.empty() && list[0]->score > best_score) {
+          best_score = list[0]->score;
+          best_correct = false;
+          for (int g : gts)
+            if (CorrectForPicking(list[0]->camera_from_object, image.gt[g].camera_from_object, model.symmetries,
+                                  options.pick_translation, pick_rotation)) {
+              best_correct = true;
+              break;
+            }
+        }
         add_all.assign(list.size(), std::vector<double>(gts.size()));
         for (std::size_t e = 0; e < list.size(); ++e)
           for (std::size_t g = 0; g < gts.size(); ++g) {
@@ -283,7 +296,9 @@ EvalReport Evaluate(const BopDataset& dataset, const std::vector<PoseEstimate>& 
         report.instances.push_back(ie);
       }
     }
+    if (image_counted && best_correct) ++image_picks;
   }
+  report.image_pick_rate = distinct_images > 0 ? static_cast<double>(image_picks) / distinct_images : 0.0;
   for (const auto& [id, t] : tallies) report.per_object[id] = ScoresFrom(t);
   report.overall = ScoresFrom(overall);
   report.overall.images = distinct_images;

@@ -62,6 +62,11 @@ struct EvalReport {
   std::vector<InstanceErrors> instances;
   // Rows whose image is not in the dataset or whose object is not selected (not scored).
   int ignored_estimates = 0;
+  // A cell picks one thing per image: over the images that contain a selected object, the
+  // fraction whose highest-scoring estimate of any selected object is correct for picking
+  // (pick_translation, pick_rotation_deg) for an instance of that same object. With one model
+  // per board (a plank library) it says whether the chosen board was found and named right.
+  double image_pick_rate = 0;
 };
 
 // {I}, the discrete symmetries, and the continuous ones discretised in steps of at most

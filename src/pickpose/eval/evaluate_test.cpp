@@ -232,6 +232,27 @@ TEST_F(TinyDataset, SymmetricEquivalentCountsForAddSAndPicking) {
   EXPECT_NEAR(r2.per_object.at(2).pick_rate, 1, 1e-12);  // picking always uses the symmetries
 }
 
+// The image pick rate takes each image's best estimate over every object: correct when it is
+// right for an instance of its own object. An estimate naming object 2 at object 1's pose is
+// wrong even where object 1 lies.
+TEST_F(TinyDataset, ImagePickRateTakesTheBestEstimateOfAnyObject) {
+  const BopDataset ds = BopDataset::Open(dir_.string());
+  auto est = GroundTruthEstimates();
+  EXPECT_NEAR(Evaluate(ds, est, {}).image_pick_rate, 1, 1e-12);
+  // Scene 1 image 0: the best estimate names object 2 but sits on an object-1 instance.
+  PoseEstimate misnamed = est[0];
+  ASSERT_EQ(misnamed.obj_id, 1);
+  misnamed.obj_id = 2;
+  misnamed.score = 3;
+  est.push_back(misnamed);
+  EvalReport r = Evaluate(ds, est, {});
+  EXPECT_NEAR(r.image_pick_rate, 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(r.per_object.at(1).pick_rate, 1, 1e-12);  // object 1's own estimates are still right
+  // Scored below the right ones it changes nothing.
+  est.back().score = 0.5;
+  EXPECT_NEAR(Evaluate(ds, est, {}).image_pick_rate, 1, 1e-12);
+}
+
 TEST_F(TinyDataset, PileImageCountsTheBestScoringEstimate) {
   const BopDataset ds = BopDataset::Open(dir_.string());
   auto est = GroundTruthEstimates();

@@ -125,6 +125,7 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
         if (fits[d].ncc < config_.appearance.min_ncc) continue;
         Detection det = dets[d];
         det.camera_from_object = fits[d].camera_from_object;
+        det.confidence = fits[d].ncc;  // the ranking value (written as the result's score)
         kept.emplace_back(fits[d].ncc, det);
       }
       std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first > b.first; });

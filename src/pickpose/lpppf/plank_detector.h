@@ -56,8 +56,8 @@ class PlankDetector {
   // them, while a region gives nothing): the PPF engine's detections, the best
   // config.outline.detections outline-refined, then, with config.appearance.enabled, the best
   // config.appearance.detections refined by their appearance, those under min_ncc dropped and
-  // the rest ranked by NCC (Detection::outline keeps the depth score; the NCC goes to
-  // `appearance` when given, one per detection). `cloud`: the frame's back-projection
+  // the rest ranked by NCC, which becomes their `confidence` (the ranking value that results
+  // and the choice between models use; the NCC also goes to `appearance` when given). `cloud`: the frame's back-projection
   // (CloudFromDepth with colour) when the caller has it.
   std::vector<Detection> Detect(const RgbdFrame& frame, PpfStats* stats = nullptr, double* outline_seconds = nullptr,
                                 const PointCloud* cloud = nullptr, std::vector<double>* appearance = nullptr) const;

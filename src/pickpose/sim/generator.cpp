@@ -493,8 +493,10 @@ static GenerationStats GeneratePlankDatasetStaged(const DatasetOptions& d, const
 
   // BOP model: one object for the nominal plank size. Its texture is a board the pile never
   // uses (plank paper: the model's codes come from another board): --model-texture, else the
-  // library's held-out first region, else procedural from a fixed seed.
-  {
+  // library's held-out first region, else procedural from a fixed seed. A plank library instead
+  // writes every board as its own object below.
+  std::vector<BopObjectInfo> library;
+  if (!p.library) {
     Rng model_rng(static_cast<std::uint64_t>(d.seed), 0xB0B0);
     const Vec3d nominal(p.plank.length, p.plank.width, p.plank.thickness);
     Plank model = MakeUntexturedPlank(nominal, p.plank.pixels_per_metre);
@@ -529,7 +531,18 @@ static GenerationStats GeneratePlankDatasetStaged(const DatasetOptions& d, const
       PhysicsBody body;
       body.box_size = plank.size;
       body.mass = 500 * plank.size.prod();  // pine, about 500 kg/m^3
-      s.items.push_back(DynamicItem(s, std::move(plank.mesh), Role::kObject, 1, body));
+      int obj_id = 1;
+      if (p.library) {  // the board's intake scan: its own mesh and texture
+        obj_id = static_cast<int>(library.size()) + 1;
+        WritePly(Join(Join(d.out_dir, "models"), "obj_" + Id6(obj_id) + ".ply"), plank.mesh, true, 1000.0);
+        BopObjectInfo info;
+        info.obj_id = obj_id;
+        info.diameter = plank.size.norm();
+        info.bounds = ComputeBounds(plank.mesh.vertices);
+        info.symmetries_discrete = BoxSymmetries();
+        library.push_back(info);
+      }
+      s.items.push_back(DynamicItem(s, std::move(plank.mesh), Role::kObject, obj_id, body));
     }
     AddDistractors(s, d.distractors < 0 ? def.distractors : d.distractors, rng);
     // Planks fall yawed by at most +-20 degrees from the bin's long axis, inside the walls.
@@ -543,6 +556,7 @@ static GenerationStats GeneratePlankDatasetStaged(const DatasetOptions& d, const
     RenderScene(d, def, rig, scene, s, rng, stats, done, total, progress);
     ++stats.scenes;
   }
+  if (p.library) WriteModelsInfo(Join(Join(d.out_dir, "models"), "models_info.json"), library);
   stats.total_seconds = Seconds(t0);
   return stats;
 }

@@ -62,11 +62,16 @@ struct PlankSceneOptions {
   WoodOptions wood;
   // The palette alternates per scene when true ("red pine", "camphor pine").
   bool mix_palettes = true;
+  // A plank library (beyond the plank paper): every board of every pile is scanned on intake,
+  // so each is its own BOP object (obj_id 1, 2, ... in order of creation) whose model is the
+  // board itself (its size, its texture); the result's obj_id says which board was found.
+  bool library = false;
   template <class V> void Visit(V& v) {
     v("planks", planks, "-", "planks per scene");
     v("textures_dir", textures_dir, "-", "folder of board photos (empty = procedural wood)");
     v("model_texture", model_texture, "-", "photo of the model's board (empty: the first photo region, held out from the pile; procedural without textures_dir)");
     v("mix_palettes", mix_palettes, "-", "alternate red pine / camphor pine per scene");
+    v("library", library, "-", "every board is its own BOP object, its model the board's own scan (size and texture)");
   }
   std::string Check() const;
 };
