@@ -12,6 +12,7 @@
 
 #include "command.h"
 #include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
 
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/geometry/cloud.h"
@@ -44,13 +45,6 @@ std::array<Vec2d, 4> ParseCorners(const std::string& text) {
   std::array<Vec2d, 4> c;
   for (int i = 0; i < 4; ++i) c[i] = Vec2d(v[2 * i], v[2 * i + 1]);
   return c;
-}
-
-nlohmann::json RowMajor(const Pose& pose) {
-  nlohmann::json a = nlohmann::json::array();
-  for (int r = 0; r < 4; ++r)
-    for (int c = 0; c < 4; ++c) a.push_back(pose.matrix()(r, c));
-  return a;
 }
 
 void RunScan(const ScanArgs& a) {

@@ -92,16 +92,11 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
   const bool check = config_.appearance.enabled;
   Require(!check || !frame.color.Empty(), "LPPPF appearance check: the frame has no colour image");
   const ImageF grey = check ? GreyImage(frame.color) : ImageF();
-  PpfStats total;
   double seconds = 0;
-  std::vector<Detection> dets;
   std::vector<double> ncc;
-  const int regions = config_.detect.segment ? config_.detect.segment_regions : 1;
-  for (int region = 0; region < regions; ++region) {
-    PpfStats st;
-    bool no_region = false;
-    dets = detector_->DetectInRegion(*cloud, &frame.intrinsics, region, &st, &no_region);
-    AddStats(total, st);
+  // Each region's detections: the outline, then the appearance check; an empty result sends the
+  // engine to the next region down.
+  const auto region_step = [&](std::vector<Detection>& dets) {
     const auto t0 = std::chrono::steady_clock::now();
     OutlineRefineOptions outline = config_.outline;
     outline.threads = detector_->options().threads;  // the detector's thread policy
@@ -137,8 +132,9 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
       }
     }
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (!dets.empty() || no_region) break;
-  }
+  };
+  PpfStats total;
+  std::vector<Detection> dets = detector_->Detect(*cloud, &frame.intrinsics, &total, region_step);
   if (stats) *stats = total;
   if (outline_seconds) *outline_seconds = seconds;
   if (appearance) *appearance = ncc;

@@ -606,6 +606,9 @@ std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* sta
   return Detect(cloud, &frame.intrinsics, stats);
 }
 
+namespace {
+
+// Adds `part`'s stage times to `total`; its counts replace total's (the last region tried).
 void AddStats(PpfStats& total, const PpfStats& part) {
   total.preprocess += part.preprocess;
   total.describe += part.describe;
@@ -621,8 +624,10 @@ void AddStats(PpfStats& total, const PpfStats& part) {
   total.clusters = part.clusters;
 }
 
+}  // namespace
+
 std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Intrinsics* intrinsics,
-                                           PpfStats* stats) const {
+                                           PpfStats* stats, const RegionStep& region_step) const {
   // With segment: the top region first, then the next ones down while a region gives nothing.
   const int tries = options_.segment ? options_.segment_regions : 1;
   PpfStats total;
@@ -632,6 +637,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
     bool no_region = false;
     found = DetectInRegion(scene_in, intrinsics, rank, &st, &no_region);
     AddStats(total, st);
+    if (region_step) region_step(found);
     if (!found.empty() || no_region) break;
   }
   if (stats) *stats = total;

@@ -23,6 +23,7 @@
 // Units: metres and radians; fractions are relative to the model diameter.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -160,9 +161,6 @@ struct PpfStats {
   int scene_points = 0, reference_points = 0, hypotheses = 0, clusters = 0;
 };
 
-// Adds `part`'s stage times to `total`; its counts replace total's (the last region tried).
-void AddStats(PpfStats& total, const PpfStats& part);
-
 // One vote peak: a pose hypothesis with its vote count.
 struct PoseHypothesis {
   Pose camera_from_object = Pose::Identity();
@@ -215,15 +213,12 @@ class PpfDetector {
   // Detections in a cloud in the camera frame. Organised clouds with `intrinsics` are verified
   // against their depth (free space); otherwise against the nearest scene points. Normals of
   // the cloud are ignored (re-estimated on the subsampled scene).
+  // With segment, regions are tried from the top down (segment_regions of them) while one gives
+  // no detection. `region_step`, when given, runs on each region's detections before that test
+  // and may refine, drop or reorder them (the plank recogniser's outline and appearance steps).
+  using RegionStep = std::function<void(std::vector<Detection>& detections)>;
   std::vector<Detection> Detect(const PointCloud& scene, const Intrinsics* intrinsics,
-                                PpfStats* stats = nullptr) const;
-
-  // Steps 1-6 on one region: with segment, the region-th qualifying cluster from the top (0: the
-  // top one; Detect tries segment_regions of them); without, the whole scene (region 0).
-  // `no_region` is set when there is no such region (nothing further down to try); `stats` is
-  // required.
-  std::vector<Detection> DetectInRegion(const PointCloud& scene, const Intrinsics* intrinsics, int region,
-                                        PpfStats* stats, bool* no_region) const;
+                                PpfStats* stats = nullptr, const RegionStep& region_step = {}) const;
 
   const PpfModel& model() const { return *model_; }
   const PpfOptions& options() const { return options_; }
@@ -235,6 +230,12 @@ class PpfDetector {
   PpfOptions options_;
   std::vector<Pose> symmetries_;
   double model_spacing_ = 0;  // PointSpacing of the model's points (ICP visibility surfels)
+
+  // Steps 1-6 on one region: with segment, the region-th qualifying cluster from the top (0: the
+  // top one); without, the whole scene (region 0). `no_region` is set when there is no such
+  // region (nothing further down to try).
+  std::vector<Detection> DetectInRegion(const PointCloud& scene, const Intrinsics* intrinsics, int region,
+                                        PpfStats* stats, bool* no_region) const;
 };
 
 }  // namespace pickpose
