@@ -690,6 +690,27 @@ TEST(Cli, KeypointsTrainResumeAndDetect) {
                                  models + "/obj_000006.ply --weights " + w);
   EXPECT_EQ(routed.code, 0) << routed.output;
   EXPECT_NE(routed.output.find("\"obj_id\":6"), std::string::npos) << routed.output;
+  EXPECT_FALSE(j.at("score_calibrated").get<bool>());
+  // The score calibration: weights without one cannot be tested; a fit needs right and wrong
+  // poses, which two frames and a 2-epoch network may not give (then a clear refusal).
+  const std::string calibrated = (dir / "cat_cal.pkw").string();
+  const CliRun untested = Pickpose("calibrate keypoints --dataset " + ds + " --split train --obj-ids 6 --weights " + w +
+                                   " --models " + models + " --test");
+  EXPECT_EQ(untested.code, 1);
+  EXPECT_NE(untested.output.find("carry no score calibration"), std::string::npos) << untested.output;
+  const CliRun cal = Pickpose("calibrate keypoints --dataset " + ds + " --split train --obj-ids 6 --weights " + w +
+                              " --models " + models + " --out " + calibrated);
+  if (cal.code == 0) {
+    const CliRun calibrated_one = Pickpose("keypoints detect --rgb " + rgb + " --camera " + ds + "/camera.json --model " +
+                                           models + "/obj_000006.ply --weights " + calibrated);
+    ASSERT_EQ(calibrated_one.code, 0) << calibrated_one.output;
+    EXPECT_TRUE(LastJsonLine(calibrated_one.output).at("score_calibrated").get<bool>());
+  } else {
+    EXPECT_EQ(cal.code, 1);
+    EXPECT_TRUE(cal.output.find("poses are correct") != std::string::npos ||
+                cal.output.find("no detections") != std::string::npos)
+        << cal.output;
+  }
   fs::remove_all(dir);
 }
 

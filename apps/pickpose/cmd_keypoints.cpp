@@ -4,6 +4,7 @@
 //       [--models DIR] --out results.csv
 //   pickpose keypoints detect --rgb IMAGE --camera JSON --model MESH [--obj-id 6 | --weights FILE]
 //       [--overlay PNG]                                           (prints JSON)
+//   pickpose calibrate keypoints --dataset DIR --obj-ids 6 [--weights FILE] --out FILE.pkw [--test]
 // Weights default to data/weights/keypoints_obj_%06d.pkw (found like the demo's data); each
 // records the sha256 of its mesh and refuses another one (--models: the meshes to check
 // against and to use for the mask check, default the dataset's models/).
@@ -12,9 +13,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <string>
@@ -24,9 +27,14 @@
 #include "command.h"
 #include "keypoints_cli.h"
 #include "pickpose/core/error.h"
+#include "pickpose/core/logistic.h"
+#if defined(PICKPOSE_HAS_EVAL)
+#include "pickpose/eval/pose_error.h"
+#endif
 #include "pickpose/io/bop.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/io/mesh_io.h"
+#include "pickpose/io/output.h"
 #include "pickpose/keypoints/crop.h"
 #include "pickpose/keypoints/detector.h"
 #include "pickpose/keypoints/keypoints.h"
@@ -221,7 +229,8 @@ void RunOneFrame(KeypointsArgs a) {
   const auto t0 = Clock::now();
   const KeypointDetection d = DetectWithKeypoints(net, rgb, k, mesh, a.detector);
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-  nlohmann::json j = {{"obj_id", net.obj_id()}, {"found", d.found}, {"score", d.score}, {"time_s", seconds},
+  nlohmann::json j = {{"obj_id", net.obj_id()}, {"found", d.found}, {"score", d.score}, {"raw_score", d.raw_score},
+                      {"score_calibrated", !net.score_calibration().empty()}, {"time_s", seconds},
                       {"inlier_fraction", d.inlier_fraction},
                       {"coarse", {{"blob_px", d.coarse_blob_pixels}, {"max_probability", d.coarse_max_probability}}},
                       {"times_s", {{"coarse", d.coarse_seconds}, {"crop", d.crop_seconds}, {"pose", d.pose_seconds}}}};
@@ -236,6 +245,21 @@ void RunOneFrame(KeypointsArgs a) {
                        {"min_overlap", a.detector.mask_check.min_overlap}};
   }
   j["crop"] = {{"x0", d.crop_window.x0}, {"y0", d.crop_window.y0}, {"scale", d.crop_window.scale}};
+  // The voted keypoints in the frame (Eq. 2-3; null where no rays met) next to the model's
+  // keypoints they belong to, so that a user can check the network's 2-D output by itself.
+  const std::vector<KeypointVote> frame_votes = VotesInFrame(d.votes, HalfWindow(d.crop_window));
+  nlohmann::json keypoints = nlohmann::json::array();
+  for (std::size_t i = 0; i < frame_votes.size(); ++i) {
+    const KeypointVote& vote = frame_votes[i];
+    const Vec3f m = net.keypoints().points.at(i) * 1000.0f;
+    nlohmann::json kp = {{"model_mm", {m.x(), m.y(), m.z()}}, {"uv", nullptr}};
+    if (vote.Valid()) {
+      kp["uv"] = {vote.mean.x(), vote.mean.y()};
+      kp["cov_px2"] = {vote.covariance(0, 0), vote.covariance(0, 1), vote.covariance(1, 1)};
+    }
+    keypoints.push_back(kp);
+  }
+  j["keypoints"] = keypoints;
   if (!a.overlay.empty()) {
     DrawOverlay(rgb, d, mesh, k);
     WritePng(a.overlay, rgb);
@@ -243,6 +267,135 @@ void RunOneFrame(KeypointsArgs a) {
   }
   std::cout << j.dump() << std::endl;
 }
+
+#if defined(PICKPOSE_HAS_EVAL)
+// `calibrate keypoints`: the score calibration of one object's weights (CONVENTIONS.md: score =
+// P(ADD(-S) < 0.1 d)). Every image of a dataset with ground truth is searched for the object, the
+// one pose per image labelled correct when its ADD(-S) to an instance of the object is under
+// 0.1 d (frames without the object give the negatives a cell sees), and a logistic model maps
+// KeypointScoreFeatures to the label. The coefficients go into a copy of the weights (metadata
+// "score_calibration"), so the file carries its own calibration. The fit's reliability is
+// also measured on the held-out odd images of a fit on the even ones. --test measures the
+// calibration the weights already carry instead.
+struct CalibrateKeypointsArgs {
+  std::string dataset, split = "test", models, out, weights;
+  std::vector<int> obj_ids;
+  bool test = false;
+  KeypointDetectorOptions detector;
+};
+
+nlohmann::json BinsJson(const std::vector<ReliabilityBin>& bins) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& b : bins)
+    j.push_back({{"lower", b.lower}, {"upper", b.upper}, {"count", b.count}, {"mean_predicted", b.mean_predicted},
+                 {"observed", b.observed}});
+  return j;
+}
+
+void RunCalibrateKeypoints(CalibrateKeypointsArgs a) {
+  Require(a.obj_ids.size() == 1, "calibrate keypoints: one object's weights at a time: give exactly one --obj-ids (got ",
+          a.obj_ids.size(), ")");
+  Require(a.test || !a.out.empty(), "calibrate keypoints: give --out FILE.pkw (the calibrated weights), or --test");
+  if (!a.out.empty()) RequireWritableOutput(a.out);
+  ApplyThreads(a.detector);
+  const int id = a.obj_ids[0];
+  const BopDataset dataset = BopDataset::Open(a.dataset, a.split);  // labels need ground truth
+  std::vector<ObjectModel> models = LoadModels({id}, a.weights.empty() ? std::vector<std::string>{} : std::vector<std::string>{a.weights},
+                                               a.models.empty() ? a.dataset + "/models" : a.models);
+  KeypointNetwork& net = *models[0].net;
+  Require(!a.test || !net.score_calibration().empty(), "calibrate keypoints --test: the weights carry no score calibration");
+  const BopObjectInfo& info = dataset.object(id);
+  const std::vector<Vec3f> points = dataset.LoadModel(id, true).vertices;
+  std::vector<std::vector<double>> rows;
+  std::vector<int> labels;
+  std::vector<double> scores;
+  int images = 0, with_object = 0;
+  const auto t0 = Clock::now();
+  for (const BopImage& image : dataset.images()) {
+    if (image.rgb_path.empty()) continue;
+    ++images;
+    const bool present = std::any_of(image.gt.begin(), image.gt.end(), [&](const BopInstance& g) { return g.obj_id == id; });
+    with_object += present;
+    const KeypointDetection d = DetectWithKeypoints(net, ReadImageU8(image.rgb_path), image.intrinsics, models[0].mesh, a.detector);
+    if (images % 10 == 0) std::fprintf(stderr, "\rcalibrate keypoints: %d images, %zu poses", images, rows.size() + d.found);
+    if (!d.found) continue;
+    double error = std::numeric_limits<double>::infinity();
+    for (const BopInstance& g : image.gt)
+      if (g.obj_id == id)
+        error = std::min(error, info.Symmetric() ? AddS(points, d.camera_from_object, g.camera_from_object)
+                                                 : Add(points, d.camera_from_object, g.camera_from_object));
+    const auto f = KeypointScoreFeatures(d);
+    rows.emplace_back(f.begin(), f.end());
+    labels.push_back(error < 0.1 * info.diameter);
+    scores.push_back(d.score);
+  }
+  std::fprintf(stderr, "\n");
+  Require(!rows.empty(), "calibrate keypoints: no detections to calibrate on (", images, " images of ", a.dataset, ")");
+  const int correct = static_cast<int>(std::count(labels.begin(), labels.end(), 1));
+  nlohmann::json report = {{"dataset", a.dataset}, {"obj_id", id}, {"images", images}, {"images_with_object", with_object},
+                           {"poses", rows.size()}, {"correct", correct},
+                           {"seconds", std::chrono::duration<double>(Clock::now() - t0).count()}};
+  if (a.test) {
+    const auto bins = Reliability(scores, labels);
+    report["ece"] = ExpectedCalibrationError(bins);
+    report["bins"] = BinsJson(bins);
+    std::cout << nlohmann::json{{"calibration_test", report}}.dump() << std::endl;
+    return;
+  }
+  Require(correct > 0 && correct < static_cast<int>(rows.size()), "calibrate keypoints: ", correct, " of ", rows.size(),
+          " poses are correct; a calibration needs both correct and wrong poses (more or other images)");
+  const auto predict = [](const std::vector<std::vector<double>>& x, const std::vector<double>& w) {
+    std::vector<double> p;
+    for (const auto& r : x) p.push_back(LogisticProbability(w, r.data()));
+    return p;
+  };
+  // Held out: fit on the even poses, measure on the odd ones.
+  std::vector<std::vector<double>> fit_rows, test_rows;
+  std::vector<int> fit_labels, test_labels;
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    (i % 2 ? test_rows : fit_rows).push_back(rows[i]);
+    (i % 2 ? test_labels : fit_labels).push_back(labels[i]);
+  }
+  nlohmann::json held_out = nullptr;
+  if (std::count(fit_labels.begin(), fit_labels.end(), 1) > 0 && std::count(fit_labels.begin(), fit_labels.end(), 0) > 0) {
+    const auto bins = Reliability(predict(test_rows, FitLogistic(fit_rows, fit_labels)), test_labels);
+    held_out = {{"poses", test_rows.size()}, {"ece", ExpectedCalibrationError(bins)}, {"bins", BinsJson(bins)}};
+  }
+  const std::vector<double> w = FitLogistic(rows, labels);
+  const auto bins = Reliability(predict(rows, w), labels);
+  nlohmann::json names = nlohmann::json::array();
+  for (int k = 0; k < kKeypointScoreFeatures; ++k) names.push_back(KeypointScoreFeatureName(k));
+  report["coefficients"] = w;
+  report["features"] = names;
+  report["ece"] = ExpectedCalibrationError(bins);
+  report["bins"] = BinsJson(bins);
+  report["held_out"] = held_out;
+  nlohmann::json meta = nlohmann::json::parse(net.metadata());
+  meta["score_calibration"] = report;
+  net.set_metadata(meta.dump());
+  net.Save(a.out);
+  report.erase("bins");
+  std::cout << nlohmann::json{{"calibration", report}, {"out", a.out}}.dump() << std::endl;
+}
+
+const RegisterCommand kCalibrateKeypoints{{
+    "calibrate",
+    "score calibrations: `calibrate keypoints --dataset DIR --obj-ids 6 --out FILE.pkw`",
+    [](CLI::App& sub) {
+      auto a = std::make_shared<CalibrateKeypointsArgs>();
+      CLI::App* k = sub.add_subcommand(
+          "keypoints", "logistic calibration of the keypoint detector's score (P(ADD(-S) < 0.1 d)), written into the weights");
+      k->add_option("--dataset", a->dataset, "BOP dataset with ground truth (simulated frames no training used)")->required();
+      k->add_option("--split", a->split, "split folder")->capture_default_str();
+      k->add_option("--obj-ids", a->obj_ids, "the object (one id)")->required()->delimiter(',');
+      k->add_option("--weights", a->weights, "weights to calibrate (default: data/weights/keypoints_obj_%06d.pkw)");
+      k->add_option("--models", a->models, "meshes the weights are checked against (default: DATASET/models)");
+      k->add_option("--out", a->out, "the calibrated weights to write (.pkw; may be --weights itself)");
+      k->add_flag("--test", a->test, "measure the calibration the weights carry (reliability, ECE) instead of fitting");
+      k->callback([a] { RunCalibrateKeypoints(*a); });
+    },
+    37}};
+#endif  // PICKPOSE_HAS_EVAL
 
 const RegisterCommand kKeypoints{{
     "keypoints",

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 
@@ -157,7 +158,7 @@ void RunTrainPatches(TrainArgs a) {
 // `pickpose train keypoints`: the keypoint network (docs/keypoints.md) on a BOP dataset with
 // rgb, mask_visib and scene_gt, e.g. one `pickpose sim objects --clutter N --split train` wrote.
 struct TrainKeypointsArgs {
-  std::string dataset, out, resume, loss_csv, models, split = "train";
+  std::string dataset, out, resume, loss_csv, models, init, split = "train";
   std::vector<int> obj_ids;
   KeypointNetOptions network;
   KeypointTrainOptions training;
@@ -174,6 +175,12 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   RequireWritableOutput(a.out);  // before hours of training, not after
   SetTorchThreads(RequestedThreads());
   const int obj_id = a.obj_ids[0];
+  Require(a.init.empty() || a.resume.empty(), "train keypoints: give --init (start from trained weights) or --resume (continue a checkpoint), not both");
+  std::optional<KeypointNetwork> init;
+  if (!a.init.empty()) {
+    init.emplace(KeypointNetwork::Load(a.init));
+    a.network = init->options();  // the architecture is the trained network's
+  }
   const auto t0 = std::chrono::steady_clock::now();
   // The keypoints belong to the mesh file of --models (default: the dataset's models/); a
   // simulated dataset's models are re-exports, so pass the originals to ship weights for them.
@@ -187,6 +194,7 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   std::fprintf(stderr, "train keypoints: obj %d, %d images, %d crop samples + %d frame samples per epoch (read in %.1f s)\n",
                obj_id, set.images(), set.crops(), set.frames(), data_seconds);
   KeypointNetwork net(a.network, keypoints, obj_id, a.training.seed);
+  if (init) net.InitialiseFrom(*init, "train keypoints --init " + a.init);
   if (a.training.checkpoint.empty()) a.training.checkpoint = a.out + ".ckpt";
   const std::string loss_path = a.loss_csv.empty() ? a.out + ".loss.csv" : a.loss_csv;
   const auto t_train = std::chrono::steady_clock::now();
@@ -218,6 +226,7 @@ void RunTrainKeypoints(TrainKeypointsArgs a, const std::string& command_line) {
   nlohmann::json meta;
   meta["command"] = command_line;
   meta["training"] = {{"options", OptionsToJson(a.training)}, {"data", OptionsToJson(a.data)}, {"dataset", a.dataset},
+                      {"init", a.init.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.init)},
                       {"mesh", mesh_path}, {"images", set.images()}, {"crop_samples", set.crops()},
                       {"frame_samples", set.frames()}, {"epochs_run", history.size()}, {"train_seconds", train_seconds},
                       {"threads", RequestedThreads()}, {"final_loss", history.back().loss},
@@ -281,6 +290,7 @@ const RegisterCommand kTrain{{
       k->add_option("--frame-fraction", ka->data.frame_fraction, "downscaled-frame samples per crop sample")->capture_default_str();
       k->add_option("--max-images", ka->data.max_images, "read at most this many images (0: all)")->capture_default_str();
       k->add_option("--resume", ka->resume, "continue from this checkpoint");
+      k->add_option("--init", ka->init, "start from these trained weights (.pkw, e.g. the shipped ones or another object's): fine-tuning; the architecture is theirs");
       k->add_option("--checkpoint", ka->training.checkpoint, "checkpoint written every epoch (default: OUT.ckpt)");
       k->add_option("--loss-csv", ka->loss_csv, "loss per epoch (default: OUT.loss.csv)");
       k->add_flag("--quiet", ka->quiet, "no progress bar");
@@ -288,7 +298,8 @@ const RegisterCommand kTrain{{
         RunTrainKeypoints(*ka, "pickpose train keypoints --dataset " + ka->dataset + " --obj-ids " + std::to_string(ka->obj_ids.at(0)) +
                                    " --out " + ka->out + " --epochs " + std::to_string(ka->training.epochs) +
                                    " --seed " + std::to_string(ka->training.seed) + " --width " + std::to_string(ka->network.width) +
-                                   (ka->models.empty() ? "" : " --models " + ka->models));
+                                   (ka->models.empty() ? "" : " --models " + ka->models) +
+                                   (ka->init.empty() ? "" : " --init " + ka->init));
       });
 #endif
     },

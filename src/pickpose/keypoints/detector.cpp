@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/logistic.h"
 #include "pickpose/core/options.h"
 
 namespace pickpose {
@@ -64,6 +65,17 @@ double InlierFraction(const KeypointVote& vote, int foreground_pixels, const Vot
   if (!vote.Valid()) return 0;
   const int counting = voting.max_inlier_pixels > 0 ? std::min(foreground_pixels, voting.max_inlier_pixels) : foreground_pixels;
   return std::clamp(vote.weight / (static_cast<double>(vote.hypotheses) * std::max(counting, 1)), 0.0, 1.0);
+}
+
+std::array<double, kKeypointScoreFeatures> KeypointScoreFeatures(const KeypointDetection& d) {
+  return {1.0, d.mask_check.overlap, d.mask_check.iou, d.inlier_fraction, d.coarse_max_probability};
+}
+
+const char* KeypointScoreFeatureName(int index) {
+  static const char* const names[kKeypointScoreFeatures] = {"intercept", "overlap", "iou", "inlier_fraction",
+                                                            "coarse_probability"};
+  Require(index >= 0 && index < kKeypointScoreFeatures, "keypoint score feature index ", index, " out of range");
+  return names[index];
 }
 
 KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8& rgb, const Intrinsics& intrinsics,
@@ -133,7 +145,14 @@ KeypointDetection DetectWithKeypoints(const KeypointNetwork& net, const ImageU8&
   for (const KeypointVote& v : d.votes) fraction += InlierFraction(v, fg, options.voting);
   d.inlier_fraction = d.votes.empty() ? 0 : fraction / static_cast<double>(d.votes.size());
   d.mask_check = CompareMasks(d.crop_mask, RenderSilhouetteInWindow(mesh, d.camera_from_object, d.crop_intrinsics), options.mask_check);
-  d.score = std::clamp(d.mask_check.overlap * d.inlier_fraction, 0.0, 1.0);
+  d.raw_score = std::clamp(d.mask_check.overlap * d.inlier_fraction, 0.0, 1.0);
+  const std::vector<double>& calibration = net.score_calibration();
+  if (calibration.empty()) {
+    d.score = d.raw_score;
+  } else {
+    const auto f = KeypointScoreFeatures(d);
+    d.score = LogisticProbability(calibration, f.data());
+  }
   d.found = true;
   d.pose_seconds = Since(t0);
   return d;

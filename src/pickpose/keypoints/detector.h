@@ -9,11 +9,15 @@
 //     shifted and scaled (crop.h: exact); the votes mapped back to the frame (mean by the window,
 //     covariance / s^2) for the uncertainty PnP (Eq. 4) with the camera's intrinsics;
 //  4. the mask check (Eq. 5) of the pose against the crop's mask, in the same grid.
-// score = the mask check's overlap |M_S n M_P| / |M_S| times the mean over keypoints of the
-// fraction of counting pixels that are inliers of the chosen hypotheses, both in [0, 1]; it
-// ranks estimates, it is not yet calibrated to P(ADD(-S) < 0.1 d) (docs/keypoints.md).
+// raw_score = the mask check's overlap |M_S n M_P| / |M_S| times the mean over keypoints of the
+// fraction of counting pixels that are inliers of the chosen hypotheses, both in [0, 1].
+// score = P(ADD(-S) < 0.1 d), a logistic model over KeypointScoreFeatures whose coefficients
+// the weights file carries (KeypointNetwork::score_calibration, fitted by `pickpose calibrate
+// keypoints` on simulated frames with ground truth); weights without one give score = raw_score,
+// which ranks but is no probability (CONVENTIONS.md asks for one: docs/keypoints.md).
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -54,7 +58,8 @@ struct KeypointDetection {
   bool found = false;
   std::string reason;                           // why not found
   Pose camera_from_object = Pose::Identity();   // metres
-  double score = 0;                             // [0, 1], header
+  double score = 0;                             // [0, 1]: P(ADD(-S) < 0.1 d) when the weights are calibrated, else raw_score
+  double raw_score = 0;                         // mask overlap x inlier_fraction, [0, 1]
   double inlier_fraction = 0;                   // mean over keypoints, [0, 1]
   MaskCheckResult mask_check;
   CropWindow coarse_window, crop_window;        // input windows of both passes
@@ -65,6 +70,12 @@ struct KeypointDetection {
   double coarse_max_probability = 0;            // the coarse pass's highest P(object)
   double coarse_seconds = 0, crop_seconds = 0, pose_seconds = 0;
 };
+
+// Features of a found detection for the score calibration, in this order: 1 (intercept), the
+// mask check's overlap and IoU, the inlier fraction, the coarse pass's highest P(object).
+constexpr int kKeypointScoreFeatures = 5;
+std::array<double, kKeypointScoreFeatures> KeypointScoreFeatures(const KeypointDetection& detection);
+const char* KeypointScoreFeatureName(int index);
 
 // The object of `network` in `rgb` (3 channels) seen by a camera with `intrinsics` (the image's
 // size); `mesh` is the object's model (metres) for the mask check. Throws Error for bad input.

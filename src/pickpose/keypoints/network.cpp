@@ -17,6 +17,7 @@
 #include "pickpose/core/random.h"
 #include "pickpose/io/config.h"
 #include "pickpose/io/output.h"
+#include "pickpose/keypoints/detector.h"  // kKeypointScoreFeatures
 
 namespace pickpose {
 namespace {
@@ -203,6 +204,7 @@ struct KeypointNetwork::Impl {
   int obj_id = 0;
   std::shared_ptr<Net> net;
   std::string metadata = "{}";
+  std::vector<double> score_calibration;  // from metadata's "score_calibration"
 };
 
 KeypointNetwork::KeypointNetwork(const KeypointNetOptions& options, const KeypointSet& keypoints, int obj_id, int seed)
@@ -228,12 +230,47 @@ const KeypointNetOptions& KeypointNetwork::options() const { return impl_->optio
 const KeypointSet& KeypointNetwork::keypoints() const { return impl_->keypoints; }
 int KeypointNetwork::obj_id() const { return impl_->obj_id; }
 const std::string& KeypointNetwork::metadata() const { return impl_->metadata; }
+namespace {
+// metadata's "score_calibration": {"coefficients": [kKeypointScoreFeatures numbers], ...}.
+std::vector<double> ScoreCalibrationOf(const nlohmann::json& metadata, const std::string& what) {
+  if (!metadata.is_object() || !metadata.contains("score_calibration")) return {};
+  const nlohmann::json& c = metadata["score_calibration"];
+  Require(c.is_object() && c.contains("coefficients") && c["coefficients"].is_array(), what,
+          ": score_calibration has no \"coefficients\" array");
+  std::vector<double> w;
+  for (const nlohmann::json& x : c["coefficients"]) {
+    Require(x.is_number() && std::isfinite(x.get<double>()), what, ": score_calibration has a coefficient that is not a finite number");
+    w.push_back(x.get<double>());
+  }
+  Require(w.size() == static_cast<std::size_t>(kKeypointScoreFeatures), what, ": score_calibration has ", w.size(),
+          " coefficients, expected ", kKeypointScoreFeatures, " (intercept, overlap, iou, inlier_fraction, coarse_probability)");
+  return w;
+}
+}  // namespace
+
 void KeypointNetwork::set_metadata(const std::string& json) {
-  (void)Parse(json, "keypoint network metadata is not JSON");
+  const nlohmann::json j = Parse(json, "keypoint network metadata is not JSON");
+  impl_->score_calibration = ScoreCalibrationOf(j, "keypoint network metadata");
   impl_->metadata = json;
 }
+const std::vector<double>& KeypointNetwork::score_calibration() const { return impl_->score_calibration; }
 void KeypointNetwork::RequireMesh(const std::string& mesh_sha256, const std::string& mesh_name) const {
   RequireSameMesh(impl_->keypoints, mesh_sha256, mesh_name);
+}
+
+void KeypointNetwork::InitialiseFrom(const KeypointNetwork& trained, const std::string& what) {
+  const KeypointNetOptions& a = impl_->options;
+  const KeypointNetOptions& b = trained.impl_->options;
+  Require(a.keypoints == b.keypoints && a.width == b.width && a.residual_blocks == b.residual_blocks &&
+              a.crop_size == b.crop_size,
+          what, ": a network of keypoints ", b.keypoints, ", width ", b.width, ", blocks ", b.residual_blocks, ", crop ",
+          b.crop_size, " cannot initialise one of keypoints ", a.keypoints, ", width ", a.width, ", blocks ",
+          a.residual_blocks, ", crop ", a.crop_size);
+  torch::NoGradGuard no_grad;
+  const auto from_params = trained.impl_->net->named_parameters(true);
+  for (auto& p : impl_->net->named_parameters(true)) p.value().copy_(from_params[p.key()]);
+  const auto from_buffers = trained.impl_->net->named_buffers(true);
+  for (auto& p : impl_->net->named_buffers(true)) p.value().copy_(from_buffers[p.key()]);
 }
 
 double KeypointNetwork::MultiplyAdds(int width, int height) const {
@@ -315,7 +352,7 @@ KeypointNetwork KeypointNetwork::Load(const std::string& path) {
   ReadModelJson(model, path, impl->keypoints, impl->obj_id);
   Require(static_cast<int>(impl->keypoints.points.size()) == impl->options.keypoints, path, ": ",
           impl->keypoints.points.size(), " keypoints for a network of ", impl->options.keypoints);
-  (void)Parse(metadata, path + ": corrupt metadata block");
+  impl->score_calibration = ScoreCalibrationOf(Parse(metadata, path + ": corrupt metadata block"), path);
   impl->metadata = metadata;
   impl->net = std::make_shared<Net>(impl->options);
   DeserializeModule(*impl->net, params, path);

@@ -113,10 +113,21 @@ class KeypointNetwork {
   const KeypointSet& keypoints() const;
   int obj_id() const;
   // Free-form JSON saved with the weights (command, seed, data, times). "{}" by default.
+  // Its "score_calibration" member, when present, holds "coefficients": the logistic model of
+  // the detector's score (detector.h, kKeypointScoreFeatures numbers); set_metadata and Load
+  // refuse one of another length or with a non-finite number.
   const std::string& metadata() const;
   void set_metadata(const std::string& json);
+  // The coefficients of metadata's "score_calibration" (empty when it has none).
+  const std::vector<double>& score_calibration() const;
   // Throws Error when the weights belong to another mesh (RequireSameMesh, naming both hashes).
   void RequireMesh(const std::string& mesh_sha256, const std::string& mesh_name) const;
+
+  // Copies every learned parameter and buffer of `trained` (a network of the same options,
+  // typically another object's or an earlier run's) into this one: fine-tuning starts from it.
+  // This network keeps its own keypoints, obj_id and mesh. Throws Error naming `what` when the
+  // options differ.
+  void InitialiseFrom(const KeypointNetwork& trained, const std::string& what);
 
   // Runs the network on 3 x height x width planar RGB floats in [0, 1] (crop.h SampleWindow);
   // width and height multiples of 8. Thread-safe.

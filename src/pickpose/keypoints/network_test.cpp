@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -130,6 +132,36 @@ TEST(KeypointNetwork, SaveLoadRoundTripGivesTheSamePrediction) {
   EXPECT_EQ(c.foreground.height, 12);
   EXPECT_THROW(net.Predict(std::vector<float>(3 * 30 * 30), 30, 30), Error);
   EXPECT_GT(net.MultiplyAdds(32, 32), 0);
+}
+
+TEST(KeypointNetwork, InitialiseFromCopiesTheWeightsAndKeepsItsOwnObject) {
+  KeypointNetwork trained(Tiny(), FourKeypoints(), 6, 3);
+  KeypointTrainOptions t;
+  t.epochs = 1;
+  t.batch = 8;
+  (void)trained.Train(DiscData(16), t);  // moves the batch-norm statistics off their start
+  KeypointSet other = FourKeypoints(std::string(64, 'b'));
+  other.points[0] = Vec3f(0.02f, 0, 0);
+  KeypointNetwork fresh(Tiny(), other, 8, 4);
+  KeypointSample s;
+  DiscData(1).make(5, 0, s);
+  EXPECT_NE(fresh.Predict(s.image, 32, 32).field.data, trained.Predict(s.image, 32, 32).field.data);
+  fresh.InitialiseFrom(trained, "test");
+  EXPECT_EQ(fresh.Predict(s.image, 32, 32).field.data, trained.Predict(s.image, 32, 32).field.data);
+  EXPECT_EQ(fresh.Predict(s.image, 32, 32).foreground.data, trained.Predict(s.image, 32, 32).foreground.data);
+  EXPECT_EQ(fresh.obj_id(), 8);
+  EXPECT_EQ(fresh.keypoints().mesh_sha256, std::string(64, 'b'));
+  EXPECT_EQ(fresh.keypoints().points[0], Vec3f(0.02f, 0, 0));
+  KeypointNetOptions wider = Tiny();
+  wider.width = 8;
+  KeypointNetwork mismatched(wider, FourKeypoints(), 6, 1);
+  try {
+    mismatched.InitialiseFrom(trained, "init.pkw");
+    ADD_FAILURE() << "a network of another width was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("init.pkw"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("width 4"), std::string::npos) << e.what();
+  }
 }
 
 std::string LoadError(const std::string& path) {
@@ -312,6 +344,35 @@ TEST(KeypointDetector, RunsOnAFrameAndKeepsTheScoreInTheUnitInterval) {
     EXPECT_EQ(r.crop_intrinsics.width, 32);
   }
   EXPECT_THROW(DetectWithKeypoints(net, ImageU8(320, 240, 3), k, box, d), Error);
+  if (!r.found) GTEST_SKIP() << "the untrained network found nothing: the calibrated score is not exercised";
+  EXPECT_EQ(r.score, r.raw_score);  // uncalibrated weights: the raw score
+  // Calibrated weights: score = sigmoid(w . KeypointScoreFeatures), here sigmoid(2 overlap - 1).
+  net.set_metadata(R"({"score_calibration": {"coefficients": [-1, 2, 0, 0, 0]}})");
+  ASSERT_EQ(net.score_calibration().size(), 5u);
+  const KeypointDetection c = DetectWithKeypoints(net, rgb, k, box, d);
+  ASSERT_TRUE(c.found);
+  EXPECT_EQ(c.raw_score, r.raw_score);
+  EXPECT_NEAR(c.score, 1 / (1 + std::exp(1 - 2 * c.mask_check.overlap)), 1e-12);
+}
+
+TEST(KeypointNetwork, ScoreCalibrationTravelsWithTheWeightsAndBadOnesAreRefused) {
+  KeypointNetwork net(Tiny(), FourKeypoints(), 6, 1);
+  EXPECT_TRUE(net.score_calibration().empty());
+  net.set_metadata(R"({"command": "x", "score_calibration": {"coefficients": [-3, 1, 2, 3, 0.5], "ece": 0.01}})");
+  const std::string path = TempPath("calibrated.pkw");
+  net.Save(path);
+  const KeypointNetwork back = KeypointNetwork::Load(path);
+  EXPECT_EQ(back.score_calibration(), (std::vector<double>{-3, 1, 2, 3, 0.5}));
+  for (const char* bad : {R"({"score_calibration": {"coefficients": [1, 2]}})", R"({"score_calibration": {"ece": 1}})",
+                          R"({"score_calibration": {"coefficients": [1, 2, "a", 4, 5]}})"}) {
+    try {
+      net.set_metadata(bad);
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("score_calibration"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(net.score_calibration().size(), 5u);  // a refused metadata leaves the old one
 }
 
 }  // namespace
