@@ -11,6 +11,7 @@
 #include <set>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 
 #include <unistd.h>
@@ -37,6 +38,14 @@ CliRun RunShell(const std::string& cmd) {
 
 CliRun Pickpose(const std::string& args) {
   return RunShell(std::string(PICKPOSE_BINARY_DIR) + "/bin/pickpose " + args + " 2>&1");
+}
+
+// The JSON after the last "RESULT " of an `eval` run (its machine-readable summary); throws
+// showing the output when there is none.
+nlohmann::json EvalResult(const CliRun& run) {
+  const auto at = run.output.rfind("RESULT ");
+  if (at == std::string::npos) throw std::runtime_error("no RESULT line in the eval output:\n" + run.output);
+  return nlohmann::json::parse(run.output.substr(at + 7));
 }
 
 // Per process (two runs of the suite on one machine must not remove each other's files).
@@ -329,7 +338,7 @@ TEST(Cli, RealBopSetsDetectAndEvaluate) {
   }
   const CliRun ycbv_eval = Pickpose("eval --dataset " + real + "ycbv_2frames --results " + ycbv_csv.string());
   ASSERT_EQ(ycbv_eval.code, 0) << ycbv_eval.output;
-  const nlohmann::json ye = nlohmann::json::parse(ycbv_eval.output.substr(ycbv_eval.output.rfind("RESULT ") + 7));
+  const nlohmann::json ye = EvalResult(ycbv_eval);
   EXPECT_EQ(ye.at("instances"), 7);  // every target instance is scored
   EXPECT_EQ(ye.at("ignored_rows"), 0);
 
@@ -341,7 +350,7 @@ TEST(Cli, RealBopSetsDetectAndEvaluate) {
   EXPECT_EQ(summary(pile).at("images"), 1);
   const CliRun pile_eval = Pickpose("eval --dataset " + real + "sygrid_pile0 --results " + pile_csv.string());
   ASSERT_EQ(pile_eval.code, 0) << pile_eval.output;
-  EXPECT_EQ(nlohmann::json::parse(pile_eval.output.substr(pile_eval.output.rfind("RESULT ") + 7)).at("instances"), 15);
+  EXPECT_EQ(EvalResult(pile_eval).at("instances"), 15);
 
   // One frame with a scene_camera.json camera: --image-id picks the image's cam_K and depth scale.
   const std::string scene = real + "ycbv_2frames/test/000000/";
@@ -385,7 +394,7 @@ TEST(Cli, CalibratedScoreOnClutterScenes) {
     const CliRun e = Pickpose("eval --dataset " + (dir / "ds").string() + " --results " + csv);
     EXPECT_EQ(e.code, 0) << e.output;
     std::printf("%s: %s", name.c_str(), e.output.c_str());
-    return nlohmann::json::parse(e.output.substr(e.output.rfind("RESULT ") + 7));
+    return EvalResult(e);
   };
   const nlohmann::json calibrated = run("calibrated", "");
   const nlohmann::json plain = run("uncalibrated", " --config " + (dir / "uncalibrated.json").string());
@@ -458,9 +467,7 @@ TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
   ASSERT_EQ(det.code, 0) << det.output;
   const CliRun ev = Pickpose("eval --dataset " + (dir / "piles").string() + " --results " + (dir / "res.csv").string());
   ASSERT_EQ(ev.code, 0) << ev.output;
-  const auto at = ev.output.rfind("RESULT ");
-  ASSERT_NE(at, std::string::npos) << ev.output;
-  const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
+  const nlohmann::json result = EvalResult(ev);
   // On 60 piles the rate is 0.63-0.70 (docs/planks.md); PPF's is 0. At least 2 of these 4.
   EXPECT_GE(result.at("pick_rate").get<double>(), 0.5) << ev.output;
   // The board's LPPPF database was cached (named by the board's content); a second run loads it
@@ -522,9 +529,7 @@ TEST(Cli, PlankLibraryNamesEveryBoardAsItsOwnObject) {
   ASSERT_EQ(det.code, 0) << det.output;
   const CliRun ev = Pickpose("eval --dataset " + (dir / "piles").string() + " --results " + (dir / "res.csv").string());
   ASSERT_EQ(ev.code, 0) << ev.output;
-  const auto at = ev.output.rfind("RESULT ");
-  ASSERT_NE(at, std::string::npos) << ev.output;
-  const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
+  const nlohmann::json result = EvalResult(ev);
   EXPECT_TRUE(result.contains("image_pick_rate")) << ev.output;
   fs::remove_all(dir);
 }
@@ -589,9 +594,7 @@ TEST(Cli, LpiFindsTheTopBoardOfSimulatedPiles) {
   }
   const CliRun ev = Pickpose("eval --dataset " + (dir / "piles").string() + " --results " + (dir / "res.csv").string());
   ASSERT_EQ(ev.code, 0) << ev.output;
-  const auto at = ev.output.rfind("RESULT ");
-  ASSERT_NE(at, std::string::npos) << ev.output;
-  const nlohmann::json result = nlohmann::json::parse(ev.output.substr(at + 7));
+  const nlohmann::json result = EvalResult(ev);
   // docs/planks.md measures LPI on 60 piles; at least 1 of these 4.
   EXPECT_GE(result.at("pick_rate").get<double>(), 0.25) << ev.output;
   const fs::path scene = dir / "piles" / "test" / "000000";
@@ -691,6 +694,25 @@ TEST(Cli, KeypointsTrainResumeAndDetect) {
   EXPECT_EQ(routed.code, 0) << routed.output;
   EXPECT_NE(routed.output.find("\"obj_id\":6"), std::string::npos) << routed.output;
   EXPECT_FALSE(j.at("score_calibrated").get<bool>());
+  // Two objects on 2 threads (one per thread) write the rows of 1 thread (the time column aside).
+  const auto rows_without_time = [](const std::string& path) {
+    std::ifstream f(path);
+    std::vector<std::string> out;
+    for (std::string row; std::getline(f, row);) out.push_back(row.substr(0, row.rfind(',')));
+    return out;
+  };
+  const std::string driller = std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/keypoints_obj_000008.pkw";
+  std::vector<std::vector<std::string>> by_threads;
+  for (int threads : {1, 2}) {
+    const std::string out = (dir / ("two_" + std::to_string(threads) + ".csv")).string();
+    const CliRun two = Pickpose("--threads " + std::to_string(threads) + " keypoints detect --dataset " + ds +
+                                " --split train --obj-ids 6,8 --weights " + w + "," + driller + " --models " + models +
+                                " --out " + out);
+    ASSERT_EQ(two.code, 0) << two.output;
+    by_threads.push_back(rows_without_time(out));
+  }
+  EXPECT_EQ(by_threads[0], by_threads[1]);
+  EXPECT_GT(by_threads[0].size(), 1u);
   // The score calibration: weights without one cannot be tested; a fit needs right and wrong
   // poses, which two frames and a 2-epoch network may not give (then a clear refusal).
   const std::string calibrated = (dir / "cat_cal.pkw").string();

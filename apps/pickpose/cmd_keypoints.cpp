@@ -28,6 +28,7 @@
 #include "keypoints_cli.h"
 #include "pickpose/core/error.h"
 #include "pickpose/core/logistic.h"
+#include "pickpose/core/parallel.h"
 #if defined(PICKPOSE_HAS_EVAL)
 #include "pickpose/eval/pose_error.h"
 #endif
@@ -123,6 +124,15 @@ void RunDataset(KeypointsArgs a) {
       (void)m.net->Predict(std::vector<float>(3ull * S * S, 0.5f), S, S);
     }
   }
+  // Several objects and threads: one object per thread with libtorch and the voting on one
+  // thread each (a team of 2 on 2 cores loses to one descheduled thread: docs/keypoints.md).
+  // Each object's result has its own slot and the rows keep the object order, so the output
+  // does not depend on the thread count.
+  const int threads = WorkerCount(RequestedThreads(), models.size());
+  if (threads > 1) {
+    SetTorchThreads(1);
+    a.detector.voting.threads = 1;
+  }
   std::vector<PoseEstimate> estimates;
   double total = 0;
   int images = 0, found = 0, accepted = 0, runs = 0;
@@ -131,12 +141,21 @@ void RunDataset(KeypointsArgs a) {
     if (image.rgb_path.empty()) continue;
     const ImageU8 rgb = ReadImageU8(image.rgb_path);
     const auto t0 = Clock::now();
+    std::vector<const ObjectModel*> targets;
+    for (const ObjectModel& m : models)
+      if (image.targets.empty() ||
+          std::any_of(image.targets.begin(), image.targets.end(), [&](const BopTarget& t) { return t.obj_id == m.obj_id; }))
+        targets.push_back(&m);
+    std::vector<KeypointDetection> detections(targets.size());
+    const int workers = std::min<int>(threads, static_cast<int>(std::max<std::size_t>(targets.size(), 1)));
+    RunWorkers(workers, [&](int t) {
+      for (std::size_t i = static_cast<std::size_t>(t); i < targets.size(); i += static_cast<std::size_t>(workers))
+        detections[i] = DetectWithKeypoints(*targets[i]->net, rgb, image.intrinsics, targets[i]->mesh, a.detector);
+    });
     std::vector<PoseEstimate> rows;
-    for (const ObjectModel& m : models) {
-      if (!image.targets.empty() &&
-          std::none_of(image.targets.begin(), image.targets.end(), [&](const BopTarget& t) { return t.obj_id == m.obj_id; }))
-        continue;
-      const KeypointDetection d = DetectWithKeypoints(*m.net, rgb, image.intrinsics, m.mesh, a.detector);
+    for (std::size_t i = 0; i < targets.size(); ++i) {
+      const ObjectModel& m = *targets[i];
+      const KeypointDetection& d = detections[i];
       ++runs;
       coarse_s += d.coarse_seconds;
       crop_s += d.crop_seconds;

@@ -383,14 +383,22 @@ namespace {
 
 // The shipped weights of the LM-O cat (data/weights/, docs/keypoints.md) load, belong to the
 // LM-O mesh and run on a frame.
-TEST(KeypointNetwork, ShippedCatWeightsLoadAndRun) {
-  const std::string weights = std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/keypoints_obj_000006.pkw";
-  const std::string mesh = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models/obj_000006.ply";
-  if (!fs::exists(weights)) GTEST_SKIP() << weights << " absent";
+// The shipped weights (cat and driller) load, carry a score calibration, belong to the LM-O
+// meshes and run on a frame.
+class ShippedWeights : public ::testing::TestWithParam<int> {};
+
+TEST_P(ShippedWeights, LoadCarryACalibrationAndRun) {
+  const int id = GetParam();
+  char name[64];
+  std::snprintf(name, sizeof(name), "obj_%06d", id);
+  const std::string weights = std::string(PICKPOSE_SOURCE_DIR) + "/data/weights/keypoints_" + name + ".pkw";
+  const std::string mesh = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models/" + name + ".ply";
+  ASSERT_TRUE(fs::exists(weights)) << weights << " is shipped (docs/keypoints.md)";
   const KeypointNetwork net = KeypointNetwork::Load(weights);
-  EXPECT_EQ(net.obj_id(), 6);
+  EXPECT_EQ(net.obj_id(), id);
   EXPECT_EQ(net.keypoints().points.size(), 9u);
-  if (!test_support::HasLmoModel(6)) GTEST_SKIP() << mesh << " absent (the weights loaded)";
+  EXPECT_EQ(net.score_calibration().size(), static_cast<std::size_t>(kKeypointScoreFeatures));
+  if (!test_support::HasLmoModel(id)) GTEST_SKIP() << mesh << " absent (the weights loaded)";
   EXPECT_NO_THROW(net.RequireMesh(MeshFileSha256(mesh), mesh));
   ImageU8 rgb(640, 480, 3);
   Rng rng(5);
@@ -399,6 +407,8 @@ TEST(KeypointNetwork, ShippedCatWeightsLoadAndRun) {
   EXPECT_GE(d.score, 0);
   EXPECT_LE(d.score, 1);
 }
+
+INSTANTIATE_TEST_SUITE_P(CatAndDriller, ShippedWeights, ::testing::Values(6, 8));
 
 }  // namespace
 }  // namespace pickpose
