@@ -294,8 +294,8 @@ void RunOneFrame(KeypointsArgs a) {
 // 0.1 d (frames without the object give the negatives a cell sees), and a logistic model maps
 // KeypointScoreFeatures to the label. The coefficients go into a copy of the weights (metadata
 // "score_calibration"), so the file carries its own calibration. The fit's reliability is
-// also measured on the held-out odd images of a fit on the even ones. --test measures the
-// calibration the weights already carry instead.
+// also measured on the odd poses (one per image at most) of a fit on the even ones. --test
+// measures the calibration the weights already carry instead.
 struct CalibrateKeypointsArgs {
   std::string dataset, split = "test", models, out, weights;
   std::vector<int> obj_ids;
