@@ -23,6 +23,7 @@
 #include "command.h"
 #if defined(PICKPOSE_HAS_KEYPOINTS_NET) && defined(PICKPOSE_HAS_LEARN)
 #include "keypoints_cli.h"
+#include "reliability_json.h"
 #endif
 
 #if defined(PICKPOSE_HAS_PPF) && defined(PICKPOSE_HAS_IO)
@@ -434,13 +435,6 @@ void RunCalibrate(const CalibrateArgs& a) {
       for (int k = 0; k < kScoreFeatures; ++k)
         if (!used[k]) r[k] = 0;
   }
-  const auto bins_json = [](const std::vector<ReliabilityBin>& bins) {
-    nlohmann::json j = nlohmann::json::array();
-    for (const auto& b : bins)
-      j.push_back({{"lower", b.lower}, {"upper", b.upper}, {"count", b.count}, {"mean_predicted", b.mean_predicted},
-                   {"observed", b.observed}});
-    return j;
-  };
   if (!a.samples.empty()) {
     std::ofstream sf(a.samples);
     Require(sf.good(), a.samples, ": cannot open for writing");
@@ -448,14 +442,12 @@ void RunCalibrate(const CalibrateArgs& a) {
     for (const auto& l : sample_lines) sf << l << "\n";
   }
   if (a.test) {
-    std::vector<double> predicted;
-    for (const auto& r : rows) predicted.push_back(LogisticProbability(c.detect.calibration, r.data()));
-    const auto bins = Reliability(predicted, labels);
+    const auto bins = Reliability(LogisticProbabilities(rows, c.detect.calibration), labels);
     int positives = 0;
     for (int l : labels) positives += l;
     const nlohmann::json report = {{"datasets", a.datasets}, {"samples_in", a.samples_in}, {"method", c.model.method}, {"images", images},
                                    {"poses", rows.size()}, {"correct", positives}, {"ece", ExpectedCalibrationError(bins)},
-                                   {"bins", bins_json(bins)}};
+                                   {"bins", ReliabilityJson(bins)}};
     std::ofstream file(a.out);
     Require(file.good(), a.out, ": cannot open for writing");
     file << nlohmann::json{{"calibration_report", report}}.dump(2) << "\n";
@@ -470,18 +462,13 @@ void RunCalibrate(const CalibrateArgs& a) {
     (images_of[k] % 2 == 0 ? fit_labels : test_labels).push_back(labels[k]);
   }
   nlohmann::json held_out = nullptr;
-  const auto predict = [](const std::vector<std::vector<double>>& x, const std::vector<double>& w) {
-    std::vector<double> p;
-    for (const auto& r : x) p.push_back(LogisticProbability(w, r.data()));
-    return p;
-  };
   if (!fit_rows.empty() && !test_rows.empty()) {
     const std::vector<double> w = FitLogistic(fit_rows, fit_labels);
-    const auto bins = Reliability(predict(test_rows, w), test_labels);
-    held_out = {{"poses", test_rows.size()}, {"ece", ExpectedCalibrationError(bins)}, {"bins", bins_json(bins)}};
+    const auto bins = Reliability(LogisticProbabilities(test_rows, w), test_labels);
+    held_out = {{"poses", test_rows.size()}, {"ece", ExpectedCalibrationError(bins)}, {"bins", ReliabilityJson(bins)}};
   }
   const std::vector<double> w = FitLogistic(rows, labels);
-  const auto bins = Reliability(predict(rows, w), labels);
+  const auto bins = Reliability(LogisticProbabilities(rows, w), labels);
   int positives = 0;
   for (int l : labels) positives += l;
   nlohmann::json names = nlohmann::json::array();
@@ -491,7 +478,7 @@ void RunCalibrate(const CalibrateArgs& a) {
       {"calibration_report",
        {{"datasets", a.datasets}, {"samples_in", a.samples_in}, {"method", c.model.method}, {"images", images}, {"poses", rows.size()},
         {"correct", positives}, {"features", names}, {"ece", ExpectedCalibrationError(bins)},
-        {"bins", bins_json(bins)}, {"held_out", held_out},
+        {"bins", ReliabilityJson(bins)}, {"held_out", held_out},
         {"seconds", std::chrono::duration<double>(Clock::now() - t0).count()}}}};
   std::ofstream file(a.out);
   Require(file.good(), a.out, ": cannot open for writing");

@@ -26,6 +26,7 @@
 
 #include "command.h"
 #include "keypoints_cli.h"
+#include "reliability_json.h"
 #include "pickpose/core/error.h"
 #include "pickpose/core/logistic.h"
 #include "pickpose/core/parallel.h"
@@ -303,14 +304,6 @@ struct CalibrateKeypointsArgs {
   KeypointDetectorOptions detector;
 };
 
-nlohmann::json BinsJson(const std::vector<ReliabilityBin>& bins) {
-  nlohmann::json j = nlohmann::json::array();
-  for (const auto& b : bins)
-    j.push_back({{"lower", b.lower}, {"upper", b.upper}, {"count", b.count}, {"mean_predicted", b.mean_predicted},
-                 {"observed", b.observed}});
-  return j;
-}
-
 void RunCalibrateKeypoints(CalibrateKeypointsArgs a) {
   Require(a.obj_ids.size() == 1, "calibrate keypoints: one object's weights at a time: give exactly one --obj-ids (got ",
           a.obj_ids.size(), ")");
@@ -357,17 +350,12 @@ void RunCalibrateKeypoints(CalibrateKeypointsArgs a) {
   if (a.test) {
     const auto bins = Reliability(scores, labels);
     report["ece"] = ExpectedCalibrationError(bins);
-    report["bins"] = BinsJson(bins);
+    report["bins"] = ReliabilityJson(bins);
     std::cout << nlohmann::json{{"calibration_test", report}}.dump() << std::endl;
     return;
   }
   Require(correct > 0 && correct < static_cast<int>(rows.size()), "calibrate keypoints: ", correct, " of ", rows.size(),
           " poses are correct; a calibration needs both correct and wrong poses (more or other images)");
-  const auto predict = [](const std::vector<std::vector<double>>& x, const std::vector<double>& w) {
-    std::vector<double> p;
-    for (const auto& r : x) p.push_back(LogisticProbability(w, r.data()));
-    return p;
-  };
   // Held out: fit on the even poses, measure on the odd ones.
   std::vector<std::vector<double>> fit_rows, test_rows;
   std::vector<int> fit_labels, test_labels;
@@ -377,17 +365,17 @@ void RunCalibrateKeypoints(CalibrateKeypointsArgs a) {
   }
   nlohmann::json held_out = nullptr;
   if (std::count(fit_labels.begin(), fit_labels.end(), 1) > 0 && std::count(fit_labels.begin(), fit_labels.end(), 0) > 0) {
-    const auto bins = Reliability(predict(test_rows, FitLogistic(fit_rows, fit_labels)), test_labels);
-    held_out = {{"poses", test_rows.size()}, {"ece", ExpectedCalibrationError(bins)}, {"bins", BinsJson(bins)}};
+    const auto bins = Reliability(LogisticProbabilities(test_rows, FitLogistic(fit_rows, fit_labels)), test_labels);
+    held_out = {{"poses", test_rows.size()}, {"ece", ExpectedCalibrationError(bins)}, {"bins", ReliabilityJson(bins)}};
   }
   const std::vector<double> w = FitLogistic(rows, labels);
-  const auto bins = Reliability(predict(rows, w), labels);
+  const auto bins = Reliability(LogisticProbabilities(rows, w), labels);
   nlohmann::json names = nlohmann::json::array();
   for (int k = 0; k < kKeypointScoreFeatures; ++k) names.push_back(KeypointScoreFeatureName(k));
   report["coefficients"] = w;
   report["features"] = names;
   report["ece"] = ExpectedCalibrationError(bins);
-  report["bins"] = BinsJson(bins);
+  report["bins"] = ReliabilityJson(bins);
   report["held_out"] = held_out;
   nlohmann::json meta = nlohmann::json::parse(net.metadata());
   meta["score_calibration"] = report;

@@ -14,6 +14,13 @@ double LogisticProbability(const std::vector<double>& w, const double* x) {
   return 1.0 / (1.0 + std::exp(-z));
 }
 
+std::vector<double> LogisticProbabilities(const std::vector<std::vector<double>>& rows, const std::vector<double>& w) {
+  std::vector<double> p;
+  p.reserve(rows.size());
+  for (const auto& r : rows) p.push_back(LogisticProbability(w, r.data()));
+  return p;
+}
+
 std::string LogisticFitOptions::Check() const {
   if (!(l2 >= 0 && std::isfinite(l2))) return "l2 must be a finite number >= 0";
   if (max_iterations < 1) return "max_iterations must be >= 1";

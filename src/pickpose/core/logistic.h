@@ -11,6 +11,8 @@ namespace pickpose {
 
 // sigmoid(w . x) for a row of any length (w and x of equal size; not checked: hot path).
 double LogisticProbability(const std::vector<double>& w, const double* x);
+// LogisticProbability of every row (rows of w's size).
+std::vector<double> LogisticProbabilities(const std::vector<std::vector<double>>& rows, const std::vector<double>& w);
 
 struct LogisticFitOptions {
   double l2 = 1e-3;       // ridge penalty on the coefficients (not the intercept), per sample

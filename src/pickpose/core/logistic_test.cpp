@@ -3,10 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <string>
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/random.h"
+#include "pickpose/io/test_util.h"  // EXPECT_ERROR_WITH (header only)
 
 namespace pickpose {
 namespace {
@@ -63,23 +63,21 @@ TEST(Logistic, ReliabilityBinsCountAndAverage) {
   EXPECT_NEAR(ExpectedCalibrationError(bins), (1 * 0.05 + 2 * std::abs(0.5 - 0.135) + 2 * 0.025) / 5, 1e-12);
 }
 
-// The message of the Error that f throws ("" when it throws none).
-template <class F>
-std::string ErrorOf(F f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+TEST(Logistic, ProbabilitiesAreTheSigmoidOfEachRow) {
+  const std::vector<double> w = {-1.0, 2.0};
+  const std::vector<double> p = LogisticProbabilities({{1.0, 0.0}, {1.0, 0.5}, {1.0, 3.0}}, w);
+  ASSERT_EQ(p.size(), 3u);
+  EXPECT_NEAR(p[0], 1 / (1 + std::exp(1.0)), 1e-15);
+  EXPECT_NEAR(p[1], 0.5, 1e-15);
+  EXPECT_NEAR(p[2], 1 / (1 + std::exp(-5.0)), 1e-15);
 }
 
 TEST(Logistic, BadInputIsRefusedWithTheReason) {
-  EXPECT_NE(ErrorOf([] { FitLogistic({}, {}); }).find("no samples"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { FitLogistic({{1.0, 2.0}, {1.0}}, {0, 1}); }).find("row 1 has 1 features"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { FitLogistic({{1.0, NAN}}, {1}); }).find("not finite"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { FitLogistic({{1.0, 0.5}}, {2}); }).find("expected 0 or 1"), std::string::npos);
-  EXPECT_NE(ErrorOf([] { Reliability({1.5}, {1}); }).find("not in [0, 1]"), std::string::npos);
+  EXPECT_ERROR_WITH(FitLogistic({}, {}), "no samples");
+  EXPECT_ERROR_WITH(FitLogistic({{1.0, 2.0}, {1.0}}, {0, 1}), "row 1 has 1 features");
+  EXPECT_ERROR_WITH(FitLogistic({{1.0, NAN}}, {1}), "not finite");
+  EXPECT_ERROR_WITH(FitLogistic({{1.0, 0.5}}, {2}), "expected 0 or 1");
+  EXPECT_ERROR_WITH(Reliability({1.5}, {1}), "not in [0, 1]");
 }
 
 }  // namespace
