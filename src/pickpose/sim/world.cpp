@@ -169,6 +169,11 @@ PhysicsWorld::PhysicsWorld(const PhysicsOptions& options) : impl_(std::make_uniq
   impl_->options = options;
   impl_->world.setGravity(btVector3(0, 0, btScalar(-options.gravity)));
   impl_->world.getSolverInfo().m_numIterations = 20;
+  // Two friction directions per contact, kept from step to step: with Bullet's default (one
+  // direction, rebuilt every step) a can held between two pads walked out along the pads'
+  // width at 7 of 12 closing directions (trial_jaw_physics_test), though friction could carry
+  // 15 times its weight; with these it holds at every one.
+  impl_->world.getSolverInfo().m_solverMode |= SOLVER_USE_2_FRICTION_DIRECTIONS | SOLVER_ENABLE_FRICTION_DIRECTION_CACHING;
   btGImpactCollisionAlgorithm::registerAlgorithm(&impl_->dispatcher);  // AddMesh bodies
 }
 

@@ -4,6 +4,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/sim/clutter.h"  // MakeRevolution
 
 namespace pickpose {
 namespace {
@@ -83,6 +84,35 @@ TEST(JawPhysics, OnlyFrictionHoldsTheObject) {
     g.grip_force = mu < 0.1 ? 20 : 60;
     const JawRun r = RunJawGrasp(c.world, g, pre, tool, opening);
     EXPECT_EQ(r.outcome, mu < 0.1 ? "slipped" : "held") << "mu " << mu << ": " << r.detail;
+  }
+}
+
+// A can (66 mm across, 115 mm tall, 0.2 kg) as the cell adds the objects to pick: a triangle
+// mesh (GImpact), standing on the table; grasped across from above, pads 25 mm below its top.
+// The pads meet its side along a vertical line each: friction (2 x 0.5 x 60 N against 2 N of
+// weight) holds it, whatever the yaw of the closing direction against the mesh's facets (with
+// Bullet's default friction solver 7 of these 12 walked out along the pads: sim/world.cpp).
+TEST(JawPhysics, AGraspAcrossAStandingCanMeshHoldsIt) {
+  const double r = 0.033, h = 0.115;
+  const Mesh can = MakeRevolution({{{0, -h / 2}, {r, -h / 2}}, {{r, -h / 2}, {r, h / 2}}, {{r, h / 2}, {0, h / 2}}}, 48);
+  for (const double yaw : {0.0, 0.05, 0.11, 0.2, 0.29, 0.37, 0.5, 0.61, 0.7, 0.9, 1.1, 1.3}) {
+    PhysicsWorld world;
+    PhysicsBody table;
+    table.box_size = Vec3d(1, 1, 0.1);
+    table.mass = 0;
+    world.Add(table, MakePose(Mat3d::Identity(), Vec3d(0.5, 0, -0.05)));
+    const int id = world.AddMesh(can, 0.2, 0.6, MakePose(AxisAngle(Vec3d::UnitZ(), yaw), Vec3d(0.5, 0.02, 0.5 * h + 0.001)));
+    world.Settle(2.0);
+    const Pose p = world.PoseOf(id);
+    const double z0 = p.translation().z();
+    Mat3d rot;
+    rot.col(0) = Vec3d(1, 0, 0);
+    rot.col(2) = Vec3d(0, 0, -1);
+    rot.col(1) = rot.col(2).cross(rot.col(0));
+    const Vec3d at = p.translation() + Vec3d(0, 0, 0.5 * h - 0.025);
+    const JawRun run = RunJawGrasp(world, JawGripper{}, MakePose(rot, at + Vec3d(0, 0, 0.2)), MakePose(rot, at), 2 * r + 0.012);
+    EXPECT_EQ(run.outcome, "held") << "yaw " << yaw << ": " << run.detail;
+    EXPECT_NEAR(world.PoseOf(id).translation().z() - z0, 0.10, 0.015) << "yaw " << yaw;
   }
 }
 
