@@ -65,8 +65,10 @@ TEST(ServeCli, KilledMidRequestRestartsCleanly) {
   const int pid = Start(dir, "0", "first", &port);
   ASSERT_GT(port, 0) << Read(dir / "first.out");
   EXPECT_EQ(Detect(port, dir, "warm").substr(0, 3), "200");
-  // A request in flight when the server dies: the client sees the connection drop.
-  Shell("(sleep 0.2; kill -9 " + std::to_string(pid) + ") &");
+  // A request in flight when the server dies: the client sees the connection drop. The kill
+  // comes 50 ms after the request starts: the upload takes milliseconds on the loopback, the
+  // detection far longer (at 0.2 s a fast run had already answered 200 once).
+  Shell("(sleep 0.05; kill -9 " + std::to_string(pid) + ") &");
   const std::string killed = Detect(port, dir, "killed");
   EXPECT_NE(killed.substr(0, 3), "200") << killed;
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
