@@ -83,6 +83,27 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& mo
 
 JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_cloud, const std::vector<Vec3f>& points_in_base,
                       const JawGripper& gripper, const JawPlanOptions& o) {
+  JawGrasp refusal;
+  const std::vector<JawGrasp> grasps = PlanJawGrasps(base_from_object, model_cloud, points_in_base, gripper, o, 1, &refusal);
+  return grasps.empty() ? refusal : grasps.front();
+}
+
+JawGrasp FlippedJawGrasp(const JawGrasp& grasp) {
+  JawGrasp g = grasp;
+  Pose turn = Pose::Identity();
+  turn.linear() = Eigen::AngleAxisd(kPi, Vec3d::UnitZ()).toRotationMatrix();
+  g.base_from_tool = grasp.base_from_tool * turn;
+  g.base_from_pregrasp = grasp.base_from_pregrasp * turn;
+  g.contacts_in_object = {grasp.contacts_in_object[1], grasp.contacts_in_object[0]};
+  g.yaw_deg = grasp.yaw_deg + 180;
+  return g;
+}
+
+std::vector<JawGrasp> PlanJawGrasps(const Pose& base_from_object, const PointCloud& model_cloud,
+                                    const std::vector<Vec3f>& points_in_base, const JawGripper& gripper,
+                                    const JawPlanOptions& o, int max_grasps, JawGrasp* refusal) {
+  Require(max_grasps >= 1, "PlanJawGrasps: max_grasps must be >= 1, got ", max_grasps);
+  std::vector<std::pair<double, JawGrasp>> found;  // (cost, grasp)
   const std::vector<Vec3f>& model_points = model_cloud.points;
   const bool with_normals = model_cloud.HasNormals();
   RequireValid(gripper, "jaw gripper");
@@ -99,7 +120,8 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_clou
     }
   if (model.empty()) {
     best.reason = "the model has no finite points";
-    return best;
+    if (refusal) *refusal = best;
+    return {};
   }
   const Vec3d up = Vec3d(o.support_normal[0], o.support_normal[1], o.support_normal[2]).normalized();
   const Vec3d e1 = (std::abs(up.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(up).normalized();
@@ -125,7 +147,8 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_clou
   if (levels.empty()) {
     best.reason = "the object is too flat for the fingers (" + std::to_string(static_cast<int>(1000 * (top - bottom))) +
                   " mm tall)";
-    return best;
+    if (refusal) *refusal = best;
+    return {};
   }
   // Measured points that could block: near the object across the approach, above the fingertips,
   // and not on the object itself.
@@ -147,7 +170,6 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_clou
       obstacles.push_back(p);
     }
   }
-  double best_cost = std::numeric_limits<double>::infinity();
   int blocked = 0, too_wide = 0, empty = 0, candidates = 0;
   int overhang = 0, slanted = 0, edge = 0;
   for (double yaw = 0; yaw < 180 - 1e-9; yaw += o.yaw_step_deg) {
@@ -248,29 +270,41 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_clou
         continue;
       }
       const double cost = o.centre_weight * std::abs(uc) + o.width_weight * (b - a) + o.depth_weight * (levels[0] - level);
-      if (cost < best_cost) {
-        best_cost = cost;
-        best.feasible = true;
-        best.base_from_tool = base_from_tool;
-        best.opening = opening;
-        best.contact_width = b - a;
-        best.contacts_in_object = {model_points[static_cast<std::size_t>(model_index[ia])].cast<double>(),
-                                   model_points[static_cast<std::size_t>(model_index[ib])].cast<double>()};
-        best.yaw_deg = yaw;
-        best.centre_offset = std::abs(uc);
-        best.blocking_points = blocking;
-      }
+      JawGrasp g;
+      g.feasible = true;
+      g.base_from_tool = base_from_tool;
+      g.opening = opening;
+      g.contact_width = b - a;
+      g.contacts_in_object = {model_points[static_cast<std::size_t>(model_index[ia])].cast<double>(),
+                              model_points[static_cast<std::size_t>(model_index[ib])].cast<double>()};
+      g.yaw_deg = yaw;
+      g.centre_offset = std::abs(uc);
+      g.blocking_points = blocking;
+      found.emplace_back(cost, g);
     }
   }
   best.candidates = candidates;
   best.blocked = blocked;
   best.too_wide = too_wide;
   best.slanted = slanted + edge;
-  if (best.feasible) {
+  if (!found.empty()) {
+    // Best first; equal costs keep the order tried (yaw, then level), so the result is deterministic.
+    std::stable_sort(found.begin(), found.end(), [](const auto& p, const auto& q) { return p.first < q.first; });
+    if (static_cast<int>(found.size()) > max_grasps) found.resize(static_cast<std::size_t>(max_grasps));
     Pose back = Pose::Identity();
     back.translation() = Vec3d(0, 0, -o.pregrasp_distance);
-    best.base_from_pregrasp = best.base_from_tool * back;
-  } else if (blocked > 0) {
+    std::vector<JawGrasp> out;
+    for (auto& [cost, g] : found) {
+      g.base_from_pregrasp = g.base_from_tool * back;
+      g.candidates = candidates;
+      g.blocked = blocked;
+      g.too_wide = too_wide;
+      g.slanted = slanted + edge;
+      out.push_back(g);
+    }
+    return out;
+  }
+  if (blocked > 0) {
     best.reason = "every closing direction that fits the stroke is blocked by measured points (" + std::to_string(blocked) +
                   " of " + std::to_string(candidates) + " directions)";
   } else if (slanted > 0 || edge > 0) {
@@ -287,7 +321,8 @@ JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model_clou
   } else {
     best.reason = "no model surface between the pads at the grasp height";
   }
-  return best;
+  if (refusal) *refusal = best;
+  return {};
 }
 
 }  // namespace pickpose

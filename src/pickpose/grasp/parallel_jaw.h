@@ -134,6 +134,16 @@ struct JawGrasp {
 // spin or slip out).
 JawGrasp PlanJawGrasp(const Pose& base_from_object, const PointCloud& model, const std::vector<Vec3f>& points_in_base,
                       const JawGripper& gripper, const JawPlanOptions& options = {});
+// Every feasible grasp, best first, at most `max_grasps` (the arm may reach a worse one when it
+// cannot reach the best: trial/object_trial.cpp tries them in order). Empty when nothing fits;
+// `refusal` (optional) then gets the infeasible grasp with its reason and counts, as PlanJawGrasp
+// returns it.
+std::vector<JawGrasp> PlanJawGrasps(const Pose& base_from_object, const PointCloud& model,
+                                    const std::vector<Vec3f>& points_in_base, const JawGripper& gripper,
+                                    const JawPlanOptions& options, int max_grasps, JawGrasp* refusal = nullptr);
+// The same grasp with the tool turned 180 degrees about its approach (the fingers swapped): the
+// object sees the same grasp, the arm's wrist another pose.
+JawGrasp FlippedJawGrasp(const JawGrasp& grasp);
 // The same without normals (no antipodal test).
 JawGrasp PlanJawGrasp(const Pose& base_from_object, const std::vector<Vec3f>& model_points,
                       const std::vector<Vec3f>& points_in_base, const JawGripper& gripper,

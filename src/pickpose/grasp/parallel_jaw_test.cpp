@@ -144,6 +144,44 @@ TEST(PlanJawGrasp, TooWideAndTooFlatAreRefusedWithAReason) {
   EXPECT_NE(c.reason.find("too flat"), std::string::npos) << c.reason;
 }
 
+// The ranked list starts with PlanJawGrasp's grasp and gets no better down the list (a farther
+// or wider grasp comes later); a flipped grasp is the same grasp for the object, its tool turned
+// 180 degrees about the approach, and flipping twice gives the grasp back.
+TEST(PlanJawGrasps, BestFirstAndFlippedIsTheSameGraspTurnedAboutTheApproach) {
+  const Vec3d size(0.03, 0.05, 0.08);
+  const Pose pose = Standing(size, 0.02, -0.01, 0.4);
+  PointCloud model;
+  model.points = BoxSurface(size);
+  const std::vector<Vec3f> scene = Scene({{pose, size}});
+  const JawGrasp best = PlanJawGrasp(pose, model, scene, JawGripper{});
+  const std::vector<JawGrasp> list = PlanJawGrasps(pose, model, scene, JawGripper{}, JawPlanOptions{}, 10);
+  ASSERT_EQ(list.size(), 10u);
+  EXPECT_TRUE(list[0].base_from_tool.isApprox(best.base_from_tool)) << "the first is PlanJawGrasp's";
+  const JawPlanOptions o;
+  const auto cost = [&](const JawGrasp& g) {
+    return o.centre_weight * g.centre_offset + o.width_weight * g.contact_width + o.depth_weight * (0.08 - 0.025 - g.base_from_tool.translation().z());
+  };
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    EXPECT_TRUE(list[i].feasible);
+    if (i > 0) EXPECT_GE(cost(list[i]) + 1e-9, cost(list[i - 1])) << i;
+  }
+  const JawGrasp flipped = FlippedJawGrasp(best);
+  EXPECT_LT((flipped.base_from_tool.translation() - best.base_from_tool.translation()).norm(), 1e-12);
+  EXPECT_LT((flipped.base_from_tool.linear().col(0) + best.base_from_tool.linear().col(0)).norm(), 1e-9) << "closing reversed";
+  EXPECT_LT((flipped.base_from_tool.linear().col(2) - best.base_from_tool.linear().col(2)).norm(), 1e-9) << "same approach";
+  EXPECT_LT((flipped.base_from_pregrasp.translation() - best.base_from_pregrasp.translation()).norm(), 1e-12);
+  EXPECT_EQ(flipped.contacts_in_object[0], best.contacts_in_object[1]);
+  EXPECT_TRUE(FlippedJawGrasp(flipped).base_from_tool.isApprox(best.base_from_tool, 1e-12));
+  // Nothing fits: an empty list, and the refusal says why.
+  JawGrasp refusal;
+  PointCloud wide;
+  wide.points = BoxSurface({0.2, 0.2, 0.05});
+  EXPECT_TRUE(PlanJawGrasps(Standing({0.2, 0.2, 0.05}), wide, {}, JawGripper{}, o, 5, &refusal).empty());
+  EXPECT_FALSE(refusal.feasible);
+  EXPECT_NE(refusal.reason.find("stroke"), std::string::npos) << refusal.reason;
+  EXPECT_THROW(PlanJawGrasps(pose, model, scene, JawGripper{}, o, 0), Error);
+}
+
 TEST(JawBoxes, FingersFlankTheOpeningAndThePalmSitsAbove) {
   const JawGripper g;
   const auto boxes = JawBoxes(g, 0.04);

@@ -63,6 +63,7 @@ std::string ObjectControllerOptions::Check() const {
   if (!(top_view_radius > 0 && top_view_radius < 0.2)) return "top_view_radius must be in (0, 0.2) m";
   if (!workspace.empty() && workspace.size() != 6) return "workspace must be empty or 6 numbers";
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
+  if (grasp_alternatives < 1 || grasp_alternatives > 200) return "grasp_alternatives must be in [1, 200]";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
   if (const std::string e = agreement.Check(); !e.empty()) return "agreement: " + e;
@@ -119,20 +120,33 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
   // A feasible grasp whose pre-grasp and grasp the arm reaches, or the reason why not.
   const auto plan = [&](const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base,
                         JawGrasp* grasp, std::string* refusal) {
-    *grasp = PlanJawGrasp(base_from_object, points_.at(obj_id), points_in_base, o.gripper, o.plan);
-    if (!grasp->feasible) {
+    JawGrasp none;
+    const std::vector<JawGrasp> grasps =
+        PlanJawGrasps(base_from_object, points_.at(obj_id), points_in_base, o.gripper, o.plan, o.grasp_alternatives, &none);
+    if (grasps.empty()) {
+      *grasp = none;
       *refusal = "no_grasp";
       return false;
     }
+    // The best grasp the arm reaches (pre-grasp, then the grasp from there), each grasp also with
+    // the tool turned 180 degrees (the same fingers on the object, another wrist pose).
     const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
-    const auto pre = arm_.Inverse(grasp->base_from_pregrasp * tool_from_hand, rng, o.ik);
-    const auto at = pre ? arm_.Inverse(grasp->base_from_tool * tool_from_hand, rng, o.ik, &*pre) : std::nullopt;
-    if (!at) {
-      *refusal = "unreachable";
-      grasp->reason = "the arm cannot reach the " + std::string(pre ? "grasp" : "pre-grasp");
-      return false;
-    }
-    return true;
+    bool pre_reached = false;
+    for (const JawGrasp& g : grasps)
+      for (const JawGrasp& option : {g, FlippedJawGrasp(g)}) {
+        const auto pre = arm_.Inverse(option.base_from_pregrasp * tool_from_hand, rng, o.ik);
+        pre_reached = pre_reached || pre.has_value();
+        if (pre && arm_.Inverse(option.base_from_tool * tool_from_hand, rng, o.ik, &*pre)) {
+          *grasp = option;
+          return true;
+        }
+      }
+    *grasp = grasps.front();
+    *refusal = "unreachable";
+    grasp->feasible = false;
+    grasp->reason = "the arm reaches none of the " + std::to_string(grasps.size()) + " best grasps' " +
+                    (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees)";
+    return false;
   };
   const int n = std::min<int>(o.max_candidates, static_cast<int>(candidates.size()));
   for (int i = 0; i < n; ++i) {
@@ -219,7 +233,8 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
 
 TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const ObjectRecognizer& recognize,
                             const std::function<void(const PickRecord&)>& on_record,
-                            const std::function<void(int, int)>& progress, const ObjectTruthFilter& truth_filter) {
+                            const std::function<void(int, int)>& progress, const ObjectTruthFilter& truth_filter,
+                            const ObjectPickCallback& on_pick) {
   RequireValid(o, "object trial");
   std::map<int, Mesh> meshes;
   for (double id : o.cell.obj_ids) meshes[static_cast<int>(id)] = cell.mesh(static_cast<int>(id));
@@ -344,6 +359,7 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     failures = r.success ? 0 : failures + 1;
     records.push_back(r);
     if (on_record) on_record(r);
+    if (on_pick) on_pick(obs, d, r);
     if (progress) progress(pick + 1, o.picks);
   }
   return Summarize(records, o.method);
