@@ -66,7 +66,7 @@ TEST(Cli, EverySubcommandHasHelp) {
 
 TEST(Cli, DemoPicksSimulatedPlanksAndSegmentsTheEmbeddedKinectFrame) {
   const fs::path out = TempDir("demo");
-  const CliRun r = Pickpose("--threads 2 demo --picks 2 --out " + out.string());
+  const CliRun r = Pickpose("--threads 2 demo --picks 2 --object-picks 2 --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.output;
   std::ifstream in(out / "summary.json");
   ASSERT_TRUE(in) << "summary.json not written";
@@ -77,6 +77,15 @@ TEST(Cli, DemoPicksSimulatedPlanksAndSegmentsTheEmbeddedKinectFrame) {
   EXPECT_GE(summary["planks"]["successes"].get<int>(), 0);
   EXPECT_FALSE(summary["planks"]["method"].get<std::string>().empty());
   for (const auto& p : summary["planks"]["pictures"]) EXPECT_TRUE(fs::exists(p["picture"].get<std::string>()));
+  // The object loop: two picks on the packaging table, each with its picture; the models folder
+  // it wrote reads as a BOP models folder.
+  ASSERT_TRUE(summary["objects"].is_object()) << summary.dump();
+  EXPECT_EQ(summary["objects"]["picks"], 2);
+  EXPECT_EQ(summary["objects"]["method"], "ppf");
+  EXPECT_EQ(summary["objects"]["photos_grasped"], 0);
+  ASSERT_EQ(summary["objects"]["pictures"].size(), 2u);
+  for (const auto& p : summary["objects"]["pictures"]) EXPECT_TRUE(fs::exists(p["picture"].get<std::string>()));
+  EXPECT_TRUE(fs::exists(out / "objects" / "models" / "models_info.json"));
   // The real scene holds three objects on the table (milk carton, two detergent bottles).
   const nlohmann::json& report = summary["real_frame"];
   int large = 0;
@@ -882,6 +891,20 @@ TEST(Cli, FullDiskDuringSimCalibLeavesNoCaptures) {
 
 // `trial objects` (the PVNet paper's loop) with the simulator's poses: a report with the issue's
 // fields, one record per pick with the photo fields, and bad options refused by name.
+TEST(Cli, SimPackagingWritesAModelsFolderAndRefusesAnUnwritableOne) {
+  if (Pickpose("sim packaging --help").code != 0) GTEST_SKIP() << "built without the simulator's generator";
+  const fs::path dir = TempDir("packaging");
+  const CliRun r = Pickpose("sim packaging --out " + (dir / "models").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("can"), std::string::npos) << r.output;
+  for (const char* f : {"models_info.json", "obj_000001.ply", "obj_000001.png", "obj_000002.ply", "obj_000003.ply"})
+    EXPECT_TRUE(fs::exists(dir / "models" / f)) << f;
+  std::ofstream(dir / "file") << "x";
+  const CliRun bad = Pickpose("sim packaging --out " + (dir / "file" / "models").string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("cannot create"), std::string::npos) << bad.output;
+}
+
 TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
   const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
   if (!fs::exists(models + "/models_info.json")) GTEST_SKIP() << "LM-O models not found in " << models;

@@ -3,10 +3,14 @@
 // 1. The plank paper's loop, closed in the physics simulator (trial/): a simulated pile of
 //    boards picked plank by plank (LPPPF recognition, suction grasp planned on the measured
 //    depth, executed in Bullet, the pile settles, re-image); a picture of each pick.
-// 2. The front end on a real Kinect frame (data/demo): support plane (RANSAC), Euclidean
+// 2. The PVNet paper's loop, closed in the simulator: a table of packaging items (sim/packaging.h:
+//    a printed carton, a can, a flat box) among printed photos of them, picked one by one (PPF on
+//    the depth, the photo judgment from a 45-degree re-view, a Robotiq 2F-85 grasp refined from a
+//    top view, executed in Bullet, the re-detection that verifies); a picture of each pick.
+// 3. The front end on a real Kinect frame (data/demo): support plane (RANSAC), Euclidean
 //    clusters (ref. [41]), the top cluster (smallest mean depth, plank paper section 4.1).
-// DIR/summary.json: {"planks": {"picks", "successes", "method", ...}, "objects": null until the
-// object loop lands, "real_frame": {...}}.
+// DIR/summary.json: {"planks": {"picks", "successes", "method", ...}, "objects": {...},
+// "real_frame": {...}}.
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -23,6 +27,10 @@
 #include "pickpose/io/mesh_io.h"
 #if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
 #include "trial_cli.h"
+#if defined(PICKPOSE_TRIAL_OBJECTS) && defined(PICKPOSE_SIM_GENERATOR)
+#define PICKPOSE_DEMO_OBJECTS 1
+#include "pickpose/sim/packaging.h"
+#endif
 #endif
 
 namespace pickpose::app {
@@ -56,6 +64,7 @@ struct DemoArgs {
   std::string out = "out/demo";
   std::string config;
   int picks = 5;
+  int object_picks = 4;
   int seed = 1;
   std::string method;  // default: lpppf when built, else ppf
 };
@@ -189,6 +198,54 @@ nlohmann::json RunPlankDemo(const DemoArgs& args) {
 }
 #endif
 
+#if defined(PICKPOSE_DEMO_OBJECTS)
+// The object loop: `object_picks` picks on tables of the packaging set (one of each item, two
+// printed photos), PPF on the depth; a picture of each.
+nlohmann::json RunObjectDemo(const DemoArgs& args) {
+  const fs::path dir = fs::path(args.out) / "objects";
+  const std::string models = (dir / "models").string();
+  WritePackagingModels(models);
+  ObjectTrialOptions o;
+  o.picks = args.object_picks;
+  o.seed = args.seed;
+  o.method = "ppf";
+  o.cell.models_dir = models;
+  o.cell.obj_ids.clear();
+  for (const PackagingObject& p : MakePackagingObjects()) o.cell.obj_ids.push_back(p.info.obj_id);
+  o.cell.instances = 1;
+  o.cell.others = 0;
+  o.cell.photos = 2;
+  if (!args.config.empty()) {
+    const nlohmann::json config = ReadConfigFile(args.config);
+    ApplyConfigSection(config, "object_cell", o.cell, args.config);
+    ApplyConfigSection(config, "object_controller", o.controller, args.config);
+    ApplyConfigSection(config, "jaw_gripper", o.controller.gripper, args.config);
+    ApplyConfigSection(config, "jaw_plan", o.controller.plan, args.config);
+  }
+  ObjectCell cell(o.cell, o.seed);
+  std::vector<int> ids;
+  for (double id : o.cell.obj_ids) ids.push_back(static_cast<int>(id));
+  const ObjectRecognizer recognize = MakeObjectRecognizer(o.method, cell, ids, args.config, (dir / "cache").string());
+  nlohmann::json picks = nlohmann::json::array();
+  const auto on_pick = [&](const Observation& obs, const ObjectDecision& d, const PickRecord& r) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "pick_%02d.png", r.pick);
+    const Bounds bounds = d.chosen >= 0 ? ComputeBounds(cell.mesh(d.estimate.obj_id).vertices) : Bounds{};
+    WritePng((dir / name).string(), ObjectPickPicture(obs, d, r, bounds, o.controller.gripper));
+    picks.push_back({{"pick", r.pick}, {"obj_id", r.obj_id}, {"outcome", r.outcome}, {"add_mm", r.add_mm},
+                     {"photo_candidates", r.photo_candidates}, {"photo_rejected", r.photo_rejected},
+                     {"picture", (dir / name).string()}});
+    std::fprintf(stderr, "object pick %d: obj %d %s (%s), %d of %d photo candidates rejected, %.2f s perception\n", r.pick,
+                 r.obj_id, r.outcome.c_str(), r.cause.c_str(), r.photo_rejected, r.photo_candidates, r.perception_s);
+  };
+  const TrialSummary s = RunObjectTrial(cell, o, recognize, {}, {}, {}, on_pick);
+  return {{"picks", s.picks}, {"successes", s.successes}, {"method", s.method}, {"models", models},
+          {"recognition_rate", s.recognition_rate}, {"grasp_success_rate", s.grasp_success_rate},
+          {"photo_detections", s.photo_detections}, {"photo_rejected", s.photo_rejected},
+          {"photos_grasped", s.photos_grasped}, {"mean_cycle_s", s.mean_cycle_s}, {"pictures", picks}};
+}
+#endif
+
 void RunDemo(const DemoArgs& args) {
   fs::create_directories(args.out);
   nlohmann::json summary;
@@ -197,7 +254,11 @@ void RunDemo(const DemoArgs& args) {
 #else
   summary["planks"] = nullptr;
 #endif
-  summary["objects"] = nullptr;  // the object loop (keypoints, photo judgment, parallel jaw) is not built yet
+#if defined(PICKPOSE_DEMO_OBJECTS)
+  summary["objects"] = args.object_picks > 0 ? RunObjectDemo(args) : nlohmann::json(nullptr);
+#else
+  summary["objects"] = nullptr;  // this build has no judge, pipeline or simulator generator
+#endif
   summary["real_frame"] = RunFrontEnd(args);
   const std::string path = (fs::path(args.out) / "summary.json").string();
   std::ofstream out(path);
@@ -209,14 +270,17 @@ void RunDemo(const DemoArgs& args) {
 const RegisterCommand kDemo{{
     "demo",
     "The whole loop on embedded defaults: a simulated plank pile picked plank by plank (pictures in "
-    "out/demo/planks/), then the front end on the embedded real Kinect frame (or --scene); writes "
+    "out/demo/planks/), a table of packaging items among printed photos of them picked with a two-finger "
+    "gripper (out/demo/objects/), then the front end on the embedded real Kinect frame (or --scene); writes "
     "out/demo/summary.json",
     [](CLI::App& sub) {
       auto args = std::make_shared<DemoArgs>();
       sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
       sub.add_option("--out", args->out, "output folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi (planks)");
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi (planks), object_cell, object_controller, jaw_gripper, jaw_plan (objects)");
       sub.add_option("--picks", args->picks, "plank picks")->capture_default_str();
+      sub.add_option("--object-picks", args->object_picks, "object picks (packaging items among printed photos; 0: none)")
+          ->capture_default_str();
       sub.add_option("--seed", args->seed, "seed of the simulated piles")->capture_default_str();
       sub.add_option("--method", args->method, "plank recogniser: lpppf (default when built) or lpi, ppf, cppf");
       sub.callback([args] { RunDemo(*args); });

@@ -11,6 +11,7 @@
 #include "pickpose/core/error.h"
 #include "pickpose/io/config.h"
 #include "pickpose/sim/generator.h"
+#include "pickpose/sim/packaging.h"
 #if defined(PICKPOSE_HAS_CALIB) && defined(PICKPOSE_CALIB_SIM)
 #include "pickpose/calib/sim_captures.h"
 #include "pickpose/core/options.h"
@@ -133,7 +134,8 @@ const RegisterCommand kSim({
           "--camera kg3 --out objs\n"
           "  pickpose sim objects --models ../shared/data/lmo/models --clutter 12 --scenes 100 --views 1 --seed 100 "
           "--out lmo_clutter\n"
-          "  pickpose sim calib --out calib_sim --captures 15 --seed 1");
+          "  pickpose sim calib --out calib_sim --captures 15 --seed 1\n"
+          "  pickpose sim packaging --out packaging/models");
       {
         auto a = std::make_shared<SimArgs>();
         CLI::App* p = sim.add_subcommand("planks", "piles of wooden planks in a bin (LPPPF paper)");
@@ -172,6 +174,23 @@ const RegisterCommand kSim({
           ApplyConfig(*a, "sim_objects", false, *o);
           const auto stats = GenerateObjectDataset(a->dataset, a->objects, a->physics, Bar(a->quiet));
           PrintStats(stats, a->dataset);
+        });
+      }
+      {
+        auto out = std::make_shared<std::string>();
+        auto seed = std::make_shared<int>(1);
+        CLI::App* k = sim.add_subcommand(
+            "packaging", "a BOP models folder of packaging items (printed carton, can, flat box) for object cells");
+        k->add_option("--out", *out, "models folder to write (obj_%06d.ply in mm with textures, models_info.json)")->required();
+        k->add_option("--seed", *seed, "seed of the prints (the shapes are fixed)")->capture_default_str();
+        k->callback([out, seed] {
+          WritePackagingModels(*out, static_cast<std::uint64_t>(*seed));
+          for (const PackagingObject& o : MakePackagingObjects(static_cast<std::uint64_t>(*seed))) {
+            const Vec3f size = 1000 * (o.info.bounds.max - o.info.bounds.min);
+            std::printf("obj %d %-9s %5.1f x %5.1f x %5.1f mm, diameter %.1f mm\n", o.info.obj_id, o.name.c_str(), size.x(),
+                        size.y(), size.z(), 1000 * o.info.diameter);
+          }
+          std::printf("wrote %s\n", out->c_str());
         });
       }
 #ifdef PICKPOSE_SIM_CALIB

@@ -19,11 +19,8 @@
 #include "pickpose/trial/plank_trial.h"
 #include "pickpose/trial/records.h"
 #include "trial_cli.h"
-#if defined(PICKPOSE_HAS_JUDGE) && defined(PICKPOSE_HAS_PIPELINE)
-#define PICKPOSE_TRIAL_OBJECTS 1
-#include "pickpose/pipeline/object_detectors.h"
+#if defined(PICKPOSE_TRIAL_OBJECTS)  // trial_cli.h
 #include "pickpose/sim/generator.h"  // ParseIdList
-#include "pickpose/trial/object_trial.h"
 #endif
 
 namespace pickpose::app {
@@ -233,32 +230,7 @@ void RunObjects(ObjectTrialArgs& a) {
   ObjectCell cell(a.trial.cell, a.trial.seed);
   std::vector<int> ids;
   for (double id : a.trial.cell.obj_ids) ids.push_back(static_cast<int>(id));
-  ObjectRecognizer recognize;
-  std::shared_ptr<const ObjectDetectors> detectors;
-  if (a.trial.method == "truth") {
-    // Diagnostic only: the simulator's poses of the real objects to pick (never a controller's
-    // input), so that judging, planning and the physics are measured alone.
-    recognize = [&cell](const RgbdFrame&, const Pose& base_from_camera) {
-      std::vector<ObjectCandidate> out;
-      for (const ObjectTruth& t : cell.Objects())
-        if (t.target) out.push_back({t.obj_id, base_from_camera.inverse() * t.base_from_object, 1.0});
-      return out;
-    };
-  } else {
-    Require(HasDepthMethod(a.trial.method) && a.trial.method != "lpppf", "--method '", a.trial.method,
-            "': trial objects runs ppf, cppf or truth");
-    const std::string cache = a.cache_dir.empty() ? (std::filesystem::temp_directory_path() / "pickpose_trial_cache").string() : a.cache_dir;
-    detectors = std::make_shared<ObjectDetectors>(cell.models(), ids, LoadDetectorConfig(a.config, a.trial.method), cache);
-    recognize = [detectors](const RgbdFrame& frame, const Pose&) {
-      std::vector<ObjectDetections> found = detectors->Detect(frame, {});
-      detectors->Interpret(found, frame);
-      std::vector<ObjectCandidate> out;
-      for (const ObjectDetections& o : found)
-        for (const Detection& d : o.detections) out.push_back({o.obj_id, d.camera_from_object, d.confidence});
-      std::stable_sort(out.begin(), out.end(), [](const ObjectCandidate& x, const ObjectCandidate& y) { return x.score > y.score; });
-      return out;
-    };
-  }
+  const ObjectRecognizer recognize = MakeObjectRecognizer(a.trial.method, cell, ids, a.config, a.cache_dir);
   RecordsFile records(a.records);
   std::vector<PickRecord> all;
   const auto on_record = [&](const PickRecord& r) {

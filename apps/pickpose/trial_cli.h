@@ -16,6 +16,16 @@
 #include "pickpose/lpppf/plank_detector.h"
 #include "pickpose/pipeline/object_detectors.h"
 #endif
+#if defined(PICKPOSE_HAS_JUDGE) && defined(PICKPOSE_HAS_PIPELINE)
+#define PICKPOSE_TRIAL_OBJECTS 1
+#include <algorithm>
+#include <filesystem>
+#include <memory>
+
+#include "pickpose/grasp/parallel_jaw.h"
+#include "pickpose/pipeline/object_detectors.h"
+#include "pickpose/trial/object_trial.h"
+#endif
 
 namespace pickpose::app {
 
@@ -101,57 +111,112 @@ inline void WriteWorkspaceMap(const std::string& path, const std::vector<PickRec
   WritePng(path, img);
 }
 
-// The colour image of a pick with the estimated board's outline (yellow) and the planned cups
-// (green: held, red: not).
-inline ImageU8 PickPicture(const Observation& obs, const PickDecision& d, const PickRecord& r, const Bounds& model_bounds,
-                           const SuctionGripper& gripper) {
-  ImageU8 img = obs.color;
-  if (img.Empty()) return img;
-  const Pose camera_from_base = (obs.base_from_hand * obs.hand_from_camera).inverse();
-  const Intrinsics& k = obs.intrinsics;
-  auto project = [&](const Vec3d& p_base, double* u, double* v) {
-    const Vec3d c = camera_from_base * p_base;
-    if (c.z() <= 0.01) return false;
-    *u = k.fx * c.x() / c.z() + k.cx;
-    *v = k.fy * c.y() / c.z() + k.cy;
-    return true;
-  };
-  auto dot = [&](int u, int v, const Rgb8& c) {
-    if (u < 0 || v < 0 || u >= img.width || v >= img.height) return;
-    for (int ch = 0; ch < 3; ++ch) img.At(u, v, ch) = c[ch];
-  };
-  auto line = [&](const Vec3d& a, const Vec3d& b, const Rgb8& c) {
+// Draws on a colour image of the cell seen from `obs`'s camera: points and lines given in the
+// base frame, box outlines given by pose and bounds.
+class Sketch {
+ public:
+  explicit Sketch(const Observation& obs)
+      : img_(obs.color), camera_from_base_((obs.base_from_hand * obs.hand_from_camera).inverse()), k_(obs.intrinsics) {}
+  ImageU8& image() { return img_; }
+  void Line(const Vec3d& a, const Vec3d& b, const Rgb8& c) {
     double ua, va, ub, vb;
-    if (!project(a, &ua, &va) || !project(b, &ub, &vb)) return;
+    if (!Project(a, &ua, &va) || !Project(b, &ub, &vb)) return;
     const int n = static_cast<int>(std::max(std::abs(ub - ua), std::abs(vb - va))) + 1;
     for (int i = 0; i <= n; ++i) {
       const double t = static_cast<double>(i) / n;
       const int u = static_cast<int>(std::lround(ua + t * (ub - ua))), v = static_cast<int>(std::lround(va + t * (vb - va)));
-      dot(u, v, c);
-      dot(u + 1, v, c);
+      Dot(u, v, c);
+      Dot(u + 1, v, c);
     }
-  };
-  if (d.candidates > 0) {
-    const Vec3f lo = model_bounds.min, hi = model_bounds.max;
-    auto corner = [&](int i) {
-      return d.base_from_object * Vec3d(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z());
-    };
-    const Rgb8 yellow(255, 220, 0);
+  }
+  // The 12 edges of the box [lo, hi] (its frame) placed at base_from_box.
+  void Box(const Pose& base_from_box, const Vec3d& lo, const Vec3d& hi, const Rgb8& c) {
+    auto corner = [&](int i) { return base_from_box * Vec3d(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z()); };
     for (int i = 0; i < 8; ++i)
       for (int b = 0; b < 3; ++b)
-        if (!(i & (1 << b))) line(corner(i), corner(i | (1 << b)), yellow);
+        if (!(i & (1 << b))) Line(corner(i), corner(i | (1 << b)), c);
   }
+
+ private:
+  bool Project(const Vec3d& p_base, double* u, double* v) const {
+    const Vec3d c = camera_from_base_ * p_base;
+    if (c.z() <= 0.01) return false;
+    *u = k_.fx * c.x() / c.z() + k_.cx;
+    *v = k_.fy * c.y() / c.z() + k_.cy;
+    return true;
+  }
+  void Dot(int u, int v, const Rgb8& c) {
+    if (u < 0 || v < 0 || u >= img_.width || v >= img_.height) return;
+    for (int ch = 0; ch < 3; ++ch) img_.At(u, v, ch) = c[ch];
+  }
+  ImageU8 img_;
+  Pose camera_from_base_;
+  Intrinsics k_;
+};
+
+// The colour image of a pick with the estimated board's outline (yellow) and the planned cups
+// (green: held, red: not).
+inline ImageU8 PickPicture(const Observation& obs, const PickDecision& d, const PickRecord& r, const Bounds& model_bounds,
+                           const SuctionGripper& gripper) {
+  if (obs.color.Empty()) return obs.color;
+  Sketch sketch(obs);
+  if (d.candidates > 0) sketch.Box(d.base_from_object, model_bounds.min.cast<double>(), model_bounds.max.cast<double>(), Rgb8(255, 220, 0));
   if (d.grasp.feasible) {
     const Rgb8 c = r.success ? Rgb8(40, 220, 60) : Rgb8(230, 40, 40);
     for (const Vec3d& cup : gripper.CupCentres())
       for (int s = 0; s < 48; ++s) {
         const double a0 = 2 * 3.14159265358979 * s / 48, a1 = 2 * 3.14159265358979 * (s + 1) / 48;
         const double rr = gripper.CupRadius();
-        line(d.grasp.base_from_tool * (cup + Vec3d(rr * std::cos(a0), rr * std::sin(a0), 0)),
-             d.grasp.base_from_tool * (cup + Vec3d(rr * std::cos(a1), rr * std::sin(a1), 0)), c);
+        sketch.Line(d.grasp.base_from_tool * (cup + Vec3d(rr * std::cos(a0), rr * std::sin(a0), 0)),
+                    d.grasp.base_from_tool * (cup + Vec3d(rr * std::cos(a1), rr * std::sin(a1), 0)), c);
       }
   }
-  return img;
+  return sketch.image();
 }
+
+#if defined(PICKPOSE_TRIAL_OBJECTS)
+// The colour image of an object pick: the chosen estimate's bounding box (yellow) and the two
+// fingers open at the grasp (green: held, red: not).
+inline ImageU8 ObjectPickPicture(const Observation& obs, const ObjectDecision& d, const PickRecord& r, const Bounds& model_bounds,
+                                 const JawGripper& gripper) {
+  if (obs.color.Empty()) return obs.color;
+  Sketch sketch(obs);
+  if (d.chosen >= 0) sketch.Box(d.base_from_object, model_bounds.min.cast<double>(), model_bounds.max.cast<double>(), Rgb8(255, 220, 0));
+  if (d.reachable) {
+    const Rgb8 c = r.success ? Rgb8(40, 220, 60) : Rgb8(230, 40, 40);
+    const auto boxes = JawBoxes(gripper, d.grasp.opening);
+    for (int i = 0; i < 2; ++i)
+      sketch.Box(d.grasp.base_from_tool * boxes[static_cast<std::size_t>(i)].tool_from_box, -0.5 * boxes[static_cast<std::size_t>(i)].size,
+                 0.5 * boxes[static_cast<std::size_t>(i)].size, c);
+  }
+  return sketch.image();
+}
+
+// The object recogniser by method name: ppf or cppf through the pipeline's ObjectDetectors
+// (databases cached in `cache_dir`, the interpretation across objects applied), best first; or
+// truth, the cell's poses of the objects to pick (a diagnostic, never a controller's input).
+inline ObjectRecognizer MakeObjectRecognizer(const std::string& method, ObjectCell& cell, const std::vector<int>& ids,
+                                             const std::string& config_path, const std::string& cache_dir) {
+  if (method == "truth")
+    return [&cell](const RgbdFrame&, const Pose& base_from_camera) {
+      std::vector<ObjectCandidate> out;
+      for (const ObjectTruth& t : cell.Objects())
+        if (t.target) out.push_back({t.obj_id, base_from_camera.inverse() * t.base_from_object, 1.0});
+      return out;
+    };
+  Require(HasDepthMethod(method) && method != "lpppf", "--method '", method, "': trial objects runs ppf, cppf or truth");
+  const std::string cache = cache_dir.empty() ? (std::filesystem::temp_directory_path() / "pickpose_trial_cache").string() : cache_dir;
+  auto detectors = std::make_shared<ObjectDetectors>(cell.models(), ids, LoadDetectorConfig(config_path, method), cache);
+  return [detectors](const RgbdFrame& frame, const Pose&) {
+    std::vector<ObjectDetections> found = detectors->Detect(frame, {});
+    detectors->Interpret(found, frame);
+    std::vector<ObjectCandidate> out;
+    for (const ObjectDetections& o : found)
+      for (const Detection& d : o.detections) out.push_back({o.obj_id, d.camera_from_object, d.confidence});
+    std::stable_sort(out.begin(), out.end(), [](const ObjectCandidate& x, const ObjectCandidate& y) { return x.score > y.score; });
+    return out;
+  };
+}
+#endif
 
 }  // namespace pickpose::app

@@ -11,7 +11,7 @@ set(sim_sources content.cpp physics.cpp world.cpp arm.cpp)
 set(sim_deps pickpose::core)
 # Dataset generation needs the io and render modules; built as soon as both exist.
 if(TARGET pickpose::io AND TARGET pickpose::render AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/generator.cpp)
-  list(APPEND sim_sources textures.cpp clutter.cpp generator.cpp)
+  list(APPEND sim_sources textures.cpp clutter.cpp generator.cpp packaging.cpp)
   list(APPEND sim_deps pickpose::io pickpose::render)
   set(PICKPOSE_SIM_GENERATOR ON)
   set(PICKPOSE_SIM_GENERATOR ON PARENT_SCOPE)  # modules above (trial) build their cells on it
@@ -37,6 +37,7 @@ if(PICKPOSE_SIM_GENERATOR)
   pickpose_test(sim_textures_test SOURCES textures_test.cpp DEPS pickpose::sim)
   pickpose_test(sim_generator_test SOURCES generator_test.cpp DEPS pickpose::sim)
   pickpose_test(sim_clutter_test SOURCES clutter_test.cpp DEPS pickpose::sim)
+  pickpose_test(sim_packaging_test SOURCES packaging_test.cpp DEPS pickpose::sim)
 endif()
 if(PICKPOSE_SIM_GENERATOR)
   # The picture of docs/simulator.md "Clutter mode" (simulated and real frames side by side).

@@ -52,6 +52,7 @@ struct ObjectControllerOptions {
   double top_view_radius = 0.03;     // m: a re-detection of the object this close replaces the estimate
   std::vector<double> workspace;     // pick region (base frame: x0, y0, z0, x1, y1, z1); empty: anywhere
   int cloud_stride = 2;              // pixel stride of the cloud for grasp planning
+  int grasp_alternatives = 8;        // feasible grasps tried, best first, until the arm reaches one
   JawGripper gripper;
   JawPlanOptions plan;
   AgreementJudgeOptions agreement;
@@ -68,6 +69,7 @@ struct ObjectControllerOptions {
     v("top_view_radius", top_view_radius, "m", "a top-view detection this close to the estimate replaces it");
     v("workspace", workspace, "m", "pick region in the base frame: x0, y0, z0, x1, y1, z1 (empty: anywhere)");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
+    v("grasp_alternatives", grasp_alternatives, "-", "feasible grasps tried, best first, until the arm reaches one");
   }
   std::string Check() const;
 };
@@ -130,10 +132,12 @@ struct ObjectTrialOptions {
 // Runs options.picks picks on `cell` (built with options.cell and options.seed; a table without
 // targets, or one that failed max_failures_per_table times in a row, is replaced by the next),
 // calling on_record after each and progress(done, total). `truth_filter` reaches the scorer only.
+// `on_pick` gets each pick's preset observation and decision with its record (pictures).
 using ObjectTruthFilter = std::function<std::vector<ObjectTruth>(std::vector<ObjectTruth>)>;
+using ObjectPickCallback = std::function<void(const Observation&, const ObjectDecision&, const PickRecord&)>;
 TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& options, const ObjectRecognizer& recognize,
                             const std::function<void(const PickRecord&)>& on_record = {},
                             const std::function<void(int, int)>& progress = {},
-                            const ObjectTruthFilter& truth_filter = {});
+                            const ObjectTruthFilter& truth_filter = {}, const ObjectPickCallback& on_pick = {});
 
 }  // namespace pickpose
