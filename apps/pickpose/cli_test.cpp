@@ -891,6 +891,15 @@ TEST(Cli, FullDiskDuringSimCalibLeavesNoCaptures) {
 
 // `trial objects` (the PVNet paper's loop) with the simulator's poses: a report with the issue's
 // fields, one record per pick with the photo fields, and bad options refused by name.
+// Width and height of a PNG file from its IHDR chunk ((0, 0) when it is not a PNG).
+std::pair<int, int> ReadPngSize(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char b[24] = {};
+  if (!in.read(reinterpret_cast<char*>(b), 24) || b[1] != 'P' || b[2] != 'N' || b[3] != 'G') return {0, 0};
+  const auto be32 = [&](int at) { return (b[at] << 24) | (b[at + 1] << 16) | (b[at + 2] << 8) | b[at + 3]; };
+  return {be32(16), be32(20)};
+}
+
 TEST(Cli, SimPackagingWritesAModelsFolderAndRefusesAnUnwritableOne) {
   if (Pickpose("sim packaging --help").code != 0) GTEST_SKIP() << "built without the simulator's generator";
   const fs::path dir = TempDir("packaging");
@@ -911,8 +920,9 @@ TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
   if (Pickpose("trial objects --help").code != 0) GTEST_SKIP() << "built without trial objects (judge, pipeline)";
   const fs::path dir = TempDir("trial_objects");
   const std::string report = (dir / "r.json").string(), records = (dir / "r.jsonl").string();
+  const std::string map = (dir / "map.png").string();
   const CliRun r = Pickpose("trial objects --models " + models + " --obj-ids 9 --picks 2 --seed 7 --photos 2 --method truth --quiet --report " +
-                            report + " --records " + records);
+                            report + " --records " + records + " --map " + map);
   if (r.code != 0 && r.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << r.output;
   ASSERT_EQ(r.code, 0) << r.output;
   std::ifstream in(report);
@@ -922,6 +932,7 @@ TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
     EXPECT_TRUE(j.contains(k)) << k << " missing from " << j.dump();
   EXPECT_EQ(j.at("picks").get<int>(), 2);
   EXPECT_GE(j.at("grasp_success_rate").get<double>(), 0.5) << j.dump();
+  EXPECT_EQ(ReadPngSize(map), std::make_pair(450, 300)) << "the table's view, 500 px per metre";
   std::ifstream rec(records);
   std::string line;
   int n = 0;

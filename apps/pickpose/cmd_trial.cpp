@@ -192,7 +192,7 @@ void RunPlanks(TrialArgs& a) {
 #if defined(PICKPOSE_TRIAL_OBJECTS)
 struct ObjectTrialArgs {
   ObjectTrialOptions trial;
-  std::string obj_ids = "6", models, shard, records, report, config, cache_dir;
+  std::string obj_ids = "6", models, shard, records, report, config, cache_dir, map;
   bool quiet = false;
 };
 
@@ -225,7 +225,7 @@ void RunObjects(ObjectTrialArgs& a) {
   a.trial.picks = total / shards + (shard < total % shards ? 1 : 0);
   a.trial.first_table = shard * 1000000;
   RequireValid(a.trial, "trial objects");
-  for (const std::string* out : {&a.records, &a.report})
+  for (const std::string* out : {&a.records, &a.report, &a.map})
     if (!out->empty()) RequireWritableOutput(*out);
   ObjectCell cell(a.trial.cell, a.trial.seed);
   std::vector<int> ids;
@@ -250,6 +250,7 @@ void RunObjects(ObjectTrialArgs& a) {
   j["judgment"] = a.trial.controller.judgment;
   j["renderer"] = cell.renderer();
   if (!a.report.empty()) WriteReport(a.report, j);
+  if (!a.map.empty()) WriteWorkspaceMap(a.map, all, WorkspaceView::kObjects);
 }
 #endif
 
@@ -295,6 +296,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         o->add_option("--records", a->records, "per-pick records, JSON lines");
         o->add_option("--report", a->report, "summary as JSON");
         o->add_option("--cache-dir", a->cache_dir, "PPF databases (default: a folder in the temporary directory)");
+        o->add_option("--map", a->map, "workspace map (PNG, seen from above; the PVNet paper's Fig. 8): held, failed, photos rejected");
         o->add_option("--config", a->config, "config file: object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices, sim_physics, ppf_model, ppf");
         o->add_flag("--quiet", a->quiet, "no progress bar");
         o->callback([a]() { RunObjects(*a); });
@@ -307,7 +309,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         CLI::App* m = sub.add_subcommand("merge", "merge the records of shards into one summary");
         m->add_option("--records", *files, "records files of the shards (JSON lines)")->required();
         m->add_option("--report", *report, "merged summary as JSON");
-        m->add_option("--map", *map, "workspace map of all the shards' picks (PNG)");
+        m->add_option("--map", *map, "workspace map of all the shards' picks (PNG; the table's view for object records)");
         m->callback([files, report, map]() {
           std::vector<PickRecord> all;
           std::string method;
@@ -321,7 +323,9 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
           const TrialSummary s = Summarize(all, method);
           PrintSummary(s);
           if (!report->empty()) WriteReport(*report, SummaryToJson(s));
-          if (!map->empty()) WriteWorkspaceMap(*map, all);
+          // Object records name the object grasped for; plank records never do.
+          const bool objects = std::any_of(all.begin(), all.end(), [](const PickRecord& r) { return r.obj_id > 0; });
+          if (!map->empty()) WriteWorkspaceMap(*map, all, objects ? WorkspaceView::kObjects : WorkspaceView::kPlanks);
         });
       }
     },

@@ -74,10 +74,17 @@ inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std:
   Fail("--method '", method, "': known methods are lpppf, lpi, ppf, cppf");
 }
 
-// The plank paper's workspace view: where each pick was tried in the bin, seen from above
-// (green: held, red: grasped and lost, grey: no grasp tried). 500 px per metre.
-inline void WriteWorkspaceMap(const std::string& path, const std::vector<PickRecord>& records) {
-  const double x0 = 0.15, x1 = 1.15, y0 = -0.40, y1 = 0.40, ppm = 500;
+// The workspace seen from above, 500 px per metre, base +x to the right and +y up.
+//   planks (the plank paper's map): the bin's inside outlined; each pick at its grasp, green held,
+//     red grasped and lost, grey no grasp tried.
+//   objects (the PVNet paper's Fig. 8): the table outlined and the arm's base (the origin) as a
+//     black square; blue circles held, red crosses failed, yellow triangles photos rejected.
+enum class WorkspaceView { kPlanks, kObjects };
+inline void WriteWorkspaceMap(const std::string& path, const std::vector<PickRecord>& records,
+                              WorkspaceView view = WorkspaceView::kPlanks) {
+  const bool objects = view == WorkspaceView::kObjects;
+  const double x0 = objects ? -0.05 : 0.15, x1 = objects ? 0.85 : 1.15, y0 = objects ? -0.30 : -0.40,
+               y1 = objects ? 0.30 : 0.40, ppm = 500;
   const int w = static_cast<int>((x1 - x0) * ppm), h = static_cast<int>((y1 - y0) * ppm);
   ImageU8 img(w, h, 3, 255);
   auto px = [&](double x, double y, int* u, int* v) {
@@ -90,16 +97,43 @@ inline void WriteWorkspaceMap(const std::string& path, const std::vector<PickRec
     img.At(u, v, 1) = static_cast<std::uint8_t>(g);
     img.At(u, v, 2) = static_cast<std::uint8_t>(b);
   };
-  // The bin's inner outline (0.90 x 0.70 m around (0.65, 0)).
+  // The outline: the bin's inside (0.90 x 0.70 m around (0.65, 0)) or the table (0.60 x 0.50 m
+  // around (0.5, 0), trial/object_cell.cpp).
+  const double cx = objects ? 0.5 : 0.65, hx = objects ? 0.30 : 0.45, hy = objects ? 0.25 : 0.35;
   for (double t = 0; t <= 1; t += 0.0005) {
     int u, v;
-    for (const auto& [x, y] : {std::pair{0.2 + 0.9 * t, -0.35}, {0.2 + 0.9 * t, 0.35}, {0.2, -0.35 + 0.7 * t}, {1.1, -0.35 + 0.7 * t}}) {
+    for (const auto& [x, y] : {std::pair{cx - hx + 2 * hx * t, -hy}, {cx - hx + 2 * hx * t, hy}, {cx - hx, -hy + 2 * hy * t},
+                               {cx + hx, -hy + 2 * hy * t}}) {
       px(x, y, &u, &v);
       put(u, v, 0, 0, 0);
     }
   }
+  if (objects) {
+    int u, v;
+    px(0, 0, &u, &v);
+    for (int dv = -5; dv <= 5; ++dv)
+      for (int du = -5; du <= 5; ++du) put(u + du, v + dv, 0, 0, 0);
+  }
   for (const PickRecord& r : records) {
     int u, v;
+    if (objects) {
+      for (const Vec3d& q : r.photos_rejected_in_base) {  // yellow triangles
+        px(q.x(), q.y(), &u, &v);
+        for (int dv = -4; dv <= 4; ++dv)
+          for (int du = -5; du <= 5; ++du)
+            if (std::abs(du) <= (dv + 4) * 5 / 8) put(u + du, v + dv, 230, 180, 0);
+      }
+      px(r.grasp_in_base.x(), r.grasp_in_base.y(), &u, &v);
+      if (r.success) {  // blue circles
+        for (int dv = -5; dv <= 5; ++dv)
+          for (int du = -5; du <= 5; ++du)
+            if (du * du + dv * dv <= 25 && du * du + dv * dv >= 10) put(u + du, v + dv, 30, 60, 220);
+      } else {  // red crosses
+        for (int k = -5; k <= 5; ++k)
+          for (int t = 0; t <= 1; ++t) put(u + k + t, v + k, 220, 30, 30), put(u + k + t, v - k, 220, 30, 30);
+      }
+      continue;
+    }
     px(r.grasp_in_base.x(), r.grasp_in_base.y(), &u, &v);
     int cr = 150, cg = 150, cb = 150;
     if (r.success) { cr = 20; cg = 160; cb = 40; }

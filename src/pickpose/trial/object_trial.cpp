@@ -155,6 +155,7 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
     if (mesh == meshes_.end()) continue;  // not an object to pick
     const Pose base_from_object = base_from_camera * c.camera_from_object;  // plank paper Eq. 10
     const Vec3d centre = base_from_object * centres_.at(c.obj_id);
+    if (d.verdicts.empty() && d.refusal.empty()) d.refused_at = centre;  // the first candidate considered
     if (!Inside(o.workspace, centre)) {
       if (d.refusal.empty()) d.refusal = "outside", d.reason = "the candidate lies outside the pick region";
       continue;
@@ -295,13 +296,19 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     r.planning_s = d.planning_s;
     r.planned = d.reachable;
     r.reachable = d.reachable;
-    r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation() : d.base_from_object.translation();
+    r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation()
+                      : d.chosen >= 0  ? d.base_from_object.translation()
+                                       : d.refused_at;
     // Photo candidates the controller reached (judged) and rejected; those ranked after the
     // object it picked were not considered this pick (they come again at the next).
     for (const CandidateVerdict& v : d.verdicts)
       if (photo[static_cast<std::size_t>(v.index)]) {
         ++r.photo_candidates;
-        if (v.verdict != "real") ++r.photo_rejected;
+        if (v.verdict != "real") {
+          ++r.photo_rejected;
+          const ObjectCandidate& c = candidates[static_cast<std::size_t>(v.index)];
+          r.photos_rejected_in_base.push_back(BaseFromCamera(obs) * c.camera_from_object * BoundsCentre(meshes.at(c.obj_id)));
+        }
       }
     // The scorer: the chosen estimate against the nearest real instance of its object.
     std::vector<ObjectTruth> truth = cell.Objects();

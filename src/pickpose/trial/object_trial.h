@@ -89,6 +89,7 @@ struct ObjectDecision {
   bool reachable = false;
   bool top_view_refined = false;             // the top view's detection replaced the estimate
   std::vector<CandidateVerdict> verdicts;    // every candidate judged, in order
+  Vec3d refused_at = Vec3d::Zero();          // base frame: the first refused candidate's centre (when none is chosen)
   std::string refusal;                       // no_detection, photo, outside, no_grasp, unreachable
   std::string reason;
   double perception_s = 0, planning_s = 0;

@@ -51,8 +51,19 @@ TEST(ObjectTrial, AnOracleRecogniserPicksTheDucksAndEveryPhotoIsRejected) {
   EXPECT_GE(s.photo_detections, 2);
   EXPECT_EQ(s.photo_rejected, s.photo_detections) << SummaryToJson(s).dump();
   EXPECT_EQ(s.photos_grasped, 0);
+  const std::vector<double> table = cell.TableRegion();
   for (const PickRecord& r : records) {
     EXPECT_FALSE(r.photo_chosen) << RecordToJson(r).dump();
+    // Where each rejected photo lay (for the workspace map): on the table, lifted at most the
+    // 10 cm the runner moves a photo candidate towards the camera.
+    ASSERT_EQ(static_cast<int>(r.photos_rejected_in_base.size()), r.photo_rejected) << RecordToJson(r).dump();
+    for (const Vec3d& q : r.photos_rejected_in_base) {
+      EXPECT_GT(q.x(), table[0]);
+      EXPECT_LT(q.x(), table[3]);
+      EXPECT_GT(q.y(), table[1]);
+      EXPECT_LT(q.y(), table[4]);
+      EXPECT_LT(q.z(), 0.2);
+    }
     if (r.success) {
       EXPECT_EQ(r.outcome, "held");
       EXPECT_EQ(r.obj_id, 9);
@@ -66,8 +77,8 @@ TEST(ObjectTrial, AnOracleRecogniserPicksTheDucksAndEveryPhotoIsRejected) {
   for (const char* k : {"picks", "recognition_rate", "grasp_success_rate", "photo_detections", "photo_rejection_rate",
                         "photos_grasped", "mean_cycle_s"})
     EXPECT_TRUE(j.contains(k)) << k;
-  const PickRecord back = RecordFromJson(RecordToJson(records[0]), "test");
-  EXPECT_EQ(RecordToJson(back).dump(), RecordToJson(records[0]).dump());
+  for (const PickRecord& r : records)
+    EXPECT_EQ(RecordToJson(RecordFromJson(RecordToJson(r), "test")).dump(), RecordToJson(r).dump());
 }
 
 TEST(ObjectTrial, ScramblingTheScorersTruthLeavesEveryControllerDecisionIdentical) {

@@ -92,7 +92,8 @@ struct PickRecord {
   int candidates = 0;
   double score = 0;
   bool planned = false, reachable = false;
-  Vec3d grasp_in_base = Vec3d::Zero();  // tool origin of the planned grasp (or the estimate)
+  Vec3d grasp_in_base = Vec3d::Zero();  // tool origin of the planned grasp (or the estimate; objects: or the
+                                        // first candidate refused)
   std::string outcome;   // held; no_detection, outside, no_grasp, tried, unreachable (nothing tried); no_seal,
                          // leak, dropped, stuck
   std::string cause;     // detail
@@ -112,6 +113,7 @@ struct PickRecord {
   bool photo_grasped = false;      // a photo card was lifted
   double add_mm = -1;              // ADD(-S) error of the chosen estimate vs the nearest real instance
   std::string verify;              // re-detection after the place: "gone", "still_there" or "" (not run)
+  std::vector<Vec3d> photos_rejected_in_base;  // where the photo candidates judged not real lay (base frame)
 };
 
 struct TrialSummary {

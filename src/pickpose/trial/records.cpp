@@ -34,7 +34,12 @@ nlohmann::json RecordToJson(const PickRecord& r) {
           {"photo_chosen", r.photo_chosen},
           {"photo_grasped", r.photo_grasped},
           {"add_mm", r.add_mm},
-          {"verify", r.verify}};
+          {"verify", r.verify},
+          {"photos_rejected_in_base", [&] {
+             nlohmann::json list = nlohmann::json::array();
+             for (const Vec3d& q : r.photos_rejected_in_base) list.push_back({q.x(), q.y(), q.z()});
+             return list;
+           }()}};
 }
 
 PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
@@ -71,6 +76,14 @@ PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
     r.photo_grasped = j.value("photo_grasped", false);
     r.add_mm = j.value("add_mm", -1.0);
     r.verify = j.value("verify", std::string());
+    if (j.contains("photos_rejected_in_base")) {
+      const auto& list = j.at("photos_rejected_in_base");
+      Require(list.is_array(), context, ": photos_rejected_in_base must be a list");
+      for (const auto& q : list) {
+        Require(q.is_array() && q.size() == 3, context, ": each photos_rejected_in_base entry must have 3 numbers");
+        r.photos_rejected_in_base.emplace_back(q[0].get<double>(), q[1].get<double>(), q[2].get<double>());
+      }
+    }
   } catch (const nlohmann::json::exception& e) {
     Fail(context, ": not a pick record (", e.what(), ")");
   }
