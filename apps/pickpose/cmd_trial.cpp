@@ -192,7 +192,7 @@ void RunPlanks(TrialArgs& a) {
 #if defined(PICKPOSE_TRIAL_OBJECTS)
 struct ObjectTrialArgs {
   ObjectTrialOptions trial;
-  std::string obj_ids = "6", models, shard, records, report, config, cache_dir, map;
+  std::string obj_ids = "6", models, shard, records, report, config, cache_dir, map, pictures;
   bool quiet = false;
 };
 
@@ -227,6 +227,12 @@ void RunObjects(ObjectTrialArgs& a) {
   RequireValid(a.trial, "trial objects");
   for (const std::string* out : {&a.records, &a.report, &a.map})
     if (!out->empty()) RequireWritableOutput(*out);
+  if (!a.pictures.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(a.pictures, ec);
+    Require(!ec, a.pictures, ": cannot create the pictures folder (", ec.message(), ")");
+    RequireWritableOutput((std::filesystem::path(a.pictures) / "pick_000000.png").string());
+  }
   ObjectCell cell(a.trial.cell, a.trial.seed);
   std::vector<int> ids;
   for (double id : a.trial.cell.obj_ids) ids.push_back(static_cast<int>(id));
@@ -237,7 +243,16 @@ void RunObjects(ObjectTrialArgs& a) {
     all.push_back(r);
     records.Write(r);
   };
-  const TrialSummary s = RunObjectTrial(cell, a.trial, recognize, on_record, ProgressBar(a.quiet, all));
+  const ObjectPickCallback on_pick = [&](const Observation& obs, const ObjectDecision& d, const PickRecord& r) {
+    if (a.pictures.empty()) return;
+    char name[32];
+    std::snprintf(name, sizeof(name), "pick_%06d.png", r.pick);
+    const Bounds bounds = d.chosen >= 0 ? ComputeBounds(cell.mesh(d.estimate.obj_id).vertices) : Bounds{};
+    // Staged and renamed: a full disk never leaves a truncated picture.
+    WriteFileStaged((std::filesystem::path(a.pictures) / name).string(),
+                    EncodePng(ObjectPickPicture(obs, d, r, bounds, a.trial.controller.gripper)));
+  };
+  const TrialSummary s = RunObjectTrial(cell, a.trial, recognize, on_record, ProgressBar(a.quiet, all), {}, on_pick);
   records.Commit();
   PrintSummary(s);
   std::printf("photos: %d judged, %d rejected, %d grasped\n", s.photo_detections, s.photo_rejected, s.photos_grasped);
@@ -296,6 +311,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         o->add_option("--records", a->records, "per-pick records, JSON lines");
         o->add_option("--report", a->report, "summary as JSON");
         o->add_option("--cache-dir", a->cache_dir, "PPF databases (default: a folder in the temporary directory)");
+        o->add_option("--pictures", a->pictures, "folder for a picture of every pick (the preset view, the estimate and the fingers)");
         o->add_option("--map", a->map, "workspace map (PNG, seen from above; the PVNet paper's Fig. 8): held, failed, photos rejected");
         o->add_option("--config", a->config, "config file: object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices, sim_physics, ppf_model, ppf");
         o->add_flag("--quiet", a->quiet, "no progress bar");

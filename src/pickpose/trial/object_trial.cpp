@@ -64,6 +64,8 @@ std::string ObjectControllerOptions::Check() const {
   if (!workspace.empty() && workspace.size() != 6) return "workspace must be empty or 6 numbers";
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
   if (grasp_alternatives < 1 || grasp_alternatives > 200) return "grasp_alternatives must be in [1, 200]";
+  if (search_views < 0 || search_views > 4) return "search_views must be in [0, 4]";
+  if (!(search_height > 0.15 && search_height < 1.5)) return "search_height must be in (0.15, 1.5) m";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
   if (const std::string e = agreement.Check(); !e.empty()) return "agreement: " + e;
@@ -100,54 +102,50 @@ ObjectController::ObjectController(ObjectRecognizer recognize, std::map<int, Mes
   }
 }
 
-ObjectDecision ObjectController::Decide(const Observation& obs, const std::vector<ObjectCandidate>& candidates,
-                                        const LookFunction& look, Rng& rng) const {
+JudgeVerdict ObjectController::Judge(const Observation& view, const Pose& base_from_object, const Mesh& mesh) const {
+  const Pose camera_from_object = BaseFromCamera(view).inverse() * base_from_object;
+  if (options_.judgment == "slices")
+    return JudgeBySlices(view.depth, view.intrinsics, camera_from_object, mesh, options_.slices).verdict;
+  return JudgeByDepthAgreement(view.depth, view.intrinsics, camera_from_object, mesh, options_.agreement).verdict;
+}
+
+bool ObjectController::Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng,
+                            JawGrasp* grasp, std::string* refusal) const {
   const ObjectControllerOptions& o = options_;
-  ObjectDecision d;
-  d.candidates = static_cast<int>(candidates.size());
-  if (candidates.empty()) {
-    d.refusal = "no_detection";
-    d.reason = "nothing recognised";
-    return d;
-  }
-  const Pose base_from_camera = BaseFromCamera(obs);
-  const std::vector<Vec3f> cloud = CloudInBase(obs, o.cloud_stride);
-  const auto judge = [&](const Observation& view, const Pose& base_from_object, const Mesh& mesh) {
-    const Pose camera_from_object = BaseFromCamera(view).inverse() * base_from_object;
-    if (o.judgment == "slices") return JudgeBySlices(view.depth, view.intrinsics, camera_from_object, mesh, o.slices).verdict;
-    return JudgeByDepthAgreement(view.depth, view.intrinsics, camera_from_object, mesh, o.agreement).verdict;
-  };
-  // A feasible grasp whose pre-grasp and grasp the arm reaches, or the reason why not.
-  const auto plan = [&](const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base,
-                        JawGrasp* grasp, std::string* refusal) {
-    JawGrasp none;
-    const std::vector<JawGrasp> grasps =
-        PlanJawGrasps(base_from_object, points_.at(obj_id), points_in_base, o.gripper, o.plan, o.grasp_alternatives, &none);
-    if (grasps.empty()) {
-      *grasp = none;
-      *refusal = "no_grasp";
-      return false;
-    }
-    // The best grasp the arm reaches (pre-grasp, then the grasp from there), each grasp also with
-    // the tool turned 180 degrees (the same fingers on the object, another wrist pose).
-    const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
-    bool pre_reached = false;
-    for (const JawGrasp& g : grasps)
-      for (const JawGrasp& option : {g, FlippedJawGrasp(g)}) {
-        const auto pre = arm_.Inverse(option.base_from_pregrasp * tool_from_hand, rng, o.ik);
-        pre_reached = pre_reached || pre.has_value();
-        if (pre && arm_.Inverse(option.base_from_tool * tool_from_hand, rng, o.ik, &*pre)) {
-          *grasp = option;
-          return true;
-        }
-      }
-    *grasp = grasps.front();
-    *refusal = "unreachable";
-    grasp->feasible = false;
-    grasp->reason = "the arm reaches none of the " + std::to_string(grasps.size()) + " best grasps' " +
-                    (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees)";
+  JawGrasp none;
+  const std::vector<JawGrasp> grasps =
+      PlanJawGrasps(base_from_object, points_.at(obj_id), points_in_base, o.gripper, o.plan, o.grasp_alternatives, &none);
+  if (grasps.empty()) {
+    *grasp = none;
+    *refusal = "no_grasp";
     return false;
-  };
+  }
+  // The best grasp the arm reaches (pre-grasp, then the grasp from there), each grasp also with
+  // the tool turned 180 degrees (the same fingers on the object, another wrist pose).
+  const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
+  bool pre_reached = false;
+  for (const JawGrasp& g : grasps)
+    for (const JawGrasp& option : {g, FlippedJawGrasp(g)}) {
+      const auto pre = arm_.Inverse(option.base_from_pregrasp * tool_from_hand, rng, o.ik);
+      pre_reached = pre_reached || pre.has_value();
+      if (pre && arm_.Inverse(option.base_from_tool * tool_from_hand, rng, o.ik, &*pre)) {
+        *grasp = option;
+        return true;
+      }
+    }
+  *grasp = grasps.front();
+  *refusal = "unreachable";
+  grasp->feasible = false;
+  grasp->reason = "the arm reaches none of the " + std::to_string(grasps.size()) + " best grasps' " +
+                  (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees)";
+  return false;
+}
+
+void ObjectController::ChooseAmong(const Observation& view, const std::vector<ObjectCandidate>& candidates,
+                                   const LookFunction& look, Rng& rng, ObjectDecision* d, std::vector<CandidateVerdict>* verdicts) const {
+  const ObjectControllerOptions& o = options_;
+  const Pose base_from_camera = BaseFromCamera(view);
+  const std::vector<Vec3f> cloud = CloudInBase(view, o.cloud_stride);
   const int n = std::min<int>(o.max_candidates, static_cast<int>(candidates.size()));
   for (int i = 0; i < n; ++i) {
     const ObjectCandidate& c = candidates[static_cast<std::size_t>(i)];
@@ -155,9 +153,9 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
     if (mesh == meshes_.end()) continue;  // not an object to pick
     const Pose base_from_object = base_from_camera * c.camera_from_object;  // plank paper Eq. 10
     const Vec3d centre = base_from_object * centres_.at(c.obj_id);
-    if (d.verdicts.empty() && d.refusal.empty()) d.refused_at = centre;  // the first candidate considered
+    if (d->verdicts.empty() && d->refusal.empty()) d->refused_at = centre;  // the first candidate considered
     if (!Inside(o.workspace, centre)) {
-      if (d.refusal.empty()) d.refusal = "outside", d.reason = "the candidate lies outside the pick region";
+      if (d->refusal.empty()) d->refusal = "outside", d->reason = "the candidate lies outside the pick region";
       continue;
     }
     // Judge real or photo, from the re-view when the arm reaches it (paper: about 45 degrees).
@@ -173,31 +171,87 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
       review = look(LookAt(eye, centre, Vec3d(1, 0, 0)));
     }
     verdict.reviewed = review.has_value();
-    const JudgeVerdict v = judge(review ? *review : obs, base_from_object, mesh->second);
+    const JudgeVerdict v = Judge(review ? *review : view, base_from_object, mesh->second);
     verdict.verdict = ToString(v);
-    d.verdicts.push_back(verdict);
-    d.perception_s += Seconds(tj);
+    verdicts->push_back(verdict);
+    d->perception_s += Seconds(tj);
     if (v != JudgeVerdict::kReal) {
-      if (d.refusal.empty() || d.refusal == "outside") d.refusal = "photo", d.reason = "judged " + verdict.verdict;
+      if (d->refusal.empty() || d->refusal == "outside") d->refusal = "photo", d->reason = "judged " + verdict.verdict;
       continue;
     }
     const auto tp = Clock::now();
     JawGrasp grasp;
     std::string refusal;
-    const bool ok = plan(base_from_object, c.obj_id, cloud, &grasp, &refusal);
-    d.planning_s += Seconds(tp);
+    const bool ok = Plan(base_from_object, c.obj_id, cloud, rng, &grasp, &refusal);
+    d->planning_s += Seconds(tp);
     if (!ok) {
-      if (d.refusal.empty() || d.refusal == "outside" || d.refusal == "photo") d.refusal = refusal, d.reason = grasp.reason;
+      if (d->refusal.empty() || d->refusal == "outside" || d->refusal == "photo") d->refusal = refusal, d->reason = grasp.reason;
       continue;
     }
-    d.chosen = i;
-    d.estimate = c;
-    d.base_from_object = base_from_object;
-    d.grasp = grasp;
-    d.reachable = true;
-    break;
+    d->chosen = i;
+    d->estimate = c;
+    d->base_from_object = base_from_object;
+    d->grasp = grasp;
+    d->reachable = true;
+    return;
   }
-  if (d.chosen < 0) return d;
+}
+
+std::vector<Pose> ObjectController::SearchViews() const {
+  const ObjectControllerOptions& o = options_;
+  std::vector<Pose> views;
+  if (o.workspace.size() != 6 || o.search_views == 0) return views;
+  // Straight down over the centres of the workspace's four quadrants, the quadrant nearest the
+  // arm's base first: together they cover the table at search_height (the Gen3's colour camera,
+  // 52 x 41 degrees, sees 0.44 x 0.34 m from 0.45 m).
+  const double z = std::max(o.workspace[2], 0.0);
+  std::vector<Vec3d> centres;
+  for (const double fx : {0.25, 0.75})
+    for (const double fy : {0.25, 0.75})
+      centres.emplace_back(o.workspace[0] + fx * (o.workspace[3] - o.workspace[0]), o.workspace[1] + fy * (o.workspace[4] - o.workspace[1]), z);
+  std::stable_sort(centres.begin(), centres.end(), [](const Vec3d& a, const Vec3d& b) { return a.head<2>().norm() < b.head<2>().norm(); });
+  for (const Vec3d& c : centres) views.push_back(LookAt(c + o.search_height * Vec3d::UnitZ(), c, Vec3d(1, 0, 0)));
+  if (static_cast<int>(views.size()) > o.search_views) views.resize(static_cast<std::size_t>(o.search_views));
+  return views;
+}
+
+ObjectDecision ObjectController::Decide(const Observation& obs, const std::vector<ObjectCandidate>& candidates,
+                                        const LookFunction& look, Rng& rng) const {
+  const ObjectControllerOptions& o = options_;
+  ObjectDecision d;
+  d.candidates = static_cast<int>(candidates.size());
+  ChooseAmong(obs, candidates, look, rng, &d, &d.verdicts);
+  // Nothing to pick from the preset view (nothing recognised, only photos, no grasp): look from
+  // the search views in turn, recognise there, and choose among what they show (the paper moves
+  // the arm "until a better viewpoint" is reached).
+  if (d.chosen < 0 && look) {
+    const std::vector<Pose> views = SearchViews();
+    for (std::size_t k = 0; k < views.size() && d.chosen < 0; ++k) {
+      const auto ts = Clock::now();
+      const std::optional<Observation> view = look(views[k]);
+      if (!view) continue;
+      const std::vector<ObjectCandidate> found = recognize_(FrameOf(*view), BaseFromCamera(*view));
+      d.perception_s += Seconds(ts);
+      ++d.views_searched;
+      std::vector<CandidateVerdict> verdicts;
+      ObjectDecision e;
+      ChooseAmong(*view, found, look, rng, &e, &verdicts);
+      d.perception_s += e.perception_s;
+      d.planning_s += e.planning_s;
+      if (e.chosen < 0) continue;
+      d.chosen = e.chosen;
+      d.chosen_view = static_cast<int>(k) + 1;
+      d.estimate = e.estimate;
+      d.estimate.camera_from_object = BaseFromCamera(obs).inverse() * e.base_from_object;  // in the preset view's frame
+      d.base_from_object = e.base_from_object;
+      d.grasp = e.grasp;
+      d.reachable = true;
+    }
+  }
+  if (d.chosen < 0) {
+    if (d.refusal.empty()) d.refusal = "no_detection", d.reason = "nothing recognised";
+    return d;
+  }
   d.refusal.clear();
   d.reason.clear();
   // The paper's fine-tune: look straight down at the object, re-detect, and re-plan from there.
@@ -220,7 +274,7 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
         const auto tp = Clock::now();
         JawGrasp grasp;
         std::string refusal;
-        if (plan(*refined, d.estimate.obj_id, CloudInBase(*top, o.cloud_stride), &grasp, &refusal)) {
+        if (Plan(*refined, d.estimate.obj_id, CloudInBase(*top, o.cloud_stride), rng, &grasp, &refusal)) {
           d.base_from_object = *refined;
           d.grasp = grasp;
           d.top_view_refined = true;
@@ -292,6 +346,8 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     const LookFunction look = [&](const Pose& base_from_camera) { return cell.Look(base_from_camera, rng); };
     const ObjectDecision d = controller.Decide(obs, candidates, look, rng);
     r.candidates = d.candidates;
+    r.views_searched = d.views_searched;
+    r.chosen_view = d.chosen_view;
     r.perception_s = recognise_s + d.perception_s;
     r.planning_s = d.planning_s;
     r.planned = d.reachable;
@@ -316,7 +372,7 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     if (d.chosen >= 0) {
       r.obj_id = d.estimate.obj_id;
       r.score = d.estimate.score;
-      r.photo_chosen = photo[static_cast<std::size_t>(d.chosen)];
+      r.photo_chosen = d.chosen_view == 0 && photo[static_cast<std::size_t>(d.chosen)];  // search views: the recogniser's own
       const BopObjectInfo& info = cell.models().object(r.obj_id);
       const bool symmetric = !info.symmetries_discrete.empty() || !info.symmetries_continuous.empty();
       const std::vector<Vec3f>& points = cell.mesh(r.obj_id).vertices;

@@ -53,6 +53,9 @@ struct ObjectControllerOptions {
   std::vector<double> workspace;     // pick region (base frame: x0, y0, z0, x1, y1, z1); empty: anywhere
   int cloud_stride = 2;              // pixel stride of the cloud for grasp planning
   int grasp_alternatives = 8;        // feasible grasps tried, best first, until the arm reaches one
+  int search_views = 4;              // views tried when the preset one gives nothing to pick (0-4: straight down
+                                     // over the workspace's quadrants, the nearest to the arm first)
+  double search_height = 0.45;       // m: search-view camera above the workspace's floor
   JawGripper gripper;
   JawPlanOptions plan;
   AgreementJudgeOptions agreement;
@@ -70,6 +73,8 @@ struct ObjectControllerOptions {
     v("workspace", workspace, "m", "pick region in the base frame: x0, y0, z0, x1, y1, z1 (empty: anywhere)");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
     v("grasp_alternatives", grasp_alternatives, "-", "feasible grasps tried, best first, until the arm reaches one");
+    v("search_views", search_views, "-", "views tried when the preset view gives nothing to pick (0-4, over the workspace's quadrants)");
+    v("search_height", search_height, "m", "search-view camera height above the workspace's floor");
   }
   std::string Check() const;
 };
@@ -82,13 +87,15 @@ struct CandidateVerdict {
 
 struct ObjectDecision {
   int candidates = 0;
-  int chosen = -1;                           // index of the candidate grasped (-1: none)
+  int chosen = -1;                           // index of the candidate grasped (-1: none), in the view's list
+  int chosen_view = 0;                       // 0: the preset view's candidates; k: those of search view k
+  int views_searched = 0;                    // search views looked from (the preset view gave nothing to pick)
   ObjectCandidate estimate;                  // the chosen pose (camera frame of the preset view)
   Pose base_from_object = Pose::Identity();  // Eq. 10
   JawGrasp grasp;
   bool reachable = false;
   bool top_view_refined = false;             // the top view's detection replaced the estimate
-  std::vector<CandidateVerdict> verdicts;    // every candidate judged, in order
+  std::vector<CandidateVerdict> verdicts;    // every candidate of the preset view judged, in order
   Vec3d refused_at = Vec3d::Zero();          // base frame: the first refused candidate's centre (when none is chosen)
   std::string refusal;                       // no_detection, photo, outside, no_grasp, unreachable
   std::string reason;
@@ -106,6 +113,16 @@ class ObjectController {
                         const LookFunction& look, Rng& rng) const;
 
  private:
+  JudgeVerdict Judge(const Observation& view, const Pose& base_from_object, const Mesh& mesh) const;
+  // A feasible grasp whose pre-grasp and grasp the arm reaches, or false with the refusal.
+  bool Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng, JawGrasp* grasp,
+            std::string* refusal) const;
+  // Judges and plans `candidates` (recognised on `view`) best first; fills d's choice, or its
+  // first refusal; appends each judgment to `verdicts`.
+  void ChooseAmong(const Observation& view, const std::vector<ObjectCandidate>& candidates, const LookFunction& look,
+                   Rng& rng, ObjectDecision* d, std::vector<CandidateVerdict>* verdicts) const;
+  std::vector<Pose> SearchViews() const;  // base_from_camera of each search view
+
   ObjectRecognizer recognize_;
   std::map<int, Mesh> meshes_;
   std::map<int, PointCloud> points_;  // surface samples with normals, for grasp planning

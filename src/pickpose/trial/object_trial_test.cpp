@@ -5,6 +5,8 @@
 #include <filesystem>
 
 #include "pickpose/core/error.h"
+#include "pickpose/io/test_util.h"
+#include "pickpose/sim/packaging.h"
 #include "pickpose/trial/records.h"
 
 namespace pickpose {
@@ -114,6 +116,52 @@ TEST(ObjectTrial, ScramblingTheScorersTruthLeavesEveryControllerDecisionIdentica
   EXPECT_NE(add_plain, add_scrambled);  // the scorer did see the scrambled truth
 }
 
+// When the preset view gives nothing to pick, the controller looks again straight down over each
+// quadrant of the table, the one nearest the arm first, recognises there, and only then refuses.
+TEST(ObjectController, NothingInThePresetViewSearchesTheTableQuadrantsFromAbove) {
+  testing::TempDir dir;
+  WritePackagingModels(dir.File("models"));
+  ObjectCellOptions co;
+  co.models_dir = dir.File("models");
+  co.obj_ids = {1};
+  ObjectCell cell(co, 3);
+  cell.NewTable(0);
+  int recognised = 0;
+  const ObjectRecognizer nothing = [&](const RgbdFrame&, const Pose&) {
+    ++recognised;
+    return std::vector<ObjectCandidate>{};
+  };
+  ObjectControllerOptions o;
+  o.workspace = cell.TableRegion();
+  const ObjectController controller(nothing, {{1, cell.mesh(1)}}, cell.arm(), cell.hand_from_camera(), o);
+  std::vector<Pose> looked;
+  Rng rng(5);
+  const LookFunction look = [&](const Pose& base_from_camera) {
+    looked.push_back(base_from_camera);
+    return cell.Look(base_from_camera, rng);
+  };
+  const ObjectDecision d = controller.Decide(cell.Capture(rng), {}, look, rng);
+  EXPECT_EQ(d.refusal, "no_detection");
+  EXPECT_LT(d.chosen, 0);
+  ASSERT_EQ(looked.size(), 4u);
+  EXPECT_EQ(d.views_searched, 4) << "every quadrant's view is within the Gen3's reach";
+  EXPECT_EQ(recognised, 4);
+  const std::vector<double>& t = o.workspace;
+  double last = 0;
+  int left = 0, near = 0;
+  for (const Pose& p : looked) {
+    EXPECT_GT(p.linear().col(2).dot(Vec3d(0, 0, -1)), 0.999) << "straight down";
+    EXPECT_NEAR(p.translation().z(), std::max(t[2], 0.0) + o.search_height, 1e-6);
+    const Vec2d xy = p.translation().head<2>();
+    EXPECT_GE(xy.norm(), last - 1e-9) << "nearest the arm first";
+    last = xy.norm();
+    left += xy.y() > 0.5 * (t[1] + t[4]);
+    near += xy.x() < 0.5 * (t[0] + t[3]);
+  }
+  EXPECT_EQ(left, 2);
+  EXPECT_EQ(near, 2);
+}
+
 TEST(ObjectTrial, BadOptionsAreRefused) {
   ObjectTrialOptions o = SmallTrial(1);
   o.cell.obj_ids.clear();
@@ -124,6 +172,12 @@ TEST(ObjectTrial, BadOptionsAreRefused) {
   o = SmallTrial(1);
   o.cell.models_dir = "/nonexistent";
   EXPECT_THROW(ObjectCell(o.cell, 1), Error);
+  o = SmallTrial(1);
+  o.controller.search_views = 5;
+  EXPECT_NE(o.Check(), "");
+  o = SmallTrial(1);
+  o.controller.grasp_alternatives = 0;
+  EXPECT_NE(o.Check(), "");
 }
 
 }  // namespace

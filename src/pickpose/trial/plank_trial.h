@@ -114,6 +114,8 @@ struct PickRecord {
   double add_mm = -1;              // ADD(-S) error of the chosen estimate vs the nearest real instance
   std::string verify;              // re-detection after the place: "gone", "still_there" or "" (not run)
   std::vector<Vec3d> photos_rejected_in_base;  // where the photo candidates judged not real lay (base frame)
+  int views_searched = 0;          // search views looked from (the preset view gave nothing to pick)
+  int chosen_view = 0;             // 0: chosen from the preset view; k: from search view k
 };
 
 struct TrialSummary {

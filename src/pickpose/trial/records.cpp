@@ -35,6 +35,8 @@ nlohmann::json RecordToJson(const PickRecord& r) {
           {"photo_grasped", r.photo_grasped},
           {"add_mm", r.add_mm},
           {"verify", r.verify},
+          {"views_searched", r.views_searched},
+          {"chosen_view", r.chosen_view},
           {"photos_rejected_in_base", [&] {
              nlohmann::json list = nlohmann::json::array();
              for (const Vec3d& q : r.photos_rejected_in_base) list.push_back({q.x(), q.y(), q.z()});
@@ -76,6 +78,8 @@ PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
     r.photo_grasped = j.value("photo_grasped", false);
     r.add_mm = j.value("add_mm", -1.0);
     r.verify = j.value("verify", std::string());
+    r.views_searched = j.value("views_searched", 0);
+    r.chosen_view = j.value("chosen_view", 0);
     if (j.contains("photos_rejected_in_base")) {
       const auto& list = j.at("photos_rejected_in_base");
       Require(list.is_array(), context, ": photos_rejected_in_base must be a list");
