@@ -65,6 +65,8 @@ std::string ObjectControllerOptions::Check() const {
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
   if (grasp_alternatives < 1 || grasp_alternatives > 200) return "grasp_alternatives must be in [1, 200]";
   if (search_views < 0 || search_views > 4) return "search_views must be in [0, 4]";
+  for (double dist : shorter_pregrasps)
+    if (!(dist >= 0.02 && dist <= 1)) return "shorter_pregrasps must each be in [0.02, 1] m";
   if (!(search_height > 0.15 && search_height < 1.5)) return "search_height must be in (0.15, 1.5) m";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
@@ -121,23 +123,33 @@ bool ObjectController::Plan(const Pose& base_from_object, int obj_id, const std:
     return false;
   }
   // The best grasp the arm reaches (pre-grasp, then the grasp from there), each grasp also with
-  // the tool turned 180 degrees (the same fingers on the object, another wrist pose).
+  // the tool turned 180 degrees (the same fingers on the object, another wrist pose); then the
+  // same with the shorter pre-grasps (near the edge of the arm's reach a flange pointing down
+  // reaches 10 cm lower but not 20).
   const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
+  std::vector<double> distances = {o.plan.pregrasp_distance};
+  for (double dist : o.shorter_pregrasps)
+    if (dist < o.plan.pregrasp_distance) distances.push_back(dist);
   bool pre_reached = false;
-  for (const JawGrasp& g : grasps)
-    for (const JawGrasp& option : {g, FlippedJawGrasp(g)}) {
-      const auto pre = arm_.Inverse(option.base_from_pregrasp * tool_from_hand, rng, o.ik);
-      pre_reached = pre_reached || pre.has_value();
-      if (pre && arm_.Inverse(option.base_from_tool * tool_from_hand, rng, o.ik, &*pre)) {
-        *grasp = option;
-        return true;
+  for (const double dist : distances)
+    for (const JawGrasp& g : grasps)
+      for (JawGrasp option : {g, FlippedJawGrasp(g)}) {
+        Pose back = Pose::Identity();
+        back.translation() = Vec3d(0, 0, -dist);
+        option.base_from_pregrasp = option.base_from_tool * back;
+        const auto pre = arm_.Inverse(option.base_from_pregrasp * tool_from_hand, rng, o.ik);
+        pre_reached = pre_reached || pre.has_value();
+        if (pre && arm_.Inverse(option.base_from_tool * tool_from_hand, rng, o.ik, &*pre)) {
+          *grasp = option;
+          return true;
+        }
       }
-    }
   *grasp = grasps.front();
   *refusal = "unreachable";
   grasp->feasible = false;
   grasp->reason = "the arm reaches none of the " + std::to_string(grasps.size()) + " best grasps' " +
-                  (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees)";
+                  (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees, pre-grasps down to " +
+                  std::to_string(static_cast<int>(std::lround(100 * distances.back()))) + " cm)";
   return false;
 }
 

@@ -53,6 +53,8 @@ struct ObjectControllerOptions {
   std::vector<double> workspace;     // pick region (base frame: x0, y0, z0, x1, y1, z1); empty: anywhere
   int cloud_stride = 2;              // pixel stride of the cloud for grasp planning
   int grasp_alternatives = 8;        // feasible grasps tried, best first, until the arm reaches one
+  std::vector<double> shorter_pregrasps = {0.15, 0.10};  // m: pre-grasp distances tried, in order, when the arm
+                                                         // reaches no grasp with the plan's (20 cm)
   int search_views = 4;              // views tried when the preset one gives nothing to pick (0-4: straight down
                                      // over the workspace's quadrants, the nearest to the arm first)
   double search_height = 0.45;       // m: search-view camera above the workspace's floor
@@ -73,6 +75,7 @@ struct ObjectControllerOptions {
     v("workspace", workspace, "m", "pick region in the base frame: x0, y0, z0, x1, y1, z1 (empty: anywhere)");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
     v("grasp_alternatives", grasp_alternatives, "-", "feasible grasps tried, best first, until the arm reaches one");
+    v("shorter_pregrasps", shorter_pregrasps, "m", "shorter pre-grasp distances tried when the arm reaches none at the plan's");
     v("search_views", search_views, "-", "views tried when the preset view gives nothing to pick (0-4, over the workspace's quadrants)");
     v("search_height", search_height, "m", "search-view camera height above the workspace's floor");
   }

@@ -178,6 +178,9 @@ TEST(ObjectTrial, BadOptionsAreRefused) {
   o = SmallTrial(1);
   o.controller.grasp_alternatives = 0;
   EXPECT_NE(o.Check(), "");
+  o = SmallTrial(1);
+  o.controller.shorter_pregrasps = {0.1, -0.05};
+  EXPECT_NE(o.Check(), "");
 }
 
 }  // namespace
