@@ -111,7 +111,9 @@ class ObjectController {
   ObjectController(ObjectRecognizer recognize, std::map<int, Mesh> meshes, Arm arm, Pose hand_from_camera,
                    const ObjectControllerOptions& options);
   // Judges and plans the candidates (best first, already recognised on `observation`), looking
-  // again through `look` for the re-view and the top view. `rng` draws IK restarts.
+  // again through `look` for the re-view and the top view; when none gets a grasp, recognises
+  // again from the search views (over the workspace's quadrants) and chooses among what they
+  // show. `rng` draws IK restarts.
   ObjectDecision Decide(const Observation& observation, const std::vector<ObjectCandidate>& candidates,
                         const LookFunction& look, Rng& rng) const;
 
