@@ -1,7 +1,10 @@
-// apps/pickpose/trial_cli.h: what `trial planks` and `demo` share: the recogniser by method
-// name, the workspace map and the picture of a pick. Only the CLI includes it.
+// apps/pickpose/trial_cli.h: what `trial planks`, `trial objects` and `demo` share: the
+// recognisers by method name, the workspace map and the pictures of a pick. Only the CLI includes it.
 #pragma once
 
+#include <algorithm>
+#include <filesystem>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -18,17 +21,12 @@
 #endif
 #if defined(PICKPOSE_HAS_JUDGE) && defined(PICKPOSE_HAS_PIPELINE)
 #define PICKPOSE_TRIAL_OBJECTS 1
-#include <algorithm>
-#include <filesystem>
-#include <memory>
-
 #include "pickpose/grasp/parallel_jaw.h"
 #include "pickpose/pipeline/object_detectors.h"
 #include "pickpose/trial/object_trial.h"
 #endif
 
 namespace pickpose::app {
-
 
 // The recogniser the controller uses, by method name.
 inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std::string& weights, const Mesh& model,
