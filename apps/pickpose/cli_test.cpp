@@ -921,8 +921,9 @@ TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
   const fs::path dir = TempDir("trial_objects");
   const std::string report = (dir / "r.json").string(), records = (dir / "r.jsonl").string();
   const std::string map = (dir / "map.png").string();
+  const fs::path frames = dir / "frames";
   const CliRun r = Pickpose("trial objects --models " + models + " --obj-ids 9 --picks 2 --seed 7 --photos 2 --method truth --quiet --report " +
-                            report + " --records " + records + " --map " + map);
+                            report + " --records " + records + " --map " + map + " --frames " + frames.string());
   if (r.code != 0 && r.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << r.output;
   ASSERT_EQ(r.code, 0) << r.output;
   std::ifstream in(report);
@@ -942,6 +943,19 @@ TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
     ++n;
   }
   EXPECT_EQ(n, 2);
+  // --frames: the preset view of each pick as a BOP dataset with the table's truth at the capture.
+  EXPECT_TRUE(fs::exists(frames / "models" / "models_info.json"));
+  EXPECT_TRUE(fs::exists(frames / "camera.json"));
+  const fs::path scene = frames / "test" / "000000";
+  for (const char* f : {"rgb/000000.png", "rgb/000001.png", "depth/000000.png", "depth/000001.png"})
+    EXPECT_EQ(ReadPngSize((scene / f).string()), std::make_pair(640, 480)) << f;
+  std::ifstream gt_in(scene / "scene_gt.json"), photos_in(scene / "scene_photos.json");
+  const nlohmann::json gt = nlohmann::json::parse(gt_in), photos = nlohmann::json::parse(photos_in);
+  int ducks = 0;
+  for (const auto& inst : gt.at("0")) ducks += inst.at("obj_id").get<int>() == 9;
+  EXPECT_EQ(ducks, 2) << gt.dump() << " (two real ducks on the first table)";
+  EXPECT_EQ(photos.at("0").size(), 2u) << photos.dump();
+  EXPECT_LE(gt.at("1").size(), gt.at("0").size()) << "a pick takes an object away";
   const CliRun bad = Pickpose("trial objects --models " + models + " --obj-ids 9 --picks 1 --method lpppf --quiet");
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("lpppf"), std::string::npos) << bad.output;

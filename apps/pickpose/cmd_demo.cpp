@@ -227,7 +227,7 @@ nlohmann::json RunObjectDemo(const DemoArgs& args) {
   for (double id : o.cell.obj_ids) ids.push_back(static_cast<int>(id));
   const ObjectRecognizer recognize = MakeObjectRecognizer(o.method, cell, ids, args.config, (dir / "cache").string());
   nlohmann::json picks = nlohmann::json::array();
-  const auto on_pick = [&](const Observation& obs, const ObjectDecision& d, const PickRecord& r) {
+  const auto on_pick = [&](const Observation& obs, const ObjectDecision& d, const PickRecord& r, const ObjectTableTruth&) {
     char name[32];
     std::snprintf(name, sizeof(name), "pick_%02d.png", r.pick);
     const Bounds bounds = d.chosen >= 0 ? ComputeBounds(cell.mesh(d.estimate.obj_id).vertices) : Bounds{};

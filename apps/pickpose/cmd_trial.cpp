@@ -20,6 +20,7 @@
 #include "pickpose/trial/records.h"
 #include "trial_cli.h"
 #if defined(PICKPOSE_TRIAL_OBJECTS)  // trial_cli.h
+#include "pickpose/io/bop.h"
 #include "pickpose/sim/generator.h"  // ParseIdList
 #endif
 
@@ -192,8 +193,62 @@ void RunPlanks(TrialArgs& a) {
 #if defined(PICKPOSE_TRIAL_OBJECTS)
 struct ObjectTrialArgs {
   ObjectTrialOptions trial;
-  std::string obj_ids = "6", models, shard, records, report, config, cache_dir, map, pictures;
+  std::string obj_ids = "6", models, shard, records, report, config, cache_dir, map, pictures, frames;
   bool quiet = false;
+};
+
+// `trial objects --frames DIR`: the preset view of every pick as a BOP dataset, so that a pick the
+// recogniser failed can be run again with `pickpose detect --dataset DIR` and scored with `eval`:
+// DIR/models (a copy of the cell's models), DIR/camera.json, and per shard I a scene
+// DIR/test/00000I with rgb/ and depth/ (image id = the pick within the shard; depth in mm),
+// scene_camera.json (the camera in the robot's base frame as BOP's world), scene_gt.json (every
+// real object on the table at the capture, targets and others) and scene_photos.json.
+class BopFrameWriter {
+ public:
+  BopFrameWriter(const std::string& dir, const std::string& models_dir, int shard) : dir_(dir) {
+    if (dir_.empty()) return;
+    namespace fs = std::filesystem;
+    scene_dir_ = (fs::path(dir_) / "test" / Id6(shard)).string();
+    std::error_code ec;
+    for (const char* sub : {"rgb", "depth"}) fs::create_directories(fs::path(scene_dir_) / sub, ec);
+    Require(!ec, scene_dir_, ": cannot create the frames folder (", ec.message(), ")");
+    const fs::path models = fs::path(dir_) / "models";
+    if (!fs::exists(models / "models_info.json")) {
+      fs::create_directories(models, ec);
+      for (const auto& e : fs::directory_iterator(models_dir, ec))
+        if (e.is_regular_file()) fs::copy_file(e.path(), models / e.path().filename(), fs::copy_options::skip_existing, ec);
+      Require(!ec, models.string(), ": cannot copy the models (", ec.message(), ")");
+    }
+  }
+  void Write(int pick, const Observation& obs, const ObjectTableTruth& table) {
+    if (dir_.empty()) return;
+    const Pose camera_from_base = (obs.base_from_hand * obs.hand_from_camera).inverse();
+    if (images_.empty()) WriteCameraJson((std::filesystem::path(dir_) / "camera.json").string(), obs.intrinsics, 1.0);
+    BopImage im;
+    im.im_id = pick;
+    im.intrinsics = obs.intrinsics;
+    im.depth_scale = 1.0;
+    im.camera_from_world = camera_from_base;
+    for (const ObjectTruth& t : table.objects) im.gt.push_back({t.obj_id, camera_from_base * t.base_from_object});
+    for (const ObjectTruth& t : table.photos) im.photos.push_back({t.obj_id, camera_from_base * t.base_from_object});
+    const std::filesystem::path scene(scene_dir_);
+    WriteFileStaged((scene / "rgb" / (Id6(pick) + ".png")).string(), EncodePng(obs.color));
+    WriteFileStaged((scene / "depth" / (Id6(pick) + ".png")).string(), EncodePng(DepthToRaw(obs.depth, 1.0)));
+    images_.push_back(std::move(im));
+    if (images_.size() % 20 == 0) Commit();  // a stopped run keeps the frames written so far usable
+  }
+  void Commit() {
+    if (!dir_.empty() && !images_.empty()) WriteSceneJson(scene_dir_, images_);
+  }
+
+ private:
+  static std::string Id6(int i) {
+    char b[16];
+    std::snprintf(b, sizeof b, "%06d", i);
+    return b;
+  }
+  std::string dir_, scene_dir_;
+  std::vector<BopImage> images_;
 };
 
 // The LM-O models beside the checkout (../shared/data/lmo/models), from the working folder or the
@@ -243,7 +298,10 @@ void RunObjects(ObjectTrialArgs& a) {
     all.push_back(r);
     records.Write(r);
   };
-  const ObjectPickCallback on_pick = [&](const Observation& obs, const ObjectDecision& d, const PickRecord& r) {
+  BopFrameWriter frames(a.frames, a.trial.cell.models_dir, shard);
+  const ObjectPickCallback on_pick = [&](const Observation& obs, const ObjectDecision& d, const PickRecord& r,
+                                         const ObjectTableTruth& table) {
+    frames.Write(r.pick, obs, table);
     if (a.pictures.empty()) return;
     char name[32];
     std::snprintf(name, sizeof(name), "pick_%06d.png", r.pick);
@@ -254,6 +312,7 @@ void RunObjects(ObjectTrialArgs& a) {
   };
   const TrialSummary s = RunObjectTrial(cell, a.trial, recognize, on_record, ProgressBar(a.quiet, all), {}, on_pick);
   records.Commit();
+  frames.Commit();
   PrintSummary(s);
   std::printf("photos: %d judged, %d rejected, %d grasped\n", s.photo_detections, s.photo_rejected, s.photos_grasped);
   nlohmann::json j = SummaryToJson(s);
@@ -313,6 +372,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         o->add_option("--cache-dir", a->cache_dir, "PPF databases (default: a folder in the temporary directory)");
         o->add_option("--pictures", a->pictures, "folder for a picture of every pick (the preset view, the estimate and the fingers)");
         o->add_option("--map", a->map, "workspace map (PNG, seen from above; the PVNet paper's Fig. 8): held, failed, photos rejected");
+        o->add_option("--frames", a->frames, "folder: the preset view of every pick as a BOP dataset with the table's truth (run `detect --dataset` on it)");
         o->add_option("--config", a->config, "config file: object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices, sim_physics, ppf_model, ppf");
         o->add_flag("--quiet", a->quiet, "no progress bar");
         o->callback([a]() { RunObjects(*a); });

@@ -67,7 +67,10 @@ std::string ObjectControllerOptions::Check() const {
   if (search_views < 0 || search_views > 4) return "search_views must be in [0, 4]";
   for (double dist : shorter_pregrasps)
     if (!(dist >= 0.02 && dist <= 1)) return "shorter_pregrasps must each be in [0.02, 1] m";
-  if (!(search_height > 0.15 && search_height < 1.5)) return "search_height must be in (0.15, 1.5) m";
+  for (double tilt : tilted_approaches_deg)
+    if (!(tilt > 0 && tilt <= 60)) return "tilted_approaches_deg must each be in (0, 60]";
+  if (!(search_distance > 0.15 && search_distance < 1.5)) return "search_distance must be in (0.15, 1.5) m";
+  if (!(search_elevation_deg >= 20 && search_elevation_deg <= 90)) return "search_elevation_deg must be in [20, 90]";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
   if (const std::string e = agreement.Check(); !e.empty()) return "agreement: " + e;
@@ -111,46 +114,92 @@ JudgeVerdict ObjectController::Judge(const Observation& view, const Pose& base_f
   return JudgeByDepthAgreement(view.depth, view.intrinsics, camera_from_object, mesh, options_.agreement).verdict;
 }
 
-bool ObjectController::Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng,
-                            JawGrasp* grasp, std::string* refusal) const {
-  const ObjectControllerOptions& o = options_;
-  JawGrasp none;
-  const std::vector<JawGrasp> grasps =
-      PlanJawGrasps(base_from_object, points_.at(obj_id), points_in_base, o.gripper, o.plan, o.grasp_alternatives, &none);
-  if (grasps.empty()) {
-    *grasp = none;
-    *refusal = "no_grasp";
-    return false;
-  }
-  // The best grasp the arm reaches (pre-grasp, then the grasp from there), each grasp also with
-  // the tool turned 180 degrees (the same fingers on the object, another wrist pose); then the
-  // same with the shorter pre-grasps (near the edge of the arm's reach a flange pointing down
-  // reaches 10 cm lower but not 20).
+bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const PointCloud& model, const Vec3d& object_centre,
+                           const std::vector<Vec3f>& points_in_base, const ObjectControllerOptions& o, Rng& rng,
+                           JawGrasp* grasp, std::string* refusal) {
+  Require(base_from_object.matrix().allFinite() && object_centre.allFinite(), "PlanReachableJawGrasp: the pose is not finite");
   const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
   std::vector<double> distances = {o.plan.pregrasp_distance};
   for (double dist : o.shorter_pregrasps)
     if (dist < o.plan.pregrasp_distance) distances.push_back(dist);
-  bool pre_reached = false;
-  for (const double dist : distances)
-    for (const JawGrasp& g : grasps)
-      for (JawGrasp option : {g, FlippedJawGrasp(g)}) {
-        Pose back = Pose::Identity();
-        back.translation() = Vec3d(0, 0, -dist);
-        option.base_from_pregrasp = option.base_from_tool * back;
-        const auto pre = arm_.Inverse(option.base_from_pregrasp * tool_from_hand, rng, o.ik);
-        pre_reached = pre_reached || pre.has_value();
-        if (pre && arm_.Inverse(option.base_from_tool * tool_from_hand, rng, o.ik, &*pre)) {
-          *grasp = option;
-          return true;
-        }
+  // Approaches: along the support normal (the paper), then tilted towards the arm's base (the
+  // hand stays nearer the base, where the arm reaches: past about 0.7 m the Gen3 reaches no grasp
+  // from straight above the table). Each tilt leans in the vertical plane through the base and
+  // the object, then in planes turned 30 and 60 degrees from it: the planner keeps only closing
+  // directions square to the object's faces, and those lie across the plane of the lean.
+  const Vec3d up0 = Vec3d(o.plan.support_normal[0], o.plan.support_normal[1], o.plan.support_normal[2]).normalized();
+  Vec3d outward = object_centre;
+  outward -= outward.dot(up0) * up0;
+  std::vector<Vec3d> ups = {up0};
+  if (outward.norm() > 1e-3) {
+    outward.normalize();
+    for (const double tilt : o.tilted_approaches_deg)
+      for (const double turn : {0.0, 30.0, -30.0, 60.0, -60.0}) {
+        const double t = tilt * 3.14159265358979323846 / 180, b = turn * 3.14159265358979323846 / 180;
+        const Vec3d lean = std::cos(b) * outward + std::sin(b) * up0.cross(outward);
+        ups.push_back(std::cos(t) * up0 - std::sin(t) * lean);  // approach = -up: down and away from the base
       }
-  *grasp = grasps.front();
-  *refusal = "unreachable";
+  }
+  bool planned = false, pre_reached = false;
+  JawGrasp first_refusal;
+  int tried = 0;
+  for (std::size_t k = 0; k < ups.size(); ++k) {
+    const Vec3d& up = ups[k];
+    JawPlanOptions plan = o.plan;
+    plan.support_normal = {up.x(), up.y(), up.z()};
+    // The tilted approaches (a fallback) try their 4 best grasps with fewer IK restarts: proving a
+    // pose out of reach is what costs (10 tilted planes x 4 grasps x 2 turns x 3 pre-grasps).
+    IkOptions ik = o.ik;
+    if (k > 0) ik.restarts = std::min(ik.restarts, 10);
+    JawGrasp none;
+    const std::vector<JawGrasp> grasps = PlanJawGrasps(base_from_object, model, points_in_base, o.gripper, plan,
+                                                       k == 0 ? o.grasp_alternatives : std::min(o.grasp_alternatives, 4), &none);
+    if (grasps.empty()) {
+      if (k == 0) first_refusal = none;
+      continue;
+    }
+    if (!planned) first_refusal = grasps.front();
+    planned = true;
+    tried = std::max(tried, static_cast<int>(grasps.size()));
+    // The best grasp the arm reaches (pre-grasp, then the grasp from there), each grasp also with
+    // the tool turned 180 degrees (the same fingers on the object, another wrist pose); then the
+    // same with the shorter pre-grasps (near the edge of the arm's reach a flange pointing down
+    // reaches 10 cm lower but not 20).
+    for (const double dist : distances)
+      for (const JawGrasp& g : grasps)
+        for (JawGrasp option : {g, FlippedJawGrasp(g)}) {
+          Pose back = Pose::Identity();
+          back.translation() = Vec3d(0, 0, -dist);
+          option.base_from_pregrasp = option.base_from_tool * back;
+          const auto pre = arm.Inverse(option.base_from_pregrasp * tool_from_hand, rng, ik);
+          pre_reached = pre_reached || pre.has_value();
+          if (pre && arm.Inverse(option.base_from_tool * tool_from_hand, rng, ik, &*pre)) {
+            *grasp = option;
+            return true;
+          }
+        }
+  }
+  *grasp = first_refusal;
   grasp->feasible = false;
-  grasp->reason = "the arm reaches none of the " + std::to_string(grasps.size()) + " best grasps' " +
+  if (!planned) {
+    *refusal = "no_grasp";
+    return false;
+  }
+  *refusal = "unreachable";
+  std::string tilted;
+  if (ups.size() > 1)
+    for (double tilt : o.tilted_approaches_deg) tilted += (tilted.empty() ? "" : ", ") + std::to_string(static_cast<int>(std::lround(tilt)));
+  grasp->reason = "the arm reaches none of the " + std::to_string(tried) + " best grasps' " +
                   (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees, pre-grasps down to " +
-                  std::to_string(static_cast<int>(std::lround(100 * distances.back()))) + " cm)";
+                  std::to_string(static_cast<int>(std::lround(100 * distances.back()))) + " cm" +
+                  (tilted.empty() ? "" : ", approaches also tilted " + tilted + " degrees towards the base") + ")";
   return false;
+}
+
+bool ObjectController::Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng,
+                            JawGrasp* grasp, std::string* refusal) const {
+  return PlanReachableJawGrasp(arm_, base_from_object, points_.at(obj_id), base_from_object * centres_.at(obj_id), points_in_base,
+                               options_, rng, grasp, refusal);
 }
 
 void ObjectController::ChooseAmong(const Observation& view, const std::vector<ObjectCandidate>& candidates,
@@ -165,9 +214,13 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     if (mesh == meshes_.end()) continue;  // not an object to pick
     const Pose base_from_object = base_from_camera * c.camera_from_object;  // plank paper Eq. 10
     const Vec3d centre = base_from_object * centres_.at(c.obj_id);
-    if (d->verdicts.empty() && d->refusal.empty()) d->refused_at = centre;  // the first candidate considered
+    // The refusal reported is the first of the most telling kind (outside < photo < no grasp or
+    // unreachable); refused_at is where that candidate lies.
+    const auto refuse = [&](const std::string& refusal, const std::string& reason) {
+      d->refusal = refusal, d->reason = reason, d->refused_at = centre;
+    };
     if (!Inside(o.workspace, centre)) {
-      if (d->refusal.empty()) d->refusal = "outside", d->reason = "the candidate lies outside the pick region";
+      if (d->refusal.empty()) refuse("outside", "the candidate lies outside the pick region");
       continue;
     }
     // Judge real or photo, from the re-view when the arm reaches it (paper: about 45 degrees).
@@ -188,7 +241,7 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     verdicts->push_back(verdict);
     d->perception_s += Seconds(tj);
     if (v != JudgeVerdict::kReal) {
-      if (d->refusal.empty() || d->refusal == "outside") d->refusal = "photo", d->reason = "judged " + verdict.verdict;
+      if (d->refusal.empty() || d->refusal == "outside") refuse("photo", "judged " + verdict.verdict);
       continue;
     }
     const auto tp = Clock::now();
@@ -197,7 +250,7 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     const bool ok = Plan(base_from_object, c.obj_id, cloud, rng, &grasp, &refusal);
     d->planning_s += Seconds(tp);
     if (!ok) {
-      if (d->refusal.empty() || d->refusal == "outside" || d->refusal == "photo") d->refusal = refusal, d->reason = grasp.reason;
+      if (d->refusal.empty() || d->refusal == "outside" || d->refusal == "photo") refuse(refusal, grasp.reason);
       continue;
     }
     d->chosen = i;
@@ -209,20 +262,35 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
   }
 }
 
-std::vector<Pose> ObjectController::SearchViews() const {
+std::vector<std::vector<Pose>> ObjectController::SearchViews() const {
   const ObjectControllerOptions& o = options_;
-  std::vector<Pose> views;
+  std::vector<std::vector<Pose>> views;
   if (o.workspace.size() != 6 || o.search_views == 0) return views;
-  // Straight down over the centres of the workspace's four quadrants, the quadrant nearest the
-  // arm's base first: together they cover the table at search_height (the Gen3's colour camera,
-  // 52 x 41 degrees, sees 0.44 x 0.34 m from 0.45 m).
+  // One view on the centre of each of the workspace's four quadrants, the quadrant nearest the
+  // arm's base first. Obliquely (60 degrees above the floor by default) rather than straight down: from above, a
+  // box shows one face, a plane whose pose PPF cannot tell (it found a lying carton in no top
+  // view); from the side it shows two or three. From the arm's side of the quadrant when the arm
+  // reaches that view, else from the far side, else across (the Gen3 reaches a view of every
+  // quadrant of the table at 60 degrees and 0.40 m, not at 45).
   const double z = std::max(o.workspace[2], 0.0);
   std::vector<Vec3d> centres;
   for (const double fx : {0.25, 0.75})
     for (const double fy : {0.25, 0.75})
       centres.emplace_back(o.workspace[0] + fx * (o.workspace[3] - o.workspace[0]), o.workspace[1] + fy * (o.workspace[4] - o.workspace[1]), z);
   std::stable_sort(centres.begin(), centres.end(), [](const Vec3d& a, const Vec3d& b) { return a.head<2>().norm() < b.head<2>().norm(); });
-  for (const Vec3d& c : centres) views.push_back(LookAt(c + o.search_height * Vec3d::UnitZ(), c, Vec3d(1, 0, 0)));
+  const double el = o.search_elevation_deg * 3.14159265358979323846 / 180;
+  for (const Vec3d& c : centres) {
+    Vec3d toward_base(-c.x(), -c.y(), 0);
+    toward_base = toward_base.norm() > 1e-6 ? Vec3d(toward_base.normalized()) : Vec3d(-1, 0, 0);
+    const Vec3d across = Vec3d::UnitZ().cross(toward_base);
+    std::vector<Pose> alternatives;
+    for (const Vec3d& side : {toward_base, Vec3d(-toward_base), across, Vec3d(-across)}) {
+      const Vec3d eye = c + o.search_distance * (std::cos(el) * side + std::sin(el) * Vec3d::UnitZ());
+      alternatives.push_back(LookAt(eye, c, Vec3d(1, 0, 0)));
+      if (o.search_elevation_deg >= 89.999) break;  // straight down: one view
+    }
+    views.push_back(std::move(alternatives));
+  }
   if (static_cast<int>(views.size()) > o.search_views) views.resize(static_cast<std::size_t>(o.search_views));
   return views;
 }
@@ -237,10 +305,11 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
   // the search views in turn, recognise there, and choose among what they show (the paper moves
   // the arm "until a better viewpoint" is reached).
   if (d.chosen < 0 && look) {
-    const std::vector<Pose> views = SearchViews();
+    const std::vector<std::vector<Pose>> views = SearchViews();
     for (std::size_t k = 0; k < views.size() && d.chosen < 0; ++k) {
       const auto ts = Clock::now();
-      const std::optional<Observation> view = look(views[k]);
+      std::optional<Observation> view;
+      for (std::size_t a = 0; a < views[k].size() && !view; ++a) view = look(views[k][a]);
       if (!view) continue;
       const std::vector<ObjectCandidate> found = recognize_(FrameOf(*view), BaseFromCamera(*view));
       d.perception_s += Seconds(ts);
@@ -250,7 +319,14 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
       ChooseAmong(*view, found, look, rng, &e, &verdicts);
       d.perception_s += e.perception_s;
       d.planning_s += e.planning_s;
-      if (e.chosen < 0) continue;
+      if (e.chosen < 0) {
+        // The refusal reported is the most telling one of all the views (a real object found
+        // from a search view but not graspable says more than the preset view's photos).
+        const auto rank = [](const std::string& r) { return r.empty() ? 0 : r == "outside" ? 1 : r == "photo" ? 2 : 3; };
+        if (rank(e.refusal) > rank(d.refusal))
+          d.refusal = e.refusal, d.reason = e.reason + " (search view " + std::to_string(k + 1) + ")", d.refused_at = e.refused_at;
+        continue;
+      }
       d.chosen = e.chosen;
       d.chosen_view = static_cast<int>(k) + 1;
       d.estimate = e.estimate;
@@ -328,6 +404,8 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     r.method = o.method;
     Rng rng = Rng::ForItem(static_cast<std::uint64_t>(o.seed) ^ 0x0B1EC7ULL, static_cast<std::uint64_t>(pick + o.first_table * 1000003LL));
     const Observation obs = cell.Capture(rng);
+    ObjectTableTruth at_capture;
+    if (on_pick) at_capture = {cell.Objects(), cell.Photos()};
     const auto t0 = Clock::now();
     std::vector<ObjectCandidate> candidates = recognize(FrameOf(obs), BaseFromCamera(obs));
     const double recognise_s = Seconds(t0);
@@ -364,6 +442,13 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     r.planning_s = d.planning_s;
     r.planned = d.reachable;
     r.reachable = d.reachable;
+    if (d.grasp.feasible) {
+      const Vec3d n = o.controller.plan.support_normal.size() == 3
+                           ? Vec3d(o.controller.plan.support_normal[0], o.controller.plan.support_normal[1], o.controller.plan.support_normal[2])
+                           : Vec3d(Vec3d::UnitZ());
+      const double c = std::clamp(-d.grasp.base_from_tool.linear().col(2).dot(n.normalized()), -1.0, 1.0);
+      r.approach_tilt_deg = std::acos(c) * 180 / 3.14159265358979323846;
+    }
     r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation()
                       : d.chosen >= 0  ? d.base_from_object.translation()
                                        : d.refused_at;
@@ -434,7 +519,7 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     failures = r.success ? 0 : failures + 1;
     records.push_back(r);
     if (on_record) on_record(r);
-    if (on_pick) on_pick(obs, d, r);
+    if (on_pick) on_pick(obs, d, r, at_capture);
     if (progress) progress(pick + 1, o.picks);
   }
   return Summarize(records, o.method);

@@ -55,9 +55,15 @@ struct ObjectControllerOptions {
   int grasp_alternatives = 8;        // feasible grasps tried, best first, until the arm reaches one
   std::vector<double> shorter_pregrasps = {0.15, 0.10};  // m: pre-grasp distances tried, in order, when the arm
                                                          // reaches no grasp with the plan's (20 cm)
-  int search_views = 4;              // views tried when the preset one gives nothing to pick (0-4: straight down
-                                     // over the workspace's quadrants, the nearest to the arm first)
-  double search_height = 0.45;       // m: search-view camera above the workspace's floor
+  std::vector<double> tilted_approaches_deg = {20, 35};  // deg: when the arm reaches no grasp approaching along the
+                                                         // support normal, approaches tilted by these angles towards
+                                                         // the arm's base (beyond the paper: its failures lay at the
+                                                         // edge of the Gen3's reach, "future work")
+  int search_views = 4;              // views tried when the preset one gives nothing to pick (0-4: one on each of
+                                     // the workspace's quadrants, the nearest to the arm first)
+  double search_distance = 0.40;     // m: search-view camera to the quadrant's centre on the workspace's floor ...
+  double search_elevation_deg = 60;  // ... seen from this far above the floor (90: straight down), from the arm's
+                                     // side when the arm reaches that view, else from the far side or across
   JawGripper gripper;
   JawPlanOptions plan;
   AgreementJudgeOptions agreement;
@@ -76,8 +82,10 @@ struct ObjectControllerOptions {
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
     v("grasp_alternatives", grasp_alternatives, "-", "feasible grasps tried, best first, until the arm reaches one");
     v("shorter_pregrasps", shorter_pregrasps, "m", "shorter pre-grasp distances tried when the arm reaches none at the plan's");
+    v("tilted_approaches_deg", tilted_approaches_deg, "deg", "approach tilts towards the arm's base tried when none is reached along the support normal");
     v("search_views", search_views, "-", "views tried when the preset view gives nothing to pick (0-4, over the workspace's quadrants)");
-    v("search_height", search_height, "m", "search-view camera height above the workspace's floor");
+    v("search_distance", search_distance, "m", "search-view camera to the quadrant's centre");
+    v("search_elevation_deg", search_elevation_deg, "deg", "search views: elevation above the floor (90: straight down)");
   }
   std::string Check() const;
 };
@@ -99,11 +107,24 @@ struct ObjectDecision {
   bool reachable = false;
   bool top_view_refined = false;             // the top view's detection replaced the estimate
   std::vector<CandidateVerdict> verdicts;    // every candidate of the preset view judged, in order
-  Vec3d refused_at = Vec3d::Zero();          // base frame: the first refused candidate's centre (when none is chosen)
+  Vec3d refused_at = Vec3d::Zero();          // base frame: the centre of the candidate whose refusal is reported (when none is chosen)
   std::string refusal;                       // no_detection, photo, outside, no_grasp, unreachable
   std::string reason;
   double perception_s = 0, planning_s = 0;
 };
+
+// A feasible parallel-jaw grasp of the object at `base_from_object` whose pre-grasp and grasp
+// `arm` reaches (base_from_hand = base_from_tool * tool_from_hand), or false with the refusal
+// (no_grasp, unreachable) and the reason in grasp->reason. Tries the options.grasp_alternatives
+// best grasps (PlanJawGrasps on `model`, the surface sample with normals, and `points_in_base`,
+// the measured cloud), each also turned 180 degrees, at the plan's pre-grasp distance and then
+// the shorter ones, approaching along the support normal; then, when the arm reaches none, the 4
+// best grasps of approaches tilted towards the arm's base by each of tilted_approaches_deg, in
+// the vertical plane through the base's origin and `object_centre` (the object's centre in the
+// base frame) and in planes turned 30 and 60 degrees either way from it.
+bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const PointCloud& model, const Vec3d& object_centre,
+                           const std::vector<Vec3f>& points_in_base, const ObjectControllerOptions& options, Rng& rng,
+                           JawGrasp* grasp, std::string* refusal);
 
 class ObjectController {
  public:
@@ -119,14 +140,15 @@ class ObjectController {
 
  private:
   JudgeVerdict Judge(const Observation& view, const Pose& base_from_object, const Mesh& mesh) const;
-  // A feasible grasp whose pre-grasp and grasp the arm reaches, or false with the refusal.
+  // PlanReachableJawGrasp for the object `obj_id`.
   bool Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng, JawGrasp* grasp,
             std::string* refusal) const;
   // Judges and plans `candidates` (recognised on `view`) best first; fills d's choice, or its
   // first refusal; appends each judgment to `verdicts`.
   void ChooseAmong(const Observation& view, const std::vector<ObjectCandidate>& candidates, const LookFunction& look,
                    Rng& rng, ObjectDecision* d, std::vector<CandidateVerdict>* verdicts) const;
-  std::vector<Pose> SearchViews() const;  // base_from_camera of each search view
+  // base_from_camera of each search view, each with its alternatives in order (the first the arm reaches is used).
+  std::vector<std::vector<Pose>> SearchViews() const;
 
   ObjectRecognizer recognize_;
   std::map<int, Mesh> meshes_;
@@ -155,9 +177,14 @@ struct ObjectTrialOptions {
 // Runs options.picks picks on `cell` (built with options.cell and options.seed; a table without
 // targets, or one that failed max_failures_per_table times in a row, is replaced by the next),
 // calling on_record after each and progress(done, total). `truth_filter` reaches the scorer only.
-// `on_pick` gets each pick's preset observation and decision with its record (pictures).
+// `on_pick` gets each pick's preset observation and decision with its record, and the table as it
+// was at the capture (for pictures and exported frames: the controller never sees it).
 using ObjectTruthFilter = std::function<std::vector<ObjectTruth>(std::vector<ObjectTruth>)>;
-using ObjectPickCallback = std::function<void(const Observation&, const ObjectDecision&, const PickRecord&)>;
+struct ObjectTableTruth {
+  std::vector<ObjectTruth> objects, photos;  // cell.Objects() and cell.Photos() at the capture
+};
+using ObjectPickCallback =
+    std::function<void(const Observation&, const ObjectDecision&, const PickRecord&, const ObjectTableTruth&)>;
 TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& options, const ObjectRecognizer& recognize,
                             const std::function<void(const PickRecord&)>& on_record = {},
                             const std::function<void(int, int)>& progress = {},

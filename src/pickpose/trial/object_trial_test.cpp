@@ -5,7 +5,10 @@
 #include <filesystem>
 
 #include "pickpose/core/error.h"
+#include "pickpose/core/transform.h"
+#include "pickpose/geometry/sampling.h"
 #include "pickpose/io/test_util.h"
+#include "pickpose/sim/clutter.h"  // MakeRevolution
 #include "pickpose/sim/packaging.h"
 #include "pickpose/trial/records.h"
 
@@ -116,9 +119,10 @@ TEST(ObjectTrial, ScramblingTheScorersTruthLeavesEveryControllerDecisionIdentica
   EXPECT_NE(add_plain, add_scrambled);  // the scorer did see the scrambled truth
 }
 
-// When the preset view gives nothing to pick, the controller looks again straight down over each
-// quadrant of the table, the one nearest the arm first, recognises there, and only then refuses.
-TEST(ObjectController, NothingInThePresetViewSearchesTheTableQuadrantsFromAbove) {
+// When the preset view gives nothing to pick, the controller looks again at each quadrant of the
+// table, the one nearest the arm first, obliquely (60 degrees above the table: from straight above
+// a box shows one face only), recognises there, and only then refuses.
+TEST(ObjectController, NothingInThePresetViewSearchesTheTableQuadrantsObliquely) {
   testing::TempDir dir;
   WritePackagingModels(dir.File("models"));
   ObjectCellOptions co;
@@ -134,32 +138,79 @@ TEST(ObjectController, NothingInThePresetViewSearchesTheTableQuadrantsFromAbove)
   ObjectControllerOptions o;
   o.workspace = cell.TableRegion();
   const ObjectController controller(nothing, {{1, cell.mesh(1)}}, cell.arm(), cell.hand_from_camera(), o);
-  std::vector<Pose> looked;
+  std::vector<Pose> seen;
   Rng rng(5);
   const LookFunction look = [&](const Pose& base_from_camera) {
-    looked.push_back(base_from_camera);
-    return cell.Look(base_from_camera, rng);
+    std::optional<Observation> v = cell.Look(base_from_camera, rng);
+    if (v) seen.push_back(base_from_camera);
+    return v;
   };
   const ObjectDecision d = controller.Decide(cell.Capture(rng), {}, look, rng);
   EXPECT_EQ(d.refusal, "no_detection");
   EXPECT_LT(d.chosen, 0);
-  ASSERT_EQ(looked.size(), 4u);
-  EXPECT_EQ(d.views_searched, 4) << "every quadrant's view is within the Gen3's reach";
+  ASSERT_EQ(seen.size(), 4u);
+  EXPECT_EQ(d.views_searched, 4) << "the arm reaches a view of every quadrant";
   EXPECT_EQ(recognised, 4);
   const std::vector<double>& t = o.workspace;
   double last = 0;
   int left = 0, near = 0;
-  for (const Pose& p : looked) {
-    EXPECT_GT(p.linear().col(2).dot(Vec3d(0, 0, -1)), 0.999) << "straight down";
-    EXPECT_NEAR(p.translation().z(), std::max(t[2], 0.0) + o.search_height, 1e-6);
-    const Vec2d xy = p.translation().head<2>();
+  for (const Pose& p : seen) {
+    const Vec3d axis = p.linear().col(2);
+    EXPECT_NEAR(std::asin(-axis.z()) * 180 / 3.14159265358979323846, o.search_elevation_deg, 0.01) << "obliquely down";
+    // Where the optical axis meets the table: a quadrant's centre, search_distance away.
+    const double s = (std::max(t[2], 0.0) - p.translation().z()) / axis.z();
+    EXPECT_NEAR(s, o.search_distance, 1e-6);
+    const Vec2d xy = (p.translation() + s * axis).head<2>();
     EXPECT_GE(xy.norm(), last - 1e-9) << "nearest the arm first";
     last = xy.norm();
+    EXPECT_NEAR(std::abs(xy.y() - 0.5 * (t[1] + t[4])), 0.25 * (t[4] - t[1]), 1e-6);
+    EXPECT_NEAR(std::abs(xy.x() - 0.5 * (t[0] + t[3])), 0.25 * (t[3] - t[0]), 1e-6);
     left += xy.y() > 0.5 * (t[1] + t[4]);
     near += xy.x() < 0.5 * (t[0] + t[3]);
   }
   EXPECT_EQ(left, 2);
   EXPECT_EQ(near, 2);
+}
+
+// A can standing 0.78 m from the Gen3's base, beyond where the arm reaches a grasp from straight
+// above (the flange pointing down, the 2F-85's 15 cm and a 10-20 cm pre-grasp: about 0.7 m).
+// Approaching along the table's normal only, every grasp is out of reach; with the approach
+// tilted towards the base the arm reaches one, and in Bullet the fingers lift the can and hold it.
+TEST(PlanReachableJawGrasp, BeyondTheArmsReachFromAboveATiltedApproachPicksTheCan) {
+  const double r = 0.033, h = 0.115;
+  const Mesh can = MakeRevolution({{{0, -h / 2}, {r, -h / 2}}, {{r, -h / 2}, {r, h / 2}}, {{r, h / 2}, {0, h / 2}}}, 48);
+  PhysicsWorld world;
+  PhysicsBody table;
+  table.box_size = Vec3d(1.2, 1, 0.1);
+  table.mass = 0;
+  world.Add(table, MakePose(Mat3d::Identity(), Vec3d(0.5, 0, -0.05)));
+  const int id = world.AddMesh(can, 0.2, 0.6, MakePose(Mat3d::Identity(), Vec3d(0.78, 0.05, 0.5 * h + 0.001)));
+  world.Settle(2.0);
+  const Pose base_from_object = world.PoseOf(id);
+  Rng rng(11);
+  const PointCloud model = SampleSurface(can, 4000, rng);
+  std::vector<Vec3f> cloud;  // the table around the can as the camera measures it
+  for (double x = 0.55; x <= 1.0; x += 0.005)
+    for (double y = -0.2; y <= 0.3; y += 0.005)
+      if (Vec2d(x - 0.78, y - 0.05).norm() > r) cloud.emplace_back(static_cast<float>(x), static_cast<float>(y), 0.f);
+  const Arm arm = Arm::FromDescription(KinovaGen3Description());
+  ObjectControllerOptions o;
+  o.ik.restarts = 10;  // (the test's time: most of it goes to proving every grasp out of reach)
+  o.tilted_approaches_deg = {};
+  JawGrasp grasp;
+  std::string refusal;
+  EXPECT_FALSE(PlanReachableJawGrasp(arm, base_from_object, model, base_from_object.translation(), cloud, o, rng, &grasp, &refusal));
+  EXPECT_EQ(refusal, "unreachable") << grasp.reason;
+  o.tilted_approaches_deg = ObjectControllerOptions{}.tilted_approaches_deg;
+  ASSERT_TRUE(PlanReachableJawGrasp(arm, base_from_object, model, base_from_object.translation(), cloud, o, rng, &grasp, &refusal))
+      << refusal << ": " << grasp.reason;
+  const Vec3d approach = grasp.base_from_tool.linear().col(2);
+  const Vec3d outward = Vec3d(0.78, 0.05, 0).normalized();
+  EXPECT_GT(approach.dot(outward), std::sin(15 * 3.14159265358979323846 / 180)) << "tilted away from the base";
+  EXPECT_LT(approach.z(), -0.7) << "still from above";
+  const JawRun run = RunJawGrasp(world, o.gripper, grasp.base_from_pregrasp, grasp.base_from_tool, grasp.opening);
+  EXPECT_EQ(run.outcome, "held") << run.detail;
+  EXPECT_THROW(PlanReachableJawGrasp(arm, base_from_object, model, Vec3d(NAN, 0, 0), cloud, o, rng, &grasp, &refusal), Error);
 }
 
 TEST(ObjectTrial, BadOptionsAreRefused) {
@@ -180,6 +231,12 @@ TEST(ObjectTrial, BadOptionsAreRefused) {
   EXPECT_NE(o.Check(), "");
   o = SmallTrial(1);
   o.controller.shorter_pregrasps = {0.1, -0.05};
+  EXPECT_NE(o.Check(), "");
+  o = SmallTrial(1);
+  o.controller.tilted_approaches_deg = {20, 75};
+  EXPECT_NE(o.Check(), "");
+  o = SmallTrial(1);
+  o.controller.search_elevation_deg = 10;
   EXPECT_NE(o.Check(), "");
 }
 

@@ -116,6 +116,7 @@ struct PickRecord {
   std::vector<Vec3d> photos_rejected_in_base;  // where the photo candidates judged not real lay (base frame)
   int views_searched = 0;          // search views looked from (the preset view gave nothing to pick)
   int chosen_view = 0;             // 0: chosen from the preset view; k: from search view k
+  double approach_tilt_deg = 0;    // objects: the grasp's approach from straight down (tilted approaches)
 };
 
 struct TrialSummary {

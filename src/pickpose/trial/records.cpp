@@ -37,6 +37,7 @@ nlohmann::json RecordToJson(const PickRecord& r) {
           {"verify", r.verify},
           {"views_searched", r.views_searched},
           {"chosen_view", r.chosen_view},
+          {"approach_tilt_deg", r.approach_tilt_deg},
           {"photos_rejected_in_base", [&] {
              nlohmann::json list = nlohmann::json::array();
              for (const Vec3d& q : r.photos_rejected_in_base) list.push_back({q.x(), q.y(), q.z()});
@@ -80,6 +81,7 @@ PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
     r.verify = j.value("verify", std::string());
     r.views_searched = j.value("views_searched", 0);
     r.chosen_view = j.value("chosen_view", 0);
+    r.approach_tilt_deg = j.value("approach_tilt_deg", 0.0);
     if (j.contains("photos_rejected_in_base")) {
       const auto& list = j.at("photos_rejected_in_base");
       Require(list.is_array(), context, ": photos_rejected_in_base must be a list");
