@@ -176,6 +176,7 @@ nlohmann::json RunPlankDemo(const DemoArgs& args) {
   o.cell.planks = 6;
   nlohmann::json config = nlohmann::json::object();
   if (!args.config.empty()) config = ReadConfigFile(args.config);
+  ApplyPlankTrialConfig(config, args.config, o);
   PlankCell cell(o.cell, o.seed);
   const PlankRecognizer recognize = MakePlankRecognizer(o.method, "", cell.model(), config, args.config);
   const Bounds bounds = ComputeBounds(cell.model().vertices);
@@ -215,13 +216,7 @@ nlohmann::json RunObjectDemo(const DemoArgs& args) {
   o.cell.instances = 1;
   o.cell.others = 0;
   o.cell.photos = 2;
-  if (!args.config.empty()) {
-    const nlohmann::json config = ReadConfigFile(args.config);
-    ApplyConfigSection(config, "object_cell", o.cell, args.config);
-    ApplyConfigSection(config, "object_controller", o.controller, args.config);
-    ApplyConfigSection(config, "jaw_gripper", o.controller.gripper, args.config);
-    ApplyConfigSection(config, "jaw_plan", o.controller.plan, args.config);
-  }
+  if (!args.config.empty()) ApplyObjectTrialConfig(ReadConfigFile(args.config), args.config, o);
   ObjectCell cell(o.cell, o.seed);
   std::vector<int> ids;
   for (double id : o.cell.obj_ids) ids.push_back(static_cast<int>(id));
@@ -277,7 +272,7 @@ const RegisterCommand kDemo{{
       auto args = std::make_shared<DemoArgs>();
       sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
       sub.add_option("--out", args->out, "output folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi (planks), object_cell, object_controller, jaw_gripper, jaw_plan (objects)");
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi, trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, plank, wood (planks), object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices (objects), sim_physics");
       sub.add_option("--picks", args->picks, "plank picks")->capture_default_str();
       sub.add_option("--object-picks", args->object_picks, "object picks (packaging items among printed photos; 0: none)")
           ->capture_default_str();

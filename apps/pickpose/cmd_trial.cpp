@@ -117,14 +117,7 @@ std::function<void(int, int)> ProgressBar(bool quiet, const std::vector<PickReco
 void RunPlanks(TrialArgs& a) {
   nlohmann::json config = nlohmann::json::object();
   if (!a.config.empty()) config = ReadConfigFile(a.config);
-  ApplyConfigSection(config, "trial_cell", a.trial.cell, a.config);
-  ApplyConfigSection(config, "trial_controller", a.trial.controller, a.config);
-  ApplyConfigSection(config, "suction_gripper", a.trial.controller.gripper, a.config);
-  ApplyConfigSection(config, "suction_plan", a.trial.controller.plan, a.config);
-  ApplyConfigSection(config, "suction_run", a.trial.run, a.config);
-  ApplyConfigSection(config, "sim_physics", a.trial.cell.physics, a.config);
-  ApplyConfigSection(config, "plank", a.trial.cell.plank, a.config);
-  ApplyConfigSection(config, "wood", a.trial.cell.wood, a.config);
+  ApplyPlankTrialConfig(config, a.config, a.trial);
   int shard = 0, shards = 1;
   if (!a.shard.empty()) std::tie(shard, shards) = ParseShard(a.shard);
   const int total = a.trial.picks;
@@ -262,14 +255,7 @@ std::string DefaultLmoModels() {
 void RunObjects(ObjectTrialArgs& a) {
   nlohmann::json config = nlohmann::json::object();
   if (!a.config.empty()) config = ReadConfigFile(a.config);
-  ApplyConfigSection(config, "object_cell", a.trial.cell, a.config);
-  ApplyConfigSection(config, "object_controller", a.trial.controller, a.config);
-  ApplyConfigSection(config, "jaw_gripper", a.trial.controller.gripper, a.config);
-  ApplyConfigSection(config, "jaw_plan", a.trial.controller.plan, a.config);
-  ApplyConfigSection(config, "jaw_run", a.trial.run, a.config);
-  ApplyConfigSection(config, "judge_agreement", a.trial.controller.agreement, a.config);
-  ApplyConfigSection(config, "judge_slices", a.trial.controller.slices, a.config);
-  ApplyConfigSection(config, "sim_physics", a.trial.cell.physics, a.config);
+  ApplyObjectTrialConfig(config, a.config, a.trial);
   a.trial.cell.models_dir = a.models.empty() ? DefaultLmoModels() : a.models;
   a.trial.cell.obj_ids.clear();
   for (int id : ParseIdList(a.obj_ids)) a.trial.cell.obj_ids.push_back(id);

@@ -28,6 +28,19 @@
 
 namespace pickpose::app {
 
+// The config sections of the plank loop (`trial planks` and the demo's plank half): the cell,
+// the controller, the suction gripper and its planning and execution, physics, boards, wood.
+inline void ApplyPlankTrialConfig(const nlohmann::json& config, const std::string& path, PlankTrialOptions& o) {
+  ApplyConfigSection(config, "trial_cell", o.cell, path);
+  ApplyConfigSection(config, "trial_controller", o.controller, path);
+  ApplyConfigSection(config, "suction_gripper", o.controller.gripper, path);
+  ApplyConfigSection(config, "suction_plan", o.controller.plan, path);
+  ApplyConfigSection(config, "suction_run", o.run, path);
+  ApplyConfigSection(config, "sim_physics", o.cell.physics, path);
+  ApplyConfigSection(config, "plank", o.cell.plank, path);
+  ApplyConfigSection(config, "wood", o.cell.wood, path);
+}
+
 // The recogniser the controller uses, by method name.
 inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std::string& weights, const Mesh& model,
                                     const nlohmann::json& config, const std::string& config_path) {
@@ -227,6 +240,18 @@ inline ImageU8 ObjectPickPicture(const Observation& obs, const ObjectDecision& d
 // The object recogniser by method name: ppf or cppf through the pipeline's ObjectDetectors
 // (databases cached in `cache_dir`, the interpretation across objects applied), best first; or
 // truth, the cell's poses of the objects to pick (a diagnostic, never a controller's input).
+// The config sections of the object loop (`trial objects` and the demo's object half).
+inline void ApplyObjectTrialConfig(const nlohmann::json& config, const std::string& path, ObjectTrialOptions& o) {
+  ApplyConfigSection(config, "object_cell", o.cell, path);
+  ApplyConfigSection(config, "object_controller", o.controller, path);
+  ApplyConfigSection(config, "jaw_gripper", o.controller.gripper, path);
+  ApplyConfigSection(config, "jaw_plan", o.controller.plan, path);
+  ApplyConfigSection(config, "jaw_run", o.run, path);
+  ApplyConfigSection(config, "judge_agreement", o.controller.agreement, path);
+  ApplyConfigSection(config, "judge_slices", o.controller.slices, path);
+  ApplyConfigSection(config, "sim_physics", o.cell.physics, path);
+}
+
 inline ObjectRecognizer MakeObjectRecognizer(const std::string& method, ObjectCell& cell, const std::vector<int>& ids,
                                              const std::string& config_path, const std::string& cache_dir) {
   if (method == "truth")
