@@ -914,6 +914,29 @@ TEST(Cli, SimPackagingWritesAModelsFolderAndRefusesAnUnwritableOne) {
   EXPECT_NE(bad.output.find("cannot create"), std::string::npos) << bad.output;
 }
 
+// `trial reach`: the Gen3 with the 2F-85 reaches 0.5 m out from straight above at every yaw and
+// 0.8 m at none; the report holds the grid; a bad gripper or region is refused by name.
+TEST(Cli, TrialReachMapsWhereTheArmReachesFromAbove) {
+  if (Pickpose("trial reach --help").code != 0) GTEST_SKIP() << "built without trial";
+  const fs::path dir = TempDir("reach");
+  const std::string report = (dir / "reach.json").string(), png = (dir / "reach.png").string();
+  const CliRun r = Pickpose("trial reach --region 0.5,0,0.8,0 --step 0.3 --yaws 4 --pregrasp 0.1 --report " + report + " --map " + png);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("#."), std::string::npos) << r.output;
+  std::ifstream in(report);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("reached"), nlohmann::json::parse("[4, 0]")) << j.dump();
+  EXPECT_EQ(j.at("xs").size(), 2u);
+  EXPECT_GT(ReadPngSize(png).first, 0);
+  const CliRun bad = Pickpose("trial reach --gripper magnet");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.output.find("magnet"), std::string::npos) << bad.output;
+  const CliRun region = Pickpose("trial reach --region 0.8,0,0.5,0");
+  EXPECT_NE(region.code, 0);
+  EXPECT_NE(region.output.find("region"), std::string::npos) << region.output;
+  fs::remove_all(dir);
+}
+
 TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
   const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
   if (!fs::exists(models + "/models_info.json")) GTEST_SKIP() << "LM-O models not found in " << models;

@@ -76,7 +76,7 @@ void RunScan(const ScanArgs& a) {
 
 const RegisterCommand kModelScan{{
     "model",
-    "object model databases: `model build --method ppf|cppf --model MESH --out FILE`",
+    "textured models: `model scan --mesh MESH --rgb --depth --camera --corners --out FILE` (for lpppf)",
     [](CLI::App& sub) {
       CLI::App* scan = sub.add_subcommand(
           "scan", "texture a mesh from one RGB-D capture, taught by its top face's four image corners (for lpppf)");

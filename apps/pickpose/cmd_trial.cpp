@@ -17,6 +17,9 @@
 #include "pickpose/io/output.h"
 #include "pickpose/ppf/detector.h"
 #include "pickpose/trial/plank_trial.h"
+#include "pickpose/grasp/parallel_jaw.h"
+#include "pickpose/grasp/suction.h"
+#include "pickpose/sim/arm.h"
 #include "pickpose/trial/records.h"
 #include "trial_cli.h"
 #if defined(PICKPOSE_TRIAL_OBJECTS)  // trial_cli.h
@@ -314,6 +317,83 @@ void RunObjects(ObjectTrialArgs& a) {
 }
 #endif
 
+// `trial reach`: where the arm reaches a grasp from above with the gripper (ComputeReachMap).
+struct ReachArgs {
+  ReachMapOptions map;
+  std::string arm = "gen3", gripper = "jaw", png, report;
+};
+
+void RunReach(ReachArgs& a) {
+  RequireValid(a.map, "trial reach");
+  Require(a.gripper == "jaw" || a.gripper == "suction", "--gripper '", a.gripper, "': jaw (the 2F-85) or suction (the six-cup gripper)");
+  for (const std::string* out : {&a.png, &a.report})
+    if (!out->empty()) RequireWritableOutput(*out);
+  const Arm arm = Arm::FromDescription(ArmDescriptionByName(a.arm));
+  const Pose hand_from_tool = a.gripper == "jaw" ? JawGripper{}.HandFromTool() : SuctionGripper{}.HandFromTool();
+  Rng rng(1);
+  const ReachMap m = ComputeReachMap(arm, hand_from_tool, a.map, rng);
+  const std::size_t nx = m.xs.size(), ny = m.ys.size();
+  // The grid as text, base +y up and +x to the right: '#' every yaw reached, '.' none, else
+  // tenths of the yaws.
+  std::printf("%s with the %s, tool %.3f m above z = 0, pre-grasp %.2f m, approach %s; %d yaws per cell\n", a.arm.c_str(),
+              a.gripper == "jaw" ? "2F-85" : "six-cup gripper", a.map.height, a.map.pregrasp,
+              a.map.tilt_deg > 0 ? (std::to_string(static_cast<int>(std::lround(a.map.tilt_deg))) + " deg towards the base").c_str()
+                                 : "straight down",
+              m.yaws);
+  int cells_all = 0, cells_none = 0;
+  for (std::size_t iy = ny; iy-- > 0;) {
+    std::printf("y %+6.3f  ", std::abs(m.ys[iy]) < 1e-12 ? 0.0 : m.ys[iy]);
+    for (std::size_t ix = 0; ix < nx; ++ix) {
+      const int r = m.reached[iy * nx + ix];
+      cells_all += r == m.yaws;
+      cells_none += r == 0;
+      std::printf("%c", r == m.yaws ? '#' : r == 0 ? '.' : static_cast<char>('0' + std::clamp(r * 10 / m.yaws, 1, 9)));
+    }
+    std::printf("\n");
+  }
+  std::printf("x from %.3f to %.3f m in %.3f m steps; %d of %zu cells reached at every yaw, %d at none\n", m.xs.front(),
+              m.xs.back(), a.map.step, cells_all, nx * ny, cells_none);
+  if (!a.report.empty()) {
+    nlohmann::json j;
+    j["arm"] = a.arm;
+    j["gripper"] = a.gripper;
+    j["height"] = a.map.height;
+    j["pregrasp"] = a.map.pregrasp;
+    j["tilt_deg"] = a.map.tilt_deg;
+    j["yaws"] = m.yaws;
+    j["xs"] = m.xs;
+    j["ys"] = m.ys;
+    j["reached"] = m.reached;
+    WriteReport(a.report, j);
+  }
+  if (!a.png.empty()) {
+    // Seen from above, 500 px per metre, the base at the black square when inside; white: no
+    // yaw reached, dark green: every yaw.
+    const double ppm = 500, half = 0.5 * a.map.step;
+    const double x0 = std::min(m.xs.front() - half, -0.05), x1 = m.xs.back() + half;
+    const double y0 = m.ys.front() - half, y1 = m.ys.back() + half;
+    const int w = std::max(1, static_cast<int>((x1 - x0) * ppm)), h = std::max(1, static_cast<int>((y1 - y0) * ppm));
+    ImageU8 img(w, h, 3, 255);
+    for (std::size_t iy = 0; iy < ny; ++iy)
+      for (std::size_t ix = 0; ix < nx; ++ix) {
+        const double f = static_cast<double>(m.reached[iy * nx + ix]) / m.yaws;
+        const int u0 = static_cast<int>((m.xs[ix] - half - x0) * ppm), v0 = static_cast<int>((y1 - m.ys[iy] - half) * ppm);
+        for (int v = std::max(0, v0 + 1); v < std::min(h, v0 + static_cast<int>(a.map.step * ppm)); ++v)
+          for (int u = std::max(0, u0 + 1); u < std::min(w, u0 + static_cast<int>(a.map.step * ppm)); ++u) {
+            img.At(u, v, 0) = static_cast<std::uint8_t>(255 * (1 - f));
+            img.At(u, v, 1) = static_cast<std::uint8_t>(255 - 125 * f);
+            img.At(u, v, 2) = static_cast<std::uint8_t>(255 * (1 - f));
+          }
+      }
+    const int bu = static_cast<int>(-x0 * ppm), bv = static_cast<int>(y1 * ppm);
+    for (int dv = -5; dv <= 5; ++dv)
+      for (int du = -5; du <= 5; ++du)
+        if (bu + du >= 0 && bu + du < w && bv + dv >= 0 && bv + dv < h)
+          for (int c = 0; c < 3; ++c) img.At(bu + du, bv + dv, c) = 0;
+    WriteFileStaged(a.png, EncodePng(img));
+  }
+}
+
 const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics simulator (planks, objects; merge shards)",
     [](CLI::App& sub) {
       sub.require_subcommand(1);
@@ -364,6 +444,21 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         o->callback([a]() { RunObjects(*a); });
       }
 #endif
+      {
+        auto a = std::make_shared<ReachArgs>();
+        CLI::App* r = sub.add_subcommand("reach", "where the arm reaches a grasp from above with the gripper (the cell's effective working area)");
+        r->add_option("--arm", a->arm, "arm: gen3, ur5 or ur10")->capture_default_str();
+        r->add_option("--gripper", a->gripper, "jaw (the 2F-85, 15 cm flange to tool) or suction (the six-cup gripper)")->capture_default_str();
+        r->add_option("--region", a->map.region, "x0,y0,x1,y1 in the base frame (m)")->delimiter(',')->expected(4)->capture_default_str();
+        r->add_option("--step", a->map.step, "grid spacing (m)")->capture_default_str();
+        r->add_option("--height", a->map.height, "tool origin above the base's z = 0 (m)")->capture_default_str();
+        r->add_option("--pregrasp", a->map.pregrasp, "pre-grasp distance back along the approach (m)")->capture_default_str();
+        r->add_option("--tilt", a->map.tilt_deg, "approach tilted towards the base (deg; 0: straight down)")->capture_default_str();
+        r->add_option("--yaws", a->map.yaws, "tool yaws tried per cell, over 180 degrees")->capture_default_str();
+        r->add_option("--map", a->png, "the map as a PNG (seen from above; dark green: every yaw reached)");
+        r->add_option("--report", a->report, "the map as JSON (xs, ys, reached per cell)");
+        r->callback([a]() { RunReach(*a); });
+      }
       {
         auto files = std::make_shared<std::vector<std::string>>();
         auto report = std::make_shared<std::string>();

@@ -376,4 +376,50 @@ std::vector<ArmView> LookAtViews(const Arm& arm, const Pose& hand_from_camera, c
   return views;
 }
 
+std::string ReachMapOptions::Check() const {
+  if (region.size() != 4 || !(region[2] >= region[0]) || !(region[3] >= region[1]))
+    return "region must be x0, y0, x1, y1 with x1 >= x0 and y1 >= y0";
+  for (double r : region)
+    if (!std::isfinite(r) || std::abs(r) > 10) return "region must lie within 10 m of the base";
+  if (!(step >= 0.005 && step <= 1)) return "step must be in [0.005, 1] m";
+  const double cells = (std::floor((region[2] - region[0]) / step) + 1) * (std::floor((region[3] - region[1]) / step) + 1);
+  if (cells > 10000) return "the grid has more than 10000 cells (a larger step or a smaller region)";
+  if (!(std::abs(height) <= 2)) return "height must be in [-2, 2] m";
+  if (yaws < 1 || yaws > 72) return "yaws must be in [1, 72]";
+  if (!(pregrasp >= 0 && pregrasp <= 1)) return "pregrasp must be in [0, 1] m";
+  if (!(tilt_deg >= 0 && tilt_deg <= 60)) return "tilt_deg must be in [0, 60]";
+  return ik.Check();
+}
+
+ReachMap ComputeReachMap(const Arm& arm, const Pose& hand_from_tool, const ReachMapOptions& o, Rng& rng) {
+  RequireValid(o, "reach map");
+  Require(hand_from_tool.matrix().allFinite(), "ComputeReachMap: hand_from_tool is not finite");
+  ReachMap map;
+  map.yaws = o.yaws;
+  for (double x = o.region[0]; x <= o.region[2] + 1e-9; x += o.step) map.xs.push_back(x);
+  for (double y = o.region[1]; y <= o.region[3] + 1e-9; y += o.step) map.ys.push_back(y);
+  const Pose tool_from_hand = hand_from_tool.inverse();
+  const double t = o.tilt_deg * kPi / 180;
+  for (const double y : map.ys)
+    for (const double x : map.xs) {
+      Vec3d outward(x, y, 0);
+      outward = outward.norm() > 1e-6 ? Vec3d(outward.normalized()) : Vec3d::UnitX();
+      const Vec3d z = -(std::cos(t) * Vec3d::UnitZ() - std::sin(t) * outward);  // approach: down, away from the base
+      const Vec3d e1 = z.unitOrthogonal(), e2 = z.cross(e1);
+      int reached = 0;
+      for (int k = 0; k < o.yaws; ++k) {
+        const double a = kPi * k / o.yaws;
+        const Vec3d xa = std::cos(a) * e1 + std::sin(a) * e2;
+        Mat3d r;
+        r << xa, z.cross(xa), z;
+        const Pose base_from_tool = MakePose(r, Vec3d(x, y, o.height));
+        const Pose back = MakePose(Mat3d::Identity(), Vec3d(0, 0, -o.pregrasp));
+        const auto pre = arm.Inverse(base_from_tool * back * tool_from_hand, rng, o.ik);
+        if (pre && arm.Inverse(base_from_tool * tool_from_hand, rng, o.ik, &*pre)) ++reached;
+      }
+      map.reached.push_back(reached);
+    }
+  return map;
+}
+
 }  // namespace pickpose

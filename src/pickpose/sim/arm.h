@@ -114,4 +114,39 @@ struct ArmView {
 std::vector<ArmView> LookAtViews(const Arm& arm, const Pose& hand_from_camera, const Vec3d& target_in_base,
                                  const ViewpointOptions& options, Rng& rng);
 
+// Where the arm reaches a tool pointing down (a cell's effective working area: the PVNet paper's
+// Fig. 8 area, a bin's floor): on a grid over `region`, the number of tool yaws (about the
+// approach, over 180 degrees) at which IK reaches both the pre-grasp and the grasp from it. The
+// approach is straight down, or tilted by tilt_deg towards the base's z axis in the vertical
+// plane through it (the hand nearer the base).
+struct ReachMapOptions {
+  std::vector<double> region = {0.2, -0.25, 0.8, 0.25};  // m, base frame: x0, y0, x1, y1
+  double step = 0.05;        // m: grid spacing
+  double height = 0.02;      // m: the tool origin above the base's z = 0
+  int yaws = 12;             // tool yaws tried per cell, over 180 degrees
+  double pregrasp = 0.20;    // m: the pre-grasp back along the approach
+  double tilt_deg = 0;       // deg: approach tilted towards the base (0: straight down)
+  IkOptions ik = [] {
+    IkOptions o;
+    o.restarts = 10;
+    return o;
+  }();
+  template <class V> void Visit(V& v) {
+    v("region", region, "m", "x0, y0, x1, y1 in the base frame");
+    v("step", step, "m", "grid spacing");
+    v("height", height, "m", "tool origin above z = 0");
+    v("yaws", yaws, "-", "tool yaws per cell over 180 degrees");
+    v("pregrasp", pregrasp, "m", "pre-grasp distance back along the approach");
+    v("tilt_deg", tilt_deg, "deg", "approach tilted towards the base");
+  }
+  std::string Check() const;
+};
+struct ReachMap {
+  std::vector<double> xs, ys;  // cell centres
+  std::vector<int> reached;    // yaws reached, index iy * xs.size() + ix
+  int yaws = 0;
+};
+// Throws Error for invalid options (a grid of more than 10000 cells included).
+ReachMap ComputeReachMap(const Arm& arm, const Pose& hand_from_tool, const ReachMapOptions& options, Rng& rng);
+
 }  // namespace pickpose

@@ -118,6 +118,34 @@ TEST(Arm, LookAtViewsSeeTheTarget) {
   }
 }
 
+// The Gen3 with a tool 15 cm in front of its flange (the 2F-85's) pointing straight down reaches
+// 0.5 m out at every yaw but not 0.8 m; tilted 20 degrees towards the base it reaches 0.8 m.
+TEST(Arm, ReachMapOfTheGen3FromAbove) {
+  const Arm arm = Arm::FromDescription(KinovaGen3Description());
+  const Pose hand_from_tool = MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.15));
+  ReachMapOptions o;
+  o.region = {0.5, 0.0, 0.8, 0.0};
+  o.step = 0.3;
+  o.yaws = 6;
+  o.pregrasp = 0.10;
+  Rng rng(3);
+  const ReachMap down = ComputeReachMap(arm, hand_from_tool, o, rng);
+  ASSERT_EQ(down.xs.size(), 2u);
+  ASSERT_EQ(down.ys.size(), 1u);
+  ASSERT_EQ(down.reached.size(), 2u);
+  EXPECT_EQ(down.yaws, 6);
+  EXPECT_EQ(down.reached[0], 6);
+  EXPECT_EQ(down.reached[1], 0);
+  o.tilt_deg = 20;
+  const ReachMap tilted = ComputeReachMap(arm, hand_from_tool, o, rng);
+  EXPECT_GE(tilted.reached[1], 3);
+  o.region = {0.5, 0, 0.4, 0.1};
+  EXPECT_THROW(ComputeReachMap(arm, hand_from_tool, o, rng), Error);
+  o.region = {-5, -5, 5, 5};
+  o.step = 0.01;
+  EXPECT_THROW(ComputeReachMap(arm, hand_from_tool, o, rng), Error);
+}
+
 TEST(Arm, BadInputsThrow) {
   EXPECT_THROW(ArmDescriptionByName("ur99"), Error);
   ArmDescription broken = Ur5Description();
