@@ -978,6 +978,13 @@ TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
   for (const auto& inst : gt.at("0")) ducks += inst.at("obj_id").get<int>() == 9;
   EXPECT_EQ(ducks, 2) << gt.dump() << " (two real ducks on the first table)";
   EXPECT_EQ(photos.at("0").size(), 2u) << photos.dump();
+  std::ifstream photo_objects_in(scene / "scene_photo_objects.json");
+  const nlohmann::json photo_objects = nlohmann::json::parse(photo_objects_in);
+  ASSERT_EQ(photo_objects.at("0").size(), 2u) << photo_objects.dump();
+  for (int k = 0; k < 2; ++k) {  // the card lies flat on the table; the object it shows is another pose
+    EXPECT_EQ(photo_objects.at("0")[k].at("obj_id"), photos.at("0")[k].at("obj_id"));
+    EXPECT_NE(photo_objects.at("0")[k].at("cam_R_m2c"), photos.at("0")[k].at("cam_R_m2c"));
+  }
   EXPECT_LE(gt.at("1").size(), gt.at("0").size()) << "a pick takes an object away";
   const CliRun bad = Pickpose("trial objects --models " + models + " --obj-ids 9 --picks 1 --method lpppf --quiet");
   EXPECT_NE(bad.code, 0);

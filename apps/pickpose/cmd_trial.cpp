@@ -198,7 +198,8 @@ struct ObjectTrialArgs {
 // DIR/models (a copy of the cell's models), DIR/camera.json, and per shard I a scene
 // DIR/test/00000I with rgb/ and depth/ (image id = the pick within the shard; depth in mm),
 // scene_camera.json (the camera in the robot's base frame as BOP's world), scene_gt.json (every
-// real object on the table at the capture, targets and others) and scene_photos.json.
+// real object on the table at the capture, targets and others), scene_photos.json (the printed
+// cards) and scene_photo_objects.json (the objects as the prints show them).
 class BopFrameWriter {
  public:
   BopFrameWriter(const std::string& dir, const std::string& models_dir, int shard) : dir_(dir) {
@@ -226,7 +227,19 @@ class BopFrameWriter {
     im.depth_scale = 1.0;
     im.camera_from_world = camera_from_base;
     for (const ObjectTruth& t : table.objects) im.gt.push_back({t.obj_id, camera_from_base * t.base_from_object});
-    for (const ObjectTruth& t : table.photos) im.photos.push_back({t.obj_id, camera_from_base * t.base_from_object});
+    nlohmann::ordered_json photo_objects = nlohmann::ordered_json::array();
+    for (const ObjectTruth& t : table.photos) {
+      im.photos.push_back({t.obj_id, camera_from_base * t.base_from_card});
+      const Pose p = camera_from_base * t.base_from_object;  // the object as the print shows it
+      nlohmann::ordered_json e;
+      e["cam_R_m2c"] = nlohmann::ordered_json::array();
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) e["cam_R_m2c"].push_back(p.linear()(r, c));
+      e["cam_t_m2c"] = {1000 * p.translation().x(), 1000 * p.translation().y(), 1000 * p.translation().z()};
+      e["obj_id"] = t.obj_id;
+      photo_objects.push_back(e);
+    }
+    if (!table.photos.empty()) photo_objects_[std::to_string(pick)] = photo_objects;
     const std::filesystem::path scene(scene_dir_);
     WriteFileStaged((scene / "rgb" / (Id6(pick) + ".png")).string(), EncodePng(obs.color));
     WriteFileStaged((scene / "depth" / (Id6(pick) + ".png")).string(), EncodePng(DepthToRaw(obs.depth, 1.0)));
@@ -234,7 +247,12 @@ class BopFrameWriter {
     if (images_.size() % 20 == 0) Commit();  // a stopped run keeps the frames written so far usable
   }
   void Commit() {
-    if (!dir_.empty() && !images_.empty()) WriteSceneJson(scene_dir_, images_);
+    if (dir_.empty() || images_.empty()) return;
+    WriteSceneJson(scene_dir_, images_);
+    // As `sim objects` writes it: the photographed objects as the prints show them, one entry per
+    // entry of scene_photos.json (which holds the cards).
+    if (!photo_objects_.empty())
+      WriteFileStaged((std::filesystem::path(scene_dir_) / "scene_photo_objects.json").string(), photo_objects_.dump(1) + "\n");
   }
 
  private:
@@ -245,6 +263,7 @@ class BopFrameWriter {
   }
   std::string dir_, scene_dir_;
   std::vector<BopImage> images_;
+  nlohmann::ordered_json photo_objects_ = nlohmann::ordered_json::object();
 };
 
 // The LM-O models beside the checkout (../shared/data/lmo/models), from the working folder or the

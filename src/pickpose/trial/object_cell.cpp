@@ -275,7 +275,7 @@ std::vector<ObjectTruth> ObjectCell::Photos() const {
   if (!m.world) return out;
   for (const Drawn& d : m.drawn)
     if (d.photo && m.world->Contains(d.body))
-      out.push_back({d.body, d.obj_id, false, true, m.world->PoseOf(d.body) * d.card_from_object});
+      out.push_back({d.body, d.obj_id, false, true, m.world->PoseOf(d.body) * d.card_from_object, m.world->PoseOf(d.body)});
   return out;
 }
 

@@ -68,6 +68,7 @@ struct ObjectTruth {
   bool target = false;   // one of the objects to pick
   bool photo = false;
   Pose base_from_object = Pose::Identity();  // objects: the body; photos: the object as the print shows it
+  Pose base_from_card = Pose::Identity();    // photos: the printed card (BOP's scene_photos.json pose)
 };
 
 class ObjectCell {
