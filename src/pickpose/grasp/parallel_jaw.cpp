@@ -123,7 +123,7 @@ std::vector<JawGrasp> PlanJawGrasps(const Pose& base_from_object, const PointClo
     if (refusal) *refusal = best;
     return {};
   }
-  const Vec3d up = Vec3d(o.support_normal[0], o.support_normal[1], o.support_normal[2]).normalized();
+  const Vec3d up = o.SupportNormalUnit();
   const Vec3d e1 = (std::abs(up.x()) < 0.9 ? Vec3d::UnitX() : Vec3d::UnitY()).cross(up).normalized();
   const Vec3d e2 = up.cross(e1);
   Vec3d centre = Vec3d::Zero();

@@ -94,6 +94,8 @@ struct JawPlanOptions {
     v("depth_weight", depth_weight, "1/m", "ranking weight of the pad level below the first tried");
   }
   std::string Check() const;
+  // support_normal as a unit vector (valid options: 3 finite numbers, not all zero).
+  Vec3d SupportNormalUnit() const { return Vec3d(support_normal[0], support_normal[1], support_normal[2]).normalized(); }
 };
 
 struct JawGrasp {

@@ -400,6 +400,7 @@ ReachMap ComputeReachMap(const Arm& arm, const Pose& hand_from_tool, const Reach
   for (double y = o.region[1]; y <= o.region[3] + 1e-9; y += o.step) map.ys.push_back(y);
   const Pose tool_from_hand = hand_from_tool.inverse();
   const double t = o.tilt_deg * kPi / 180;
+  const Pose back = MakePose(Mat3d::Identity(), Vec3d(0, 0, -o.pregrasp));  // tool frame: the pre-grasp
   for (const double y : map.ys)
     for (const double x : map.xs) {
       Vec3d outward(x, y, 0);
@@ -413,7 +414,6 @@ ReachMap ComputeReachMap(const Arm& arm, const Pose& hand_from_tool, const Reach
         Mat3d r;
         r << xa, z.cross(xa), z;
         const Pose base_from_tool = MakePose(r, Vec3d(x, y, o.height));
-        const Pose back = MakePose(Mat3d::Identity(), Vec3d(0, 0, -o.pregrasp));
         const auto pre = arm.Inverse(base_from_tool * back * tool_from_hand, rng, o.ik);
         if (pre && arm.Inverse(base_from_tool * tool_from_hand, rng, o.ik, &*pre)) ++reached;
       }

@@ -13,6 +13,7 @@
 namespace pickpose {
 namespace {
 
+constexpr double kPi = 3.14159265358979323846;
 using Clock = std::chrono::steady_clock;
 double Seconds(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
@@ -45,6 +46,12 @@ bool Inside(const std::vector<double>& region, const Vec3d& p) {
   if (region.size() != 6) return true;
   return p.x() >= region[0] && p.y() >= region[1] && p.z() >= region[2] && p.x() <= region[3] && p.y() <= region[4] &&
          p.z() <= region[5];
+}
+
+// How much a refusal says, for the one a decision reports: nothing < outside the pick region <
+// judged a photo < a real object without a reachable grasp (no_grasp, unreachable).
+int RefusalRank(const std::string& refusal) {
+  return refusal.empty() ? 0 : refusal == "outside" ? 1 : refusal == "photo" ? 2 : 3;
 }
 
 Vec3d BoundsCentre(const Mesh& mesh) {
@@ -127,7 +134,7 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
   // from straight above the table). Each tilt leans in the vertical plane through the base and
   // the object, then in planes turned 30 and 60 degrees from it: the planner keeps only closing
   // directions square to the object's faces, and those lie across the plane of the lean.
-  const Vec3d up0 = Vec3d(o.plan.support_normal[0], o.plan.support_normal[1], o.plan.support_normal[2]).normalized();
+  const Vec3d up0 = o.plan.SupportNormalUnit();
   Vec3d outward = object_centre;
   outward -= outward.dot(up0) * up0;
   std::vector<Vec3d> ups = {up0};
@@ -135,7 +142,7 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
     outward.normalize();
     for (const double tilt : o.tilted_approaches_deg)
       for (const double turn : {0.0, 30.0, -30.0, 60.0, -60.0}) {
-        const double t = tilt * 3.14159265358979323846 / 180, b = turn * 3.14159265358979323846 / 180;
+        const double t = tilt * kPi / 180, b = turn * kPi / 180;
         const Vec3d lean = std::cos(b) * outward + std::sin(b) * up0.cross(outward);
         ups.push_back(std::cos(t) * up0 - std::sin(t) * lean);  // approach = -up: down and away from the base
       }
@@ -214,13 +221,13 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     if (mesh == meshes_.end()) continue;  // not an object to pick
     const Pose base_from_object = base_from_camera * c.camera_from_object;  // plank paper Eq. 10
     const Vec3d centre = base_from_object * centres_.at(c.obj_id);
-    // The refusal reported is the first of the most telling kind (outside < photo < no grasp or
-    // unreachable); refused_at is where that candidate lies.
+    // The refusal reported is the first of the most telling kind (RefusalRank); refused_at is
+    // where that candidate lies.
     const auto refuse = [&](const std::string& refusal, const std::string& reason) {
-      d->refusal = refusal, d->reason = reason, d->refused_at = centre;
+      if (RefusalRank(refusal) > RefusalRank(d->refusal)) d->refusal = refusal, d->reason = reason, d->refused_at = centre;
     };
     if (!Inside(o.workspace, centre)) {
-      if (d->refusal.empty()) refuse("outside", "the candidate lies outside the pick region");
+      refuse("outside", "the candidate lies outside the pick region");
       continue;
     }
     // Judge real or photo, from the re-view when the arm reaches it (paper: about 45 degrees).
@@ -231,7 +238,7 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     if (o.review && look) {
       Vec3d toward_base(-centre.x(), -centre.y(), 0);
       toward_base = toward_base.norm() > 1e-6 ? Vec3d(toward_base.normalized()) : Vec3d(-1, 0, 0);
-      const double el = o.review_elevation_deg * 3.14159265358979323846 / 180;
+      const double el = o.review_elevation_deg * kPi / 180;
       const Vec3d eye = centre + o.review_distance * (std::cos(el) * toward_base + std::sin(el) * Vec3d::UnitZ());
       review = look(LookAt(eye, centre, Vec3d(1, 0, 0)));
     }
@@ -241,7 +248,7 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     verdicts->push_back(verdict);
     d->perception_s += Seconds(tj);
     if (v != JudgeVerdict::kReal) {
-      if (d->refusal.empty() || d->refusal == "outside") refuse("photo", "judged " + verdict.verdict);
+      refuse("photo", "judged " + verdict.verdict);
       continue;
     }
     const auto tp = Clock::now();
@@ -250,7 +257,7 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     const bool ok = Plan(base_from_object, c.obj_id, cloud, rng, &grasp, &refusal);
     d->planning_s += Seconds(tp);
     if (!ok) {
-      if (d->refusal.empty() || d->refusal == "outside" || d->refusal == "photo") refuse(refusal, grasp.reason);
+      refuse(refusal, grasp.reason);
       continue;
     }
     d->chosen = i;
@@ -278,7 +285,7 @@ std::vector<std::vector<Pose>> ObjectController::SearchViews() const {
     for (const double fy : {0.25, 0.75})
       centres.emplace_back(o.workspace[0] + fx * (o.workspace[3] - o.workspace[0]), o.workspace[1] + fy * (o.workspace[4] - o.workspace[1]), z);
   std::stable_sort(centres.begin(), centres.end(), [](const Vec3d& a, const Vec3d& b) { return a.head<2>().norm() < b.head<2>().norm(); });
-  const double el = o.search_elevation_deg * 3.14159265358979323846 / 180;
+  const double el = o.search_elevation_deg * kPi / 180;
   for (const Vec3d& c : centres) {
     Vec3d toward_base(-c.x(), -c.y(), 0);
     toward_base = toward_base.norm() > 1e-6 ? Vec3d(toward_base.normalized()) : Vec3d(-1, 0, 0);
@@ -322,8 +329,7 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
       if (e.chosen < 0) {
         // The refusal reported is the most telling one of all the views (a real object found
         // from a search view but not graspable says more than the preset view's photos).
-        const auto rank = [](const std::string& r) { return r.empty() ? 0 : r == "outside" ? 1 : r == "photo" ? 2 : 3; };
-        if (rank(e.refusal) > rank(d.refusal))
+        if (RefusalRank(e.refusal) > RefusalRank(d.refusal))
           d.refusal = e.refusal, d.reason = e.reason + " (search view " + std::to_string(k + 1) + ")", d.refused_at = e.refused_at;
         continue;
       }
@@ -443,11 +449,9 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     r.planned = d.reachable;
     r.reachable = d.reachable;
     if (d.grasp.feasible) {
-      const Vec3d n = o.controller.plan.support_normal.size() == 3
-                           ? Vec3d(o.controller.plan.support_normal[0], o.controller.plan.support_normal[1], o.controller.plan.support_normal[2])
-                           : Vec3d(Vec3d::UnitZ());
-      const double c = std::clamp(-d.grasp.base_from_tool.linear().col(2).dot(n.normalized()), -1.0, 1.0);
-      r.approach_tilt_deg = std::acos(c) * 180 / 3.14159265358979323846;
+      const Vec3d n = o.controller.plan.SupportNormalUnit();
+      const double c = std::clamp(-d.grasp.base_from_tool.linear().col(2).dot(n), -1.0, 1.0);
+      r.approach_tilt_deg = std::acos(c) * 180 / kPi;
     }
     r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation()
                       : d.chosen >= 0  ? d.base_from_object.translation()
