@@ -57,7 +57,7 @@ fs::path TempDir(const std::string& name) {
 }
 
 TEST(Cli, EverySubcommandHasHelp) {
-  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim", "trial", "serve", "judge", "train", "keypoints"}) {
+  for (const char* sub : {"demo", "info", "config", "eval", "refine", "model", "detect", "calibrate", "sim", "trial", "serve", "judge", "train", "keypoints", "bench"}) {
     const CliRun r = Pickpose(std::string(sub) + " --help");
     EXPECT_EQ(r.code, 0) << sub << ": " << r.output;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << sub;
@@ -136,6 +136,37 @@ TEST(Cli, TrialPlanksWritesRecordsReportAndMapAndShardsMerge) {
   bad = Pickpose("trial merge --records " + (dir / "broken.jsonl").string());
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.output.find("broken.jsonl:1"), std::string::npos) << bad.output;
+}
+
+// `bench planks` (plank paper Table 2 / Figure 16): the report JSON from one small pile,
+// and unknown methods and missing encoders refused with the name of what is wrong.
+TEST(Cli, BenchPlanksWritesTheTable2Report) {
+  if (Pickpose("bench planks --help").code != 0) GTEST_SKIP() << "built without the plank benchmark (libtorch)";
+  const fs::path dir = TempDir("bench_planks");
+  const std::string report = (dir / "r.json").string();
+  CliRun r = Pickpose("--threads 2 bench planks --scenes 1 --planks 3 --seed 5 --methods ppf,lpppf --code-dims 32 --quiet --out " +
+                      (dir / "work").string() + " --report " + report);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("Table 2"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("Figure 16"), std::string::npos) << r.output;
+  std::ifstream in(report);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  for (const char* m : {"ppf", "lpppf"}) {
+    ASSERT_TRUE(j["methods"].contains(m)) << j.dump();
+    const double rate = j["methods"][m]["recognition_rate"];
+    EXPECT_GE(rate, 0.0);
+    EXPECT_LE(rate, 1.0);
+    EXPECT_GT(j["methods"][m]["mean_time_s"].get<double>(), 0.0);
+  }
+  EXPECT_TRUE(j["code_dims"].contains("32")) << j.dump();
+
+  r = Pickpose("bench planks --scenes 1 --methods ppf,ssd6d --out " + (dir / "work").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("ssd6d"), std::string::npos) << r.output;
+  r = Pickpose("bench planks --scenes 1 --methods ppf --code-dims 48 --out " + (dir / "work").string());
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("patch_autoencoder_code48.pae"), std::string::npos) << r.output;
+  fs::remove_all(dir);
 }
 
 TEST(Cli, BadInputGivesAClearErrorAndNonZeroExit) {

@@ -46,6 +46,7 @@
 #include "pickpose/ppf/detector.h"
 #include "pickpose/ppf/interpretation.h"
 #include "pickpose/ppf/model.h"
+#include "pickpose/pipeline/dataset_detection.h"
 #include "pickpose/pipeline/object_detectors.h"
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/learn/autoencoder.h"
@@ -253,57 +254,14 @@ void RunDetectDataset(const DetectArgs& a, const DetectorConfig& c) {
   DetectorConfig config = c;
   config.weights = a.weights;
   const ObjectDetectors set(dataset.models(), a.obj_ids, config, a.cache_dir.empty() ? a.out + ".ppf_cache" : a.cache_dir);
-  const std::vector<int>& ids = set.ids();
-  const std::string& cache = set.cache_dir();
-  std::vector<PoseEstimate> estimates;
-  double total = 0;
-  int images = 0, dropped = 0;
-  int skipped_no_depth = 0;
-  const std::optional<PixelRoi> roi = a.roi.empty() ? std::nullopt : std::optional<PixelRoi>(ParseRoi(a.roi));
-  for (const BopImage& image : dataset.images()) {
-    RgbdFrame frame = dataset.LoadFrame(image);
-    if (roi && !frame.depth.Empty()) MaskDepthOutsideRoi(frame.depth, *roi);
-    if (frame.depth.Empty()) {
-      ++skipped_no_depth;
-      continue;
-    }
-    // test_targets_bop19.json names the objects of each image (and how many instances): only
-    // those are detected, and at most inst_count estimates per object are written, as the BOP
-    // 6D-localisation task scores them. Without targets every selected object is detected.
-    // (An image without targets, as in test_targets_bop24.json, has every object as a target.)
-    std::vector<int> max_estimates(ids.size(), image.targets.empty() ? -1 : 0);
-    for (const BopTarget& t : image.targets)
-      for (std::size_t i = 0; i < ids.size(); ++i)
-        if (ids[i] == t.obj_id) max_estimates[i] += t.inst_count;
-    std::vector<PoseEstimate> rows;
-    const auto t0 = Clock::now();
-    std::vector<ObjectDetections> found = set.Detect(frame, max_estimates);
-    // Each measured surface is one object's: detections fitted onto a larger one of another
-    // object are dropped (ppf/interpretation.h).
-    if (!a.each_alone) dropped += set.Interpret(found, frame);
-    for (std::size_t i = 0; i < ids.size(); ++i) {
-      auto& dets = found[i].detections;  // best first
-      if (max_estimates[i] >= 0 && dets.size() > static_cast<std::size_t>(max_estimates[i])) dets.resize(max_estimates[i]);
-      for (const Detection& d : dets) {
-        PoseEstimate e;
-        e.scene_id = image.scene_id;
-        e.im_id = image.im_id;
-        e.obj_id = ids[i];
-        e.score = d.confidence;  // the ranking value: the calibrated probability (or score + vote term)
-        e.camera_from_object = d.camera_from_object;
-        rows.push_back(e);
-      }
-    }
-    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-    for (auto& r : rows) r.time = seconds;
-    estimates.insert(estimates.end(), rows.begin(), rows.end());
-    total += seconds;
-    ++images;
-  }
-  WriteResultsCsv(a.out, estimates);
-  std::cout << nlohmann::json{{"images", images}, {"estimates", estimates.size()}, {"out", a.out},
-                              {"mean_time_s", images ? total / images : 0.0}, {"cache", cache},
-                              {"dropped_shared", dropped}, {"skipped_without_depth", skipped_no_depth},
+  DatasetDetectionOptions options;
+  if (!a.roi.empty()) options.roi = ParseRoi(a.roi);
+  options.each_alone = a.each_alone;
+  const DatasetDetection run = DetectDataset(set, dataset, options);
+  WriteResultsCsv(a.out, run.estimates);
+  std::cout << nlohmann::json{{"images", run.images}, {"estimates", run.estimates.size()}, {"out", a.out},
+                              {"mean_time_s", run.MeanSeconds()}, {"cache", set.cache_dir()},
+                              {"dropped_shared", run.dropped_shared}, {"skipped_without_depth", run.skipped_without_depth},
                               {"targets", dataset.targets_file()}}
                    .dump()
             << std::endl;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cctype>
 #include <cstdio>
 #include <filesystem>
@@ -258,7 +259,8 @@ std::shared_ptr<const PpfModel> ObjectDetectors::model(int obj_id) const {
   Fail("object ", obj_id, " is not loaded");
 }
 
-std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, const std::vector<int>& max_estimates) const {
+std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, const std::vector<int>& max_estimates,
+                                                      std::vector<ObjectDetectStats>* stats) const {
   Require(max_estimates.empty() || max_estimates.size() == ids_.size(), "ObjectDetectors::Detect: ",
           max_estimates.size(), " max_estimates entries for ", ids_.size(), " objects");
   std::vector<ObjectDetections> found(ids_.size());
@@ -274,19 +276,24 @@ std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, co
   const std::string why = frame.Check();
   Require(why.empty(), "detection: invalid frame: ", why);
   const PointCloud cloud = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
+  if (stats) stats->assign(ids_.size(), ObjectDetectStats{});
   std::atomic<std::size_t> next{0};  // the next object to detect: workers take them in turn
   RunWorkers(std::min<int>(impl_->workers, static_cast<int>(std::max<std::size_t>(todo.size(), 1))), [&](int) {
     for (std::size_t k = next++; k < todo.size(); k = next++) {
       std::vector<Detection>& dets = found[todo[k]].detections;
+      ObjectDetectStats* s = stats ? &(*stats)[todo[k]] : nullptr;  // each worker writes its own entries
+      const auto t0 = std::chrono::steady_clock::now();
 #if defined(PICKPOSE_PIPELINE_LPPPF)
       // Boards: region by region, the outline (boards slide along their length under ICP) and
       // the optional appearance check (lpppf/plank_detector.h).
       if (!impl_->planks.empty()) {
-        dets = impl_->planks[todo[k]]->Detect(frame, nullptr, nullptr, &cloud);
-        continue;
-      }
+        dets = impl_->planks[todo[k]]->Detect(frame, s ? &s->ppf : nullptr, s ? &s->outline : nullptr, &cloud);
+      } else
 #endif
-      dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics);
+      {
+        dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics, s ? &s->ppf : nullptr);
+      }
+      if (s) s->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }
   });
   return found;

@@ -70,6 +70,14 @@ PpfModel BuildPpfModel(const std::string& path, double scale, const PpfModelOpti
 std::shared_ptr<PpfModel> CachedPpfModel(const std::string& source, double scale, const PpfModelOptions& options,
                                          const std::string& cache_file);
 
+// Where one object's detection spent its time (PpfDetector's stages; for lpppf / lpi also the
+// outline refinement), as `detect`'s one-frame JSON and `bench planks` report them.
+struct ObjectDetectStats {
+  PpfStats ppf;
+  double outline = 0;  // s: lpppf / lpi outline refinement (0 for ppf / cppf)
+  double seconds = 0;  // s: this object's whole detection, wall
+};
+
 // Every selected object's detector; built once, then shared read-only.
 class ObjectDetectors {
  public:
@@ -85,7 +93,9 @@ class ObjectDetectors {
 
   // Detections of each object whose max_estimates entry is not 0 (-1 or an empty vector: no
   // limit; entries follow ids()), best first, in ids() order. Throws Error for an invalid frame.
-  std::vector<ObjectDetections> Detect(const RgbdFrame& frame, const std::vector<int>& max_estimates = {}) const;
+  // `stats`, when given, gets each object's stages in ids() order (zeros for objects skipped).
+  std::vector<ObjectDetections> Detect(const RgbdFrame& frame, const std::vector<int>& max_estimates = {},
+                                       std::vector<ObjectDetectStats>* stats = nullptr) const;
   // The cross-object interpretation of Detect's result (ppf/interpretation.h: a detection fitted
   // onto a larger surface of another object is dropped); returns how many were dropped.
   int Interpret(std::vector<ObjectDetections>& found, const RgbdFrame& frame) const;
