@@ -133,6 +133,7 @@ const std::vector<OptionsSection>& Sections() {
       Section<PlankCellOptions>("trial_cell"),
       Section<PlankControllerOptions>("trial_controller"),
       Section<SuctionRunOptions>("suction_run"),
+      Section<LinkCheckOptions>("arm_links"),
 #endif
 #ifdef PICKPOSE_HAS_CALIB
       Section<CornerDetectionOptions>("calib_corners"),

@@ -35,6 +35,7 @@ inline void ApplyPlankTrialConfig(const nlohmann::json& config, const std::strin
   ApplyConfigSection(config, "trial_controller", o.controller, path);
   ApplyConfigSection(config, "suction_gripper", o.controller.gripper, path);
   ApplyConfigSection(config, "suction_plan", o.controller.plan, path);
+  ApplyConfigSection(config, "arm_links", o.controller.links, path);
   ApplyConfigSection(config, "suction_run", o.run, path);
   ApplyConfigSection(config, "sim_physics", o.cell.physics, path);
   ApplyConfigSection(config, "plank", o.cell.plank, path);
@@ -246,6 +247,7 @@ inline void ApplyObjectTrialConfig(const nlohmann::json& config, const std::stri
   ApplyConfigSection(config, "object_controller", o.controller, path);
   ApplyConfigSection(config, "jaw_gripper", o.controller.gripper, path);
   ApplyConfigSection(config, "jaw_plan", o.controller.plan, path);
+  ApplyConfigSection(config, "arm_links", o.controller.links, path);
   ApplyConfigSection(config, "jaw_run", o.run, path);
   ApplyConfigSection(config, "judge_agreement", o.controller.agreement, path);
   ApplyConfigSection(config, "judge_slices", o.controller.slices, path);

@@ -9,6 +9,7 @@
 #include <urdf_model/model.h>
 #include <urdf_parser/urdf_parser.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -135,7 +136,10 @@ ArmDescription KinovaGen3Description() {
       {kPi / 2, 0, 0, kPi, Deg(-120.3), Deg(120.3), false},
       {kPi, 0, -(0.1059 + 0.0615), kPi, 0, 0, true},
   };
-  return {"gen3", UrdfFromDh("kinova_gen3", base, rows), "base_link", "flange"};
+  // Link capsules: base and its column, then the actuators (Gen3 user guide: 0.09-0.1 m
+  // diameters for the large actuators, about 0.07 m for the wrist).
+  return {"gen3", UrdfFromDh("kinova_gen3", base, rows), "base_link", "flange",
+          {0.05, 0.05, 0.045, 0.045, 0.045, 0.04, 0.04, 0.04}};
 }
 
 // Universal Robots UR5 (CB3/e-Series kinematics): Universal Robots, "DH parameters for
@@ -149,7 +153,10 @@ ArmDescription Ur5Description() {
       {0, -0.39225, 0, 0, -l, l, false},        {kPi / 2, 0, 0.10915, 0, -l, l, false},
       {-kPi / 2, 0, 0.09465, 0, -l, l, false},  {0, 0, 0.0823, 0, -l, l, false},
   };
-  return {"ur5", UrdfFromDh("ur5", Pose::Identity(), rows), "base_link", "flange"};
+  // Link capsules (UR5 drawings: about 0.12 m shoulder and elbow joints, 0.09 m tubes, 0.075 m
+  // wrists): base, base column, upper arm, forearm, three wrist links.
+  return {"ur5", UrdfFromDh("ur5", Pose::Identity(), rows), "base_link", "flange",
+          {0.075, 0.075, 0.06, 0.05, 0.045, 0.045, 0.045}};
 }
 
 // UR10 (same UR support article): d1 = 0.1273, a2 = -0.612, a3 = -0.5723, d4 = 0.163941,
@@ -161,7 +168,9 @@ ArmDescription Ur10Description() {
       {0, -0.5723, 0, 0, -l, l, false},        {kPi / 2, 0, 0.163941, 0, -l, l, false},
       {-kPi / 2, 0, 0.1157, 0, -l, l, false},  {0, 0, 0.0922, 0, -l, l, false},
   };
-  return {"ur10", UrdfFromDh("ur10", Pose::Identity(), rows), "base_link", "flange"};
+  // Link capsules (UR10 drawings: about 0.15 m shoulder, 0.12 m elbow, 0.09 m wrists).
+  return {"ur10", UrdfFromDh("ur10", Pose::Identity(), rows), "base_link", "flange",
+          {0.09, 0.09, 0.075, 0.06, 0.05, 0.05, 0.05}};
 }
 
 ArmDescription ArmDescriptionByName(const std::string& name) {
@@ -175,6 +184,20 @@ std::string IkOptions::Check() const {
   if (restarts < 0) return "restarts must be >= 0";
   if (max_iterations < 1) return "max_iterations must be >= 1";
   if (!(position_tolerance > 0) || !(rotation_tolerance > 0)) return "tolerances must be positive";
+  return "";
+}
+
+std::string LinkCheckOptions::Check() const {
+  if (first_link < 0) return "first_link must be >= 0";
+  if (!(margin >= 0) || !std::isfinite(margin)) return "margin must be >= 0";
+  if (min_points < 1) return "min_points must be >= 1";
+  if (path_samples < 2 || path_samples > 1000) return "path_samples must be in [2, 1000]";
+  if (branches < 0 || branches > 100) return "branches must be in [0, 100]";
+  if (obstacles.size() % 6 != 0) return "obstacles must be 6 numbers per box (centre x, y, z, size x, y, z)";
+  for (std::size_t i = 0; i < obstacles.size(); ++i) {
+    if (!std::isfinite(obstacles[i])) return "obstacles must be finite";
+    if (i % 6 >= 3 && !(obstacles[i] > 0)) return "obstacle sizes must be positive";
+  }
   return "";
 }
 
@@ -192,6 +215,7 @@ struct Arm::Impl {
   KDL::Chain chain;
   std::vector<double> lower, upper;
   std::vector<bool> continuous;
+  std::vector<double> link_radii;
 };
 
 Arm Arm::FromDescription(const ArmDescription& d) {
@@ -209,6 +233,7 @@ Arm Arm::FromDescription(const ArmDescription& d) {
           "' not in the URDF");
   auto impl = std::make_shared<Impl>();
   impl->name = d.name;
+  impl->link_radii = d.link_radii;
   // Walk from the tip to the base, then add the segments base first.
   std::vector<KDL::Segment> segments;
   std::vector<urdf::JointConstSharedPtr> joints;
@@ -244,6 +269,9 @@ Arm Arm::FromDescription(const ArmDescription& d) {
     impl->upper.push_back(cont ? 2 * kPi : j->limits->upper);
   }
   Require(impl->chain.getNrOfJoints() > 0, "arm '", d.name, "': the chain has no joints");
+  Require(d.link_radii.empty() || d.link_radii.size() == impl->chain.getNrOfSegments(), "arm '", d.name, "': ",
+          d.link_radii.size(), " link radii for ", impl->chain.getNrOfSegments(), " chain segments");
+  for (double r : d.link_radii) Require(r > 0 && std::isfinite(r), "arm '", d.name, "': link radius ", r, " is not positive");
   Arm arm;
   arm.impl_ = impl;
   return arm;
@@ -271,6 +299,26 @@ Pose Arm::Forward(const std::vector<double>& q) const {
   KDL::Frame out;
   Require(fk.JntToCart(jq, out) >= 0, "arm '", name(), "': forward kinematics failed");
   return FromKdl(out);
+}
+
+std::vector<LinkCapsule> Arm::LinkCapsules(const std::vector<double>& q) const {
+  Require(static_cast<int>(q.size()) == dof(), "arm '", name(), "': ", q.size(), " joint values for ", dof(),
+          " joints");
+  std::vector<LinkCapsule> out;
+  if (impl_->link_radii.empty()) return out;
+  KDL::JntArray jq(dof());
+  for (int i = 0; i < dof(); ++i) jq(i) = q[i];
+  KDL::ChainFkSolverPos_recursive fk(impl_->chain);
+  const int segments = static_cast<int>(impl_->chain.getNrOfSegments());
+  Vec3d previous = Vec3d::Zero();  // the base's origin
+  for (int k = 0; k < segments; ++k) {
+    KDL::Frame f;
+    Require(fk.JntToCart(jq, f, k + 1) >= 0, "arm '", name(), "': forward kinematics failed");
+    const Vec3d origin(f.p.x(), f.p.y(), f.p.z());
+    out.push_back({previous, origin, impl_->link_radii[k]});
+    previous = origin;
+  }
+  return out;
 }
 
 std::vector<double> Arm::RandomJoints(Rng& rng) const {
@@ -420,6 +468,94 @@ ReachMap ComputeReachMap(const Arm& arm, const Pose& hand_from_tool, const Reach
       map.reached.push_back(reached);
     }
   return map;
+}
+
+std::optional<std::vector<std::vector<double>>> ApproachPath(const Arm& arm, const Pose& base_from_pregrasp_hand,
+                                                             const Pose& base_from_grasp_hand,
+                                                             const std::vector<double>& q_pre, int samples, Rng& rng,
+                                                             const IkOptions& ik) {
+  Require(samples >= 2, "ApproachPath: samples must be >= 2 (got ", samples, ")");
+  std::vector<std::vector<double>> path = {q_pre};
+  const Eigen::Quaterniond r0(base_from_pregrasp_hand.linear()), r1(base_from_grasp_hand.linear());
+  for (int i = 1; i < samples; ++i) {
+    const double s = static_cast<double>(i) / (samples - 1);
+    Pose target = Pose::Identity();
+    target.linear() = r0.slerp(s, r1).toRotationMatrix();
+    target.translation() = (1 - s) * base_from_pregrasp_hand.translation() + s * base_from_grasp_hand.translation();
+    const auto q = arm.Inverse(target, rng, ik, &path.back());
+    if (!q) return std::nullopt;
+    path.push_back(*q);
+  }
+  return path;
+}
+
+std::pair<int, int> LinkCollision(const Arm& arm, const std::vector<std::vector<double>>& path,
+                                  const std::vector<Vec3f>& points, const LinkCheckOptions& options) {
+  RequireValid(options, "LinkCheckOptions");
+  if (!options.enabled) return {-1, -1};
+  for (std::size_t c = 0; c < path.size(); ++c) {
+    const std::vector<LinkCapsule> links = arm.LinkCapsules(path[c]);
+    for (std::size_t k = options.first_link; k < links.size(); ++k) {
+      const LinkCapsule& l = links[k];
+      const Vec3d ab = l.b - l.a;
+      const double len2 = ab.squaredNorm(), r = l.radius + options.margin, r2 = r * r;
+      const Vec3d lo = l.a.cwiseMin(l.b) - Vec3d::Constant(r), hi = l.a.cwiseMax(l.b) + Vec3d::Constant(r);
+      // The known boxes: the capsule's axis sampled every 5 mm against each box (the distance of a
+      // point to an axis-aligned box: the norm of how far it lies outside along each axis).
+      const int steps = std::max(1, static_cast<int>(std::ceil(std::sqrt(len2) / 0.005)));
+      for (std::size_t o = 0; o + 5 < options.obstacles.size(); o += 6) {
+        const Vec3d centre(options.obstacles[o], options.obstacles[o + 1], options.obstacles[o + 2]);
+        const Vec3d half = 0.5 * Vec3d(options.obstacles[o + 3], options.obstacles[o + 4], options.obstacles[o + 5]);
+        for (int i = 0; i <= steps; ++i) {
+          const Vec3d p = l.a + (static_cast<double>(i) / steps) * ab;
+          const Vec3d out = ((p - centre).cwiseAbs() - half).cwiseMax(0.0);
+          if (out.squaredNorm() <= r2) return {static_cast<int>(c), static_cast<int>(k)};
+        }
+      }
+      int inside = 0;
+      for (const Vec3f& pf : points) {
+        const Vec3d p = pf.cast<double>();
+        if ((p.array() < lo.array()).any() || (p.array() > hi.array()).any()) continue;
+        const double t = len2 > 0 ? std::clamp((p - l.a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+        if ((p - (l.a + t * ab)).squaredNorm() <= r2 && ++inside >= options.min_points)
+          return {static_cast<int>(c), static_cast<int>(k)};
+      }
+    }
+  }
+  return {-1, -1};
+}
+
+std::optional<std::vector<std::vector<double>>> PlanClearApproach(
+    const Arm& arm, const Pose& base_from_pregrasp_hand, const Pose& base_from_grasp_hand,
+    const std::vector<const std::vector<double>*>& seeds, const std::vector<Vec3f>& points, const LinkCheckOptions& links,
+    const IkOptions& ik, Rng& rng, std::string* refusal, std::string* reason) {
+  RequireValid(links, "LinkCheckOptions");
+  const std::size_t seeded = std::max<std::size_t>(seeds.size(), 1);
+  const std::size_t tries = seeded + (links.enabled ? links.branches : 0);
+  int collisions = 0;
+  std::string first;
+  for (std::size_t t = 0; t < tries; ++t) {
+    // Other branches only where one was reached and collided: when the IK's restarts found no
+    // solution at all, more random starts would not either (and proving that is what costs).
+    if (t >= seeded && collisions == 0) break;
+    // The seeds first (each then falls back to random restarts), then random starts alone: each
+    // converged start may be another branch of the arm (elbow up or down, wrist flipped).
+    const std::vector<double>* seed = t < seeds.size() ? seeds[t] : nullptr;
+    const auto pre = arm.Inverse(base_from_pregrasp_hand, rng, ik, seed);
+    if (!pre) continue;
+    auto path = ApproachPath(arm, base_from_pregrasp_hand, base_from_grasp_hand, *pre, links.path_samples, rng, ik);
+    if (!path) continue;
+    const auto [at, link] = LinkCollision(arm, *path, points, links);
+    if (link < 0) return path;
+    if (collisions++ == 0)
+      first = "link " + std::to_string(link) + " of the arm meets the measured scene or a known obstacle on the approach (configuration " +
+              std::to_string(at) + " of " + std::to_string(path->size() - 1) + ")";
+  }
+  if (refusal) *refusal = collisions > 0 ? "arm_collision" : "unreachable";
+  if (reason)
+    *reason = collisions > 0 ? first + (collisions > 1 ? "; " + std::to_string(collisions) + " arm configurations tried" : "")
+                             : "the arm reaches no pre-grasp and approach to the grasp";
+  return std::nullopt;
 }
 
 }  // namespace pickpose

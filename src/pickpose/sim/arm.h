@@ -12,6 +12,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pickpose/core/random.h"
@@ -25,6 +26,15 @@ struct ArmDescription {
   std::string urdf;       // URDF XML
   std::string base_link;  // chain root
   std::string tip_link;   // tool flange (the "hand")
+  // m: the radius of each link capsule (Arm::LinkCapsules), one per chain segment; empty: the
+  // arm has no link envelope (no link collision checks).
+  std::vector<double> link_radii;
+};
+
+// One link of the arm as a capsule: the segment a-b (base frame) swept by a sphere of `radius`.
+struct LinkCapsule {
+  Vec3d a = Vec3d::Zero(), b = Vec3d::Zero();
+  double radius = 0;
 };
 
 // Kinova Gen3 7-DoF (Gen3 user guide, classical DH table), tip at the tool interface.
@@ -74,11 +84,70 @@ class Arm {
                                              const std::vector<double>* seed = nullptr) const;
   // Uniform joint angles within limits (continuous joints in [-pi, pi]).
   std::vector<double> RandomJoints(Rng& rng) const;
+  // The links at joint angles q as capsules in the base frame: capsule k joins the origin of
+  // chain segment k (the base for k = 0) to that of segment k + 1 (the flange for the last),
+  // radius link_radii[k]. A simple envelope along the vendors' DH frames, not the links' exact
+  // shape (UR's shoulder and elbow offsets, which cancel in the DH table, are not modelled).
+  // Empty when the description gives no radii. Throws Error for a wrong size of q.
+  std::vector<LinkCapsule> LinkCapsules(const std::vector<double>& q) const;
 
  private:
   struct Impl;
   std::shared_ptr<const Impl> impl_;
 };
+
+// Link collision checks of a planned approach (the "simple link capsules").
+struct LinkCheckOptions {
+  bool enabled = true;     // false: reachability only (no link checks)
+  int first_link = 2;      // capsules below this index (the base and its column) are not checked
+  double margin = 0.01;    // m: clearance added to every capsule's radius
+  int min_points = 3;      // measured points inside a capsule that make a collision
+  int path_samples = 5;    // configurations from the pre-grasp to the grasp, both included
+  int branches = 4;        // further IK solutions (random starts) tried when an approach collides
+  // m: the cell's known static boxes in the base frame (bin walls and floor, a table), axis-aligned,
+  // 6 numbers each: centre x, y, z, size x, y, z. Structured light rarely measures a bin's thin
+  // rims and grazing walls, so the measured cloud alone misses them; a cell engineer configures
+  // them once, as the pick region. The trials set their cell's.
+  std::vector<double> obstacles;
+  template <class V> void Visit(V& v) {
+    v("enabled", enabled, "-", "check the arm's link capsules along the approach");
+    v("first_link", first_link, "-", "capsules below this index (base, base column) are not checked");
+    v("margin", margin, "m", "clearance added to each link capsule's radius");
+    v("min_points", min_points, "-", "measured points inside a capsule that make a collision");
+    v("path_samples", path_samples, "-", "arm configurations checked from the pre-grasp to the grasp (ends included)");
+    v("branches", branches, "-", "further IK solutions (random starts) tried when an approach's links collide");
+    v("obstacles", obstacles, "m", "known static boxes in the base frame, 6 numbers each: centre x, y, z, size x, y, z (axis-aligned)");
+  }
+  std::string Check() const;
+};
+
+// Joint angles along the straight flange path from base_from_pregrasp_hand (reached at q_pre)
+// to base_from_grasp_hand: `samples` configurations, both ends included, each by IK seeded with
+// the one before. std::nullopt when a configuration is not reached.
+std::optional<std::vector<std::vector<double>>> ApproachPath(const Arm& arm, const Pose& base_from_pregrasp_hand,
+                                                             const Pose& base_from_grasp_hand,
+                                                             const std::vector<double>& q_pre, int samples, Rng& rng,
+                                                             const IkOptions& ik = {});
+
+// The first capsule (index >= first_link) that holds at least min_points of `points` (base
+// frame; a measured cloud) within its radius + margin, or comes that near one of the options'
+// obstacle boxes, at any configuration of `path`, as (configuration index, capsule index);
+// (-1, -1) when the path is clear or the check disabled.
+std::pair<int, int> LinkCollision(const Arm& arm, const std::vector<std::vector<double>>& path,
+                                  const std::vector<Vec3f>& points, const LinkCheckOptions& options);
+
+// An approach the arm reaches with its links clear of `points` (base frame, the measured scene):
+// the pre-grasp by IK from each of `seeds` in turn (each falling back to the IK's random
+// restarts; no seeds: random starts), then, when an approach was reached but collided,
+// links.branches more random starts (other branches of the arm: elbow up or down, the wrist
+// turned), each followed along the straight approach
+// (ApproachPath) and kept when LinkCollision finds it clear. The path ends at the grasp. Else
+// std::nullopt with *refusal "unreachable" (nothing reached) or "arm_collision" (every approach
+// reached meets the scene) and *reason saying which link and where.
+std::optional<std::vector<std::vector<double>>> PlanClearApproach(
+    const Arm& arm, const Pose& base_from_pregrasp_hand, const Pose& base_from_grasp_hand,
+    const std::vector<const std::vector<double>*>& seeds, const std::vector<Vec3f>& points, const LinkCheckOptions& links,
+    const IkOptions& ik, Rng& rng, std::string* refusal = nullptr, std::string* reason = nullptr);
 
 // A camera pose that looks from `eye` at `target` (both in the base frame): camera z towards the
 // target, camera y (image down) as close as possible to `down_hint` projected on the image plane.

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "pickpose/core/error.h"
@@ -144,6 +145,141 @@ TEST(Arm, ReachMapOfTheGen3FromAbove) {
   o.region = {-5, -5, 5, 5};
   o.step = 0.01;
   EXPECT_THROW(ComputeReachMap(arm, hand_from_tool, o, rng), Error);
+}
+
+// The link capsules run from the base to the flange, joined end to end, with the DH lengths.
+TEST(Arm, LinkCapsulesRunFromTheBaseToTheFlange) {
+  for (const ArmDescription& d : {KinovaGen3Description(), Ur5Description(), Ur10Description()}) {
+    const Arm arm = Arm::FromDescription(d);
+    Rng rng(5);
+    for (int trial = 0; trial < 20; ++trial) {
+      const std::vector<double> q = arm.RandomJoints(rng);
+      const std::vector<LinkCapsule> links = arm.LinkCapsules(q);
+      ASSERT_EQ(links.size(), d.link_radii.size()) << d.name;
+      EXPECT_NEAR(links.front().a.norm(), 0.0, 1e-12) << d.name;
+      EXPECT_NEAR((links.back().b - arm.Forward(q).translation()).norm(), 0.0, 1e-9) << d.name;
+      double length = 0;
+      for (std::size_t k = 0; k < links.size(); ++k) {
+        if (k > 0) {
+          EXPECT_NEAR((links[k].a - links[k - 1].b).norm(), 0.0, 1e-12);
+        }
+        EXPECT_EQ(links[k].radius, d.link_radii[k]);
+        length += (links[k].b - links[k].a).norm();
+      }
+      // The DH rows' |a| + |d| (each link is one of them here): Gen3 1.2119 m, UR5 1.1933 m, UR10 1.6844 m.
+      const double expected = d.name == "gen3" ? 0.2848 + 0.0118 + 0.4208 + 0.0128 + 0.3143 + 0.1674
+                              : d.name == "ur5" ? 0.089159 + 0.425 + 0.39225 + 0.10915 + 0.09465 + 0.0823
+                                                : 0.1273 + 0.612 + 0.5723 + 0.163941 + 0.1157 + 0.0922;
+      EXPECT_NEAR(length, expected, 1e-6) << d.name;
+    }
+  }
+  ArmDescription bad = Ur5Description();
+  bad.link_radii.pop_back();
+  EXPECT_THROW(Arm::FromDescription(bad), Error);
+  bad = Ur5Description();
+  bad.link_radii[2] = -0.1;
+  EXPECT_THROW(Arm::FromDescription(bad), Error);
+}
+
+// A measured wall through the forearm of an approach is found; the same points beside the arm,
+// or at the base (never checked), are not.
+TEST(Arm, LinkCollisionFindsMeasuredPointsInTheLinksAlongTheApproach) {
+  const Arm arm = Arm::FromDescription(Ur10Description());
+  Rng rng(3);
+  // Straight down at 0.7 m, from a pre-grasp 20 cm above.
+  const Pose down = MakePose(AxisAngle(Vec3d::UnitX(), kPi), Vec3d(0.7, 0.1, 0.25));
+  Pose pre = down;
+  pre.translation().z() += 0.2;
+  const auto q_pre = arm.Inverse(pre, rng);
+  ASSERT_TRUE(q_pre.has_value());
+  const auto path = ApproachPath(arm, pre, down, *q_pre, 5, rng);
+  ASSERT_TRUE(path.has_value());
+  ASSERT_EQ(path->size(), 5u);
+  EXPECT_NEAR((arm.Forward(path->back()).translation() - down.translation()).norm(), 0.0, 1e-3);
+  EXPECT_NEAR((arm.Forward((*path)[2]).translation() - 0.5 * (pre.translation() + down.translation())).norm(), 0.0, 1e-3);
+  LinkCheckOptions o;
+  EXPECT_EQ(LinkCollision(arm, *path, {}, o), std::make_pair(-1, -1));
+  // A patch of points at the middle of the forearm (capsule 3) at the grasp.
+  const std::vector<LinkCapsule> links = arm.LinkCapsules(path->back());
+  const Vec3d mid = 0.5 * (links[3].a + links[3].b);
+  std::vector<Vec3f> wall;
+  for (int i = -2; i <= 2; ++i) wall.push_back((mid + Vec3d(0, 0.01 * i, 0)).cast<float>());
+  const auto hit = LinkCollision(arm, *path, wall, o);
+  EXPECT_EQ(hit.second, 3);
+  EXPECT_GE(hit.first, 0);
+  // Two points are under min_points (sensor outliers).
+  EXPECT_EQ(LinkCollision(arm, *path, {wall[0], wall[1]}, o), std::make_pair(-1, -1));
+  // The same patch moved 0.3 m away from every link.
+  std::vector<Vec3f> away;
+  for (const Vec3f& p : wall) away.push_back(p + Vec3f(0, 0, 0.6));
+  bool clear = true;
+  for (const auto& q : *path)
+    for (const LinkCapsule& l : arm.LinkCapsules(q))
+      for (const Vec3f& p : away) {
+        const Vec3d ab = l.b - l.a, x = p.cast<double>();
+        const double t = ab.squaredNorm() > 0 ? std::clamp((x - l.a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
+        clear = clear && (x - (l.a + t * ab)).norm() > l.radius + o.margin;
+      }
+  ASSERT_TRUE(clear);
+  EXPECT_EQ(LinkCollision(arm, *path, away, o), std::make_pair(-1, -1));
+  // Points at the base are not checked (first_link 2: the base and its column).
+  std::vector<Vec3f> base;
+  for (int i = 0; i < 5; ++i) base.push_back(Vec3f(0.01f * i, 0, 0.01f));
+  EXPECT_EQ(LinkCollision(arm, *path, base, o), std::make_pair(-1, -1));
+  o.first_link = 0;
+  EXPECT_EQ(LinkCollision(arm, *path, base, o).second, 0);
+  o.min_points = 0;
+  EXPECT_THROW(LinkCollision(arm, *path, base, o), Error);
+}
+
+// With a floor slab as a known obstacle, an elbow-down seed (the elbow through the floor) gives
+// way to another branch whose links clear it; a box around the grasp itself leaves no approach.
+TEST(Arm, ClearApproachTakesAnotherBranchOrRefusesAsACollision) {
+  const Arm arm = Arm::FromDescription(Ur10Description());
+  Rng rng(21);
+  const Pose grasp = MakePose(AxisAngle(Vec3d::UnitX(), kPi), Vec3d(0.9, 0.0, 0.25));
+  Pose pre = grasp;
+  pre.translation().z() += 0.2;
+  LinkCheckOptions o;
+  o.obstacles = {0.5, 0, -0.05, 3, 3, 0.1};  // the floor: top at z = 0
+  // An elbow-down solution of the pre-grasp (the elbow below the shoulder), found among random starts.
+  std::optional<std::vector<double>> down;
+  for (int i = 0; i < 200 && !down; ++i) {
+    IkOptions one;
+    one.restarts = 0;
+    const std::vector<double> start = arm.RandomJoints(rng);
+    const auto q = arm.Inverse(pre, rng, one, &start);
+    if (q && arm.LinkCapsules(*q)[2].b.z() < 0) down = q;
+  }
+  ASSERT_TRUE(down.has_value()) << "no elbow-down solution found";
+  const auto through = ApproachPath(arm, pre, grasp, *down, o.path_samples, rng);
+  ASSERT_TRUE(through.has_value());
+  EXPECT_GE(LinkCollision(arm, *through, {}, o).second, 2);
+  std::string refusal, reason;
+  const auto path = PlanClearApproach(arm, pre, grasp, {&*down}, {}, o, IkOptions{}, rng, &refusal, &reason);
+  ASSERT_TRUE(path.has_value()) << refusal << ": " << reason;
+  EXPECT_EQ(LinkCollision(arm, *path, {}, o), std::make_pair(-1, -1));
+  EXPECT_NEAR((arm.Forward(path->back()).translation() - grasp.translation()).norm(), 0.0, 1e-3);
+  for (const auto& q : *path)
+    for (std::size_t k = 2; k < arm.LinkCapsules(q).size(); ++k) {
+      const LinkCapsule l = arm.LinkCapsules(q)[k];
+      EXPECT_GT(std::min(l.a.z(), l.b.z()), l.radius);
+    }
+  // A known box around the wrist at the grasp: every branch meets it.
+  o.obstacles.insert(o.obstacles.end(), {0.9, 0.0, 0.4, 0.3, 0.3, 0.1});
+  EXPECT_FALSE(PlanClearApproach(arm, pre, grasp, {&*down}, {}, o, IkOptions{}, rng, &refusal, &reason).has_value());
+  EXPECT_EQ(refusal, "arm_collision");
+  EXPECT_NE(reason.find("link"), std::string::npos) << reason;
+  // Out of reach: unreachable, not a collision.
+  const Pose far = MakePose(AxisAngle(Vec3d::UnitX(), kPi), Vec3d(2.5, 0.0, 0.25));
+  Pose far_pre = far;
+  far_pre.translation().z() += 0.2;
+  EXPECT_FALSE(PlanClearApproach(arm, far_pre, far, {}, {}, o, IkOptions{}, rng, &refusal, &reason).has_value());
+  EXPECT_EQ(refusal, "unreachable");
+  o.obstacles = {1, 2, 3, 0, 1, 1};
+  EXPECT_NE(o.Check(), "");
+  o.obstacles = {1, 2, 3, 1};
+  EXPECT_NE(o.Check(), "");
 }
 
 TEST(Arm, BadInputsThrow) {

@@ -439,4 +439,43 @@ std::vector<WorldContact> PhysicsWorld::Contacts(int id) const {
   return out;
 }
 
+std::vector<int> PhysicsWorld::CapsuleOverlaps(const Vec3d& a, const Vec3d& b, double radius,
+                                               const std::vector<int>& exclude) const {
+  Require(a.allFinite() && b.allFinite() && radius > 0 && std::isfinite(radius),
+          "PhysicsWorld::CapsuleOverlaps: the capsule is not finite or its radius not positive");
+  const Vec3d axis = b - a;
+  const double length = axis.norm();
+  // btCapsuleShapeZ: along the body's z, `length` between the sphere centres.
+  btCapsuleShapeZ shape{btScalar(radius), btScalar(length)};
+  shape.setMargin(btScalar(0));
+  Pose pose = Pose::Identity();
+  if (length > 1e-12) pose.linear() = Eigen::Quaterniond::FromTwoVectors(Vec3d::UnitZ(), axis / length).toRotationMatrix();
+  pose.translation() = 0.5 * (a + b);
+  btCollisionObject probe;
+  probe.setCollisionShape(&shape);
+  probe.setWorldTransform(ToBt(pose));
+  probe.setUserIndex(-1);
+  struct Collect : btCollisionWorld::ContactResultCallback {
+    const btCollisionObject* self = nullptr;
+    std::vector<int> hit;
+    btScalar addSingleResult(btManifoldPoint& cp, const btCollisionObjectWrapper* w0, int, int,
+                             const btCollisionObjectWrapper* w1, int, int) override {
+      if (cp.getDistance() < 0) {
+        const btCollisionObject* other = w0->getCollisionObject() == self ? w1->getCollisionObject() : w0->getCollisionObject();
+        hit.push_back(other->getUserIndex());
+      }
+      return 0;
+    }
+  } collect;
+  collect.self = &probe;
+  impl_->world.contactTest(&probe, collect);
+  std::vector<int> out;
+  for (int id : collect.hit)
+    if (id >= 0 && std::find(exclude.begin(), exclude.end(), id) == exclude.end() &&
+        std::find(out.begin(), out.end(), id) == out.end())
+      out.push_back(id);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 }  // namespace pickpose

@@ -112,6 +112,11 @@ class PhysicsWorld {
   // Contact points of body `id` with every other body after the last Step (Bullet's contact
   // manifolds; distance < 0 = penetration).
   std::vector<WorldContact> Contacts(int id) const;
+  // The bodies that a capsule (segment a-b swept by a sphere of `radius`, world frame) would
+  // penetrate, without adding it to the world (Bullet's contactTest), ascending, `exclude`
+  // left out. A query for swept links (the arm's capsules, sim/arm.h).
+  std::vector<int> CapsuleOverlaps(const Vec3d& a, const Vec3d& b, double radius,
+                                   const std::vector<int>& exclude = {}) const;
 
  private:
   struct Impl;

@@ -31,6 +31,25 @@ TEST(PhysicsWorld, ABoxFallsAndRestsOnTheFloor) {
   EXPECT_EQ(w.Bodies(), (std::vector<int>{floor, box}));
 }
 
+// The arm's link capsules are checked against the world without joining it.
+TEST(PhysicsWorld, CapsuleOverlapsTheBodiesItCrossesOnly) {
+  PhysicsWorld w;
+  const int wall = w.Add(Box(Vec3d(0.02, 1, 0.3), 0), MakePose(Mat3d::Identity(), Vec3d(0.5, 0, 0.15)));
+  const int box = w.Add(Box(Vec3d(0.1, 0.1, 0.1), 1.0), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0.05)));
+  // Through the wall, slanted.
+  EXPECT_EQ(w.CapsuleOverlaps(Vec3d(0.3, 0, 0.1), Vec3d(0.7, 0.1, 0.2), 0.03), std::vector<int>({wall}));
+  // Beside it: clear by 1 cm; touching it: 1 cm in.
+  EXPECT_TRUE(w.CapsuleOverlaps(Vec3d(0.45, -0.2, 0.1), Vec3d(0.45, 0.2, 0.1), 0.03).empty());
+  EXPECT_EQ(w.CapsuleOverlaps(Vec3d(0.47, -0.2, 0.1), Vec3d(0.47, 0.2, 0.1), 0.03), std::vector<int>({wall}));
+  // Over both; the wall excluded; a zero-length capsule is a sphere.
+  EXPECT_EQ(w.CapsuleOverlaps(Vec3d(0, 0, 0.05), Vec3d(0.6, 0, 0.05), 0.02), std::vector<int>({wall, box}));
+  EXPECT_EQ(w.CapsuleOverlaps(Vec3d(0, 0, 0.05), Vec3d(0.6, 0, 0.05), 0.02, {wall}), std::vector<int>({box}));
+  EXPECT_EQ(w.CapsuleOverlaps(Vec3d(0, 0, 0.12), Vec3d(0, 0, 0.12), 0.03), std::vector<int>({box}));
+  EXPECT_TRUE(w.CapsuleOverlaps(Vec3d(0, 0, 0.14), Vec3d(0, 0, 0.14), 0.03).empty());
+  EXPECT_THROW(w.CapsuleOverlaps(Vec3d(0, 0, 0), Vec3d(1, 0, 0), 0), Error);
+  EXPECT_THROW(w.CapsuleOverlaps(Vec3d(0, 0, NAN), Vec3d(1, 0, 0), 0.1), Error);
+}
+
 TEST(PhysicsWorld, RayHitsTheNearestBodyUnlessFiltered) {
   PhysicsWorld w;
   const int low = w.Add(Box(Vec3d(1, 1, 0.1), 0), MakePose(Mat3d::Identity(), Vec3d(0, 0, 0)));

@@ -1,5 +1,7 @@
 #include "pickpose/trial/capture.h"
 
+#include <algorithm>
+
 #include "pickpose/core/error.h"
 
 namespace pickpose {
@@ -42,6 +44,20 @@ Observation RenderObservation(Renderer& renderer, const std::vector<RenderInstan
   obs.hand_from_camera = hand_from_camera;
   obs.joints = view.joints;
   return obs;
+}
+
+std::string ArmLinkHits(const PhysicsWorld& world, const Arm& arm, const std::vector<std::vector<double>>& path,
+                        int first_link) {
+  for (std::size_t c = 0; c < path.size(); ++c) {
+    const std::vector<LinkCapsule> capsules = arm.LinkCapsules(path[c]);
+    for (std::size_t k = static_cast<std::size_t>(std::max(first_link, 0)); k < capsules.size(); ++k) {
+      const std::vector<int> hit = world.CapsuleOverlaps(capsules[k].a, capsules[k].b, capsules[k].radius);
+      if (!hit.empty())
+        return "link " + std::to_string(k) + " meets body " + std::to_string(hit.front()) + " at configuration " +
+               std::to_string(c) + " of " + std::to_string(path.size() - 1);
+    }
+  }
+  return "";
 }
 
 }  // namespace pickpose

@@ -99,6 +99,8 @@ class ObjectCell {
   const Mesh& mesh(int obj_id) const;  // the model (metres) for the controller
   const ArmView& view() const;
   std::vector<double> TableRegion() const;  // the pick region in the base frame (x0, y0, z0, x1, y1, z1)
+  // The table's boxes (top, legs, floor) as LinkCheckOptions::obstacles takes them.
+  std::vector<double> ObstacleBoxes() const;
   Pose hand_from_camera() const;
   std::string renderer() const;
 

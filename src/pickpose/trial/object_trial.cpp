@@ -9,6 +9,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/eval/pose_error.h"
 #include "pickpose/geometry/sampling.h"
+#include "pickpose/trial/capture.h"
 
 namespace pickpose {
 namespace {
@@ -51,7 +52,7 @@ bool Inside(const std::vector<double>& region, const Vec3d& p) {
 // How much a refusal says, for the one a decision reports: nothing < outside the pick region <
 // judged a photo < a real object without a reachable grasp (no_grasp, unreachable).
 int RefusalRank(const std::string& refusal) {
-  return refusal.empty() ? 0 : refusal == "outside" ? 1 : refusal == "photo" ? 2 : 3;
+  return refusal.empty() ? 0 : refusal == "outside" ? 1 : refusal == "photo" ? 2 : refusal == "arm_collision" ? 4 : 3;
 }
 
 Vec3d BoundsCentre(const Mesh& mesh) {
@@ -80,6 +81,7 @@ std::string ObjectControllerOptions::Check() const {
   if (!(search_elevation_deg >= 20 && search_elevation_deg <= 90)) return "search_elevation_deg must be in [20, 90]";
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
+  if (const std::string e = links.Check(); !e.empty()) return "links: " + e;
   if (const std::string e = agreement.Check(); !e.empty()) return "agreement: " + e;
   if (const std::string e = slices.Check(); !e.empty()) return "slices: " + e;
   if (const std::string e = ik.Check(); !e.empty()) return "ik: " + e;
@@ -123,7 +125,7 @@ JudgeVerdict ObjectController::Judge(const Observation& view, const Pose& base_f
 
 bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const PointCloud& model, const Vec3d& object_centre,
                            const std::vector<Vec3f>& points_in_base, const ObjectControllerOptions& o, Rng& rng,
-                           JawGrasp* grasp, std::string* refusal) {
+                           JawGrasp* grasp, std::string* refusal, std::vector<std::vector<double>>* approach) {
   Require(base_from_object.matrix().allFinite() && object_centre.allFinite(), "PlanReachableJawGrasp: the pose is not finite");
   const Pose tool_from_hand = o.gripper.HandFromTool().inverse();
   std::vector<double> distances = {o.plan.pregrasp_distance};
@@ -148,6 +150,8 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
       }
   }
   bool planned = false, pre_reached = false;
+  int collisions = 0;  // reached grasps whose approach meets the measured scene with a link
+  std::string collision, why_kind;
   JawGrasp first_refusal;
   int tried = 0;
   for (std::size_t k = 0; k < ups.size(); ++k) {
@@ -178,18 +182,29 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
           Pose back = Pose::Identity();
           back.translation() = Vec3d(0, 0, -dist);
           option.base_from_pregrasp = option.base_from_tool * back;
-          const auto pre = arm.Inverse(option.base_from_pregrasp * tool_from_hand, rng, ik);
-          pre_reached = pre_reached || pre.has_value();
-          if (pre && arm.Inverse(option.base_from_tool * tool_from_hand, rng, ik, &*pre)) {
-            *grasp = option;
-            return true;
+          std::string why;
+          const auto path = PlanClearApproach(arm, option.base_from_pregrasp * tool_from_hand,
+                                              option.base_from_tool * tool_from_hand, {}, points_in_base, o.links, ik, rng,
+                                              &why_kind, &why);
+          if (!path) {
+            if (why_kind == "arm_collision" && collisions++ == 0) collision = why;
+            pre_reached = pre_reached || why_kind == "arm_collision";
+            continue;
           }
+          *grasp = option;
+          if (approach) *approach = *path;
+          return true;
         }
   }
   *grasp = first_refusal;
   grasp->feasible = false;
   if (!planned) {
     *refusal = "no_grasp";
+    return false;
+  }
+  if (collisions > 0) {
+    *refusal = "arm_collision";
+    grasp->reason = collision + (collisions > 1 ? "; " + std::to_string(collisions) + " reached grasps in all" : "");
     return false;
   }
   *refusal = "unreachable";
@@ -204,9 +219,9 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
 }
 
 bool ObjectController::Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng,
-                            JawGrasp* grasp, std::string* refusal) const {
+                            JawGrasp* grasp, std::string* refusal, std::vector<std::vector<double>>* approach) const {
   return PlanReachableJawGrasp(arm_, base_from_object, points_.at(obj_id), base_from_object * centres_.at(obj_id), points_in_base,
-                               options_, rng, grasp, refusal);
+                               options_, rng, grasp, refusal, approach);
 }
 
 void ObjectController::ChooseAmong(const Observation& view, const std::vector<ObjectCandidate>& candidates,
@@ -254,7 +269,8 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     const auto tp = Clock::now();
     JawGrasp grasp;
     std::string refusal;
-    const bool ok = Plan(base_from_object, c.obj_id, cloud, rng, &grasp, &refusal);
+    std::vector<std::vector<double>> approach;
+    const bool ok = Plan(base_from_object, c.obj_id, cloud, rng, &grasp, &refusal, &approach);
     d->planning_s += Seconds(tp);
     if (!ok) {
       refuse(refusal, grasp.reason);
@@ -264,6 +280,7 @@ void ObjectController::ChooseAmong(const Observation& view, const std::vector<Ob
     d->estimate = c;
     d->base_from_object = base_from_object;
     d->grasp = grasp;
+    d->approach_joints = approach;
     d->reachable = true;
     return;
   }
@@ -368,9 +385,11 @@ ObjectDecision ObjectController::Decide(const Observation& obs, const std::vecto
         const auto tp = Clock::now();
         JawGrasp grasp;
         std::string refusal;
-        if (Plan(*refined, d.estimate.obj_id, CloudInBase(*top, o.cloud_stride), rng, &grasp, &refusal)) {
+        std::vector<std::vector<double>> approach;
+        if (Plan(*refined, d.estimate.obj_id, CloudInBase(*top, o.cloud_stride), rng, &grasp, &refusal, &approach)) {
           d.base_from_object = *refined;
           d.grasp = grasp;
+          d.approach_joints = approach;
           d.top_view_refined = true;
         }
         d.planning_s += Seconds(tp);
@@ -389,6 +408,7 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
   for (double id : o.cell.obj_ids) meshes[static_cast<int>(id)] = cell.mesh(static_cast<int>(id));
   ObjectControllerOptions controller_options = o.controller;
   if (controller_options.workspace.empty()) controller_options.workspace = cell.TableRegion();
+  if (controller_options.links.obstacles.empty()) controller_options.links.obstacles = cell.ObstacleBoxes();
   const ObjectController controller(recognize, meshes, cell.arm(), cell.hand_from_camera(), controller_options);
   std::vector<PickRecord> records;
   int table = o.first_table;
@@ -492,6 +512,11 @@ TrialSummary RunObjectTrial(ObjectCell& cell, const ObjectTrialOptions& o, const
     if (!d.reachable) {
       r.outcome = d.refusal.empty() ? "no_grasp" : d.refusal;
       r.cause = d.reason;
+    } else if (const std::string hit = ArmLinkHits(cell.world(), cell.arm(), d.approach_joints);
+               !hit.empty()) {
+      // The scorer: the arm's links along the approach against the world's true bodies.
+      r.outcome = "arm_collision";
+      r.cause = hit;
     } else {
       const JawRun run = RunJawGrasp(cell.world(), o.controller.gripper, d.grasp.base_from_pregrasp, d.grasp.base_from_tool,
                                      d.grasp.opening, o.run);

@@ -69,6 +69,7 @@ struct ObjectControllerOptions {
   AgreementJudgeOptions agreement;
   SliceJudgeOptions slices;
   IkOptions ik;
+  LinkCheckOptions links;            // the arm's links along the approach against the measured scene
   template <class V> void Visit(V& v) {
     v("max_candidates", max_candidates, "-", "candidates judged and planned until one is graspable");
     v("judgment", judgment, "-", "agreement (rendered vs measured depth) or slices (the paper's Eq. 6-7)");
@@ -105,10 +106,11 @@ struct ObjectDecision {
   Pose base_from_object = Pose::Identity();  // Eq. 10
   JawGrasp grasp;
   bool reachable = false;
+  std::vector<std::vector<double>> approach_joints;  // the arm from the pre-grasp to the grasp (links.path_samples)
   bool top_view_refined = false;             // the top view's detection replaced the estimate
   std::vector<CandidateVerdict> verdicts;    // every candidate of the preset view judged, in order
   Vec3d refused_at = Vec3d::Zero();          // base frame: the centre of the candidate whose refusal is reported (when none is chosen)
-  std::string refusal;                       // no_detection, photo, outside, no_grasp, unreachable
+  std::string refusal;                       // no_detection, photo, outside, no_grasp, unreachable, arm_collision
   std::string reason;
   double perception_s = 0, planning_s = 0;
 };
@@ -121,10 +123,14 @@ struct ObjectDecision {
 // the shorter ones, approaching along the support normal; then, when the arm reaches none, the 4
 // best grasps of approaches tilted towards the arm's base by each of tilted_approaches_deg, in
 // the vertical plane through the base's origin and `object_centre` (the object's centre in the
-// base frame) and in planes turned 30 and 60 degrees either way from it.
+// base frame) and in planes turned 30 and 60 degrees either way from it. A grasp whose approach
+// brings a link of the arm into `points_in_base` (options.links) is passed over; when that
+// leaves none, the refusal is arm_collision. `approach`, when given, gets the arm's joints from
+// the pre-grasp to the grasp.
 bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const PointCloud& model, const Vec3d& object_centre,
                            const std::vector<Vec3f>& points_in_base, const ObjectControllerOptions& options, Rng& rng,
-                           JawGrasp* grasp, std::string* refusal);
+                           JawGrasp* grasp, std::string* refusal,
+                           std::vector<std::vector<double>>* approach = nullptr);
 
 class ObjectController {
  public:
@@ -142,7 +148,7 @@ class ObjectController {
   JudgeVerdict Judge(const Observation& view, const Pose& base_from_object, const Mesh& mesh) const;
   // PlanReachableJawGrasp for the object `obj_id`.
   bool Plan(const Pose& base_from_object, int obj_id, const std::vector<Vec3f>& points_in_base, Rng& rng, JawGrasp* grasp,
-            std::string* refusal) const;
+            std::string* refusal, std::vector<std::vector<double>>* approach) const;
   // Judges and plans `candidates` (recognised on `view`) best first; fills d's choice, or its
   // first refusal; appends each judgment to `verdicts`.
   void ChooseAmong(const Observation& view, const std::vector<ObjectCandidate>& candidates, const LookFunction& look,

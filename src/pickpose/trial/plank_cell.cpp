@@ -19,6 +19,14 @@ constexpr double kPi = 3.14159265358979323846;
 const Vec2d kBinCentre(0.65, 0.0);
 const Vec2d kBinInner(0.90, 0.70);
 
+// The bin's boxes (ground, floor, four walls), as `sim planks` builds them.
+std::vector<StaticBox> CellBoxes() {
+  BinOptions bin;
+  bin.inner_length = kBinInner.x();
+  bin.inner_width = kBinInner.y();
+  return MakeBin(bin, Vec3d(kBinCentre.x(), kBinCentre.y(), 0));
+}
+
 struct Drawn {
   int body = -1;   // physics body
   int mesh = -1;   // index into meshes
@@ -94,10 +102,7 @@ void PlankCell::NewPile(int index) {
   m.meshes.clear();
   m.drawn.clear();
   std::vector<PhysicsBody> bodies;
-  BinOptions bin;
-  bin.inner_length = kBinInner.x();
-  bin.inner_width = kBinInner.y();
-  for (const StaticBox& b : MakeBin(bin, Vec3d(kBinCentre.x(), kBinCentre.y(), 0))) {
+  for (const StaticBox& b : CellBoxes()) {
     PhysicsBody pb;
     pb.box_size = b.size;
     pb.mass = 0;
@@ -186,6 +191,14 @@ const ArmView& PlankCell::view() const { return impl_->view; }
 std::vector<double> PlankCell::BinRegion() const {
   return {kBinCentre.x() - 0.5 * kBinInner.x(), kBinCentre.y() - 0.5 * kBinInner.y(), -0.01,
           kBinCentre.x() + 0.5 * kBinInner.x(), kBinCentre.y() + 0.5 * kBinInner.y(), 0.5};
+}
+std::vector<double> PlankCell::ObstacleBoxes() const {
+  std::vector<double> out;
+  for (const StaticBox& b : CellBoxes()) {
+    const Vec3d c = b.world_from_box.translation();
+    out.insert(out.end(), {c.x(), c.y(), c.z(), b.size.x(), b.size.y(), b.size.z()});
+  }
+  return out;
 }
 Pose PlankCell::hand_from_camera() const { return impl_->hand_from_camera; }
 std::string PlankCell::renderer() const { return impl_->renderer_name; }

@@ -93,6 +93,9 @@ class PlankCell {
   // The bin's inside in the base frame (x0, y0, z0, x1, y1, z1; m): what a cell engineer
   // configures as the pick region.
   std::vector<double> BinRegion() const;
+  // The cell's static boxes (ground, the bin's floor and walls) as LinkCheckOptions::obstacles
+  // takes them: what a cell engineer configures once for the arm's link checks.
+  std::vector<double> ObstacleBoxes() const;
   Pose hand_from_camera() const;
   std::string renderer() const;
 

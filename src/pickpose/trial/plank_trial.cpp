@@ -8,6 +8,7 @@
 #include "pickpose/core/options.h"
 #include "pickpose/eval/pose_error.h"
 #include "pickpose/geometry/cloud.h"
+#include "pickpose/trial/capture.h"
 
 namespace pickpose {
 namespace {
@@ -30,6 +31,7 @@ std::string PlankControllerOptions::Check() const {
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
   if (const std::string e = ik.Check(); !e.empty()) return "ik: " + e;
+  if (const std::string e = links.Check(); !e.empty()) return "links: " + e;
   return "";
 }
 
@@ -124,12 +126,14 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
         refuse("tried", "this grasp already failed on this pile");
         continue;
       }
-      // Reachability: the flange at the pre-grasp and at the grasp, each by IK (seeded by the
-      // imaging pose, then the pre-grasp).
-      const auto pre = arm_.Inverse(g.base_from_pregrasp * tool_from_hand, rng, options_.ik, &obs.joints);
-      const auto at = pre ? arm_.Inverse(g.base_from_tool * tool_from_hand, rng, options_.ik, &*pre) : std::nullopt;
-      if (!pre || !at) {
-        refuse("unreachable", "the arm cannot reach the grasp");
+      // Reachability and clearance: the flange at the pre-grasp (IK seeded by the imaging pose,
+      // then other branches of the arm), along the approach to the grasp, with the arm's links
+      // clear of the measured scene.
+      std::string refusal, why;
+      const auto path = PlanClearApproach(arm_, g.base_from_pregrasp * tool_from_hand, g.base_from_tool * tool_from_hand,
+                                          {&obs.joints}, points, options_.links, options_.ik, rng, &refusal, &why);
+      if (!path) {
+        refuse(refusal, refusal == "unreachable" ? "the arm cannot reach the grasp" : why);
         continue;
       }
       d.chosen = c;
@@ -137,8 +141,9 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
       d.base_from_object = base_from_object;
       d.grasp = g;
       d.reachable = true;
-      d.pregrasp_joints = *pre;
-      d.grasp_joints = *at;
+      d.pregrasp_joints = path->front();
+      d.grasp_joints = path->back();
+      d.approach_joints = *path;
       d.refusal.clear();
       d.reason.clear();
       d.planning_s += Since(t1);
@@ -203,6 +208,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
   // The pick region is the cell's bin unless the options give one (a cell engineer sets it).
   PlankControllerOptions controller_options = o.controller;
   if (controller_options.workspace.empty()) controller_options.workspace = cell.BinRegion();
+  if (controller_options.links.obstacles.empty()) controller_options.links.obstacles = cell.ObstacleBoxes();
   const PlankController controller(recognize, bounds, cell.arm(), controller_options);
   std::vector<PickRecord> records;
   int pile = o.first_pile;
@@ -250,6 +256,12 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     if (!d.reachable) {
       r.outcome = d.refusal.empty() ? "no_grasp" : d.refusal;
       r.cause = d.reason;
+    } else if (const std::string hit = ArmLinkHits(cell.world(), cell.arm(), d.approach_joints);
+               !hit.empty()) {
+      // The scorer: the arm's links along the approach against the world's true bodies (the
+      // controller checked them against what it measured). A real arm would stop on contact.
+      r.outcome = "arm_collision";
+      r.cause = hit;
     } else {
       const SuctionRun run = RunSuctionGrasp(cell.world(), o.controller.gripper, d.grasp.base_from_pregrasp,
                                              d.grasp.base_from_tool, o.run);

@@ -41,6 +41,7 @@ struct PlankControllerOptions {
   SuctionGripper gripper;
   SuctionPlanOptions plan;
   IkOptions ik;
+  LinkCheckOptions links;   // the arm's links along the approach against the measured scene
   template <class V> void Visit(V& v) {
     v("max_candidates", max_candidates, "-", "recognised poses tried until one has a feasible grasp");
     v("retry_distance", retry_distance, "m", "grasps this close to one that failed on this pile are skipped");
@@ -60,8 +61,10 @@ struct PickDecision {
   SuctionGrasp grasp;
   bool reachable = false;
   std::vector<double> pregrasp_joints, grasp_joints;
+  std::vector<std::vector<double>> approach_joints;  // pre-grasp to grasp (links.path_samples)
   std::string reason;          // why nothing is grasped (the first refusal)
-  std::string refusal;         // no_detection, outside, no_grasp, unreachable or tried (nothing grasped)
+  // no_detection, outside, no_grasp, unreachable, arm_collision or tried (nothing grasped)
+  std::string refusal;
   int rounds = 0;              // recognition rounds run
   double perception_s = 0, planning_s = 0;
 };

@@ -6,6 +6,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/trial/capture.h"
 #include "pickpose/trial/records.h"
 
 namespace pickpose {
@@ -35,6 +36,34 @@ PlankRecognizer Oracle(PlankCell& cell, double offset_along = 0.0) {
     out.push_back({base_from_camera.inverse() * p, 1.0});
     return out;
   };
+}
+
+constexpr double kPi = 3.14159265358979323846;
+
+// The scorer's link check: an approach whose forearm crosses a wall of the world is named with
+// the link and the wall; the same approach without the wall, or a path of no configurations, is clear.
+TEST(PlankTrial, TheScorerFindsALinkThroughAWall) {
+  const Arm arm = Arm::FromDescription(Ur10Description());
+  Rng rng(4);
+  const Pose grasp = MakePose(AxisAngle(Vec3d::UnitX(), kPi), Vec3d(0.8, 0.1, 0.3));
+  Pose pre = grasp;
+  pre.translation().z() += 0.2;
+  const auto q = arm.Inverse(pre, rng);
+  ASSERT_TRUE(q.has_value());
+  const auto path = ApproachPath(arm, pre, grasp, *q, 5, rng);
+  ASSERT_TRUE(path.has_value());
+  PhysicsWorld clear;
+  EXPECT_EQ(ArmLinkHits(clear, arm, *path), "");
+  PhysicsWorld walled;
+  const LinkCapsule forearm = arm.LinkCapsules(path->back())[3];
+  PhysicsBody wall;
+  wall.box_size = Vec3d(0.02, 0.02, 0.02);
+  wall.mass = 0;
+  const int id = walled.Add(wall, MakePose(Mat3d::Identity(), 0.5 * (forearm.a + forearm.b)));
+  const std::string hit = ArmLinkHits(walled, arm, *path);
+  EXPECT_NE(hit.find("link 3"), std::string::npos) << hit;
+  EXPECT_NE(hit.find("body " + std::to_string(id)), std::string::npos) << hit;
+  EXPECT_EQ(ArmLinkHits(walled, arm, {}), "");
 }
 
 TEST(PlankTrial, AnOracleRecogniserPicksPlankAfterPlankAndEmptiedPilesAreReplaced) {
