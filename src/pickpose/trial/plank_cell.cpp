@@ -15,16 +15,16 @@ namespace pickpose {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-// The bin of `sim planks`: inner 0.90 x 0.70 m, walls 0.25 m, floor centred at (0.65, 0, 0).
+// The bin of `sim planks`: inner 0.90 x 0.70 m, walls 0.25 m, floor centred at (0.65, 0, -base_height).
 const Vec2d kBinCentre(0.65, 0.0);
 const Vec2d kBinInner(0.90, 0.70);
 
-// The bin's boxes (ground, floor, four walls), as `sim planks` builds them.
-std::vector<StaticBox> CellBoxes() {
+// The bin's boxes (ground, floor, four walls), as `sim planks` builds them, the floor at z = floor_z.
+std::vector<StaticBox> CellBoxes(double floor_z) {
   BinOptions bin;
   bin.inner_length = kBinInner.x();
   bin.inner_width = kBinInner.y();
-  return MakeBin(bin, Vec3d(kBinCentre.x(), kBinCentre.y(), 0));
+  return MakeBin(bin, Vec3d(kBinCentre.x(), kBinCentre.y(), floor_z));
 }
 
 struct Drawn {
@@ -40,6 +40,7 @@ std::string PlankCellOptions::Check() const {
   if (planks < 1 || planks > 60) return "planks must be in [1, 60]";
   if (camera != "xtion" && camera != "kg3") return "camera must be xtion or kg3";
   if (!(view_height > 0.3 && view_height < 2.0)) return "view_height must be in (0.3, 2) m";
+  if (!(base_height >= 0 && base_height <= 1.0)) return "base_height must be in [0, 1] m";
   if (!(settle_time > 0 && settle_time <= 60)) return "settle_time must be in (0, 60] s";
   if (const std::string e = plank.Check(); !e.empty()) return "plank: " + e;
   if (const std::string e = wood.Check(); !e.empty()) return "wood: " + e;
@@ -86,7 +87,7 @@ PlankCell::PlankCell(const PlankCellOptions& options, int seed) {
                                                       : PhotoWoodTexture(nominal, model.atlas, m.model_photos, model_rng);
   m.model = std::move(model.mesh);
   // The preset imaging pose: straight above the bin's centre, reached by IK.
-  const Vec3d target(kBinCentre.x(), kBinCentre.y(), 0.0);
+  const Vec3d target(kBinCentre.x(), kBinCentre.y(), -options.base_height);
   const Pose base_from_camera = LookAt(target + Vec3d(0, 0, options.view_height), target, Vec3d(1, 0, 0));
   m.view = ReachView(m.arm, m.hand_from_camera, base_from_camera, "plank cell",
                      "the imaging pose " + std::to_string(options.view_height) + " m above the bin");
@@ -102,7 +103,7 @@ void PlankCell::NewPile(int index) {
   m.meshes.clear();
   m.drawn.clear();
   std::vector<PhysicsBody> bodies;
-  for (const StaticBox& b : CellBoxes()) {
+  for (const StaticBox& b : CellBoxes(-o.base_height)) {
     PhysicsBody pb;
     pb.box_size = b.size;
     pb.mass = 0;
@@ -128,7 +129,7 @@ void PlankCell::NewPile(int index) {
   const double c = std::cos(20 * kPi / 180), sn = std::sin(20 * kPi / 180);
   const double hx = 0.5 * (o.plank.length * c + o.plank.width * sn), hy = 0.5 * (o.plank.length * sn + o.plank.width * c);
   DropRegion region;
-  region.center = Vec3d(kBinCentre.x(), kBinCentre.y(), 0.0);
+  region.center = Vec3d(kBinCentre.x(), kBinCentre.y(), -o.base_height);
   region.half_extent = Vec2d(std::max(0.0, kBinInner.x() / 2 - hx - 0.02), std::max(0.0, kBinInner.y() / 2 - hy - 0.02));
   const SettleResult settled = DropPile(bodies, region, po, rng);
   m.world = std::make_unique<PhysicsWorld>(o.physics);
@@ -139,7 +140,7 @@ void PlankCell::NewPile(int index) {
     kept.push_back(d);
   }
   m.drawn = std::move(kept);
-  m.world->Settle(o.settle_time);
+  m.world->Settle(o.settle_time, -o.base_height);
   m.renderer = CreateRenderer();
   m.renderer_name = m.renderer->Description();
   m.handles.clear();
@@ -172,7 +173,7 @@ std::vector<PlankTruth> PlankCell::Planks() const {
     const Pose p = m.world->PoseOf(d.body);
     const Vec3d t = p.translation();
     if (std::abs(t.x() - kBinCentre.x()) > 0.5 * kBinInner.x() || std::abs(t.y() - kBinCentre.y()) > 0.5 * kBinInner.y() ||
-        t.z() < -0.02)
+        t.z() < -m.options.base_height - 0.02)
       continue;  // fell out of the bin
     out.push_back({d.body, p, d.size});
   }
@@ -181,7 +182,7 @@ std::vector<PlankTruth> PlankCell::Planks() const {
 
 void PlankCell::TakeAway(int body) { impl_->world->Remove(body); }
 
-SettleSummary PlankCell::Settle() { return impl_->world->Settle(impl_->options.settle_time); }
+SettleSummary PlankCell::Settle() { return impl_->world->Settle(impl_->options.settle_time, -impl_->options.base_height); }
 
 PhysicsWorld& PlankCell::world() { return *impl_->world; }
 const Arm& PlankCell::arm() const { return impl_->arm; }
@@ -189,12 +190,13 @@ const Mesh& PlankCell::model() const { return impl_->model; }
 const std::vector<Pose>& PlankCell::symmetries() const { return impl_->symmetries; }
 const ArmView& PlankCell::view() const { return impl_->view; }
 std::vector<double> PlankCell::BinRegion() const {
-  return {kBinCentre.x() - 0.5 * kBinInner.x(), kBinCentre.y() - 0.5 * kBinInner.y(), -0.01,
-          kBinCentre.x() + 0.5 * kBinInner.x(), kBinCentre.y() + 0.5 * kBinInner.y(), 0.5};
+  const double floor = -impl_->options.base_height;
+  return {kBinCentre.x() - 0.5 * kBinInner.x(), kBinCentre.y() - 0.5 * kBinInner.y(), floor - 0.01,
+          kBinCentre.x() + 0.5 * kBinInner.x(), kBinCentre.y() + 0.5 * kBinInner.y(), floor + 0.5};
 }
 std::vector<double> PlankCell::ObstacleBoxes() const {
   std::vector<double> out;
-  for (const StaticBox& b : CellBoxes()) {
+  for (const StaticBox& b : CellBoxes(-impl_->options.base_height)) {
     const Vec3d c = b.world_from_box.translation();
     out.insert(out.end(), {c.x(), c.y(), c.z(), b.size.x(), b.size.y(), b.size.z()});
   }

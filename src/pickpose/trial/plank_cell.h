@@ -30,6 +30,10 @@ struct PlankCellOptions {
   std::string arm = "ur10";      // gen3, ur5, ur10
   bool noise = true;             // sensor noise
   double view_height = 1.05;     // m: camera above the bin's floor, looking straight down
+  // m: the arm's base above the bin's floor (a pedestal): the bin's floor lies at z = -base_height
+  // in the base frame. Level with the floor (0), a UR10's upper arm meets the bin's near wall when
+  // it reaches deep into the middle of the bin (8 of 200 truth picks; docs/trials.md).
+  double base_height = 0.4;
   double settle_time = 5.0;      // s: longest settling after a pick
   PlankOptions plank;
   WoodOptions wood;
@@ -42,6 +46,7 @@ struct PlankCellOptions {
     v("arm", arm, "-", "arm: gen3, ur5 or ur10");
     v("noise", noise, "-", "apply sensor noise");
     v("view_height", view_height, "m", "camera height above the bin floor");
+    v("base_height", base_height, "m", "the arm's base above the bin floor (a pedestal)");
     v("settle_time", settle_time, "s", "longest settling of the pile after a pick");
   }
   std::string Check() const;
