@@ -968,6 +968,34 @@ TEST(Cli, TrialReachMapsWhereTheArmReachesFromAbove) {
   fs::remove_all(dir);
 }
 
+// The keypoint network as the objects' recogniser: the shipped cat weights run in the loop (its
+// records name the method; every candidate is judged), and an object without shipped weights is
+// refused naming it.
+TEST(Cli, TrialObjectsRunsTheKeypointRecogniser) {
+  const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
+  if (!fs::exists(models + "/models_info.json")) GTEST_SKIP() << "LM-O models not found in " << models;
+  if (Pickpose("trial objects --help").code != 0) GTEST_SKIP() << "built without trial objects (judge, pipeline)";
+  if (Pickpose("train keypoints --help").code != 0) GTEST_SKIP() << "built without the keypoint network (libtorch)";
+  const fs::path dir = TempDir("trial_keypoints");
+  const std::string report = (dir / "r.json").string(), records = (dir / "r.jsonl").string();
+  CliRun r = Pickpose("--threads 2 trial objects --models " + models + " --obj-ids 6 --picks 1 --seed 101 --photos 2 " +
+                      "--method keypoints --quiet --report " + report + " --records " + records);
+  if (r.code != 0 && r.output.find("EGL") != std::string::npos) GTEST_SKIP() << "no OpenGL here: " << r.output;
+  ASSERT_EQ(r.code, 0) << r.output;
+  std::ifstream in(report);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("method"), "keypoints") << j.dump();
+  EXPECT_EQ(j.at("picks").get<int>(), 1);
+  std::ifstream rec(records);
+  std::string line;
+  ASSERT_TRUE(static_cast<bool>(std::getline(rec, line)));
+  EXPECT_EQ(nlohmann::json::parse(line).at("method"), "keypoints") << line;
+  r = Pickpose("trial objects --models " + models + " --obj-ids 1 --picks 1 --method keypoints --quiet");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.output.find("no shipped weights for obj 1"), std::string::npos) << r.output;
+  fs::remove_all(dir);
+}
+
 TEST(Cli, TrialObjectsWritesTheReportAndRecords) {
   const std::string models = std::string(PICKPOSE_SHARED_DATA) + "/lmo/models";
   if (!fs::exists(models + "/models_info.json")) GTEST_SKIP() << "LM-O models not found in " << models;

@@ -58,12 +58,6 @@ struct KeypointsArgs {
   KeypointDetectorOptions detector;
 };
 
-std::string DefaultWeights(int obj_id) {
-  char name[64];
-  std::snprintf(name, sizeof(name), "/data/weights/keypoints_obj_%06d.pkw", obj_id);
-  return std::string(PICKPOSE_SOURCE_DIR) + name;
-}
-
 std::string MeshName(int obj_id) {
   char name[32];
   std::snprintf(name, sizeof(name), "obj_%06d.ply", obj_id);
@@ -90,7 +84,7 @@ std::vector<ObjectModel> LoadModels(const std::vector<int>& ids, const std::vect
   for (int id : ids) {
     ObjectModel m;
     m.obj_id = id;
-    const std::string path = by_id.count(id) ? by_id[id] : DefaultWeights(id);
+    const std::string path = by_id.count(id) ? by_id[id] : DefaultKeypointWeightsPath(id);
     Require(fs::exists(path), "keypoints detect: no weights for obj ", id, " (", path, "; give --weights)");
     m.net = std::make_unique<KeypointNetwork>(KeypointNetwork::Load(path));
     Require(m.net->obj_id() == id, path, ": weights of obj ", m.net->obj_id(), ", not obj ", id);
@@ -237,7 +231,7 @@ void RunOneFrame(KeypointsArgs a) {
   Require(!a.camera.empty() && !a.model.empty(), "keypoints detect --rgb needs --camera JSON and --model MESH");
   Require(!a.weights.empty() || a.obj_id > 0, "keypoints detect --rgb needs --weights FILE or --obj-id (shipped weights)");
   ApplyThreads(a.detector);
-  const KeypointNetwork net = KeypointNetwork::Load(a.weights.empty() ? DefaultWeights(a.obj_id) : a.weights.at(0));
+  const KeypointNetwork net = KeypointNetwork::Load(a.weights.empty() ? DefaultKeypointWeightsPath(a.obj_id) : a.weights.at(0));
   net.RequireMesh(MeshFileSha256(a.model), a.model);
   const Mesh mesh = ReadMesh(a.model, 0.001);
   ImageU8 rgb = ReadImageU8(a.rgb);

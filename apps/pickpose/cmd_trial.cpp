@@ -447,7 +447,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         o->add_option("--picks", a->trial.picks, "picks to attempt (tables without objects left are replaced)")->capture_default_str();
         o->add_option("--seed", a->trial.seed, "random seed (tables, noise)")->capture_default_str();
         o->add_option("--models", a->models, "BOP models folder (default: ../shared/data/lmo/models)");
-        o->add_option("--method", a->trial.method, "recogniser: ppf or cppf; truth = the simulator's poses (diagnostic: measures judging, grasping and physics alone)")->capture_default_str();
+        o->add_option("--method", a->trial.method, "recogniser: ppf, cppf or keypoints (the PVNet-style network, colour only: shipped weights for the LM-O cat 6 and driller 8); truth = the simulator's poses (diagnostic: measures judging, grasping and physics alone)")->capture_default_str();
         o->add_option("--instances", a->trial.cell.instances, "real instances of each object per table")->capture_default_str();
         o->add_option("--others", a->trial.cell.others, "other models of the folder per table")->capture_default_str();
         o->add_option("--judgment", a->trial.controller.judgment, "agreement (rendered vs measured depth) or slices (the paper's Eq. 6-7)")->capture_default_str();

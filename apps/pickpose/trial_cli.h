@@ -25,6 +25,12 @@
 #include "pickpose/pipeline/object_detectors.h"
 #include "pickpose/trial/object_trial.h"
 #endif
+#if defined(PICKPOSE_TRIAL_OBJECTS) && defined(PICKPOSE_HAS_KEYPOINTS_NET)
+#include "pickpose/keypoints/detector.h"
+#include "pickpose/keypoints/keypoints.h"
+#include "pickpose/keypoints/network.h"
+#include "pickpose/learn/autoencoder.h"  // SetTorchThreads
+#endif
 
 namespace pickpose::app {
 
@@ -263,7 +269,56 @@ inline ObjectRecognizer MakeObjectRecognizer(const std::string& method, ObjectCe
         if (t.target) out.push_back({t.obj_id, base_from_camera.inverse() * t.base_from_object, 1.0});
       return out;
     };
-  Require(HasDepthMethod(method) && method != "lpppf", "--method '", method, "': trial objects runs ppf, cppf or truth");
+#if defined(PICKPOSE_HAS_KEYPOINTS_NET)
+  // The PVNet paper's own recogniser: colour only, one network per object (the shipped weights,
+  // data/weights/keypoints_obj_%06d.pkw), each checked against the cell's mesh by its sha256.
+  if (method == "keypoints") {
+    SetTorchThreads(RequestedThreads());
+    struct Net {
+      int obj_id;
+      std::shared_ptr<const KeypointNetwork> net;
+      Mesh mesh;
+    };
+    auto nets = std::make_shared<std::vector<Net>>();
+    KeypointDetectorOptions options;  // the defaults of `detect --method keypoints`
+    options.voting.threads = RequestedThreads();
+    for (int id : ids) {
+      const std::string path = DefaultKeypointWeightsPath(id);
+      Require(std::filesystem::exists(path), "--method keypoints: no shipped weights for obj ", id, " (", path,
+              "; weights ship for the LM-O cat 6 and driller 8: train others with `pickpose train keypoints`)");
+      auto net = std::make_shared<const KeypointNetwork>(KeypointNetwork::Load(path));
+      Require(net->obj_id() == id, path, ": weights of obj ", net->obj_id(), ", not obj ", id);
+      const std::string mesh = cell.models().MeshPath(id);
+      net->RequireMesh(MeshFileSha256(mesh), mesh);
+      nets->push_back({id, net, cell.mesh(id)});
+    }
+    // The detector finds the largest blob of its object, and a printed photo of the object is one
+    // to a colour network: up to 3 instances per object, each found one greyed out (the square
+    // its mask spans, a tenth wider) before looking again, so that the judge sees the real one too.
+    return [nets, options](const RgbdFrame& frame, const Pose&) {
+      std::vector<ObjectCandidate> out;
+      if (frame.color.Empty()) return out;
+      for (const Net& n : *nets) {
+        ImageU8 rgb = frame.color;
+        for (int instance = 0; instance < 3; ++instance) {
+          const KeypointDetection d = DetectWithKeypoints(*n.net, rgb, frame.intrinsics, n.mesh, options);
+          if (!d.found) break;
+          out.push_back({n.obj_id, d.camera_from_object, d.score});
+          const CropWindow& w = d.crop_window;
+          const double side = w.width / w.scale / options.refine_pad * 1.1;
+          const double cx = w.x0 + 0.5 * w.width / w.scale, cy = w.y0 + 0.5 * w.height / w.scale;
+          for (int v = std::max(0, static_cast<int>(cy - side / 2)); v < std::min(rgb.height, static_cast<int>(cy + side / 2) + 1); ++v)
+            for (int u = std::max(0, static_cast<int>(cx - side / 2)); u < std::min(rgb.width, static_cast<int>(cx + side / 2) + 1); ++u)
+              for (int c = 0; c < rgb.channels; ++c) rgb.data[(static_cast<std::size_t>(v) * rgb.width + u) * rgb.channels + c] = 128;
+        }
+      }
+      std::stable_sort(out.begin(), out.end(), [](const ObjectCandidate& x, const ObjectCandidate& y) { return x.score > y.score; });
+      return out;
+    };
+  }
+#endif
+  Require(HasDepthMethod(method) && method != "lpppf", "--method '", method,
+          "': trial objects runs ppf, cppf, keypoints (in builds with libtorch) or truth");
   const std::string cache = cache_dir.empty() ? (std::filesystem::temp_directory_path() / "pickpose_trial_cache").string() : cache_dir;
   auto detectors = std::make_shared<ObjectDetectors>(cell.models(), ids, LoadDetectorConfig(config_path, method), cache);
   return [detectors](const RgbdFrame& frame, const Pose&) {

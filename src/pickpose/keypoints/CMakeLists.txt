@@ -35,4 +35,6 @@ pickpose_library(keypoints_net
   SOURCES network.cpp training_data.cpp detector.cpp
   DEPS pickpose::keypoints pickpose::io
   PRIVATE_DEPS ${TORCH_LIBRARIES})
+# The shipped weights (data/weights/) are found beside the sources, as the demo's data.
+target_compile_definitions(pickpose_keypoints_net PRIVATE PICKPOSE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 pickpose_test(keypoints_network_test SOURCES network_test.cpp DEPS pickpose::keypoints_net pickpose::io)

@@ -529,4 +529,10 @@ std::vector<KeypointEpochReport> KeypointNetwork::Train(const KeypointTrainingDa
   return history;
 }
 
+std::string DefaultKeypointWeightsPath(int obj_id) {
+  char name[64];
+  std::snprintf(name, sizeof(name), "/data/weights/keypoints_obj_%06d.pkw", obj_id);
+  return std::string(PICKPOSE_SOURCE_DIR) + name;
+}
+
 }  // namespace pickpose

@@ -97,6 +97,10 @@ struct KeypointNetOutput {
   VectorField field;   // the 2K vector channels per output pixel (voting.h layout)
 };
 
+// The shipped weights of an object: data/weights/keypoints_obj_%06d.pkw beside the sources (the
+// file may not exist: weights ship for the LM-O cat and driller).
+std::string DefaultKeypointWeightsPath(int obj_id);
+
 class KeypointNetwork {
  public:
   // A randomly initialised network for the object `obj_id` with these keypoints (K must match
