@@ -477,13 +477,22 @@ std::optional<std::vector<std::vector<double>>> ApproachPath(const Arm& arm, con
   Require(samples >= 2, "ApproachPath: samples must be >= 2 (got ", samples, ")");
   std::vector<std::vector<double>> path = {q_pre};
   const Eigen::Quaterniond r0(base_from_pregrasp_hand.linear()), r1(base_from_grasp_hand.linear());
+  // From the previous configuration only: a random restart could land on another branch, and the
+  // arm would not move there along the straight line.
+  IkOptions step = ik;
+  step.restarts = 0;
   for (int i = 1; i < samples; ++i) {
     const double s = static_cast<double>(i) / (samples - 1);
     Pose target = Pose::Identity();
     target.linear() = r0.slerp(s, r1).toRotationMatrix();
     target.translation() = (1 - s) * base_from_pregrasp_hand.translation() + s * base_from_grasp_hand.translation();
-    const auto q = arm.Inverse(target, rng, ik, &path.back());
+    const auto q = arm.Inverse(target, rng, step, &path.back());
     if (!q) return std::nullopt;
+    // A step of the straight approach that turns a joint by more than 0.5 rad is a branch change
+    // (through a singularity), not the straight line.
+    // (IK brings angles into the limits by whole turns: compared modulo a turn.)
+    for (std::size_t j = 0; j < q->size(); ++j)
+      if (std::abs(std::remainder((*q)[j] - path.back()[j], 2 * kPi)) > 0.5) return std::nullopt;
     path.push_back(*q);
   }
   return path;

@@ -122,8 +122,9 @@ struct LinkCheckOptions {
 };
 
 // Joint angles along the straight flange path from base_from_pregrasp_hand (reached at q_pre)
-// to base_from_grasp_hand: `samples` configurations, both ends included, each by IK seeded with
-// the one before. std::nullopt when a configuration is not reached.
+// to base_from_grasp_hand: `samples` configurations, both ends included, each by IK from the one
+// before (no random restarts). std::nullopt when a configuration is not reached from there, or
+// only by turning a joint more than 0.5 rad in one step (another branch of the arm).
 std::optional<std::vector<std::vector<double>>> ApproachPath(const Arm& arm, const Pose& base_from_pregrasp_hand,
                                                              const Pose& base_from_grasp_hand,
                                                              const std::vector<double>& q_pre, int samples, Rng& rng,
