@@ -259,10 +259,19 @@ void RunDetectDataset(const DetectArgs& a, const DetectorConfig& c) {
   options.each_alone = a.each_alone;
   const DatasetDetection run = DetectDataset(set, dataset, options);
   WriteResultsCsv(a.out, run.estimates);
+  // Where an image's time goes: each stage summed over the image's objects (which run in
+  // parallel, so the sum exceeds the image's wall time with several workers), mean over images.
+  const double n = std::max(run.images, 1);
+  const PpfStats& st = run.stages.ppf;
+  const nlohmann::json stages = {{"preprocess", st.preprocess / n}, {"subsample", st.subsample / n},
+                                 {"planes", st.planes / n},         {"describe", st.describe / n},
+                                 {"voting", st.voting / n},         {"clustering", st.clustering / n},
+                                 {"verification", st.verification / n}, {"refinement", st.refinement / n},
+                                 {"outline", run.stages.outline / n}, {"detectors", run.stages.seconds / n}};
   std::cout << nlohmann::json{{"images", run.images}, {"estimates", run.estimates.size()}, {"out", a.out},
                               {"mean_time_s", run.MeanSeconds()}, {"cache", set.cache_dir()},
                               {"dropped_shared", run.dropped_shared}, {"skipped_without_depth", run.skipped_without_depth},
-                              {"targets", dataset.targets_file()}}
+                              {"targets", dataset.targets_file()}, {"mean_object_stages_s", stages}}
                    .dump()
             << std::endl;
 }
