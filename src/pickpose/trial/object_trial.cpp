@@ -50,7 +50,8 @@ bool Inside(const std::vector<double>& region, const Vec3d& p) {
 }
 
 // How much a refusal says, for the one a decision reports: nothing < outside the pick region <
-// judged a photo < a real object without a reachable grasp (no_grasp, unreachable).
+// judged a photo < a real object without a reachable grasp (no_grasp, unreachable) < a real
+// object with a reachable grasp whose approach the arm's links cannot take (arm_collision).
 int RefusalRank(const std::string& refusal) {
   return refusal.empty() ? 0 : refusal == "outside" ? 1 : refusal == "photo" ? 2 : refusal == "arm_collision" ? 4 : 3;
 }
@@ -149,7 +150,7 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
         ups.push_back(std::cos(t) * up0 - std::sin(t) * lean);  // approach = -up: down and away from the base
       }
   }
-  bool planned = false, pre_reached = false;
+  bool planned = false;
   int collisions = 0;  // reached grasps whose approach meets the measured scene with a link
   std::string collision, why_kind;
   JawGrasp first_refusal;
@@ -188,7 +189,6 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
                                               &why_kind, &why);
           if (!path) {
             if (why_kind == "arm_collision" && collisions++ == 0) collision = why;
-            pre_reached = pre_reached || why_kind == "arm_collision";
             continue;
           }
           *grasp = option;
@@ -211,8 +211,8 @@ bool PlanReachableJawGrasp(const Arm& arm, const Pose& base_from_object, const P
   std::string tilted;
   if (ups.size() > 1)
     for (double tilt : o.tilted_approaches_deg) tilted += (tilted.empty() ? "" : ", ") + std::to_string(static_cast<int>(std::lround(tilt)));
-  grasp->reason = "the arm reaches none of the " + std::to_string(tried) + " best grasps' " +
-                  (pre_reached ? "grasps" : "pre-grasps") + " (each also turned 180 degrees, pre-grasps down to " +
+  grasp->reason = "the arm reaches none of the " + std::to_string(tried) +
+                  " best grasps along their approach (each also turned 180 degrees, pre-grasps down to " +
                   std::to_string(static_cast<int>(std::lround(100 * distances.back()))) + " cm" +
                   (tilted.empty() ? "" : ", approaches also tilted " + tilted + " degrees towards the base") + ")";
   return false;
