@@ -77,7 +77,8 @@ PlankBenchmarkRow RunRow(const std::string& name, const DetectorConfig& c, const
     row.weights = c.weights.empty() ? DefaultPatchWeightsPath() : c.weights;
     row.code_dim = CodeDimOf(row.weights);
   }
-  const std::string cache = (fs::path(o.work_dir) / ("cache_" + c.method)).string();
+  // One cache per row: the LPPPF databases of two encoders would replace each other's.
+  const std::string cache = (fs::path(o.work_dir) / ("cache_" + name)).string();
   const ObjectDetectors set(dataset.models(), {}, c, cache);
   const DatasetDetection run = DetectDataset(set, dataset, {}, [&](int done, int total) {
     if (log) log(name + ": " + std::to_string(done) + " / " + std::to_string(total) + " images");
