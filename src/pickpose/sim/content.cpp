@@ -292,6 +292,16 @@ std::vector<StaticBox> MakeBin(const BinOptions& o, const Vec3d& c) {
   return boxes;
 }
 
+std::vector<double> AxisAlignedBoxes(const std::vector<StaticBox>& boxes) {
+  std::vector<double> out;
+  for (const StaticBox& b : boxes) {
+    Require(b.world_from_box.linear().isIdentity(1e-12), "AxisAlignedBoxes: a box is turned");
+    const Vec3d c = b.world_from_box.translation();
+    out.insert(out.end(), {c.x(), c.y(), c.z(), b.size.x(), b.size.y(), b.size.z()});
+  }
+  return out;
+}
+
 std::vector<StaticBox> MakeTable(const Vec2d& size, const Vec3d& c) {
   Require(size.allFinite() && (size.array() > 0).all(), "MakeTable: size must be positive");
   auto at = [&](const Vec3d& p) { return MakePose(Mat3d::Identity(), c + p); };

@@ -119,6 +119,9 @@ struct BinOptions {
 std::vector<StaticBox> MakeBin(const BinOptions& options, const Vec3d& floor_center);
 // A table top (size x, y; 0.04 m thick) whose top surface is centred at `top_center`.
 std::vector<StaticBox> MakeTable(const Vec2d& size, const Vec3d& top_center);
+// Axis-aligned boxes as 6 numbers each (centre x, y, z, size x, y, z), the layout of
+// LinkCheckOptions::obstacles (sim/arm.h). Throws Error for a box that is turned.
+std::vector<double> AxisAlignedBoxes(const std::vector<StaticBox>& boxes);
 // A EUR pallet (1.2 x 0.8 m: deck boards, blocks), top surface centred at `top_center`.
 std::vector<StaticBox> MakePallet(const Vec3d& top_center);
 

@@ -85,6 +85,21 @@ TEST(Content, GrainRunsAlongTheLongAxis) {
   EXPECT_LT(du, 0.8 * dv);
 }
 
+// The cell's boxes as the arm's link checks take them; a turned box is refused.
+TEST(Content, AxisAlignedBoxesFlattenCentresAndSizes) {
+  const std::vector<StaticBox> bin = MakeBin(BinOptions{}, Vec3d(0.5, 0, -0.4));
+  const std::vector<double> flat = AxisAlignedBoxes(bin);
+  ASSERT_EQ(flat.size(), 6 * bin.size());
+  for (std::size_t i = 0; i < bin.size(); ++i)
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(flat[6 * i + k], bin[i].world_from_box.translation()[k]);
+      EXPECT_EQ(flat[6 * i + 3 + k], bin[i].size[k]);
+    }
+  std::vector<StaticBox> turned = bin;
+  turned[1].world_from_box.linear() = Eigen::AngleAxisd(0.3, Vec3d::UnitZ()).toRotationMatrix();
+  EXPECT_THROW(AxisAlignedBoxes(turned), Error);
+}
+
 TEST(Content, BadOptionsThrow) {
   WoodOptions wo;
   wo.palette = "oak";

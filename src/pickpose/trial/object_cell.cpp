@@ -290,14 +290,7 @@ const Mesh& ObjectCell::mesh(int obj_id) const {
   return it->second;
 }
 const ArmView& ObjectCell::view() const { return impl_->view; }
-std::vector<double> ObjectCell::ObstacleBoxes() const {
-  std::vector<double> out;
-  for (const StaticBox& b : MakeTable(kTableSize, Vec3d(kTableCentre.x(), kTableCentre.y(), 0))) {
-    const Vec3d c = b.world_from_box.translation();
-    out.insert(out.end(), {c.x(), c.y(), c.z(), b.size.x(), b.size.y(), b.size.z()});
-  }
-  return out;
-}
+std::vector<double> ObjectCell::ObstacleBoxes() const { return AxisAlignedBoxes(MakeTable(kTableSize, Vec3d(kTableCentre.x(), kTableCentre.y(), 0))); }
 std::vector<double> ObjectCell::TableRegion() const {
   return {kTableCentre.x() - 0.5 * kTableSize.x(), kTableCentre.y() - 0.5 * kTableSize.y(), -0.01,
           kTableCentre.x() + 0.5 * kTableSize.x(), kTableCentre.y() + 0.5 * kTableSize.y(), 0.4};

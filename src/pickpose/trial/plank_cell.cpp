@@ -194,14 +194,7 @@ std::vector<double> PlankCell::BinRegion() const {
   return {kBinCentre.x() - 0.5 * kBinInner.x(), kBinCentre.y() - 0.5 * kBinInner.y(), floor - 0.01,
           kBinCentre.x() + 0.5 * kBinInner.x(), kBinCentre.y() + 0.5 * kBinInner.y(), floor + 0.5};
 }
-std::vector<double> PlankCell::ObstacleBoxes() const {
-  std::vector<double> out;
-  for (const StaticBox& b : CellBoxes(-impl_->options.base_height)) {
-    const Vec3d c = b.world_from_box.translation();
-    out.insert(out.end(), {c.x(), c.y(), c.z(), b.size.x(), b.size.y(), b.size.z()});
-  }
-  return out;
-}
+std::vector<double> PlankCell::ObstacleBoxes() const { return AxisAlignedBoxes(CellBoxes(-impl_->options.base_height)); }
 Pose PlankCell::hand_from_camera() const { return impl_->hand_from_camera; }
 std::string PlankCell::renderer() const { return impl_->renderer_name; }
 
