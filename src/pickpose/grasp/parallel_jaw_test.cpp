@@ -163,7 +163,9 @@ TEST(PlanJawGrasps, BestFirstAndFlippedIsTheSameGraspTurnedAboutTheApproach) {
   };
   for (std::size_t i = 0; i < list.size(); ++i) {
     EXPECT_TRUE(list[i].feasible);
-    if (i > 0) EXPECT_GE(cost(list[i]) + 1e-9, cost(list[i - 1])) << i;
+    if (i > 0) {
+      EXPECT_GE(cost(list[i]) + 1e-9, cost(list[i - 1])) << i;
+    }
   }
   const JawGrasp flipped = FlippedJawGrasp(best);
   EXPECT_LT((flipped.base_from_tool.translation() - best.base_from_tool.translation()).norm(), 1e-12);
