@@ -73,7 +73,8 @@ class PlankController {
  public:
   PlankController(PlankRecognizer recognize, const Bounds& model_bounds, Arm arm, const PlankControllerOptions& options);
   // Recognises, then plans: the first candidate (best first) with a feasible suction grasp whose
-  // pre-grasp and grasp the arm reaches, and which is not within retry_distance of a grasp that
+  // pre-grasp and approach the arm reaches with its links clear of the measured scene and the
+  // known obstacles (PlanClearApproach, options.links), and which is not within retry_distance of a grasp that
   // already failed on this pile (`failed`: tool origins in the base frame, the controller's own
   // memory). When no candidate qualifies (a board covered by another, blocked, tried before),
   // their boards are cut out of the depth image and the recogniser runs again, up to
