@@ -261,13 +261,13 @@ void RunDetectDataset(const DetectArgs& a, const DetectorConfig& c) {
   WriteResultsCsv(a.out, run.estimates);
   // Where an image's time goes: each stage summed over the image's objects (which run in
   // parallel, so the sum exceeds the image's wall time with several workers), mean over images.
-  const double n = std::max(run.images, 1);
-  const PpfStats& st = run.stages.ppf;
-  const nlohmann::json stages = {{"preprocess", st.preprocess / n}, {"subsample", st.subsample / n},
-                                 {"planes", st.planes / n},         {"describe", st.describe / n},
-                                 {"voting", st.voting / n},         {"clustering", st.clustering / n},
-                                 {"verification", st.verification / n}, {"refinement", st.refinement / n},
-                                 {"outline", run.stages.outline / n}, {"detectors", run.stages.seconds / n}};
+  const ObjectDetectStats mean = run.MeanStages();
+  const PpfStats& st = mean.ppf;
+  const nlohmann::json stages = {{"preprocess", st.preprocess},     {"subsample", st.subsample},
+                                 {"planes", st.planes},             {"describe", st.describe},
+                                 {"voting", st.voting},             {"clustering", st.clustering},
+                                 {"verification", st.verification}, {"refinement", st.refinement},
+                                 {"outline", mean.outline},         {"detectors", mean.seconds}};
   std::cout << nlohmann::json{{"images", run.images}, {"estimates", run.estimates.size()}, {"out", a.out},
                               {"mean_time_s", run.MeanSeconds()}, {"cache", set.cache_dir()},
                               {"dropped_shared", run.dropped_shared}, {"skipped_without_depth", run.skipped_without_depth},

@@ -25,6 +25,16 @@ void Add(const ObjectDetectStats& s, ObjectDetectStats& total) {
 
 }  // namespace
 
+ObjectDetectStats DatasetDetection::MeanStages() const {
+  ObjectDetectStats mean = stages;
+  const double n = images > 0 ? images : 1;
+  PpfStats& s = mean.ppf;
+  for (double* v : {&s.preprocess, &s.subsample, &s.planes, &s.describe, &s.voting, &s.clustering, &s.verification,
+                    &s.refinement, &mean.outline, &mean.seconds})
+    *v /= n;
+  return mean;
+}
+
 DatasetDetection DetectDataset(const ObjectDetectors& set, const BopDataset& dataset,
                                const DatasetDetectionOptions& options, const DatasetProgress& progress) {
   using Clock = std::chrono::steady_clock;

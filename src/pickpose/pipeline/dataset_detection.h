@@ -32,6 +32,8 @@ struct DatasetDetection {
   double total_seconds = 0;             // sum of the images' times
   ObjectDetectStats stages;             // every object's stages, summed over the images
   double MeanSeconds() const { return images > 0 ? total_seconds / images : 0.0; }
+  // `stages` with every time divided by the images (the counts stay totals); zeros without images.
+  ObjectDetectStats MeanStages() const;
 };
 
 // Called after each image with (images done, images in total).

@@ -90,14 +90,7 @@ PlankBenchmarkRow RunRow(const std::string& name, const DetectorConfig& c, const
   row.recognition_rate = scores.overall.pick_rate;
   row.add_recall = scores.overall.add_recall;
   row.mean_time_s = run.MeanSeconds();
-  row.stages = run.stages;
-  if (run.images > 0) {  // means per image
-    const double n = run.images;
-    PpfStats& s = row.stages.ppf;
-    for (double* v : {&s.preprocess, &s.subsample, &s.planes, &s.describe, &s.voting, &s.clustering, &s.verification,
-                      &s.refinement, &row.stages.outline, &row.stages.seconds})
-      *v /= n;
-  }
+  row.stages = run.MeanStages();
   return row;
 }
 
