@@ -134,6 +134,8 @@ const std::vector<OptionsSection>& Sections() {
       Section<PlankControllerOptions>("trial_controller"),
       Section<SuctionRunOptions>("suction_run"),
       Section<LinkCheckOptions>("arm_links"),
+      Section<PushOptions>("push"),
+      Section<PushRunOptions>("push_run"),
 #endif
 #ifdef PICKPOSE_HAS_CALIB
       Section<CornerDetectionOptions>("calib_corners"),

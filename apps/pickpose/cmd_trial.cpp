@@ -1,6 +1,7 @@
 // pickpose trial planks | merge: closed-loop pick trials in the physics simulator (trial/).
 #if defined(PICKPOSE_HAS_TRIAL) && defined(PICKPOSE_HAS_PPF)
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -61,6 +62,7 @@ void PrintSummary(const TrialSummary& s) {
               s.grasp_success_rate, s.mean_cycle_s);
   std::printf("outcomes:");
   for (const auto& [k, v] : s.outcomes) std::printf(" %s %d", k.c_str(), v);
+  if (s.pushes > 0) std::printf("; pushes %d (the pile rearranged when nothing was graspable)", s.pushes);
   std::printf("\n");
 }
 
@@ -139,14 +141,25 @@ void RunPlanks(TrialArgs& a) {
   if (a.trial.method == "truth") {
     // Diagnostic only: the true poses of the planks in the bin, highest first, read from the
     // simulator, so that the grasping stages (planning, physics) are measured alone (an ideal
-    // recogniser that finds every board). Never a controller's input.
-    recognize = [&cell](const RgbdFrame&) {
+    // recogniser that finds every board). Never a controller's input. Like a recogniser it sees
+    // no board the controller has cut out of the depth (its centre's pixel at 0), so its later
+    // rounds offer the next boards down.
+    recognize = [&cell](const RgbdFrame& frame) {
       std::vector<PlankTruth> planks = cell.Planks();
       std::stable_sort(planks.begin(), planks.end(), [](const PlankTruth& x, const PlankTruth& y) {
         return x.base_from_plank.translation().z() > y.base_from_plank.translation().z();
       });
       std::vector<PoseCandidate> out;
-      for (const auto& p : planks) out.push_back({cell.view().base_from_camera.inverse() * p.base_from_plank, 1.0});
+      const Intrinsics& k = frame.intrinsics;
+      for (const auto& p : planks) {
+        const Pose camera_from_plank = cell.view().base_from_camera.inverse() * p.base_from_plank;
+        const Vec3d c = camera_from_plank.translation();
+        const int u = static_cast<int>(std::lround(k.fx * c.x() / c.z() + k.cx));
+        const int v = static_cast<int>(std::lround(k.fy * c.y() / c.z() + k.cy));
+        if (c.z() > 0 && u >= 0 && v >= 0 && u < frame.depth.width && v < frame.depth.height && !(frame.depth.At(u, v) > 0))
+          continue;  // cut out
+        out.push_back({camera_from_plank, 1.0});
+      }
       return out;
     };
   } else {

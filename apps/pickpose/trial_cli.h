@@ -42,6 +42,8 @@ inline void ApplyPlankTrialConfig(const nlohmann::json& config, const std::strin
   ApplyConfigSection(config, "suction_gripper", o.controller.gripper, path);
   ApplyConfigSection(config, "suction_plan", o.controller.plan, path);
   ApplyConfigSection(config, "arm_links", o.controller.links, path);
+  ApplyConfigSection(config, "push", o.controller.push, path);
+  ApplyConfigSection(config, "push_run", o.push_run, path);
   ApplyConfigSection(config, "suction_run", o.run, path);
   ApplyConfigSection(config, "sim_physics", o.cell.physics, path);
   ApplyConfigSection(config, "plank", o.cell.plank, path);

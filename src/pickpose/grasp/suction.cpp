@@ -76,30 +76,15 @@ std::string SuctionPlanOptions::Check() const {
   return "";
 }
 
-SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds, const std::vector<Vec3f>& points,
-                              const SuctionGripper& g, const SuctionPlanOptions& o) {
-  RequireValid(g, "suction gripper");
-  RequireValid(o, "suction plan options");
-  Require(base_from_object.matrix().allFinite(), "PlanSuctionGrasp: the object pose is not finite");
-  Require(bounds.Valid() && bounds.min.allFinite() && bounds.max.allFinite(), "PlanSuctionGrasp: invalid model bounds");
+namespace {
+
+// The grasp on one face of the box (axis, sign: outward normal sign * r.col(axis)), as
+// PlanSuctionGrasp describes; feasible = false with a reason when nothing fits on it.
+SuctionGrasp PlanOnFace(const Pose& base_from_object, const Vec3d& lo, const Vec3d& hi, int axis, double sign,
+                        const std::vector<Vec3f>& points, const SuctionGripper& g, const SuctionPlanOptions& o) {
   SuctionGrasp out;
-  const Vec3d lo = bounds.min.cast<double>(), hi = bounds.max.cast<double>();
   const Vec3d centre = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
   const Mat3d& r = base_from_object.linear();
-
-  // The top face: the box face whose outward normal points most upwards in the base frame.
-  int axis = 2;
-  double sign = 1, best = -2;
-  for (int a = 0; a < 3; ++a)
-    for (double s : {1.0, -1.0}) {
-      const double up = s * r(2, a);
-      if (up > best) { best = up; axis = a; sign = s; }
-    }
-  if (best < std::cos(o.max_face_tilt_deg * kPi / 180)) {
-    out.reason = "the top face is tilted " + std::to_string(std::acos(std::clamp(best, -1.0, 1.0)) * 180 / kPi) +
-                 " deg from horizontal (limit " + std::to_string(o.max_face_tilt_deg) + ")";
-    return out;
-  }
   const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
   const int ax = half[a1] >= half[a2] ? a1 : a2;  // the face's longer side: the rows of cups
   const int ay = ax == a1 ? a2 : a1;
@@ -112,6 +97,14 @@ SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds
   face_centre_obj[axis] += sign * half[axis];
   out.base_from_face = MakePose(face_r, base_from_object * face_centre_obj);
   const double lx = half[ax], ly = half[ay];  // face half sizes along face x, y
+  const std::vector<Vec3d> cups = g.CupCentres();
+  const double rad = g.CupRadius();
+  // The cups centred on the face is the best fit there is (a slide only moves a cup outwards).
+  for (const Vec3d& cup : cups)
+    if (std::abs(cup.x()) + rad > lx - o.edge_margin || std::abs(cup.y()) + rad > ly - o.edge_margin) {
+      out.reason = "the cups do not fit on the estimated face";
+      return out;
+    }
 
   // Height map over the face and the gripper's reach beyond it.
   const Vec2d palm = g.PalmSize();
@@ -145,8 +138,6 @@ SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds
     return a.squaredNorm() < b.squaredNorm() - 1e-15;
   });
 
-  const std::vector<Vec3d> cups = g.CupCentres();
-  const double rad = g.CupRadius();
   std::string first_reason;
   for (const Vec2d& c : candidates) {
     // 1. Every cup on the estimated face, edge_margin inside.
@@ -217,6 +208,43 @@ SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds
   out.base_from_tool = MakePose(tool_r, origin);
   out.base_from_pregrasp = MakePose(tool_r, origin - o.pregrasp_distance * tz);
   return out;
+}
+
+}  // namespace
+
+SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& bounds, const std::vector<Vec3f>& points,
+                              const SuctionGripper& g, const SuctionPlanOptions& o) {
+  RequireValid(g, "suction gripper");
+  RequireValid(o, "suction plan options");
+  Require(base_from_object.matrix().allFinite(), "PlanSuctionGrasp: the object pose is not finite");
+  Require(bounds.Valid() && bounds.min.allFinite() && bounds.max.allFinite(), "PlanSuctionGrasp: invalid model bounds");
+  const Vec3d lo = bounds.min.cast<double>(), hi = bounds.max.cast<double>();
+  const Mat3d& r = base_from_object.linear();
+  // The box's faces by how far their outward normal points upwards in the base frame, the most
+  // upward first; those tilted beyond max_face_tilt_deg are not tried. A board leaning at 50
+  // degrees shows its edge most upwards, where the cups do not fit, and its broad face next.
+  struct Face {
+    int axis;
+    double sign, up;
+  };
+  std::vector<Face> faces;
+  for (int a = 0; a < 3; ++a)
+    for (double s : {1.0, -1.0}) faces.push_back({a, s, s * r(2, a)});
+  std::stable_sort(faces.begin(), faces.end(), [](const Face& x, const Face& y) { return x.up > y.up; });
+  const double min_up = std::cos(o.max_face_tilt_deg * kPi / 180);
+  SuctionGrasp first;
+  for (std::size_t f = 0; f < faces.size(); ++f) {
+    if (faces[f].up < min_up) {
+      if (f == 0)
+        first.reason = "the top face is tilted " + std::to_string(std::acos(std::clamp(faces[f].up, -1.0, 1.0)) * 180 / kPi) +
+                       " deg from horizontal (limit " + std::to_string(o.max_face_tilt_deg) + ")";
+      break;
+    }
+    SuctionGrasp grasp = PlanOnFace(base_from_object, lo, hi, faces[f].axis, faces[f].sign, points, g, o);
+    if (grasp.feasible) return grasp;
+    if (f == 0) first = std::move(grasp);
+  }
+  return first;
 }
 
 }  // namespace pickpose

@@ -107,15 +107,17 @@ struct SuctionGrasp {
   int blocking_cells = 0;                  // height-map cells above the clearance under the gripper
 };
 
-// Plans a suction grasp on the top face of a box-shaped object (the model's bounds, object
-// frame) at `base_from_object`: the face whose outward normal points most upwards in the base
-// frame; cups in a row along the face's longer side; the grasp centre slid along the face (up to
+// Plans a suction grasp on a face of a box-shaped object (the model's bounds, object frame) at
+// `base_from_object`, approached along the face's normal: the face whose outward normal points
+// most upwards in the base frame, else (nothing fits there: a leaning board shows its edge
+// most upwards) the next most upward one, down to max_face_tilt_deg from horizontal; cups in a row along the face's longer side; the grasp centre slid along the face (up to
 // max_shift) to the position where every cup lies on the estimated face with `edge_margin`, the
 // measured points (`points_in_base`, e.g. the depth image's cloud moved to the base frame)
 // support every cup, nothing measured rises more than `clearance` above the face near a cup,
 // and nothing under the palm reaches up to it (a neighbour lying across may pass under the palm
 // between the cups). Ties go to the smallest slide. Throws Error for invalid
-// options or a non-finite pose; returns feasible = false with a reason when nothing fits.
+// options or a non-finite pose; returns feasible = false with the most upward face's reason
+// when nothing fits.
 SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& object_bounds,
                               const std::vector<Vec3f>& points_in_base, const SuctionGripper& gripper,
                               const SuctionPlanOptions& options = {});

@@ -129,6 +129,23 @@ TEST(PlanSuctionGrasp, CupsOffTheMeasuredBoardAreRefused) {
   EXPECT_FALSE(PlanSuctionGrasp(truth, PlankBounds(), {}, SuctionGripper(), o).feasible);
 }
 
+TEST(PlanSuctionGrasp, ALeaningBoardIsGraspedOnItsBroadFaceAlongItsNormal) {
+  // Turned 50 degrees about its length: its 20 mm edge points most upwards (40 degrees from
+  // vertical), where the cups do not fit; its broad face, 50 degrees from vertical, takes them.
+  const SuctionGripper g;
+  const Pose leaning = MakePose(AxisAngle(Vec3d::UnitX(), 50 * kPi / 180), Vec3d(0.6, 0, 0.1));
+  const SuctionGrasp s = PlanSuctionGrasp(leaning, PlankBounds(), TopFacePoints(leaning), g);
+  ASSERT_TRUE(s.feasible) << s.reason;
+  EXPECT_NEAR(s.base_from_tool.linear().col(2).dot(-leaning.linear().col(2)), 1.0, 1e-9);  // along -normal
+  EXPECT_NEAR((leaning.inverse() * s.base_from_tool.translation()).z(), 0.01, 1e-9);     // on the face
+  // Beyond the tilt limit the broad face is not tried either.
+  SuctionPlanOptions o;
+  o.max_face_tilt_deg = 45;
+  const SuctionGrasp refused = PlanSuctionGrasp(leaning, PlankBounds(), TopFacePoints(leaning), g, o);
+  EXPECT_FALSE(refused.feasible);
+  EXPECT_NE(refused.reason.find("fit"), std::string::npos) << refused.reason;  // the edge's reason
+}
+
 TEST(PlanSuctionGrasp, RefusesSmallFacesSteepFacesAndBadInput) {
   const SuctionGripper g;
   const Pose p = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));

@@ -5,7 +5,7 @@
 if(NOT TARGET pickpose::sim OR NOT TARGET pickpose::grasp)
   return()
 endif()
-set(trial_sources suction_physics.cpp jaw_physics.cpp)
+set(trial_sources suction_physics.cpp push_physics.cpp jaw_physics.cpp)
 set(trial_deps pickpose::core pickpose::sim pickpose::grasp)
 if(TARGET pickpose::render AND TARGET pickpose::eval AND PICKPOSE_SIM_GENERATOR)
   list(APPEND trial_sources capture.cpp plank_cell.cpp plank_trial.cpp records.cpp object_cell.cpp object_trial.cpp)
@@ -21,6 +21,7 @@ pickpose_library(trial
   SOURCES ${trial_sources}
   DEPS ${trial_deps})
 pickpose_test(trial_suction_physics_test SOURCES suction_physics_test.cpp DEPS pickpose::trial)
+pickpose_test(trial_push_physics_test SOURCES push_physics_test.cpp DEPS pickpose::trial)
 pickpose_test(trial_jaw_physics_test SOURCES jaw_physics_test.cpp DEPS pickpose::trial)
 if(PICKPOSE_TRIAL_CELLS)
   pickpose_test(trial_plank_test SOURCES plank_trial_test.cpp DEPS pickpose::trial)

@@ -6,6 +6,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/options.h"
+#include "pickpose/core/transform.h"
 #include "pickpose/eval/pose_error.h"
 #include "pickpose/geometry/cloud.h"
 #include "pickpose/trial/capture.h"
@@ -28,6 +29,8 @@ std::string PlankControllerOptions::Check() const {
   if (workspace.size() == 6 && !(workspace[0] < workspace[3] && workspace[1] < workspace[4] && workspace[2] < workspace[5]))
     return "workspace: need x0 < x1, y0 < y1, z0 < z1";
   if (cloud_stride < 1 || cloud_stride > 16) return "cloud_stride must be in [1, 16]";
+  if (pushes_per_pick < 0 || pushes_per_pick > 10) return "pushes_per_pick must be in [0, 10]";
+  if (const std::string e = push.Check(); !e.empty()) return "push: " + e;
   if (const std::string e = gripper.Check(); !e.empty()) return "gripper: " + e;
   if (const std::string e = plan.Check(); !e.empty()) return "plan: " + e;
   if (const std::string e = ik.Check(); !e.empty()) return "ik: " + e;
@@ -42,6 +45,7 @@ std::string PlankTrialOptions::Check() const {
   if (const std::string e = cell.Check(); !e.empty()) return "cell: " + e;
   if (const std::string e = controller.Check(); !e.empty()) return "controller: " + e;
   if (const std::string e = run.Check(); !e.empty()) return "run: " + e;
+  if (const std::string e = push_run.Check(); !e.empty()) return "push_run: " + e;
   return "";
 }
 
@@ -53,7 +57,8 @@ PlankController::PlankController(PlankRecognizer recognize, const Bounds& model_
   Require(bounds_.Valid(), "PlankController: invalid model bounds");
 }
 
-PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std::vector<Vec3d>& failed) const {
+PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std::vector<Vec3d>& failed,
+                                     const std::vector<PushPlan>& pushed) const {
   PickDecision d;
   RgbdFrame frame;
   frame.color = obs.color;
@@ -77,6 +82,7 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
   const Pose tool_from_hand = options_.gripper.HandFromTool().inverse();
   const Vec3d lo = bounds_.min.cast<double>() - Vec3d::Constant(options_.hide_margin);
   const Vec3d hi = bounds_.max.cast<double>() + Vec3d::Constant(options_.hide_margin);
+  std::vector<Pose> refused;  // candidates inside the pick region that got no grasp (base frame)
   for (int round = 0; round < options_.recognition_rounds; ++round) {
     const auto t0 = Clock::now();
     const std::vector<PoseCandidate> found = recognize_(frame);
@@ -115,6 +121,7 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
         refuse("outside", "the pose lies outside the pick region");
         continue;
       }
+      refused.push_back(base_from_object);  // inside the region: a board a push may move
       g = PlanSuctionGrasp(base_from_object, bounds_, points, options_.gripper, options_.plan);
       if (!g.feasible) {
         refuse("no_grasp", "no grasp: " + g.reason);
@@ -168,7 +175,86 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
       }
     d.planning_s += Since(t1);
   }
+  if (options_.push.enabled && options_.pushes_per_pick > 0 && options_.workspace.size() == 6 && !refused.empty()) {
+    const auto t2 = Clock::now();
+    PlanPushInstead(obs, points, refused, pushed, rng, d);
+    d.planning_s += Since(t2);
+  }
   return d;
+}
+
+void PlankController::PlanPushInstead(const Observation& obs, const std::vector<Vec3f>& points,
+                                      std::vector<Pose> refused, const std::vector<PushPlan>& pushed, Rng& rng,
+                                      PickDecision& d) const {
+  // The highest board first (its highest corner).
+  auto top = [&](const Pose& p) {
+    double z = -1e30;
+    for (int i = 0; i < 8; ++i)
+      z = std::max(z, (p * Vec3d((i & 1) ? bounds_.max.x() : bounds_.min.x(), (i & 2) ? bounds_.max.y() : bounds_.min.y(),
+                                 (i & 4) ? bounds_.max.z() : bounds_.min.z()))
+                          .z());
+    return z;
+  };
+  std::stable_sort(refused.begin(), refused.end(), [&](const Pose& a, const Pose& b) { return top(a) > top(b); });
+  const Pose tool_from_hand = options_.gripper.HandFromTool().inverse();
+  // The arm's joints for a push: down onto the start with the links clear, then along the sweep
+  // (links clear) and back up, each configuration by IK from the one before; empty and *why
+  // when the arm cannot.
+  auto arm_path = [&](const PushPlan& plan, std::string* why) -> std::vector<std::vector<double>> {
+    std::string refusal;
+    const auto down = PlanClearApproach(arm_, plan.base_from_above * tool_from_hand, plan.base_from_start * tool_from_hand,
+                                        {&obs.joints}, points, options_.links, options_.ik, rng, &refusal, why);
+    if (!down) {
+      if (refusal == "unreachable") *why = "the arm cannot reach the push";
+      return {};
+    }
+    const int samples = std::max(2, options_.links.path_samples);
+    const auto sweep = ApproachPath(arm_, plan.base_from_start * tool_from_hand, plan.base_from_end * tool_from_hand,
+                                    down->back(), samples, rng, options_.ik);
+    const Vec3d rise = plan.base_from_above.translation() - plan.base_from_start.translation();
+    const Pose base_from_lifted = MakePose(plan.base_from_end.linear(), plan.base_from_end.translation() + rise);
+    const auto up = sweep ? ApproachPath(arm_, plan.base_from_end * tool_from_hand, base_from_lifted * tool_from_hand,
+                                         sweep->back(), samples, rng, options_.ik)
+                          : std::nullopt;
+    if (!sweep || !up) {
+      *why = "the arm cannot follow the push's sweep";
+      return {};
+    }
+    if (LinkCollision(arm_, *sweep, points, options_.links).first >= 0) {
+      *why = "the arm's links meet the scene along the push";
+      return {};
+    }
+    std::vector<std::vector<double>> joints = *down;
+    joints.insert(joints.end(), sweep->begin() + 1, sweep->end());
+    joints.insert(joints.end(), up->begin() + 1, up->end());
+    return joints;
+  };
+  auto made_before = [&](const PushPlan& plan) {
+    for (const PushPlan& p : pushed)
+      if ((p.base_from_start.translation() - plan.base_from_start.translation()).norm() < options_.retry_distance &&
+          p.direction.dot(plan.direction) > 0.5)
+        return true;
+    return false;
+  };
+  std::string first_reason;
+  for (const Pose& base_from_object : refused) {
+    std::string none;
+    const std::vector<PushPlan> plans =
+        PlanPushes(base_from_object, bounds_, points, options_.gripper, options_.workspace, options_.push, &none);
+    if (plans.empty() && first_reason.empty()) first_reason = none;
+    for (const PushPlan& plan : plans) {
+      std::string why;
+      if (made_before(plan)) {
+        why = "this push was already made on this pile";
+      } else if (auto joints = arm_path(plan, &why); !joints.empty()) {
+        d.push = plan;
+        d.push_joints = std::move(joints);
+        return;
+      }
+      if (first_reason.empty()) first_reason = why;
+    }
+  }
+  d.push.reason = first_reason.empty() ? "no push planned" : first_reason;
 }
 
 TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string& method) {
@@ -181,6 +267,7 @@ TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string
     s.successes += r.success ? 1 : 0;
     s.recognised += r.recognised ? 1 : 0;
     s.detections += r.candidates > 0 ? 1 : 0;
+    s.pushes += r.pushes;
     piles.insert(r.pile);
     s.photo_detections += r.photo_candidates;
     s.photo_rejected += r.photo_rejected;
@@ -215,11 +302,13 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
   cell.NewPile(pile);
   int failures = 0;
   std::vector<Vec3d> failed;  // the controller's memory of grasps that failed on this pile
+  std::vector<PushPlan> pushed;  // ... and of the pushes it made on it
   for (int pick = 0; pick < o.picks; ++pick) {
     if (cell.Planks().empty() || failures >= o.max_failures_per_pile) {
       cell.NewPile(++pile);
       failures = 0;
       failed.clear();
+      pushed.clear();
     }
     PickRecord r;
     r.pick = pick;
@@ -227,12 +316,30 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
     r.method = o.method;
     // Everything the controller draws comes from the pick's own stream (noise, IK restarts).
     Rng rng = Rng::ForItem(static_cast<std::uint64_t>(o.seed) ^ 0x7121A15ULL, static_cast<std::uint64_t>(pick + o.first_pile * 1000003LL));
-    const Observation obs = cell.Capture(rng);
-    const PickDecision d = controller.Decide(obs, rng, failed);
+    Observation obs = cell.Capture(rng);
+    PickDecision d = controller.Decide(obs, rng, failed, pushed);
+    // Nothing graspable: the controller's push, executed, the pile settled, a new look.
+    double push_perception = 0, push_planning = 0;
+    std::string push_hit;
+    while (!d.reachable && d.push.feasible && r.pushes < controller_options.pushes_per_pick) {
+      // The scorer: the arm's links along the push against the world's true bodies.
+      push_hit = ArmLinkHits(cell.world(), cell.arm(), d.push_joints);
+      if (!push_hit.empty()) break;
+      const PushRun run = RunPush(cell.world(), o.controller.gripper, d.push, o.push_run);
+      ++r.pushes;
+      pushed.push_back(d.push);
+      r.push_detail = d.refusal + " (" + d.reason + "); pushed: " + run.detail;
+      r.motion_s += run.simulated_time;
+      push_perception += d.perception_s;
+      push_planning += d.planning_s;
+      cell.Settle();
+      obs = cell.Capture(rng);
+      d = controller.Decide(obs, rng, failed, pushed);
+    }
     r.candidates = d.candidates;
     r.score = d.estimate.score;
-    r.perception_s = d.perception_s;
-    r.planning_s = d.planning_s;
+    r.perception_s = d.perception_s + push_perception;
+    r.planning_s = d.planning_s + push_planning;
     r.planned = d.reachable;
     r.reachable = d.reachable;
     r.grasp_in_base = d.grasp.feasible ? d.grasp.base_from_tool.translation() : d.base_from_object.translation();
@@ -253,9 +360,13 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
       }
       r.recognised = r.nearest_plank >= 0 && r.te_mm < 3.0 && r.re_deg < 2.0;
     }
-    if (!d.reachable) {
+    if (!push_hit.empty()) {
+      r.outcome = "arm_collision";
+      r.cause = "push: " + push_hit;
+    } else if (!d.reachable) {
       r.outcome = d.refusal.empty() ? "no_grasp" : d.refusal;
       r.cause = d.reason;
+      if (!d.push.feasible && !d.push.reason.empty()) r.cause += "; no push: " + d.push.reason;
     } else if (const std::string hit = ArmLinkHits(cell.world(), cell.arm(), d.approach_joints);
                !hit.empty()) {
       // The scorer: the arm's links along the approach against the world's true bodies (the
@@ -268,7 +379,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
       r.outcome = run.outcome;
       r.cause = run.detail;
       r.cups_sealed = run.cups_sealed_at_contact;
-      r.motion_s = run.simulated_time;
+      r.motion_s += run.simulated_time;
       r.held = static_cast<int>(run.held.size());
       r.success = !run.held.empty();
       for (int body : run.held) cell.TakeAway(body);

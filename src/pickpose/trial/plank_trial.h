@@ -14,9 +14,11 @@
 #include <vector>
 
 #include "pickpose/core/types.h"
+#include "pickpose/grasp/push.h"
 #include "pickpose/grasp/suction.h"
 #include "pickpose/sim/arm.h"
 #include "pickpose/trial/plank_cell.h"
+#include "pickpose/trial/push_physics.h"
 #include "pickpose/trial/suction_physics.h"
 
 namespace pickpose {
@@ -38,10 +40,14 @@ struct PlankControllerOptions {
   std::vector<double> workspace;
   double hide_margin = 0.01;     // m: around a hidden board's box
   int cloud_stride = 1;     // every n-th pixel of the depth image for grasp planning
+  // When nothing is graspable, push the highest refused board (grasp/push.h) and look again, up
+  // to this many times per pick (0: never).
+  int pushes_per_pick = 2;
   SuctionGripper gripper;
   SuctionPlanOptions plan;
   IkOptions ik;
   LinkCheckOptions links;   // the arm's links along the approach against the measured scene
+  PushOptions push;
   template <class V> void Visit(V& v) {
     v("max_candidates", max_candidates, "-", "recognised poses tried until one has a feasible grasp");
     v("retry_distance", retry_distance, "m", "grasps this close to one that failed on this pile are skipped");
@@ -49,6 +55,7 @@ struct PlankControllerOptions {
     v("hide_margin", hide_margin, "m", "margin around a hidden board's box");
     v("workspace", workspace, "m", "pick region in the base frame: x0, y0, z0, x1, y1, z1 (empty: anywhere)");
     v("cloud_stride", cloud_stride, "px", "pixel stride of the cloud used for grasp planning");
+    v("pushes_per_pick", pushes_per_pick, "-", "when nothing is graspable, pushes of the highest refused board per pick before it is given up (0: never)");
   }
   std::string Check() const;
 };
@@ -63,6 +70,10 @@ struct PickDecision {
   std::vector<double> pregrasp_joints, grasp_joints;
   std::vector<std::vector<double>> approach_joints;  // pre-grasp to grasp (links.path_samples)
   std::string reason;          // why nothing is grasped (the first refusal)
+  // Nothing grasped: the push the controller asks for instead (feasible = false: none), with
+  // the arm's joints from above the start, down, along the sweep and back up.
+  PushPlan push;
+  std::vector<std::vector<double>> push_joints;
   // no_detection, outside, no_grasp, unreachable, arm_collision or tried (nothing grasped)
   std::string refusal;
   int rounds = 0;              // recognition rounds run
@@ -78,11 +89,20 @@ class PlankController {
   // already failed on this pile (`failed`: tool origins in the base frame, the controller's own
   // memory). When no candidate qualifies (a board covered by another, blocked, tried before),
   // their boards are cut out of the depth image and the recogniser runs again, up to
-  // recognition_rounds times: the board lying on a refused one is usually found next. `rng`
-  // draws IK restarts.
-  PickDecision Decide(const Observation& observation, Rng& rng, const std::vector<Vec3d>& failed = {}) const;
+  // recognition_rounds times: the board lying on a refused one is usually found next. When
+  // still nothing qualifies, it plans a push (options.push) of the highest refused board inside
+  // the pick region whose descent and sweep the arm reaches with its links clear. `rng` draws IK
+  // restarts.
+  // `pushed`: the pushes already made on this pile (the controller's memory too): a sweep within
+  // retry_distance of one of them, the same way, is not made again.
+  PickDecision Decide(const Observation& observation, Rng& rng, const std::vector<Vec3d>& failed = {},
+                      const std::vector<PushPlan>& pushed = {}) const;
 
  private:
+  // Sets d.push (and d.push_joints) for the highest of `refused` that a push fits.
+  void PlanPushInstead(const Observation& obs, const std::vector<Vec3f>& points, std::vector<Pose> refused,
+                       const std::vector<PushPlan>& pushed, Rng& rng, PickDecision& d) const;
+
   PlankRecognizer recognize_;
   Bounds bounds_;
   Arm arm_;
@@ -103,6 +123,8 @@ struct PickRecord {
   std::string cause;     // detail
   int cups_sealed = 0;
   double perception_s = 0, planning_s = 0, motion_s = 0, cycle_s = 0;
+  int pushes = 0;          // pushes executed before this pick's decision (motion_s includes them)
+  std::string push_detail; // the last push: which refusal it answered, what the sweep did
   // Scorer
   int nearest_plank = -1;
   double te_mm = -1, re_deg = -1;  // estimate vs the nearest plank (symmetry-aware)
@@ -126,6 +148,7 @@ struct PickRecord {
 struct TrialSummary {
   std::string method;
   int picks = 0, successes = 0, recognised = 0, detections = 0, piles = 0;
+  int pushes = 0;  // pushes executed (plank trials)
   double recognition_rate = 0, grasp_success_rate = 0, mean_cycle_s = 0, mean_perception_s = 0;
   int photo_detections = 0, photo_rejected = 0, photos_grasped = 0;  // object trials
   std::map<std::string, int> outcomes;
@@ -140,6 +163,7 @@ struct PlankTrialOptions {
   PlankCellOptions cell;
   PlankControllerOptions controller;
   SuctionRunOptions run;
+  PushRunOptions push_run;
   std::string Check() const;
 };
 

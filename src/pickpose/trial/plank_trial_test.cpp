@@ -134,6 +134,35 @@ TEST(PlankTrial, ScramblingTheScorersTruthLeavesEveryControllerDecisionIdentical
   EXPECT_NE(te_plain, te_scrambled);  // the scorer did see the scrambled truth
 }
 
+TEST(PlankTrial, WhenNothingIsGraspableTheControllerPushesTheBoardAndLooksAgain) {
+  // No face is ever flat enough: every grasp is refused, so every pick pushes the top board
+  // (up to pushes_per_pick times), and the board moves.
+  PlankTrialOptions o = SmallTrial(1, 3);
+  o.controller.plan.max_face_tilt_deg = 0;
+  PlankCell cell(o.cell, o.seed);
+  std::vector<PickRecord> records;
+  const TrialSummary s = RunPlankTrial(cell, o, Oracle(cell), [&](const PickRecord& r) { records.push_back(r); });
+  ASSERT_EQ(records.size(), 1u);
+  EXPECT_EQ(records[0].outcome, "no_grasp") << records[0].cause;
+  EXPECT_EQ(records[0].pushes, 2) << records[0].cause;
+  EXPECT_EQ(s.pushes, 2);
+  EXPECT_NE(records[0].push_detail.find("pushed"), std::string::npos) << records[0].push_detail;
+  EXPECT_GT(records[0].motion_s, 2 * 0.4 / 0.2 - 0.1);  // two pushes' descent, sweep and lift
+  // Without pushes the refusal stays a refusal, and the same pile stays as it was.
+  o.controller.pushes_per_pick = 0;
+  PlankCell still(o.cell, o.seed);
+  records.clear();
+  RunPlankTrial(still, o, Oracle(still), [&](const PickRecord& r) { records.push_back(r); });
+  ASSERT_EQ(records.size(), 1u);
+  EXPECT_EQ(records[0].pushes, 0);
+  EXPECT_EQ(records[0].motion_s, 0.0);
+  double moved = 0;
+  for (const PlankTruth& a : cell.Planks())
+    for (const PlankTruth& b : still.Planks())
+      if (a.body == b.body) moved = std::max(moved, (a.base_from_plank.translation() - b.base_from_plank.translation()).norm());
+  EXPECT_GT(moved, 0.02);  // the pushed board
+}
+
 TEST(PlankTrial, PosesOutsideThePickRegionAreNotGrasped) {
   const PlankTrialOptions o = SmallTrial(1, 3);
   PlankCell cell(o.cell, o.seed);

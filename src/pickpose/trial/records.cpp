@@ -38,6 +38,8 @@ nlohmann::json RecordToJson(const PickRecord& r) {
           {"views_searched", r.views_searched},
           {"chosen_view", r.chosen_view},
           {"approach_tilt_deg", r.approach_tilt_deg},
+          {"pushes", r.pushes},
+          {"push_detail", r.push_detail},
           {"photos_rejected_in_base", [&] {
              nlohmann::json list = nlohmann::json::array();
              for (const Vec3d& q : r.photos_rejected_in_base) list.push_back({q.x(), q.y(), q.z()});
@@ -82,6 +84,8 @@ PickRecord RecordFromJson(const nlohmann::json& j, const std::string& context) {
     r.views_searched = j.value("views_searched", 0);
     r.chosen_view = j.value("chosen_view", 0);
     r.approach_tilt_deg = j.value("approach_tilt_deg", 0.0);
+    r.pushes = j.value("pushes", 0);
+    r.push_detail = j.value("push_detail", std::string());
     if (j.contains("photos_rejected_in_base")) {
       const auto& list = j.at("photos_rejected_in_base");
       Require(list.is_array(), context, ": photos_rejected_in_base must be a list");
@@ -126,6 +130,7 @@ nlohmann::json SummaryToJson(const TrialSummary& s) {
           {"recognised", s.recognised},
           {"detections", s.detections},
           {"piles", s.piles},
+          {"pushes", s.pushes},
           {"recognition_rate", s.recognition_rate},
           {"grasp_success_rate", s.grasp_success_rate},
           {"photo_detections", s.photo_detections},
