@@ -84,12 +84,9 @@ std::vector<ObjectModel> LoadModels(const std::vector<int>& ids, const std::vect
   for (int id : ids) {
     ObjectModel m;
     m.obj_id = id;
-    const std::string path = by_id.count(id) ? by_id[id] : DefaultKeypointWeightsPath(id);
-    Require(fs::exists(path), "keypoints detect: no weights for obj ", id, " (", path, "; give --weights)");
-    m.net = std::make_unique<KeypointNetwork>(KeypointNetwork::Load(path));
-    Require(m.net->obj_id() == id, path, ": weights of obj ", m.net->obj_id(), ", not obj ", id);
     const std::string mesh = (fs::path(models_dir) / MeshName(id)).string();
-    m.net->RequireMesh(MeshFileSha256(mesh), mesh);
+    m.net = std::make_unique<KeypointNetwork>(
+        LoadKeypointNetworkFor(id, by_id.count(id) ? by_id[id] : "", mesh, "keypoints detect"));
     m.mesh = ReadMesh(mesh, 0.001);
     out.push_back(std::move(m));
   }

@@ -60,6 +60,7 @@ void PrintSummary(const TrialSummary& s) {
   std::printf("%-10s %6s %9s %12s %14s %10s\n", "method", "picks", "piles", "recognition", "grasp success", "cycle s");
   std::printf("%-10s %6d %9d %12.3f %14.3f %10.3f\n", s.method.c_str(), s.picks, s.piles, s.recognition_rate,
               s.grasp_success_rate, s.mean_cycle_s);
+  std::printf("grasps made %d, held %d (%.3f of the grasps made)\n", s.grasps, s.successes, s.success_per_grasp);
   std::printf("outcomes:");
   for (const auto& [k, v] : s.outcomes) std::printf(" %s %d", k.c_str(), v);
   if (s.pushes > 0) std::printf("; pushes %d (the pile rearranged when nothing was graspable)", s.pushes);

@@ -285,13 +285,8 @@ inline ObjectRecognizer MakeObjectRecognizer(const std::string& method, ObjectCe
     KeypointDetectorOptions options;  // the defaults of `detect --method keypoints`
     options.voting.threads = RequestedThreads();
     for (int id : ids) {
-      const std::string path = DefaultKeypointWeightsPath(id);
-      Require(std::filesystem::exists(path), "--method keypoints: no shipped weights for obj ", id, " (", path,
-              "; weights ship for the LM-O cat 6 and driller 8: train others with `pickpose train keypoints`)");
-      auto net = std::make_shared<const KeypointNetwork>(KeypointNetwork::Load(path));
-      Require(net->obj_id() == id, path, ": weights of obj ", net->obj_id(), ", not obj ", id);
-      const std::string mesh = cell.models().MeshPath(id);
-      net->RequireMesh(MeshFileSha256(mesh), mesh);
+      auto net = std::make_shared<const KeypointNetwork>(
+          LoadKeypointNetworkFor(id, "", cell.models().MeshPath(id), "--method keypoints"));
       nets->push_back({id, net, cell.mesh(id)});
     }
     // The detector finds the largest blob of its object, and a printed photo of the object is one

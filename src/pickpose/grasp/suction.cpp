@@ -67,10 +67,13 @@ std::string SuctionPlanOptions::Check() const {
   if (!(edge_margin >= 0 && edge_margin < 0.1)) return "edge_margin must be in [0, 0.1) m";
   if (!(support_distance > 0 && support_distance < 0.05)) return "support_distance must be in (0, 0.05) m";
   if (!(min_cup_support >= 0 && min_cup_support <= 1)) return "min_cup_support must be in [0, 1]";
+  if (!(full_support >= 0 && full_support <= 1)) return "full_support must be in [0, 1]";
   if (!(clearance > 0 && clearance < 0.2)) return "clearance must be in (0, 0.2) m";
   if (!(cell >= 0.001 && cell <= 0.05)) return "cell must be in [0.001, 0.05] m";
   if (!(max_shift >= 0 && max_shift <= 1)) return "max_shift must be in [0, 1] m";
   if (!(shift_step > 0)) return "shift_step must be > 0";
+  if (!(max_turn_deg >= 0 && max_turn_deg <= 15)) return "max_turn_deg must be in [0, 15]";
+  if (!(turn_step_deg > 0 && turn_step_deg <= 15)) return "turn_step_deg must be in (0, 15]";
   if (!(pregrasp_distance >= 0 && pregrasp_distance <= 1)) return "pregrasp_distance must be in [0, 1] m";
   if (!(max_face_tilt_deg >= 0 && max_face_tilt_deg <= 90)) return "max_face_tilt_deg must be in [0, 90]";
   return "";
@@ -128,73 +131,110 @@ SuctionGrasp PlanOnFace(const Pose& base_from_object, const Vec3d& lo, const Vec
     if (std::abs(q.z()) <= o.support_distance) map.on[idx] = 1;
   }
 
-  // Candidate grasp centres, smallest slide first.
-  std::vector<Vec2d> candidates;
+  // Candidate grasps: the face turned about its normal through its centre by up to
+  // max_turn_deg (a yaw error of the estimate swings the outer cups, 250 mm out, 4 mm per
+  // degree: the measured support decides), the centre slid along (and a little across) the
+  // turned face; the smallest slide and turn first (1 degree weighs as 1 cm).
+  struct Candidate {
+    Vec2d centre;
+    double turn;  // rad
+  };
+  std::vector<Candidate> candidates;
   const int nsx = static_cast<int>(std::floor(o.max_shift / o.shift_step + 1e-9));
   const int nsy = static_cast<int>(std::floor(0.25 * 2 * ly / o.shift_step + 1e-9));
+  const int nt = o.turn_step_deg > 0 ? static_cast<int>(std::floor(o.max_turn_deg / o.turn_step_deg + 1e-9)) : 0;
   for (int i = -nsx; i <= nsx; ++i)
-    for (int j = -nsy; j <= nsy; ++j) candidates.emplace_back(i * o.shift_step, j * o.shift_step);
-  std::stable_sort(candidates.begin(), candidates.end(), [](const Vec2d& a, const Vec2d& b) {
-    return a.squaredNorm() < b.squaredNorm() - 1e-15;
-  });
+    for (int j = -nsy; j <= nsy; ++j)
+      for (int k = -nt; k <= nt; ++k)
+        candidates.push_back({Vec2d(i * o.shift_step, j * o.shift_step), k * o.turn_step_deg * kPi / 180});
+  auto cost = [](const Candidate& c) {
+    const double turn_cm = c.turn * 180 / kPi * 0.01;  // 1 degree ~ 1 cm
+    return c.centre.squaredNorm() + turn_cm * turn_cm;
+  };
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [&](const Candidate& a, const Candidate& b) { return cost(a) < cost(b) - 1e-15; });
 
   std::string first_reason;
-  for (const Vec2d& c : candidates) {
-    // 1. Every cup on the estimated face, edge_margin inside.
-    bool inside = true;
-    for (const Vec3d& cup : cups)
-      inside = inside && std::abs(c.x() + cup.x()) + rad <= lx - o.edge_margin &&
-               std::abs(c.y() + cup.y()) + rad <= ly - o.edge_margin;
-    if (!inside) {
-      if (first_reason.empty()) first_reason = "the cups do not fit on the estimated face";
-      continue;
-    }
-    // 2. Every cup on a measured surface in the face plane: of the cells under its lip that hold
-    // a measurement (at least half of them must), the fraction on the face plane.
-    double min_support = 1;
-    for (const Vec3d& cup : cups) {
-      int n = 0, measured = 0, on = 0;
-      for (double y = -rad; y <= rad; y += o.cell)
-        for (double x = -rad; x <= rad; x += o.cell) {
-          if (x * x + y * y > rad * rad) continue;
-          ++n;
-          const int idx = map.Index(c.x() + cup.x() + x, c.y() + cup.y() + y);
-          if (idx < 0 || map.top[idx] < -1e29f) continue;
-          ++measured;
-          if (map.on[idx]) ++on;
-        }
-      const double support = measured * 2 >= n && measured > 0 ? static_cast<double>(on) / measured : 0.0;
-      min_support = std::min(min_support, support);
-    }
-    // 3. Nothing measured in the gripper's way: above the face by more than `clearance` under
-    // a cup (widened by the clearance), or high enough to meet the palm (which rides the cups'
-    // length above the face, less half the stroke and the clearance) anywhere under the palm.
-    int blocking = 0;
+  // The palm's footprint in the tool frame, each cell with the height above the face that
+  // blocks it: `clearance` under a cup (widened by the clearance), else the palm's height (it
+  // rides the cups' length above the face, less half the stroke and the clearance).
+  struct PalmCell {
+    double x, y, limit;
+  };
+  std::vector<PalmCell> palm_cells;
+  {
     const double palm_height = g.cup_height - 0.5 * g.stroke - o.clearance;
     const double wide = rad + o.clearance;
     for (double y = -0.5 * palm.y(); y <= 0.5 * palm.y(); y += o.cell)
       for (double x = -0.5 * palm.x(); x <= 0.5 * palm.x(); x += o.cell) {
-        const int idx = map.Index(c.x() + x, c.y() + y);
-        if (idx < 0) continue;
         bool under_cup = false;
         for (const Vec3d& cup : cups) under_cup = under_cup || (Vec2d(x, y) - cup.head<2>()).squaredNorm() <= wide * wide;
-        if (map.top[idx] > (under_cup ? o.clearance : palm_height)) ++blocking;
+        palm_cells.push_back({x, y, under_cup ? o.clearance : palm_height});
       }
-    if (min_support < o.min_cup_support) {
-      if (first_reason.empty())
-        first_reason = "a cup is not on a measured surface of the face (support " + std::to_string(min_support) + ")";
-      continue;
+  }
+  // Two passes: a grasp where every cup has its whole lip on the measured face (full_support)
+  // first, anywhere; only then one that meets min_cup_support.
+  for (const double need : {std::max(o.full_support, o.min_cup_support), o.min_cup_support}) {
+    for (const Candidate& cand : candidates) {
+      const Vec2d& c = cand.centre;
+      const double ct = std::cos(cand.turn), st = std::sin(cand.turn);
+      // A point of the gripper (tool x, y) in the estimated face's frame.
+      auto place = [&](double x, double y) {
+        const Vec2d q = c + Vec2d(x, y);
+        return Vec2d(ct * q.x() - st * q.y(), st * q.x() + ct * q.y());
+      };
+      // 1. Every cup on the (turned) estimated face, edge_margin inside.
+      bool inside = true;
+      for (const Vec3d& cup : cups)
+        inside = inside && std::abs(c.x() + cup.x()) + rad <= lx - o.edge_margin &&
+                 std::abs(c.y() + cup.y()) + rad <= ly - o.edge_margin;
+      if (!inside) {
+        if (first_reason.empty()) first_reason = "the cups do not fit on the estimated face";
+        continue;
+      }
+      // 2. Every cup on a measured surface in the face plane: of the cells under its lip that hold
+      // a measurement (at least half of them must), the fraction on the face plane.
+      double min_support = 1;
+      for (const Vec3d& cup : cups) {
+        const Vec2d p = place(cup.x(), cup.y());
+        int n = 0, measured = 0, on = 0;
+        for (double y = -rad; y <= rad; y += o.cell)
+          for (double x = -rad; x <= rad; x += o.cell) {
+            if (x * x + y * y > rad * rad) continue;
+            ++n;
+            const int idx = map.Index(p.x() + x, p.y() + y);
+            if (idx < 0 || map.top[idx] < -1e29f) continue;
+            ++measured;
+            if (map.on[idx]) ++on;
+          }
+        const double support = measured * 2 >= n && measured > 0 ? static_cast<double>(on) / measured : 0.0;
+        min_support = std::min(min_support, support);
+      }
+      if (min_support < need) {
+        if (first_reason.empty())
+          first_reason = "a cup is not on a measured surface of the face (support " + std::to_string(min_support) + ")";
+        continue;
+      }
+      // 3. Nothing measured in the gripper's way (palm_cells' limits).
+      int blocking = 0;
+      for (const PalmCell& cell : palm_cells) {
+        const Vec2d p = place(cell.x, cell.y);
+        const int idx = map.Index(p.x(), p.y());
+        if (idx >= 0 && map.top[idx] > cell.limit) ++blocking;
+      }
+      if (blocking > 2) {
+        if (first_reason.empty()) first_reason = "something lies above the face under the gripper (" +
+                                                 std::to_string(blocking) + " cells)";
+        continue;
+      }
+      out.feasible = true;
+      out.shift = c;
+      out.turn_deg = cand.turn * 180 / kPi;
+      out.min_support = min_support;
+      out.blocking_cells = blocking;
+      break;
     }
-    if (blocking > 2) {
-      if (first_reason.empty()) first_reason = "something lies above the face under the gripper (" +
-                                               std::to_string(blocking) + " cells)";
-      continue;
-    }
-    out.feasible = true;
-    out.shift = c;
-    out.min_support = min_support;
-    out.blocking_cells = blocking;
-    break;
+    if (out.feasible || need <= o.min_cup_support) break;
   }
   if (!out.feasible) {
     out.reason = first_reason.empty() ? "no grasp position" : first_reason;
@@ -202,9 +242,11 @@ SuctionGrasp PlanOnFace(const Pose& base_from_object, const Vec3d& lo, const Vec
   }
   // Tool: z into the object (against the face normal), x along the face's length.
   Mat3d tool_r;
-  const Vec3d tz = -fz, tx = fx, ty = tz.cross(tx);
+  const double turn = out.turn_deg * kPi / 180;
+  const Vec3d tz = -fz, tx = std::cos(turn) * fx + std::sin(turn) * fy, ty = tz.cross(tx);
   tool_r << tx, ty, tz;
-  const Vec3d origin = out.base_from_face * Vec3d(out.shift.x(), out.shift.y(), 0.0);
+  const Vec3d origin = out.base_from_face * Vec3d(std::cos(turn) * out.shift.x() - std::sin(turn) * out.shift.y(),
+                                                  std::sin(turn) * out.shift.x() + std::cos(turn) * out.shift.y(), 0.0);
   out.base_from_tool = MakePose(tool_r, origin);
   out.base_from_pregrasp = MakePose(tool_r, origin - o.pregrasp_distance * tz);
   return out;

@@ -76,20 +76,26 @@ struct SuctionPlanOptions {
   double edge_margin = 0.004;       // m: every cup's rim this far inside the estimated top face
   double support_distance = 0.004;  // m: a measured point this close to the face plane supports a cup
   double min_cup_support = 0.8;     // of the measured cells under a cup's lip, the fraction on the face
+  double full_support = 0.95;       // a grasp with this support under every cup is preferred (searched first)
   double clearance = 0.010;         // m: free space kept around the cups and under the palm
   double cell = 0.004;              // m: height-map cell in the face plane
   double max_shift = 0.12;          // m: the grasp may slide this far along the face's length ...
   double shift_step = 0.01;         // m: ... in these steps, and across by up to a quarter of the width
+  double max_turn_deg = 3;          // deg: the face may be turned this far about its normal (a yaw error) ...
+  double turn_step_deg = 1;         // deg: ... in these steps
   double pregrasp_distance = 0.20;  // m: pre-grasp this far back along the approach
   double max_face_tilt_deg = 60;    // deg: the top face's normal at most this far from the base's +z
   template <class V> void Visit(V& v) {
     v("edge_margin", edge_margin, "m", "every cup rim this far inside the estimated face");
     v("support_distance", support_distance, "m", "a measured point this close to the face plane supports a cup");
     v("min_cup_support", min_cup_support, "1", "of the measured cells under each cup (at least half must be measured), the fraction on the face plane");
+    v("full_support", full_support, "1", "support under every cup that is searched for first, over every slide and turn, before min_cup_support is accepted");
     v("clearance", clearance, "m", "free space kept around the cups (and under the palm, which rides the cups' length above the face)");
     v("cell", cell, "m", "height-map cell size in the face plane");
     v("max_shift", max_shift, "m", "largest slide of the grasp along the face's length");
     v("shift_step", shift_step, "m", "slide step");
+    v("max_turn_deg", max_turn_deg, "deg", "largest turn of the cups' layout about the face's normal (against a yaw error of the estimate)");
+    v("turn_step_deg", turn_step_deg, "deg", "turn step");
     v("pregrasp_distance", pregrasp_distance, "m", "pre-grasp distance back along the approach");
     v("max_face_tilt_deg", max_face_tilt_deg, "deg", "largest tilt of the top face from horizontal");
   }
@@ -102,7 +108,8 @@ struct SuctionGrasp {
   Pose base_from_tool = Pose::Identity();  // cups' lips on the face, z into the object
   Pose base_from_pregrasp = Pose::Identity();
   Pose base_from_face = Pose::Identity();  // the estimated top face: z out of the object, x along its length
-  Vec2d shift = Vec2d::Zero();             // m: grasp centre from the face centre (face x, y)
+  double turn_deg = 0;                     // deg: the face turned about its normal (through its centre) ...
+  Vec2d shift = Vec2d::Zero();             // m: ... and the grasp centre slid from its centre (turned face x, y)
   double min_support = 0;                  // smallest measured support over the cups (fraction)
   int blocking_cells = 0;                  // height-map cells above the clearance under the gripper
 };
@@ -110,12 +117,14 @@ struct SuctionGrasp {
 // Plans a suction grasp on a face of a box-shaped object (the model's bounds, object frame) at
 // `base_from_object`, approached along the face's normal: the face whose outward normal points
 // most upwards in the base frame, else (nothing fits there: a leaning board shows its edge
-// most upwards) the next most upward one, down to max_face_tilt_deg from horizontal; cups in a row along the face's longer side; the grasp centre slid along the face (up to
-// max_shift) to the position where every cup lies on the estimated face with `edge_margin`, the
-// measured points (`points_in_base`, e.g. the depth image's cloud moved to the base frame)
-// support every cup, nothing measured rises more than `clearance` above the face near a cup,
-// and nothing under the palm reaches up to it (a neighbour lying across may pass under the palm
-// between the cups). Ties go to the smallest slide. Throws Error for invalid
+// most upwards) the next most upward one, down to max_face_tilt_deg from horizontal; cups in
+// rows along the face's longer side; the grasp centre slid along the face (up to max_shift)
+// and the face turned about its normal (up to max_turn_deg, a yaw error of the estimate) to the
+// position where every cup lies on the turned face with `edge_margin`, the measured points (`points_in_base`, e.g.
+// the depth image's cloud moved to the base frame) support every cup, nothing measured rises
+// more than `clearance` above the face near a cup, and nothing under the palm reaches up to it
+// (a neighbour lying across may pass under the palm between the cups). Ties go to the smallest
+// slide and turn. Throws Error for invalid
 // options or a non-finite pose; returns feasible = false with the most upward face's reason
 // when nothing fits.
 SuctionGrasp PlanSuctionGrasp(const Pose& base_from_object, const Bounds& object_bounds,

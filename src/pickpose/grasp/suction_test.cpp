@@ -129,6 +129,31 @@ TEST(PlanSuctionGrasp, CupsOffTheMeasuredBoardAreRefused) {
   EXPECT_FALSE(PlanSuctionGrasp(truth, PlankBounds(), {}, SuctionGripper(), o).feasible);
 }
 
+TEST(PlanSuctionGrasp, AYawErrorIsTurnedBackOntoTheMeasuredBoard) {
+  // The estimate is turned 2.5 degrees about the vertical: the outer cups (250 mm out) swing
+  // 11 mm across, a rim 3 mm over the board's edge, where the floor 2 cm below is measured.
+  const Pose truth = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
+  const Pose estimate = MakePose(AxisAngle(Vec3d::UnitZ(), 2.5 * kPi / 180), Vec3d(0.6, 0, 0.05));
+  std::vector<Vec3f> pts = TopFacePoints(truth);
+  for (double y = -0.15; y <= 0.15; y += 0.002)
+    for (double x = 0.2; x <= 1.0; x += 0.002)
+      if (std::abs(y) > 0.05 || std::abs(x - 0.6) > 0.3) pts.emplace_back(x, y, 0.04);
+  const SuctionGrasp s = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper());
+  ASSERT_TRUE(s.feasible) << s.reason;
+  EXPECT_GE(s.min_support, 0.95);
+  EXPECT_LE(s.turn_deg, -1.0);  // turned back towards the measured board
+  // The tool's x follows the turn: nearer the true board's length than the estimate (2.5 degrees).
+  const double along = std::abs(s.base_from_tool.linear().col(0).dot(truth.linear().col(0)));
+  EXPECT_GT(along, std::cos(1.6 * kPi / 180));
+  // Without turns only the estimate's own direction is tried: a weaker support (a lip over
+  // the edge) is all it finds.
+  SuctionPlanOptions fixed;
+  fixed.max_turn_deg = 0;
+  const SuctionGrasp f = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper(), fixed);
+  EXPECT_TRUE(!f.feasible || f.min_support < 0.95) << f.min_support;
+  EXPECT_EQ(f.turn_deg, 0.0);
+}
+
 TEST(PlanSuctionGrasp, ALeaningBoardIsGraspedOnItsBroadFaceAlongItsNormal) {
   // Turned 50 degrees about its length: its 20 mm edge points most upwards (40 degrees from
   // vertical), where the cups do not fit; its broad face, 50 degrees from vertical, takes them.

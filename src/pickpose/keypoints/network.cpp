@@ -535,4 +535,15 @@ std::string DefaultKeypointWeightsPath(int obj_id) {
   return std::string(PICKPOSE_SOURCE_DIR) + name;
 }
 
+KeypointNetwork LoadKeypointNetworkFor(int obj_id, const std::string& path, const std::string& mesh_path,
+                                       const std::string& what) {
+  const std::string file = path.empty() ? DefaultKeypointWeightsPath(obj_id) : path;
+  Require(std::ifstream(file).good(), what, ": no ", path.empty() ? "shipped " : "", "weights for obj ", obj_id, " (", file,
+          "; weights ship for the LM-O cat 6 and driller 8: train others with `pickpose train keypoints`, or give --weights)");
+  KeypointNetwork net = KeypointNetwork::Load(file);
+  Require(net.obj_id() == obj_id, file, ": weights of obj ", net.obj_id(), ", not obj ", obj_id);
+  net.RequireMesh(MeshFileSha256(mesh_path), mesh_path);
+  return net;
+}
+
 }  // namespace pickpose

@@ -157,4 +157,11 @@ class KeypointNetwork {
   explicit KeypointNetwork(std::unique_ptr<Impl> impl);
 };
 
+// The network of object `obj_id` from `path` (empty: DefaultKeypointWeightsPath), checked to
+// be that object's and to belong to the mesh file `mesh_path` (by its sha256). Throws Error
+// naming the file when it is missing, another object's or another mesh's; `what` prefixes the
+// missing-file message (the command that looks).
+KeypointNetwork LoadKeypointNetworkFor(int obj_id, const std::string& path, const std::string& mesh_path,
+                                       const std::string& what = "keypoints");
+
 }  // namespace pickpose

@@ -268,6 +268,7 @@ TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string
     s.recognised += r.recognised ? 1 : 0;
     s.detections += r.candidates > 0 ? 1 : 0;
     s.pushes += r.pushes;
+    s.grasps += r.planned ? 1 : 0;
     piles.insert(r.pile);
     s.photo_detections += r.photo_candidates;
     s.photo_rejected += r.photo_rejected;
@@ -280,6 +281,7 @@ TrialSummary Summarize(const std::vector<PickRecord>& records, const std::string
   if (s.picks > 0) {
     s.recognition_rate = static_cast<double>(s.recognised) / s.picks;
     s.grasp_success_rate = static_cast<double>(s.successes) / s.picks;
+    if (s.grasps > 0) s.success_per_grasp = static_cast<double>(s.successes) / s.grasps;
     s.mean_cycle_s = cycle / s.picks;
     s.mean_perception_s = perception / s.picks;
   }

@@ -149,6 +149,11 @@ struct TrialSummary {
   std::string method;
   int picks = 0, successes = 0, recognised = 0, detections = 0, piles = 0;
   int pushes = 0;  // pushes executed (plank trials)
+  // Picks whose grasp was executed (the controller committed to one: PickRecord::planned), and
+  // successes among them: the plank paper's "grasp success rate" counts grasps made, where
+  // grasp_success_rate above counts every pick, refusals included.
+  int grasps = 0;
+  double success_per_grasp = 0;
   double recognition_rate = 0, grasp_success_rate = 0, mean_cycle_s = 0, mean_perception_s = 0;
   int photo_detections = 0, photo_rejected = 0, photos_grasped = 0;  // object trials
   std::map<std::string, int> outcomes;

@@ -85,6 +85,11 @@ TEST(PlankTrial, AnOracleRecogniserPicksPlankAfterPlankAndEmptiedPilesAreReplace
       EXPECT_GT(r.motion_s, 1.5);
     }
   }
+  int planned = 0;
+  for (const auto& r : records) planned += r.planned ? 1 : 0;
+  EXPECT_EQ(s.grasps, planned);
+  ASSERT_GT(planned, 0);
+  EXPECT_NEAR(s.success_per_grasp, static_cast<double>(s.successes) / planned, 1e-12);
   // Records round-trip through JSON.
   const PickRecord back = RecordFromJson(RecordToJson(records[0]), "test");
   EXPECT_EQ(RecordToJson(back).dump(), RecordToJson(records[0]).dump());
@@ -146,6 +151,8 @@ TEST(PlankTrial, WhenNothingIsGraspableTheControllerPushesTheBoardAndLooksAgain)
   EXPECT_EQ(records[0].outcome, "no_grasp") << records[0].cause;
   EXPECT_EQ(records[0].pushes, 2) << records[0].cause;
   EXPECT_EQ(s.pushes, 2);
+  EXPECT_EQ(s.grasps, 0);  // no grasp made: the per-grasp rate has no grasp to count
+  EXPECT_EQ(s.success_per_grasp, 0.0);
   EXPECT_NE(records[0].push_detail.find("pushed"), std::string::npos) << records[0].push_detail;
   EXPECT_GT(records[0].motion_s, 2 * 0.4 / 0.2 - 0.1);  // two pushes' descent, sweep and lift
   // Without pushes the refusal stays a refusal, and the same pile stays as it was.

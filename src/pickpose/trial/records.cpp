@@ -133,6 +133,8 @@ nlohmann::json SummaryToJson(const TrialSummary& s) {
           {"pushes", s.pushes},
           {"recognition_rate", s.recognition_rate},
           {"grasp_success_rate", s.grasp_success_rate},
+          {"grasps", s.grasps},
+          {"success_per_grasp", s.success_per_grasp},
           {"photo_detections", s.photo_detections},
           {"photo_rejected", s.photo_rejected},
           {"photo_rejection_rate", s.photo_detections > 0
