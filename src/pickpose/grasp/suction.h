@@ -76,12 +76,16 @@ struct SuctionPlanOptions {
   double edge_margin = 0.004;       // m: every cup's rim this far inside the estimated top face
   double support_distance = 0.004;  // m: a measured point this close to the face plane supports a cup
   double min_cup_support = 0.8;     // of the measured cells under a cup's lip, the fraction on the face
-  double full_support = 0.95;       // a grasp with this support under every cup is preferred (searched first)
+  // A grasp with this support under every cup is searched for first, over every slide and turn
+  // (0: off). Off by default, with max_turn_deg 0: on LPPPF's estimates (seed 505, 300 picks)
+  // 0.95 and 3 degrees picked wrong turns from the depth's noise (leaks 13 -> 22, picks held
+  // 0.500 -> 0.483; docs/trials.md).
+  double full_support = 0;
   double clearance = 0.010;         // m: free space kept around the cups and under the palm
   double cell = 0.004;              // m: height-map cell in the face plane
   double max_shift = 0.12;          // m: the grasp may slide this far along the face's length ...
   double shift_step = 0.01;         // m: ... in these steps, and across by up to a quarter of the width
-  double max_turn_deg = 3;          // deg: the face may be turned this far about its normal (a yaw error) ...
+  double max_turn_deg = 0;          // deg: the face may be turned this far about its normal (a yaw error) ...
   double turn_step_deg = 1;         // deg: ... in these steps
   double pregrasp_distance = 0.20;  // m: pre-grasp this far back along the approach
   double max_face_tilt_deg = 60;    // deg: the top face's normal at most this far from the base's +z

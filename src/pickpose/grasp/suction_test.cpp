@@ -138,17 +138,19 @@ TEST(PlanSuctionGrasp, AYawErrorIsTurnedBackOntoTheMeasuredBoard) {
   for (double y = -0.15; y <= 0.15; y += 0.002)
     for (double x = 0.2; x <= 1.0; x += 0.002)
       if (std::abs(y) > 0.05 || std::abs(x - 0.6) > 0.3) pts.emplace_back(x, y, 0.04);
-  const SuctionGrasp s = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper());
+  SuctionPlanOptions turning;
+  turning.max_turn_deg = 3;
+  turning.full_support = 0.95;
+  const SuctionGrasp s = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper(), turning);
   ASSERT_TRUE(s.feasible) << s.reason;
   EXPECT_GE(s.min_support, 0.95);
   EXPECT_LE(s.turn_deg, -1.0);  // turned back towards the measured board
   // The tool's x follows the turn: nearer the true board's length than the estimate (2.5 degrees).
   const double along = std::abs(s.base_from_tool.linear().col(0).dot(truth.linear().col(0)));
   EXPECT_GT(along, std::cos(1.6 * kPi / 180));
-  // Without turns only the estimate's own direction is tried: a weaker support (a lip over
-  // the edge) is all it finds.
-  SuctionPlanOptions fixed;
-  fixed.max_turn_deg = 0;
+  // Without turns (the default) only the estimate's own direction is tried: a weaker support
+  // (a lip over the edge) is all it finds.
+  const SuctionPlanOptions fixed;
   const SuctionGrasp f = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper(), fixed);
   EXPECT_TRUE(!f.feasible || f.min_support < 0.95) << f.min_support;
   EXPECT_EQ(f.turn_deg, 0.0);
