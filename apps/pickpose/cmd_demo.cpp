@@ -272,7 +272,7 @@ const RegisterCommand kDemo{{
       auto args = std::make_shared<DemoArgs>();
       sub.add_option("--scene", args->scene, "organised PCD scene (default: embedded Kinect frame)");
       sub.add_option("--out", args->out, "output folder")->capture_default_str();
-      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi, trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, plank, wood (planks), object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices (objects), sim_physics");
+      sub.add_option("--config", args->config, "JSON/YAML config with sections plane_ransac, euclidean_cluster (front end), ppf_model, ppf, lpppf_match, lpppf_outline, lpi, trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, arm_links, push, push_run, plank, wood (planks), object_cell, object_controller, jaw_gripper, jaw_plan, jaw_run, judge_agreement, judge_slices (objects), sim_physics");
       sub.add_option("--picks", args->picks, "plank picks")->capture_default_str();
       sub.add_option("--object-picks", args->object_picks, "object picks (packaging items among printed photos; 0: none)")
           ->capture_default_str();

@@ -447,7 +447,7 @@ const RegisterCommand kTrial{{"trial", "closed-loop pick trials in the physics s
         p->add_option("--report", a->report, "summary as JSON");
         p->add_option("--map", a->map, "workspace map of the picks (PNG, seen from above)");
         p->add_option("--pictures", a->pictures, "folder for a picture of every pick (estimate and planned cups)");
-        p->add_option("--config", a->config, "config file: trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, sim_physics, plank, wood, ppf_model, ppf, lpppf_match, lpppf_outline, lpi");
+        p->add_option("--config", a->config, "config file: trial_cell, trial_controller, suction_gripper, suction_plan, suction_run, arm_links, push, push_run, sim_physics, plank, wood, ppf_model, ppf, lpppf_match, lpppf_outline, lpi");
         p->add_flag("--quiet", a->quiet, "no progress bar");
         p->callback([a]() { RunPlanks(*a); });
       }
