@@ -6,18 +6,14 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/grasp/test_util.h"
 
 namespace pickpose {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Bounds PlankBounds(double l = 0.6, double w = 0.1, double t = 0.02) {
-  Bounds b;
-  b.Extend(Vec3f(-l / 2, -w / 2, -t / 2));
-  b.Extend(Vec3f(l / 2, w / 2, t / 2));
-  return b;
-}
+using grasp_test::PlankBounds;
 
 // A bin 0.9 x 0.7 m centred at (0.65, 0), its floor at z = 0.
 const std::vector<double> kRegion{0.20, -0.35, 0.0, 1.10, 0.35, 0.5};

@@ -6,18 +6,14 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/grasp/test_util.h"
 
 namespace pickpose {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-Bounds PlankBounds(double l = 0.6, double w = 0.1, double t = 0.02) {
-  Bounds b;
-  b.Extend(Vec3f(-l / 2, -w / 2, -t / 2));
-  b.Extend(Vec3f(l / 2, w / 2, t / 2));
-  return b;
-}
+using grasp_test::PlankBounds;
 
 // Measured points of a plank's top face (2 mm grid) at base_from_object, plus extra points.
 std::vector<Vec3f> TopFacePoints(const Pose& base_from_object, double l = 0.6, double w = 0.1, double t = 0.02) {

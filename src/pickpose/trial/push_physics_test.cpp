@@ -6,6 +6,7 @@
 
 #include "pickpose/core/error.h"
 #include "pickpose/core/transform.h"
+#include "pickpose/grasp/test_util.h"
 
 namespace pickpose {
 namespace {
@@ -14,12 +15,7 @@ constexpr double kPi = 3.14159265358979323846;
 
 const std::vector<double> kRegion{0.20, -0.35, 0.0, 1.10, 0.35, 0.5};
 
-Bounds PlankBounds() {
-  Bounds b;
-  b.Extend(Vec3f(-0.3f, -0.05f, -0.01f));
-  b.Extend(Vec3f(0.3f, 0.05f, 0.01f));
-  return b;
-}
+using grasp_test::PlankBounds;
 
 // A floor (z = 0) and a 600 x 100 x 20 mm pine plank standing on its long edge, settled.
 struct Floor {
