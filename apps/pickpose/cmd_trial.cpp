@@ -151,12 +151,11 @@ void RunPlanks(TrialArgs& a) {
         return x.base_from_plank.translation().z() > y.base_from_plank.translation().z();
       });
       std::vector<PoseCandidate> out;
-      const Intrinsics& k = frame.intrinsics;
       for (const auto& p : planks) {
         const Pose camera_from_plank = cell.view().base_from_camera.inverse() * p.base_from_plank;
         const Vec3d c = camera_from_plank.translation();
-        const int u = static_cast<int>(std::lround(k.fx * c.x() / c.z() + k.cx));
-        const int v = static_cast<int>(std::lround(k.fy * c.y() / c.z() + k.cy));
+        const Vec2d px = frame.intrinsics.Project(c);
+        const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
         if (c.z() > 0 && u >= 0 && v >= 0 && u < frame.depth.width && v < frame.depth.height && !(frame.depth.At(u, v) > 0))
           continue;  // cut out
         out.push_back({camera_from_plank, 1.0});

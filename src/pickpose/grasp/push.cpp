@@ -23,6 +23,20 @@ std::string PushOptions::Check() const {
   return "";
 }
 
+std::array<Vec3d, 8> BoxCorners(const Pose& base_from_object, const Bounds& b) {
+  const Vec3d lo = b.min.cast<double>(), hi = b.max.cast<double>();
+  std::array<Vec3d, 8> corners;
+  for (int i = 0; i < 8; ++i)
+    corners[i] = base_from_object * Vec3d((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z());
+  return corners;
+}
+
+double HighestCorner(const Pose& base_from_object, const Bounds& b) {
+  double z = -std::numeric_limits<double>::infinity();
+  for (const Vec3d& c : BoxCorners(base_from_object, b)) z = std::max(z, c.z());
+  return z;
+}
+
 Vec3d PusherSize(const SuctionGripper& g) {
   const Vec2d palm = g.PalmSize();
   return Vec3d(palm.x(), palm.y(), g.cup_height + g.palm_thickness);
@@ -45,13 +59,8 @@ std::vector<PushPlan> Plan(const Pose& base_from_object, const Bounds& bounds, c
   const Vec3d lo = bounds.min.cast<double>(), hi = bounds.max.cast<double>();
   const Vec3d half = 0.5 * (hi - lo);
   const Vec3d centre = base_from_object * (0.5 * (lo + hi));
-  std::vector<Vec3d> corners;
-  out.top_z = -std::numeric_limits<double>::infinity();
-  for (int i = 0; i < 8; ++i) {
-    const Vec3d c((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(), (i & 4) ? hi.z() : lo.z());
-    corners.push_back(base_from_object * c);
-    out.top_z = std::max(out.top_z, corners.back().z());
-  }
+  const std::array<Vec3d, 8> corners = BoxCorners(base_from_object, bounds);
+  out.top_z = HighestCorner(base_from_object, bounds);
   int long_axis = 0;
   for (int a = 1; a < 3; ++a)
     if (half[a] > half[long_axis]) long_axis = a;
@@ -93,6 +102,12 @@ std::vector<PushPlan> Plan(const Pose& base_from_object, const Bounds& bounds, c
     for (const Vec3d& c : corners) near_side = std::max(near_side, -(c.head<2>() - centre.head<2>()).dot(d));
     const Vec2d start0 = centre.head<2>() - d * (near_side + hy + o.standoff);
     const Vec2d end0 = start0 + d * (o.standoff + o.distance);
+    // The measured points any slide's start footprint can cover (within the slide and the
+    // footprint's half diagonal of start0), found once for all slides.
+    const double reach = o.max_slide + std::hypot(hx, hy) + 1e-6;
+    std::vector<Vec3f> near_start;
+    for (const Vec3f& p : points)
+      if (p.allFinite() && (p.head<2>().cast<double>() - start0).norm() <= reach) near_start.push_back(p);
     for (double s : slides) {
       const Vec2d start = start0 + s * along, end = end0 + s * along;
       if (!inside(start, along, d) || !inside(end, along, d)) {
@@ -101,8 +116,7 @@ std::vector<PushPlan> Plan(const Pose& base_from_object, const Bounds& bounds, c
       }
       // The start's column: the highest measured point under the pusher's footprint there.
       double column = -std::numeric_limits<double>::infinity();
-      for (const Vec3f& p : points) {
-        if (!p.allFinite()) continue;
+      for (const Vec3f& p : near_start) {
         const Vec2d q = p.head<2>().cast<double>() - start;
         if (std::abs(q.dot(along)) <= hx && std::abs(q.dot(d)) <= hy) column = std::max(column, double(p.z()));
       }

@@ -13,6 +13,7 @@
 // pusher is the gripper seen from the side: its palm's footprint, the cups' length high.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -56,6 +57,11 @@ struct PushPlan {
   Vec3d direction = Vec3d::Zero();           // unit, horizontal: the sweep
   double top_z = 0;                          // m: the board's highest point (estimated)
 };
+
+// The 8 corners of the model's box `object_bounds` at `base_from_object` (base frame).
+std::array<Vec3d, 8> BoxCorners(const Pose& base_from_object, const Bounds& object_bounds);
+// The highest of them (base z): how high a board reaches.
+double HighestCorner(const Pose& base_from_object, const Bounds& object_bounds);
 
 // The pusher's box in the tool frame: the palm's footprint (PalmSize), from the cups' lips
 // (tool z = 0) up to the back of the palm; centre at z = -(cup_height + palm_thickness) / 2.

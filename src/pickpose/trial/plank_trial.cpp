@@ -187,15 +187,9 @@ void PlankController::PlanPushInstead(const Observation& obs, const std::vector<
                                       std::vector<Pose> refused, const std::vector<PushPlan>& pushed, Rng& rng,
                                       PickDecision& d) const {
   // The highest board first (its highest corner).
-  auto top = [&](const Pose& p) {
-    double z = -1e30;
-    for (int i = 0; i < 8; ++i)
-      z = std::max(z, (p * Vec3d((i & 1) ? bounds_.max.x() : bounds_.min.x(), (i & 2) ? bounds_.max.y() : bounds_.min.y(),
-                                 (i & 4) ? bounds_.max.z() : bounds_.min.z()))
-                          .z());
-    return z;
-  };
-  std::stable_sort(refused.begin(), refused.end(), [&](const Pose& a, const Pose& b) { return top(a) > top(b); });
+  std::stable_sort(refused.begin(), refused.end(), [&](const Pose& a, const Pose& b) {
+    return HighestCorner(a, bounds_) > HighestCorner(b, bounds_);
+  });
   const Pose tool_from_hand = options_.gripper.HandFromTool().inverse();
   // The arm's joints for a push: down onto the start with the links clear, then along the sweep
   // (links clear) and back up, each configuration by IK from the one before; empty and *why
