@@ -69,6 +69,88 @@ TEST(Outline, ABoardSlidAlongItsLengthComesBack) {
   }
 }
 
+// The voting leaves the board a few millimetres off along its normal and tilted by a degree or
+// two; the search moves it only in the plane. The face fit puts the face on the measured plane.
+TEST(Outline, ABoardOffAlongItsNormalAndTiltedLandsOnTheMeasuredFace) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  Pose truth = BoardPose();
+  truth.linear() = truth.linear() * Eigen::AngleAxisd(0.15, Vec3d::UnitX()).toRotationMatrix();  // leaning 9 degrees
+  ImageF depth = Scene(board, truth);
+  // Sensor-like noise, +-1 mm, deterministic.
+  for (std::size_t i = 0; i < depth.data.size(); ++i)
+    depth.data[i] += 0.001f * static_cast<float>(static_cast<int>((i * 7919) % 21) - 10) / 10.0f;
+  Pose start = truth;
+  start.translation() += truth.linear() * Vec3d(0.006, 0.002, 0.003);
+  start.linear() = start.linear() * (Eigen::AngleAxisd(0.026, Vec3d::UnitX()) * Eigen::AngleAxisd(0.017, Vec3d::UnitY())).toRotationMatrix();
+  const auto errors = [&](const Pose& p) {
+    const Vec3d e = truth.linear().transpose() * (p.translation() - truth.translation());
+    const double tilt = std::acos(std::min(1.0, p.linear().col(2).dot(truth.linear().col(2))));
+    return std::pair<double, double>(std::abs(e.z()), tilt);
+  };
+  const OutlineFit fit = RefineOutline(board, start, depth, Camera());
+  const auto [normal_error, tilt] = errors(fit.camera_from_object);
+  EXPECT_LT(normal_error, 0.0004);
+  EXPECT_LT(tilt, 0.004);  // 0.23 degrees
+  const Vec3d e = truth.linear().transpose() * (fit.camera_from_object.translation() - truth.translation());
+  EXPECT_LT(e.head<2>().norm(), 0.002);
+  OutlineRefineOptions off;
+  off.fit_face = false;
+  EXPECT_GT(errors(RefineOutline(board, start, depth, Camera(), off).camera_from_object).first, 0.002);
+  // A correction beyond face_max_shift is a wrong board: not applied.
+  OutlineRefineOptions tight;
+  tight.face_max_shift = 0.001;
+  tight.search_roll = 0;
+  EXPECT_GT(errors(RefineOutline(board, start, depth, Camera(), tight).camera_from_object).first, 0.002);
+}
+
+// Voting can leave a board a third of its length off (one end hidden or out of view); the long
+// search along the length brings it back, which the +-30 mm grid alone cannot.
+TEST(Outline, ABoardSlidAThirdOfItsLengthComesBack) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  const Pose truth = BoardPose();
+  const ImageF depth = Scene(board, truth);
+  Pose start = truth;
+  start.translation() += truth.linear() * Vec3d(0.17, 0.003, 0);
+  const auto along = [&](const Pose& p) { return std::abs((truth.linear().transpose() * (p.translation() - truth.translation())).x()); };
+  EXPECT_LT(along(RefineOutline(board, start, depth, Camera()).camera_from_object), 0.0015);
+  OutlineRefineOptions short_search;
+  short_search.search_along = 0;
+  EXPECT_GT(along(RefineOutline(board, start, depth, Camera(), short_search).camera_from_object), 0.1);
+}
+
+// A board turned 3 degrees about a point near one end: that end lies right, the other is 30 mm
+// off across. Turns about the centre alone would move the right end away; turns about the end
+// pivots bring the board back.
+TEST(Outline, ABoardTurnedAboutOneEndComesBack) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  const Pose truth = BoardPose();
+  // A neighbour flush along its side, 5 mm lower: its surface agrees within the tolerance, so
+  // the side towards it does not fix the board.
+  Pose neighbour = truth;
+  neighbour.translation() += truth.linear() * Vec3d(0.05, 0.1, -0.005);
+  ImageF depth = Scene(board, truth);
+  const ImageF beside = RenderMeshDepth(board, neighbour, Camera());
+  for (std::size_t i = 0; i < depth.data.size(); ++i)
+    if (beside.data[i] > 0 && beside.data[i] < depth.data[i]) depth.data[i] = beside.data[i];
+  const double turn = 0.052;
+  Pose delta = Pose::Identity();  // p' = Rz (p - pivot) + pivot, pivot (0.25, 0, 0)
+  delta.linear() = Eigen::AngleAxisd(turn, Vec3d::UnitZ()).toRotationMatrix();
+  delta.translation() = Vec3d(0.25, 0, 0) - delta.linear() * Vec3d(0.25, 0, 0);
+  const Pose start = truth * delta;
+  const auto errors = [&](const Pose& p) {
+    const Vec3d e = truth.linear().transpose() * (p.translation() - truth.translation());
+    const double angle = Eigen::AngleAxisd(truth.linear().transpose() * p.linear()).angle();
+    return std::pair<double, double>(e.norm(), angle);
+  };
+  const auto [shift, angle] = errors(RefineOutline(board, start, depth, Camera()).camera_from_object);
+  EXPECT_LT(shift, 0.002);
+  EXPECT_LT(angle, 0.006);  // 0.35 degrees
+  OutlineRefineOptions centre_only;
+  centre_only.pivot_fraction = 0;
+  const auto [shift0, angle0] = errors(RefineOutline(board, start, depth, Camera(), centre_only).camera_from_object);
+  EXPECT_GT(angle0, 0.02) << shift0;  // measured: 2.5 degrees and 10 mm left
+}
+
 TEST(Outline, ThreadsGiveTheSerialResult) {
   const Mesh board = Box(0.6f, 0.1f, 0.02f);
   const Pose truth = BoardPose();
