@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -13,6 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <unistd.h>
 
@@ -48,11 +50,24 @@ nlohmann::json EvalResult(const CliRun& run) {
   return nlohmann::json::parse(run.output.substr(at + 7));
 }
 
-// Per process (two runs of the suite on one machine must not remove each other's files).
+// Per process (two runs of the suite on one machine must not remove each other's files), and
+// removed when the test process ends; PICKPOSE_KEEP_TEST_FILES=1 keeps them for a look.
 fs::path TempDir(const std::string& name) {
+  struct Created {
+    std::vector<fs::path> dirs;
+    ~Created() {
+      if (std::getenv("PICKPOSE_KEEP_TEST_FILES")) return;
+      for (const fs::path& d : dirs) {
+        std::error_code ec;
+        fs::remove_all(d, ec);
+      }
+    }
+  };
+  static Created created;
   const fs::path dir = fs::temp_directory_path() / ("pickpose_cli_test_" + std::to_string(::getpid()) + "_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
+  created.dirs.push_back(dir);
   return dir;
 }
 

@@ -26,10 +26,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The process's scratch folder, removed when the test process ends.
+struct ScratchDir {
+  fs::path path = fs::temp_directory_path() / ("pickpose_kpnet_" + std::to_string(::getpid()));
+  ~ScratchDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
 std::string TempPath(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("pickpose_kpnet_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return (dir / name).string();
+  static const ScratchDir scratch;
+  fs::create_directories(scratch.path);
+  return (scratch.path / name).string();
 }
 
 std::string ReadFileBytes(const std::string& path) {

@@ -25,7 +25,7 @@
 //      than the model), the roll about x whose agreeing pixels have the smallest depth
 //      residual, and the face fit once more.
 // Planks: x is the long axis, z the normal. Measured in docs/planks.md (seventeenth session:
-// 72 % -> 94 % of the chosen boards within 3 mm / 2 degrees over 140 simulated piles).
+// 72 % -> 93 % of the chosen boards within 3 mm / 2 degrees over 140 simulated piles).
 // The renderings cull back faces (geometry/zbuffer.h): the mesh must be closed (a board) or a
 // surface seen from its front.
 #pragma once
