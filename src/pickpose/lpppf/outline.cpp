@@ -85,16 +85,12 @@ Pose Shifted(const Pose& camera_from_object, double dx, double dy, double turn, 
 // whose face lies on that plane, the face's in-plane position and turn kept (the pose turned
 // about the face points' centroid). Unchanged when too few points or the correction is larger
 // than `face_max_shift` / `face_max_tilt` (a wrong board).
-Pose FitFace(const Mesh& mesh, const Pose& pose, const ImageF& depth, const Intrinsics& K,
+// `box`: the mesh's bounds (ComputeBounds).
+Pose FitFace(const Mesh& mesh, const Bounds& box, const Pose& pose, const ImageF& depth, const Intrinsics& K,
              const OutlineRefineOptions& o) {
-  if (mesh.vertices.empty()) return pose;
   const DepthWindow win = RenderMeshDepthWindow(mesh, pose, K, 0, /*cull_back_faces=*/true);
   if (win.z.empty()) return pose;
-  Vec3d lo = Vec3d::Constant(1e30), hi = Vec3d::Constant(-1e30);
-  for (const Vec3f& v : mesh.vertices) {
-    lo = lo.cwiseMin(v.cast<double>());
-    hi = hi.cwiseMax(v.cast<double>());
-  }
+  const Vec3d lo = box.min.cast<double>(), hi = box.max.cast<double>();
   // The face towards the camera: +z when the object's z axis points at the camera.
   const Vec3d axis = pose.linear().col(2);
   const bool top_is_max = axis.dot(pose.translation()) < 0;
@@ -194,10 +190,12 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
           depth.width, " x ", depth.height, " does not match the intrinsics' ", intrinsics.width, " x ", intrinsics.height);
   OutlineFit fit;
   fit.camera_from_object = input_pose;
-  if (mesh.vertices.empty() || Score(mesh, input_pose, depth, intrinsics, options).rendered == 0) return fit;
+  const Bounds box = ComputeBounds(mesh.vertices);
+  if (!box.Valid() || Score(mesh, input_pose, depth, intrinsics, options).rendered == 0) return fit;
   // The search starts from the pose with its face on the measured plane (the voting's pose is
   // a few millimetres off along the normal, and ICP slides along the board).
-  const Pose camera_from_object = options.fit_face ? FitFace(mesh, input_pose, depth, intrinsics, options) : input_pose;
+  const Pose camera_from_object =
+      options.fit_face ? FitFace(mesh, box, input_pose, depth, intrinsics, options) : input_pose;
   // Every candidate's agreement counts its pixels against the starting pose's rendered pixels,
   // not its own: a pose slid partly out of the image or under a neighbour would otherwise agree
   // as well with fewer pixels.
@@ -205,12 +203,8 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   const double norm = options.count_pixels ? start.rendered : 0.0;
   if (norm > 0) start = Score(mesh, camera_from_object, depth, intrinsics, options, norm);
   fit.initial = start.value;
-  float x_lo = mesh.vertices.front().x(), x_hi = x_lo;  // the board's extent along its length
-  for (const Vec3f& v : mesh.vertices) {
-    x_lo = std::min(x_lo, v.x());
-    x_hi = std::max(x_hi, v.x());
-  }
-  const double half_length = 0.5 * (x_hi - x_lo), mid_x = 0.5 * (x_hi + x_lo);
+  // The board's extent along its length.
+  const double half_length = 0.5 * (box.max.x() - box.min.x()), mid_x = 0.5 * (box.max.x() + box.min.x());
   // Each stage scores a list of candidate poses, in parallel (each into its own slot), then
   // chooses among them in list order: the result does not depend on the number of threads.
   struct Candidate {
@@ -321,7 +315,7 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   }
   fit.camera_from_object = Shifted(camera_from_object, bx, by, bt, br);
   if (options.fit_face) {
-    fit.camera_from_object = FitFace(mesh, fit.camera_from_object, depth, intrinsics, options);
+    fit.camera_from_object = FitFace(mesh, box, fit.camera_from_object, depth, intrinsics, options);
     best = Score(mesh, fit.camera_from_object, depth, intrinsics, options, norm);
   }
   fit.agreement = best.value;
