@@ -118,8 +118,11 @@ struct DetectArgs {
 };
 
 // --camera: a camera.json, or a scene_camera.json with --image-id (io/bop.h ReadBopCamera).
-// Sizes a scene_camera.json does not give come from the depth image (or the cloud).
-Intrinsics ReadCamera(const DetectArgs& a, double* depth_scale, int width = 0, int height = 0) {
+// Sizes a scene_camera.json does not give come from the depth image (or the cloud). `up` gets
+// up in the camera frame when the scene_camera.json gives the camera's pose (cam_R_w2c, world =
+// robot base, z up).
+Intrinsics ReadCamera(const DetectArgs& a, double* depth_scale, int width = 0, int height = 0,
+                      std::optional<Vec3d>* up = nullptr) {
   const BopCamera cam = ReadBopCamera(a.camera, a.image_id >= 0 ? std::optional<int>(a.image_id) : std::nullopt);
   Intrinsics k = cam.intrinsics;
   if (k.width <= 0 || k.height <= 0) {
@@ -129,6 +132,7 @@ Intrinsics ReadCamera(const DetectArgs& a, double* depth_scale, int width = 0, i
   const std::string why = k.Check();
   Require(why.empty(), a.camera, ": ", why);
   *depth_scale = cam.depth_scale;
+  if (up && cam.camera_from_world) *up = Vec3d(cam.camera_from_world->linear().col(2));
   return k;
 }
 
@@ -141,7 +145,8 @@ RgbdFrame FrameFromCloud(const DetectArgs& a) {
   RgbdFrame frame;
   double depth_scale = 1.0;
   frame.intrinsics =
-      a.camera.empty() ? IntrinsicsFromOrganizedCloud(cloud) : ReadCamera(a, &depth_scale, cloud.width, cloud.height);
+      a.camera.empty() ? IntrinsicsFromOrganizedCloud(cloud)
+                       : ReadCamera(a, &depth_scale, cloud.width, cloud.height, &frame.up);
   Require(frame.intrinsics.width == cloud.width && frame.intrinsics.height == cloud.height, a.cloud, ": ", cloud.width,
           "x", cloud.height, " points but the camera is ", frame.intrinsics.width, "x", frame.intrinsics.height);
   frame.depth = DepthFromCloud(cloud);
@@ -163,8 +168,10 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   } else {
     double depth_scale = 1.0;
     const ImageU16 raw = ReadImageU16(a.depth);  // its size fills in a scene_camera.json's
-    const Intrinsics camera = ReadCamera(a, &depth_scale, raw.width, raw.height);
+    std::optional<Vec3d> up;
+    const Intrinsics camera = ReadCamera(a, &depth_scale, raw.width, raw.height, &up);
     frame = ReadRgbdFrame(a.rgb, a.depth, camera, depth_scale);
+    frame.up = up;
   }
   if (!a.roi.empty()) MaskDepthOutsideRoi(frame.depth, ParseRoi(a.roi));
   // LPI's correspondences are the patch codes alone: without colour it could find nothing.

@@ -101,6 +101,13 @@ TEST(RgbdFrame, CheckFindsMismatchAndNaN) {
   f.intrinsics = test_support::LmoKinectIntrinsics();
   f.depth = ImageF(640, 480, 1, 1.0f);
   EXPECT_TRUE(f.Check().empty());
+  f.up = Vec3d(0, 0, -3);  // the camera's pose known: any non-zero length
+  EXPECT_TRUE(f.Check().empty());
+  f.up = Vec3d::Zero();
+  EXPECT_NE(f.Check().find("up direction"), std::string::npos);
+  f.up = Vec3d(0, NAN, 1);
+  EXPECT_NE(f.Check().find("up direction"), std::string::npos);
+  f.up.reset();
   f.color = ImageU8(320, 240, 3);
   EXPECT_NE(f.Check().find("colour"), std::string::npos);
   f.color = ImageU8();

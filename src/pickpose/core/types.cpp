@@ -42,6 +42,7 @@ std::string RgbdFrame::Check() const {
   std::ostringstream why;
   const std::string k = intrinsics.Check();
   if (!k.empty()) return "camera: " + k;
+  if (up && !(up->allFinite() && up->norm() > 1e-9)) return "the up direction is not finite or is zero";
   if (depth.Empty()) {
     why << "depth image is empty";
   } else if (depth.width != intrinsics.width || depth.height != intrinsics.height) {

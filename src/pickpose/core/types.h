@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -81,6 +82,10 @@ struct RgbdFrame {
   ImageU8 color;  // RGB, 3 channels
   ImageF depth;   // metres
   Intrinsics intrinsics;
+  // Up (against gravity) in the camera frame, when the camera's pose in a gravity-aligned base
+  // is known: a cell's hand-eye chain (base_from_camera.inverse() * z), or a BOP image's
+  // cam_R_w2c (world = robot base, z up: ../shared/CONVENTIONS.md). Need not be unit length.
+  std::optional<Vec3d> up;
   // Empty when valid, else what is wrong (size mismatch with intrinsics or colour, NaN depth).
   std::string Check() const;
 };

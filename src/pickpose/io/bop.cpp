@@ -451,6 +451,7 @@ BopCamera ReadBopCamera(const std::string& path, std::optional<int> image_id) {
     cam.intrinsics = IntrinsicsFromK(Numbers(e["cam_K"], 9, c + ".cam_K"), 0, 0);
     Require(cam.intrinsics.fx > 0 && cam.intrinsics.fy > 0, c, ": cam_K has non-positive focal lengths");
     if (e.contains("depth_scale")) cam.depth_scale = Number(e, "depth_scale", c);
+    if (e.contains("cam_R_w2c")) cam.camera_from_world = PoseFromBop(e, "cam_R_w2c", "cam_t_w2c", c);
   }
   Require(cam.depth_scale > 0, path, ": depth_scale must be positive, got ", cam.depth_scale);
   return cam;
@@ -499,8 +500,18 @@ RgbdFrame BopDataset::LoadFrame(const BopImage& image) const {
       k.height = d.height;
     }
   }
-  if (!image.depth_path.empty()) return ReadRgbdFrame(image.rgb_path, image.depth_path, k, image.depth_scale);
+  // The world of cam_R_w2c is the robot base, z up (CONVENTIONS.md): up in the camera frame.
+  const auto up = [&image]() -> std::optional<Vec3d> {
+    if (!image.camera_from_world) return std::nullopt;
+    return Vec3d(image.camera_from_world->linear().col(2));
+  };
+  if (!image.depth_path.empty()) {
+    RgbdFrame frame = ReadRgbdFrame(image.rgb_path, image.depth_path, k, image.depth_scale);
+    frame.up = up();
+    return frame;
+  }
   RgbdFrame frame;
+  frame.up = up();
   frame.intrinsics = k;
   const std::string why = k.Check();
   Require(why.empty(), what, ": camera: ", why);

@@ -86,6 +86,7 @@ struct BopReadOptions {
 struct BopCamera {
   Intrinsics intrinsics;
   double depth_scale = 1.0;  // raw depth value * depth_scale = mm
+  std::optional<Pose> camera_from_world;  // a scene_camera.json's cam_R_w2c / cam_t_w2c when present
 };
 BopCamera ReadBopCamera(const std::string& path, std::optional<int> image_id = std::nullopt);
 
@@ -141,7 +142,7 @@ class BopDataset {
   std::string ModelPath(int obj_id, bool eval = false) const;
   Mesh LoadModel(int obj_id, bool eval = false) const;  // metres
   BopModels models() const;                              // DIR/models
-  RgbdFrame LoadFrame(const BopImage& image) const;      // colour and/or depth as available
+  RgbdFrame LoadFrame(const BopImage& image) const;      // colour and/or depth as available; up from cam_R_w2c
   ImageU8 LoadMask(const BopImage& image, int gt_index, bool visible) const;
 
  private:

@@ -152,6 +152,10 @@ TEST(Bop, WrittenDatasetReadsBack) {
   EXPECT_FLOAT_EQ(f0.depth.At(0, 0), 0.7f);
   const RgbdFrame f5 = ds.LoadFrame(*im5);
   EXPECT_TRUE(f5.depth.Empty());
+  // Up in the camera frame from cam_R_w2c (world = robot base, z up), absent without it.
+  EXPECT_EQ(f0.up.has_value(), im0->camera_from_world.has_value());
+  ASSERT_TRUE(f5.up.has_value());
+  EXPECT_TRUE(f5.up->isApprox(im5->camera_from_world->linear() * Vec3d::UnitZ(), 1e-12));
   EXPECT_EQ(f5.color.width, 16);
   EXPECT_THROW(ds.LoadFrame(*im7), Error);
   EXPECT_TRUE(im0->MaskPath(0, true).empty());
@@ -373,8 +377,13 @@ TEST(Bop, ReadBopCameraTakesCameraJsonOrSceneCameraJson) {
   EXPECT_DOUBLE_EQ(c.depth_scale, 0.1);
   const std::string scene = tmp.File("scene_camera.json");
   WriteText(scene, "{\"1\": {\"cam_K\": [1066.778, 0.0, 312.9869, 0.0, 1067.487, 241.3109, 0.0, 0.0, 1.0], "
-                   "\"depth_scale\": 0.1}, \"2\": {\"cam_K\": [500, 0, 320, 0, 500, 240, 0, 0, 1]}}");
+                   "\"depth_scale\": 0.1, \"cam_R_w2c\": [1, 0, 0, 0, -1, 0, 0, 0, -1], \"cam_t_w2c\": [0, 0, 1000]}, "
+                   "\"2\": {\"cam_K\": [500, 0, 320, 0, 500, 240, 0, 0, 1]}}");
   c = ReadBopCamera(scene, 1);
+  ASSERT_TRUE(c.camera_from_world.has_value());  // a camera looking straight down from 1 m
+  EXPECT_TRUE((c.camera_from_world->linear() * Vec3d::UnitZ()).isApprox(Vec3d(0, 0, -1)));
+  EXPECT_NEAR(c.camera_from_world->translation().z(), 1.0, 1e-12);
+  EXPECT_FALSE(ReadBopCamera(scene, 2).camera_from_world.has_value());
   EXPECT_DOUBLE_EQ(c.intrinsics.fx, 1066.778);
   EXPECT_DOUBLE_EQ(c.intrinsics.cy, 241.3109);
   EXPECT_EQ(c.intrinsics.width, 0);  // the caller takes the size from the image

@@ -20,6 +20,7 @@ PlankDetectorConfig DefaultPlankDetectorConfig() {
   c.detect.segment_tolerance = 0.018;       // just above the scene voxel (15 mm), below a board's 20 mm step
   c.detect.segment_min_points = 60;
   c.detect.segment_max_view_angle = 1.05;   // 60 degrees: faces towards the camera, not bin walls
+  c.detect.segment_max_tilt = 1.13;         // 65 degrees from up, when the camera's pose is known: not bin walls
   c.detect.segment_max_extent = 1.15;       // a board's face spans one diameter; bin walls more
   c.detect.segment_margin = 0.025;          // with the board's sides
   c.detect.segment_plane_distance = 0.005;  // a board's 20 mm edge ends its face's region
@@ -134,7 +135,8 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };
   PpfStats total;
-  std::vector<Detection> dets = detector_->Detect(*cloud, &frame.intrinsics, &total, region_step);
+  std::vector<Detection> dets =
+      detector_->Detect(*cloud, &frame.intrinsics, &total, region_step, frame.up ? &*frame.up : nullptr);
   if (stats) *stats = total;
   if (outline_seconds) *outline_seconds = seconds;
   if (appearance) *appearance = ncc;

@@ -291,7 +291,8 @@ std::vector<ObjectDetections> ObjectDetectors::Detect(const RgbdFrame& frame, co
       } else
 #endif
       {
-        dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics, s ? &s->ppf : nullptr);
+        dets = impl_->detectors[todo[k]]->Detect(cloud, &frame.intrinsics, s ? &s->ppf : nullptr, {},
+                                                 frame.up ? &*frame.up : nullptr);
       }
       if (s) s->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     }

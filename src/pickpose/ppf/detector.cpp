@@ -437,6 +437,7 @@ std::string PpfOptions::Check() const {
   if (!(segment_tolerance > 0)) return "segment_tolerance must be positive (metres)";
   if (!(segment_normal_angle >= 0 && segment_normal_angle < M_PI)) return "segment_normal_angle must be in [0, pi) radians (0: off)";
   if (!(segment_max_view_angle >= 0 && segment_max_view_angle <= M_PI)) return "segment_max_view_angle must be in [0, pi] radians (0: off)";
+  if (!(segment_max_tilt >= 0 && segment_max_tilt <= M_PI)) return "segment_max_tilt must be in [0, pi] radians (0: off)";
   if (!(segment_max_extent >= 0)) return "segment_max_extent must be >= 0 diameters (0: off)";
   if (!(segment_margin >= 0 && segment_margin < 1)) return "segment_margin must be in [0, 1) m";
   if (!(segment_plane_distance >= 0)) return "segment_plane_distance must be >= 0 m";
@@ -603,7 +604,7 @@ std::vector<Detection> PpfDetector::Detect(const RgbdFrame& frame, PpfStats* sta
   const std::string why = frame.Check();
   Require(why.empty(), "PPF detection: invalid frame: ", why);
   const PointCloud cloud = CloudFromDepth(frame.depth, frame.intrinsics, frame.color.Empty() ? nullptr : &frame.color);
-  return Detect(cloud, &frame.intrinsics, stats);
+  return Detect(cloud, &frame.intrinsics, stats, {}, frame.up ? &*frame.up : nullptr);
 }
 
 namespace {
@@ -627,7 +628,8 @@ void AddStats(PpfStats& total, const PpfStats& part) {
 }  // namespace
 
 std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Intrinsics* intrinsics,
-                                           PpfStats* stats, const RegionStep& region_step) const {
+                                           PpfStats* stats, const RegionStep& region_step, const Vec3d* up) const {
+  Require(up == nullptr || (up->allFinite() && up->norm() > 1e-9), "PPF detection: the up direction is not finite or is zero");
   // With segment: the top region first, then the next ones down while a region gives nothing.
   const int tries = options_.segment ? options_.segment_regions : 1;
   PpfStats total;
@@ -635,7 +637,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
   for (int rank = 0; rank < tries; ++rank) {
     PpfStats st;
     bool no_region = false;
-    found = DetectInRegion(scene_in, intrinsics, rank, &st, &no_region);
+    found = DetectInRegion(scene_in, intrinsics, rank, &st, &no_region, up);
     AddStats(total, st);
     if (region_step) region_step(found);
     if (!found.empty() || no_region) break;
@@ -645,7 +647,7 @@ std::vector<Detection> PpfDetector::Detect(const PointCloud& scene_in, const Int
 }
 
 std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, const Intrinsics* intrinsics, int region,
-                                                   PpfStats* stats, bool* no_region) const {
+                                                   PpfStats* stats, bool* no_region, const Vec3d* up) const {
   PpfStats& st = *stats;
   st = PpfStats{};
   if (region > 0 && !options_.segment) {  // without segment the whole scene is the only region
@@ -713,6 +715,10 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
       std::sort(side.data(), side.data() + 3);
       model_middle_side = side[1];
     }
+    // Up: the options' axis, else the frame's (the camera's pose), else none (depth ranks).
+    std::optional<Vec3d> up_dir;
+    if (!options_.up_axis.empty()) up_dir = Vec3d(options_.up_axis[0], options_.up_axis[1], options_.up_axis[2]).normalized();
+    else if (up) up_dir = up->normalized();
     for (std::size_t c = 0; c < clusters.size(); ++c) {
       Vec3d mean = Vec3d::Zero(), normal = Vec3d::Zero();
       Bounds box;
@@ -727,6 +733,11 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
       if (options_.segment_max_view_angle > 0 && normal.norm() > 0 &&
           normal.normalized().dot(-mean.normalized()) < std::cos(options_.segment_max_view_angle))
         continue;
+      // With up known: a surface steeper than segment_max_tilt (a bin wall, which an oblique
+      // view may show within segment_max_view_angle of the ray; a board on its edge).
+      if (options_.segment_max_tilt > 0 && up_dir && normal.norm() > 0 &&
+          normal.normalized().dot(*up_dir) < std::cos(options_.segment_max_tilt))
+        continue;
       if (options_.segment_max_extent > 0 && (box.max - box.min).norm() > options_.segment_max_extent * d) continue;
       if (options_.segment_min_width > 0) {
         // Second principal extent of the cluster (uniform spread: 2 sqrt(3) sigma).
@@ -739,9 +750,7 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
         const Vec3d ev = Eigen::SelfAdjointEigenSolver<Mat3d>(cov).eigenvalues();  // ascending
         if (2.0 * std::sqrt(3.0 * std::max(ev[1], 0.0)) < options_.segment_min_width * model_middle_side) continue;
       }
-      const double height = options_.up_axis.empty()
-                                ? -mean.z()
-                                : mean.dot(Vec3d(options_.up_axis[0], options_.up_axis[1], options_.up_axis[2]).normalized());
+      const double height = up_dir ? mean.dot(*up_dir) : -mean.z();
       ranked.emplace_back(height, c);
     }
     // The top one, or the region-th below it (stable: equal heights keep cluster order).

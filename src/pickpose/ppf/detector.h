@@ -82,12 +82,13 @@ struct PpfOptions {
   int segment_min_points = 30;       // subsampled points: smaller clusters are ignored
   double segment_normal_angle = 0.0; // radians: > 0 grows smooth regions (a plank's top face) instead of distance clusters
   double segment_max_view_angle = 0.0; // radians: > 0 skips clusters whose mean normal turns further from the camera (bin walls)
+  double segment_max_tilt = 0.0;     // radians: > 0, with an up direction (the frame's or up_axis), skips clusters whose mean normal is further from up (walls, boards on an edge)
   double segment_max_extent = 0.0;   // diameters: > 0 skips clusters whose bounding box diagonal is larger
   double segment_plane_distance = 0.0; // metres: with segment_normal_angle, neighbours lie within this of the tangent plane
   double segment_min_width = 0.0;    // > 0: clusters narrower than this times the model's middle bounding-box side are not the top (bin rims)
   double segment_margin = 0.0;       // metres: the top cluster also takes the scene points this close to it (a board's sides)
   int segment_regions = 1;           // clusters tried from the top down until one gives a detection (1: the top only)
-  std::vector<double> up_axis;       // camera frame; empty: top cluster = smallest mean depth
+  std::vector<double> up_axis;       // camera frame; empty: the frame's up (RgbdFrame::up) when given, else the top cluster = smallest mean depth
   int threads = 1;                   // worker threads for voting (results do not depend on it)
 
   template <class V> void Visit(V& v) {
@@ -127,6 +128,7 @@ struct PpfOptions {
     v("segment", segment, "-", "keep only the top Euclidean cluster of the scene (plank paper 4.1)");
     v("segment_tolerance", segment_tolerance, "m", "distance linking scene points into one cluster");
     v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");
+    v("segment_max_tilt", segment_max_tilt, "rad", "> 0: with an up direction (the frame's or up_axis), clusters whose mean normal is further than this from up are not the top (bin walls, boards on an edge)");
     v("segment_max_view_angle", segment_max_view_angle, "rad", "> 0: clusters whose mean normal is further than this from the direction to the camera are not the top (bin walls)");
     v("segment_max_extent", segment_max_extent, "diameters", "> 0: clusters larger than this (bounding box diagonal) are not the top");
     v("segment_plane_distance", segment_plane_distance, "m", "with segment_normal_angle: neighbours must lie within this of a point's tangent plane (a depth step ends a region)");
@@ -134,7 +136,7 @@ struct PpfOptions {
     v("segment_margin", segment_margin, "m", "the top cluster also takes the scene points this close to it (a smooth region's edges and sides)");
     v("segment_regions", segment_regions, "count", "segment: qualifying clusters tried from the top down until one gives a detection (1: the top only)");
     v("segment_normal_angle", segment_normal_angle, "rad", "> 0: clusters are smooth regions whose neighbouring normals differ by less than this (a plank's top face)");
-    v("up_axis", up_axis, "camera frame", "direction of up; empty: the top cluster has the smallest mean depth");
+    v("up_axis", up_axis, "camera frame", "direction of up; empty: the frame's up when known (the camera's pose), else the top cluster has the smallest mean depth");
     v("threads", threads, "count", "worker threads for voting (the result does not depend on it)");
   }
   std::string Check() const;
@@ -217,8 +219,10 @@ class PpfDetector {
   // no detection. `region_step`, when given, runs on each region's detections before that test
   // and may refine, drop or reorder them (the plank recogniser's outline and appearance steps).
   using RegionStep = std::function<void(std::vector<Detection>& detections)>;
+  // `up`: up in the camera frame when known (RgbdFrame::up); options' up_axis comes first.
   std::vector<Detection> Detect(const PointCloud& scene, const Intrinsics* intrinsics,
-                                PpfStats* stats = nullptr, const RegionStep& region_step = {}) const;
+                                PpfStats* stats = nullptr, const RegionStep& region_step = {},
+                                const Vec3d* up = nullptr) const;
 
   const PpfModel& model() const { return *model_; }
   const PpfOptions& options() const { return options_; }
@@ -235,7 +239,7 @@ class PpfDetector {
   // top one); without, the whole scene (region 0). `no_region` is set when there is no such
   // region (nothing further down to try).
   std::vector<Detection> DetectInRegion(const PointCloud& scene, const Intrinsics* intrinsics, int region,
-                                        PpfStats* stats, bool* no_region) const;
+                                        PpfStats* stats, bool* no_region, const Vec3d* up) const;
 };
 
 }  // namespace pickpose

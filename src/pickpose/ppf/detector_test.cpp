@@ -508,6 +508,42 @@ TEST(PpfDetector, SegmentMatchesOnlyTheTopCluster) {
   for (const Detection& d : deepest) EXPECT_GT(d.camera_from_object.translation().z(), 0.85);
 }
 
+// segment_max_tilt: with up known (the frame's, from the camera's pose), a bin wall nearer the
+// camera (a thin plate, its face 75 degrees from up) is not the top region; the board below is. Without up, or with the test off, the wall is the top region and the
+// board is not searched.
+TEST(PpfDetector, SegmentSkipsRegionsSteeperThanTheTiltFromUp) {
+  const Mesh board = BoxMesh(Vec3f(0.3f, 0.08f, 0.02f));
+  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(board));
+  Rng rng(33);
+  std::vector<SceneObject> objects(2);
+  objects[0].surface = DenseSurface(BoxMesh(Vec3f(0.3f, 0.15f, 0.003f)), 0.0015, rng);  // the wall
+  objects[0].camera_from_object = MakePose(AxisAngle(Vec3d::UnitX(), 75.0 * M_PI / 180.0), Vec3d(-0.05, -0.12, 0.78));
+  objects[1].surface = DenseSurface(board, 0.0015, rng);
+  objects[1].camera_from_object = MakePose(AxisAngle(Vec3d(1, 1, 0), 0.4), Vec3d(0.02, 0.08, 0.95));  // 23 degrees
+  objects[0].id = 1, objects[1].id = 2;
+  RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
+  std::vector<Pose> sym;
+  for (int a = 0; a < 3; ++a) sym.push_back(MakePose(AxisAngle(Vec3d::Unit(a), M_PI), Vec3d::Zero()));
+  PpfOptions options;
+  options.segment = true;
+  options.segment_tolerance = 0.025;  // the scene voxel is 5 % of the 0.31 m diameter
+  options.segment_max_tilt = 65.0 * M_PI / 180.0;
+  const auto board_found = [&](const PpfOptions& o) {
+    for (const Detection& d : PpfDetector(model, o, sym).Detect(s.frame))
+      if (AddS(model->cloud().points, d.camera_from_object, objects[1].camera_from_object) < 0.05 * model->diameter())
+        return true;
+    return false;
+  };
+  EXPECT_FALSE(board_found(options)) << "without up, the wall is the top region";
+  s.frame.up = Vec3d(0, 0, -2);  // the camera looks straight down (need not be unit)
+  EXPECT_TRUE(board_found(options)) << "with up, the board below";
+  PpfOptions off = options;
+  off.segment_max_tilt = 0;
+  EXPECT_FALSE(board_found(off)) << "with the test off, the wall again";
+  s.frame.up = Vec3d(0, 0, std::nan(""));
+  EXPECT_THROW(PpfDetector(model, options, sym).Detect(s.frame), Error);
+}
+
 // segment_regions: when the top cluster holds no duck (a box nearer the camera), the next
 // cluster down is tried; with one region only, nothing is found.
 TEST(PpfDetector, SegmentTriesTheNextRegionWhenTheTopOneGivesNothing) {
@@ -584,13 +620,16 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 45);
+  EXPECT_EQ(c.n, 46);
   o = PpfOptions{};
   o.vote_weight = -0.1;
   EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);
   o = PpfOptions{};
   o.segment_normal_angle = -1;
   EXPECT_NE(o.Check().find("segment_normal_angle"), std::string::npos);
+  o.segment_normal_angle = 0;
+  o.segment_max_tilt = 4;
+  EXPECT_NE(o.Check().find("segment_max_tilt"), std::string::npos);
   o = PpfOptions{};
   o.segment_regions = 0;
   EXPECT_NE(o.Check().find("segment_regions"), std::string::npos);
