@@ -84,7 +84,7 @@ struct RgbdFrame {
   Intrinsics intrinsics;
   // Up (against gravity) in the camera frame, when the camera's pose in a gravity-aligned base
   // is known: a cell's hand-eye chain (base_from_camera.inverse() * z), or a BOP image's
-  // cam_R_w2c (world = robot base, z up: ../shared/CONVENTIONS.md). Need not be unit length.
+  // cam_R_w2c (world = robot base, z up: docs/io.md). Need not be unit length.
   std::optional<Vec3d> up;
   // Empty when valid, else what is wrong (size mismatch with intrinsics or colour, NaN depth).
   std::string Check() const;

@@ -500,7 +500,7 @@ RgbdFrame BopDataset::LoadFrame(const BopImage& image) const {
       k.height = d.height;
     }
   }
-  // The world of cam_R_w2c is the robot base, z up (CONVENTIONS.md): up in the camera frame.
+  // The world of cam_R_w2c is the robot base, z up (docs/io.md): up in the camera frame.
   const auto up = [&image]() -> std::optional<Vec3d> {
     if (!image.camera_from_world) return std::nullopt;
     return Vec3d(image.camera_from_world->linear().col(2));

@@ -509,8 +509,8 @@ TEST(PpfDetector, SegmentMatchesOnlyTheTopCluster) {
 }
 
 // segment_max_tilt: with up known (the frame's, from the camera's pose), a bin wall nearer the
-// camera (a thin plate, its face 75 degrees from up) is not the top region; the board below is. Without up, or with the test off, the wall is the top region and the
-// board is not searched.
+// camera (a thin plate, its face 75 degrees from up) is not the top region; the board below is.
+// Without up, or with the test off, the wall is the top region and the board is not searched.
 TEST(PpfDetector, SegmentSkipsRegionsSteeperThanTheTiltFromUp) {
   const Mesh board = BoxMesh(Vec3f(0.3f, 0.08f, 0.02f));
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(board));
