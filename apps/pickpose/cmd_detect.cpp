@@ -132,7 +132,7 @@ Intrinsics ReadCamera(const DetectArgs& a, double* depth_scale, int width = 0, i
   const std::string why = k.Check();
   Require(why.empty(), a.camera, ": ", why);
   *depth_scale = cam.depth_scale;
-  if (up && cam.camera_from_world) *up = Vec3d(cam.camera_from_world->linear().col(2));
+  if (up && cam.camera_from_world) *up = UpInCamera(*cam.camera_from_world);
   return k;
 }
 

@@ -117,6 +117,14 @@ TEST(RgbdFrame, CheckFindsMismatchAndNaN) {
   EXPECT_NE(f.Check().find("depth image is 10x10"), std::string::npos);
 }
 
+TEST(Transform, UpInCameraIsTheBasesZInTheCameraFrame) {
+  // A camera 1 m above the base looking straight down (its z along the base's -z).
+  const Pose camera_from_base = MakePose(AxisAngle(Vec3d::UnitX(), M_PI), Vec3d(0.2, 0, 1.0));
+  EXPECT_TRUE(UpInCamera(camera_from_base).isApprox(Vec3d(0, 0, -1), 1e-12));
+  const Pose tilted = MakePose(AxisAngle(Vec3d(1, 2, 3).normalized(), 0.7), Vec3d(0.1, 0.2, 0.3));
+  EXPECT_TRUE(UpInCamera(tilted).isApprox(tilted.linear() * Vec3d::UnitZ(), 1e-12));
+}
+
 TEST(Transform, RotationAngleOfKnownRotation) {
   for (double angle : {1e-7, 0.01, 0.5, 1.0, 3.0, M_PI}) {
     const Mat3d r = AxisAngle(Vec3d(1, 2, 3), angle);

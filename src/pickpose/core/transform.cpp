@@ -42,6 +42,8 @@ Mat3d Orthonormalize(const Mat3d& m) {
   return svd.matrixU() * d * svd.matrixV().transpose();
 }
 
+Vec3d UpInCamera(const Pose& camera_from_base) { return camera_from_base.linear().col(2); }
+
 Mat3d AxisAngle(const Vec3d& axis, double angle) {
   return Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
 }

@@ -20,6 +20,9 @@ double RotationAngle(const Mat3d& a, const Mat3d& b);
 Mat3d Orthonormalize(const Mat3d& m);
 // Rotation about `axis` (unit) by `angle` radians.
 Mat3d AxisAngle(const Vec3d& axis, double angle);
+// Up (the base's z axis, against gravity) in the camera frame, for a camera posed in a z-up base
+// (the robot base; a BOP image's cam_R_w2c, docs/io.md): RgbdFrame::up.
+Vec3d UpInCamera(const Pose& camera_from_base);
 // Weighted chordal L2 mean of rotations: argmin sum w_i ||R - R_i||_F^2 (Hartley et al. 2013),
 // the projection of the weighted sum onto SO(3). Weights must be positive.
 Mat3d ChordalMean(const std::vector<Mat3d>& rotations, const std::vector<double>& weights);

@@ -500,18 +500,16 @@ RgbdFrame BopDataset::LoadFrame(const BopImage& image) const {
       k.height = d.height;
     }
   }
-  // The world of cam_R_w2c is the robot base, z up (docs/io.md): up in the camera frame.
-  const auto up = [&image]() -> std::optional<Vec3d> {
-    if (!image.camera_from_world) return std::nullopt;
-    return Vec3d(image.camera_from_world->linear().col(2));
-  };
+  // The world of cam_R_w2c is the robot base, z up (docs/io.md).
+  std::optional<Vec3d> up;
+  if (image.camera_from_world) up = UpInCamera(*image.camera_from_world);
   if (!image.depth_path.empty()) {
     RgbdFrame frame = ReadRgbdFrame(image.rgb_path, image.depth_path, k, image.depth_scale);
-    frame.up = up();
+    frame.up = up;
     return frame;
   }
   RgbdFrame frame;
-  frame.up = up();
+  frame.up = up;
   frame.intrinsics = k;
   const std::string why = k.Check();
   Require(why.empty(), what, ": camera: ", why);

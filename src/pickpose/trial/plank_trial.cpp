@@ -67,7 +67,7 @@ PickDecision PlankController::Decide(const Observation& obs, Rng& rng, const std
   const Intrinsics& k = obs.intrinsics;
   // Plank paper Eq. 10: base_from_object = base_from_hand * hand_from_camera * camera_from_object.
   const Pose base_from_camera = obs.base_from_hand * obs.hand_from_camera;
-  frame.up = Vec3d(base_from_camera.linear().transpose().col(2));  // the base's z in the camera frame
+  frame.up = UpInCamera(base_from_camera.inverse());
   std::vector<Vec3f> points;  // the whole measured scene, for the clearance checks
   {
     const auto t = Clock::now();
