@@ -55,7 +55,7 @@ struct Evidence {
 
 std::string LpiOptions::Check() const {
   if (neighbours < 1 || neighbours > 64) return "neighbours must be in [1, 64]";
-  if (!(max_code_distance > 0 && max_code_distance <= 2)) return "max_code_distance must be in (0, 2] (unit codes)";
+  if (!(max_code_distance >= 0 && max_code_distance <= 2)) return "max_code_distance must be in [0, 2] (unit codes; 0: from the code size)";
   if (!(ratio > 0 && ratio <= 1)) return "ratio must be in (0, 1] (1: no ratio test)";
   if (iterations < 1 || iterations > 10000000) return "iterations must be in [1, 1e7]";
   if (!(inlier_distance > 0 && inlier_distance <= 1)) return "inlier_distance must be in (0, 1] (fraction of the diameter)";
@@ -290,7 +290,7 @@ std::vector<PointMatch> LpiHypotheses::Match(const Eigen::MatrixXf& scene_codes,
   std::vector<float> d2(rows);
   std::vector<float> query(static_cast<std::size_t>(scene_codes.cols()));
   std::vector<std::pair<int, float>> distinct;  // (model point, code distance), nearest first
-  const float max_d = static_cast<float>(options_.max_code_distance);
+  const float max_d = static_cast<float>(CodeGateDistance(options_.max_code_distance, model_->code_dim()));
   for (std::size_t s = 0; s < which.size(); ++s) {
     for (Eigen::Index c = 0; c < scene_codes.cols(); ++c) query[static_cast<std::size_t>(c)] = scene_codes(static_cast<Eigen::Index>(s), c);
     nanoflann::KNNResultSet<float, Eigen::Index> result(rows);

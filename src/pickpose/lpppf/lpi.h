@@ -32,7 +32,7 @@ namespace pickpose {
 
 struct LpiOptions {
   int neighbours = 3;                  // model points nearest in code per scene point (k)
-  double max_code_distance = 1.0;      // unit codes: larger Euclidean distances never match
+  double max_code_distance = 0;        // unit codes: larger Euclidean distances never match (0: from the code size, CodeGateDistance)
   double ratio = 1.0;                  // Lowe: keep a scene point when d_k <= ratio * d_(k+1) (1: off)
   int iterations = 4000;               // RANSAC samples per pose
   double inlier_distance = 0.02;       // fraction of the diameter: an inlier's model point lies this close
@@ -46,7 +46,7 @@ struct LpiOptions {
 
   template <class V> void Visit(V& v) {
     v("neighbours", neighbours, "count", "model points nearest in texture code that each scene point may correspond to");
-    v("max_code_distance", max_code_distance, "1", "largest distance between unit texture codes that corresponds");
+    v("max_code_distance", max_code_distance, "1", "largest distance between unit texture codes that corresponds (0: from the code size, 1.0 at 32-D)");
     v("ratio", ratio, "1", "Lowe's ratio test: a scene point is kept when its k-th code distance is at most this times the (k+1)-th (1: off)");
     v("iterations", iterations, "count", "RANSAC samples of 3 correspondences per pose");
     v("inlier_distance", inlier_distance, "1", "a correspondence is an inlier when its model point lies this close (fraction of the diameter)");

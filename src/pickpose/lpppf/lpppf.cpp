@@ -56,9 +56,16 @@ constexpr std::uint32_t kCachedKeyPairs = 32;
 
 std::string LpppfMatchOptions::Check() const {
   if (!(candidate_fraction > 0 && candidate_fraction <= 1)) return "candidate_fraction must be in (0, 1]";
-  if (!(max_code_distance > 0 && max_code_distance <= 2)) return "max_code_distance must be in (0, 2] (unit codes)";
+  if (!(max_code_distance >= 0 && max_code_distance <= 2)) return "max_code_distance must be in [0, 2] (unit codes; 0: from the code size)";
   if (!(spread_margin >= 0 && spread_margin < 0.5)) return "spread_margin must be in [0, 0.5)";
   return "";
+}
+
+double CodeGateDistance(double configured, int code_dim) {
+  Require(code_dim >= 1, "LPPPF code gate: code size ", code_dim, " must be at least 1");
+  if (configured > 0) return configured;
+  const double min_cos = std::min(0.9, 0.5 * std::sqrt(32.0 / code_dim));
+  return std::sqrt(2.0 - 2.0 * min_cos);  // |a - b|^2 = 2 - 2 a.b for unit codes
 }
 
 LpppfModel LpppfModel::Build(const Mesh& mesh, const PpfModelOptions& model_options, const PatchAutoencoder& encoder,
@@ -324,7 +331,8 @@ std::unique_ptr<MatchContext> LpppfMatcher::Prepare(const PointCloud& subsampled
   if (which.empty()) return ctx;
   // Eq. 7 on unit codes: |a - b|^2 = 2 - 2 a.b; the nearer of each model point's two codes.
   const Eigen::MatrixXf dots = codes * model_->codes().transpose();  // scene x (2 x model)
-  const float min_dot = static_cast<float>(1.0 - 0.5 * options_.max_code_distance * options_.max_code_distance);
+  const double gate = CodeGateDistance(options_.max_code_distance, model_->code_dim());
+  const float min_dot = static_cast<float>(1.0 - 0.5 * gate * gate);
   std::vector<float> sim(n_model), sorted;
   std::size_t n_valid = 0;
   for (std::size_t m = 0; m < n_model; ++m) n_valid += model_->valid()[m] ? 1 : 0;

@@ -34,16 +34,24 @@ namespace pickpose {
 
 struct LpppfMatchOptions {
   double candidate_fraction = 0.25;  // a scene point matches this fraction of the model points nearest in code
-  double max_code_distance = 1.0;    // unit codes: larger Euclidean distances never match (Eq. 7)
+  double max_code_distance = 0;      // unit codes: larger Euclidean distances never match (Eq. 7); 0: from the code size (CodeGateDistance)
   double spread_margin = 0.25;       // fraction of a bin: the 4-D feature near a border also looks up the neighbour
 
   template <class V> void Visit(V& v) {
     v("candidate_fraction", candidate_fraction, "1", "fraction of the model points (nearest texture codes) a scene point may match");
-    v("max_code_distance", max_code_distance, "1", "largest distance between unit texture codes that matches (Eq. 7)");
+    v("max_code_distance", max_code_distance, "1", "largest distance between unit texture codes that matches (Eq. 7; 0: from the code size, 1.0 at 32-D)");
     v("spread_margin", spread_margin, "1", "4-D feature values this close to a bin border also look up the neighbouring bin");
   }
   std::string Check() const;
 };
+
+// The code gate's distance between unit codes of `code_dim` dimensions: `configured` when it is
+// positive, else the distance whose cosine is 0.5 sqrt(32 / code_dim) (at most 0.9): 1.0 for
+// the shipped 32-D codes, 0.77 at 16-D, 1.14 at 64-D, 1.22 at 128-D. The cosines of unrelated
+// unit codes spread as 1 / sqrt(D) about 0, so this gate lies the same number of spreads out in
+// every code size; a fixed distance passes ever fewer pairs as D grows (docs/planks.md,
+// Figure 16). Throws Error for code_dim < 1.
+double CodeGateDistance(double configured, int code_dim);
 
 class LpppfModel {
  public:

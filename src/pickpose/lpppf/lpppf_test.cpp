@@ -143,6 +143,41 @@ TEST(Lpppf, WithoutAFrameNothingMatches) {
   EXPECT_THROW(LpppfMatcher(model, encoder, bad), Error);
 }
 
+// The code gate from the code size (CodeGateDistance): 1.0 at the shipped 32-D, a configured
+// distance as given, and about the same share of unrelated unit codes passing in every code
+// size, where a fixed distance passes ten times more at 16-D than at 32-D and none at 128-D.
+TEST(Lpppf, CodeGatePassesTheSameShareOfUnrelatedCodesInEveryCodeSize) {
+  EXPECT_DOUBLE_EQ(CodeGateDistance(0, 32), 1.0);
+  EXPECT_DOUBLE_EQ(CodeGateDistance(0.7, 128), 0.7);
+  EXPECT_NEAR(CodeGateDistance(0, 64), std::sqrt(2.0 - std::sqrt(2.0) / 2.0), 1e-12);
+  EXPECT_LT(CodeGateDistance(0, 16), 1.0);
+  EXPECT_GT(CodeGateDistance(0, 128), CodeGateDistance(0, 64));
+  EXPECT_THROW(CodeGateDistance(0, 0), Error);
+  Rng rng(7);
+  const auto share_passing = [&](int dim, double gate) {
+    constexpr int kPairs = 40000;
+    int passing = 0;
+    Eigen::VectorXd a(dim), b(dim);
+    for (int i = 0; i < kPairs; ++i) {
+      for (int c = 0; c < dim; ++c) {
+        a[c] = rng.Normal();
+        b[c] = rng.Normal();
+      }
+      if ((a.normalized() - b.normalized()).norm() <= gate) ++passing;
+    }
+    return static_cast<double>(passing) / kPairs;
+  };
+  const double at32 = share_passing(32, CodeGateDistance(0, 32));
+  ASSERT_GT(at32, 0.0005);
+  for (int dim : {16, 64, 128}) {
+    const double share = share_passing(dim, CodeGateDistance(0, dim));
+    EXPECT_GT(share, at32 / 3) << dim << "-D";
+    EXPECT_LT(share, at32 * 3) << dim << "-D";
+  }
+  EXPECT_GT(share_passing(16, 1.0), at32 * 5);  // the fixed 32-D distance elsewhere
+  EXPECT_LT(share_passing(128, 1.0), at32 / 5);
+}
+
 TEST(Lpppf, DetectorOptionsSegmentAndLetEveryPairVote) {
   const PpfOptions o = LpppfDetectorOptions();
   EXPECT_TRUE(o.segment);
