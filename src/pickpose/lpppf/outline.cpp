@@ -263,23 +263,44 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   shifts(0.0);
   // Turns about the centre and, with pivot_fraction > 0, about two points towards the ends: a
   // board turned about one end that lies right (the other end under a neighbour) needs the
-  // turn and a shift across together.
-  list.clear();
+  // turn and a shift across together. Turns are by +-search_turn from the current turn bt.
   std::vector<double> pivots = {0.0};
   if (options.pivot_fraction > 0) {
     pivots.push_back(mid_x + options.pivot_fraction * half_length);
     pivots.push_back(mid_x - options.pivot_fraction * half_length);
   }
-  for (double px : pivots)
-    for (int t = -nt; t <= nt; ++t) {
-      if (t == 0) continue;
-      const double turn = t * options.turn_step;
-      // p' = Rz(turn) (p - pivot) + pivot: the shift pivot - Rz(turn) pivot, pivot = (px, 0).
-      list.push_back({bx + px * (1.0 - std::cos(turn)), by - px * std::sin(turn), turn, 0.0});
+  const auto turns = [&] {
+    list.clear();
+    for (double px : pivots)
+      for (int t = -nt; t <= nt; ++t) {
+        if (t == 0) continue;
+        const double turn = bt + t * options.turn_step;
+        // The pivot (px, 0) of the board at (bx, by, bt) stays: p' = Rz(turn) (p - pivot) + pivot.
+        list.push_back({bx + px * (std::cos(bt) - std::cos(turn)), by + px * (std::sin(bt) - std::sin(turn)), turn, 0.0});
+      }
+    evaluate(list);
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; bt = list[k].turn; }
+  };
+  turns();
+  // A board a few degrees off in the voting can leave the long search above at the wrong place
+  // along its length: once turned, the long search again along the turned axis, and when that
+  // moves the board, the turns again from there.
+  if (options.along_after_turn && bt != 0.0 && along > options.search_x) {
+    const int nl = static_cast<int>(std::floor(along / options.along_step + 1e-9));
+    const double ux = std::cos(bt), uy = std::sin(bt), x0 = bx, y0 = by;
+    list.clear();
+    for (int i = -nl; i <= nl; ++i)
+      if (i != 0) list.push_back({x0 + i * options.along_step * ux, y0 + i * options.along_step * uy, bt, 0.0});
+    evaluate(list);
+    bool moved = false;
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; moved = true; }
+    if (moved) {
+      shifts(bt);
+      turns();
     }
-  evaluate(list);
-  for (std::size_t k = 0; k < list.size(); ++k)
-    if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; bt = list[k].turn; }
+  }
   shifts(bt);
   // A board a few millimetres shorter or narrower than the model (size jitter) fits equally
   // well over a plateau of shifts: take the plateau's centre, not its first cell.

@@ -20,7 +20,10 @@
 //      out of the image can leave the voting's pose a third of the length off);
 //   3. a grid of `coarse_step` over +-`search_x` / +-`search_y`, then `fine_step` around the best;
 //   4. turns of +-`search_turn` about the centre and about two points `pivot_fraction` of the
-//      half length towards the ends (a board turned about its one right end), then shifts again;
+//      half length towards the ends (a board turned about its one right end), then, when it
+//      turned (`along_after_turn`), the long search of stage 2 again along the turned axis (a
+//      board a few degrees off in the voting can leave stage 2 at the wrong place along its
+//      length), then the fine shifts again;
 //   5. the centre of the plateau of shifts that agree about as well (a board a little shorter
 //      than the model), the roll about x whose agreeing pixels have the smallest depth
 //      residual, and the face fit once more.
@@ -47,6 +50,7 @@ struct OutlineRefineOptions {
   double search_turn = 0.07;       // rad: turns about the object's z axis in the fine stage, +- (4 degrees)
   double turn_step = 0.0044;       // rad (0.25 degree)
   double pivot_fraction = 0.8;     // > 0: turns also about the points this fraction of the half length from the centre
+  bool along_after_turn = true;    // after a turn, the long search along x again (along the turned axis)
   double depth_tolerance = 0.008;  // m: a measured pixel this close to the rendered depth agrees
   int band = 3;                    // pixels outside the rendering checked for a continuing surface
   double search_roll = 0.07;       // rad: rolls about the object's x axis (4 degrees), +-, by the depth residual
@@ -71,6 +75,7 @@ struct OutlineRefineOptions {
     v("search_turn", search_turn, "rad", "turns about the object's z axis searched in the fine stage, +-");
     v("turn_step", turn_step, "rad", "turn step");
     v("pivot_fraction", pivot_fraction, "1", "turns also about the two points on the x axis this fraction of the half length from the centre (0: the centre only)");
+    v("along_after_turn", along_after_turn, "-", "when the turn stage turned the board, search along its turned length again (search_along)");
     v("depth_tolerance", depth_tolerance, "m", "measured depth this close to the rendered depth agrees");
     v("band", band, "pixels", "band outside the rendered outline where a continuing surface counts against the pose");
     v("search_roll", search_roll, "rad", "rolls about the object's x axis searched last, +-, chosen by the depth residual (0: none)");

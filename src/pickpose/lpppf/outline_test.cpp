@@ -151,6 +151,38 @@ TEST(Outline, ABoardTurnedAboutOneEndComesBack) {
   EXPECT_GT(angle0, 0.02) << shift0;  // measured: 2.5 degrees and 10 mm left
 }
 
+// A board the voting left turned 3.5 degrees and slid 100 mm along its length, its +x end out of
+// the image and its -x end continued by a board flush with it, 5 mm lower (no depth edge). At
+// the voting's turn the long search finds no better place; once the turns have turned the
+// board, the long search along the turned axis (`along_after_turn`) brings it back.
+TEST(Outline, ABoardTurnedAndSlidComesBackWithTheLongSearchAfterTheTurn) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  Pose truth = BoardPose();
+  truth.translation() += truth.linear() * Vec3d(0.21, 0, 0);  // the +x end out of the image
+  ImageF depth = Scene(board, truth);
+  Pose neighbour = truth;
+  neighbour.translation() += truth.linear() * Vec3d(-0.35, 0, -0.005);
+  const ImageF beyond = RenderMeshDepth(board, neighbour, Camera());
+  for (std::size_t i = 0; i < depth.data.size(); ++i)
+    if (beyond.data[i] > 0 && beyond.data[i] < depth.data[i]) depth.data[i] = beyond.data[i];
+  Pose delta = Pose::Identity();
+  delta.linear() = Eigen::AngleAxisd(0.061, Vec3d::UnitZ()).toRotationMatrix();
+  delta.translation() = Vec3d(-0.10, 0, 0);
+  const Pose start = truth * delta;
+  const auto errors = [&](const Pose& p) {
+    const Vec3d e = truth.linear().transpose() * (p.translation() - truth.translation());
+    const double angle = Eigen::AngleAxisd(truth.linear().transpose() * p.linear()).angle();
+    return std::pair<double, double>(e.norm(), angle);
+  };
+  const auto [shift, angle] = errors(RefineOutline(board, start, depth, Camera()).camera_from_object);
+  EXPECT_LT(shift, 0.003);
+  EXPECT_LT(angle, 0.006);  // 0.35 degrees
+  OutlineRefineOptions once;
+  once.along_after_turn = false;
+  const auto [shift0, angle0] = errors(RefineOutline(board, start, depth, Camera(), once).camera_from_object);
+  EXPECT_GT(shift0, 0.05) << angle0;  // measured: 100 mm, 0.39 degrees
+}
+
 TEST(Outline, ThreadsGiveTheSerialResult) {
   const Mesh board = Box(0.6f, 0.1f, 0.02f);
   const Pose truth = BoardPose();
