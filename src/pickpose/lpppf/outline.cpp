@@ -224,18 +224,26 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   Agreement best = start;
   double bx = 0, by = 0, bt = 0;
   std::vector<Candidate> list;
+  // The long search: shifts by up to +-`along` along the board's length at turn bt, from
+  // (bx, by). Returns whether it moved the board.
+  const double along = options.search_along * 2.0 * half_length;
+  const bool long_search = along > options.search_x;
+  const auto search_along = [&] {
+    const int nl = static_cast<int>(std::floor(along / options.along_step + 1e-9));
+    const double ux = std::cos(bt), uy = std::sin(bt), x0 = bx, y0 = by;
+    list.clear();
+    for (int i = -nl; i <= nl; ++i)
+      if (i != 0) list.push_back({x0 + i * options.along_step * ux, y0 + i * options.along_step * uy, bt, 0.0});
+    evaluate(list);
+    bool moved = false;
+    for (std::size_t k = 0; k < list.size(); ++k)
+      if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; moved = true; }
+    list.clear();
+    return moved;
+  };
   // Along the length first, far and coarse: the voting can leave a board a third of its length
   // off when one end is hidden or out of the image.
-  const double along = options.search_along * 2.0 * half_length;
-  if (along > options.search_x) {
-    const int nl = static_cast<int>(std::floor(along / options.along_step + 1e-9));
-    for (int i = -nl; i <= nl; ++i)
-      if (i != 0) list.push_back({i * options.along_step, 0.0, 0.0, 0.0});
-    evaluate(list);
-    for (std::size_t k = 0; k < list.size(); ++k)
-      if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; }
-    list.clear();
-  }
+  if (long_search) search_along();
   const int nx = static_cast<int>(std::floor(options.search_x / options.coarse_step + 1e-9));
   const int ny = static_cast<int>(std::floor(options.search_y / options.coarse_step + 1e-9));
   const double cx0 = bx;
@@ -286,20 +294,9 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   // A board a few degrees off in the voting can leave the long search above at the wrong place
   // along its length: once turned, the long search again along the turned axis, and when that
   // moves the board, the turns again from there.
-  if (options.along_after_turn && bt != 0.0 && along > options.search_x) {
-    const int nl = static_cast<int>(std::floor(along / options.along_step + 1e-9));
-    const double ux = std::cos(bt), uy = std::sin(bt), x0 = bx, y0 = by;
-    list.clear();
-    for (int i = -nl; i <= nl; ++i)
-      if (i != 0) list.push_back({x0 + i * options.along_step * ux, y0 + i * options.along_step * uy, bt, 0.0});
-    evaluate(list);
-    bool moved = false;
-    for (std::size_t k = 0; k < list.size(); ++k)
-      if (scores[k].value > best.value) { best = scores[k]; bx = list[k].dx; by = list[k].dy; moved = true; }
-    if (moved) {
-      shifts(bt);
-      turns();
-    }
+  if (options.along_after_turn && bt != 0.0 && long_search && search_along()) {
+    shifts(bt);
+    turns();
   }
   shifts(bt);
   // A board a few millimetres shorter or narrower than the model (size jitter) fits equally
