@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "pickpose/core/error.h"
 
@@ -40,6 +41,19 @@ ImageF Scene(const Mesh& board, const Pose& pose) {
   for (float& z : depth.data)
     if (z <= 0) z = 0.99f;  // the floor under the board
   return depth;
+}
+
+// Another board drawn into `depth` where it is nearer (a neighbour in the pile).
+void AddBoard(ImageF& depth, const Mesh& board, const Pose& pose) {
+  const ImageF other = RenderMeshDepth(board, pose, Camera());
+  for (std::size_t i = 0; i < depth.data.size(); ++i)
+    if (other.data[i] > 0 && other.data[i] < depth.data[i]) depth.data[i] = other.data[i];
+}
+
+// (translation error in m, rotation error in rad) of `p` against `truth`.
+std::pair<double, double> PoseErrors(const Pose& truth, const Pose& p) {
+  const Vec3d e = truth.linear().transpose() * (p.translation() - truth.translation());
+  return {e.norm(), Eigen::AngleAxisd(truth.linear().transpose() * p.linear()).angle()};
 }
 
 TEST(Outline, RenderedDepthIsTheBoardsTopFace) {
@@ -129,19 +143,13 @@ TEST(Outline, ABoardTurnedAboutOneEndComesBack) {
   Pose neighbour = truth;
   neighbour.translation() += truth.linear() * Vec3d(0.05, 0.1, -0.005);
   ImageF depth = Scene(board, truth);
-  const ImageF beside = RenderMeshDepth(board, neighbour, Camera());
-  for (std::size_t i = 0; i < depth.data.size(); ++i)
-    if (beside.data[i] > 0 && beside.data[i] < depth.data[i]) depth.data[i] = beside.data[i];
+  AddBoard(depth, board, neighbour);
   const double turn = 0.052;
   Pose delta = Pose::Identity();  // p' = Rz (p - pivot) + pivot, pivot (0.25, 0, 0)
   delta.linear() = Eigen::AngleAxisd(turn, Vec3d::UnitZ()).toRotationMatrix();
   delta.translation() = Vec3d(0.25, 0, 0) - delta.linear() * Vec3d(0.25, 0, 0);
   const Pose start = truth * delta;
-  const auto errors = [&](const Pose& p) {
-    const Vec3d e = truth.linear().transpose() * (p.translation() - truth.translation());
-    const double angle = Eigen::AngleAxisd(truth.linear().transpose() * p.linear()).angle();
-    return std::pair<double, double>(e.norm(), angle);
-  };
+  const auto errors = [&](const Pose& p) { return PoseErrors(truth, p); };
   const auto [shift, angle] = errors(RefineOutline(board, start, depth, Camera()).camera_from_object);
   EXPECT_LT(shift, 0.002);
   EXPECT_LT(angle, 0.006);  // 0.35 degrees
@@ -162,18 +170,12 @@ TEST(Outline, ABoardTurnedAndSlidComesBackWithTheLongSearchAfterTheTurn) {
   ImageF depth = Scene(board, truth);
   Pose neighbour = truth;
   neighbour.translation() += truth.linear() * Vec3d(-0.35, 0, -0.005);
-  const ImageF beyond = RenderMeshDepth(board, neighbour, Camera());
-  for (std::size_t i = 0; i < depth.data.size(); ++i)
-    if (beyond.data[i] > 0 && beyond.data[i] < depth.data[i]) depth.data[i] = beyond.data[i];
+  AddBoard(depth, board, neighbour);
   Pose delta = Pose::Identity();
   delta.linear() = Eigen::AngleAxisd(0.061, Vec3d::UnitZ()).toRotationMatrix();
   delta.translation() = Vec3d(-0.10, 0, 0);
   const Pose start = truth * delta;
-  const auto errors = [&](const Pose& p) {
-    const Vec3d e = truth.linear().transpose() * (p.translation() - truth.translation());
-    const double angle = Eigen::AngleAxisd(truth.linear().transpose() * p.linear()).angle();
-    return std::pair<double, double>(e.norm(), angle);
-  };
+  const auto errors = [&](const Pose& p) { return PoseErrors(truth, p); };
   const auto [shift, angle] = errors(RefineOutline(board, start, depth, Camera()).camera_from_object);
   EXPECT_LT(shift, 0.003);
   EXPECT_LT(angle, 0.006);  // 0.35 degrees
