@@ -178,6 +178,9 @@ std::string OutlineRefineOptions::Check() const {
   if (!(face_margin >= 0 && face_margin < 0.5)) return "face_margin must be in [0, 0.5) m";
   if (!(face_max_shift >= 0 && face_max_shift < 1 && face_max_tilt >= 0 && face_max_tilt < 1.5))
     return "face_max_shift must be in [0, 1) m and face_max_tilt in [0, 1.5) rad";
+  if (!(evidence_shift >= 0 && evidence_shift < 1)) return "evidence_shift must be in [0, 1) m";
+  if (!(min_along_evidence >= 0 && min_along_evidence <= 2)) return "min_along_evidence must be in [0, 2]";
+  if (min_along_evidence > 0 && evidence_shift <= 0) return "min_along_evidence needs evidence_shift > 0";
   if (threads < 0 || threads > 256) return "threads must be in [0, 256] (0 = hardware concurrency)";
   return "";
 }
@@ -338,6 +341,17 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   }
   fit.agreement = best.value;
   fit.rendered = best.rendered;
+  // Stage 6: the along evidence, from one slide each way along the board's (final) length.
+  const double length = 2.0 * half_length;
+  if (options.evidence_shift > 0 && best.rendered > 0 && length > 0) {
+    double loss = 1e9;
+    for (const double s : {-options.evidence_shift, options.evidence_shift}) {
+      Pose slid = fit.camera_from_object;
+      slid.translation() += slid.linear().col(0) * s;
+      loss = std::min(loss, best.value - Score(mesh, slid, depth, intrinsics, options, norm).value);
+    }
+    fit.along_evidence = std::max(0.0, loss) / (options.evidence_shift / length);
+  }
   return fit;
 }
 

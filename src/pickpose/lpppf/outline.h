@@ -26,7 +26,10 @@
 //      length), then the fine shifts again;
 //   5. the centre of the plateau of shifts that agree about as well (a board a little shorter
 //      than the model), the roll about x whose agreeing pixels have the smallest depth
-//      residual, and the face fit once more.
+//      residual, and the face fit once more;
+//   6. the along evidence of the result (OutlineFit::along_evidence): whether the outline fixes
+//      the board along its length at all. PlankDetector holds back a board with too little of
+//      it (min_along_evidence) and tries the next regions down first.
 // Planks: x is the long axis, z the normal. Measured in docs/planks.md (seventeenth session:
 // 72 % -> 93 % of the chosen boards within 3 mm / 2 degrees over 140 simulated piles).
 // The renderings cull back faces (geometry/zbuffer.h): the mesh must be closed (a board) or a
@@ -61,6 +64,8 @@ struct OutlineRefineOptions {
   double face_margin = 0.005;      // m: measured points this close to the face's edges are left out of the fit
   double face_max_shift = 0.01;    // m: a larger correction along the normal is not applied
   double face_max_tilt = 0.07;     // rad: nor a larger tilt (4 degrees)
+  double evidence_shift = 0.02;    // m: the along evidence (OutlineFit) from slides of this length (0: not measured)
+  double min_along_evidence = 0.3; // PlankDetector: a board with less is held back for a better-determined one (0: off)
   int threads = 1;                 // worker threads scoring each stage's poses (the result does not depend on it;
                                    // detect and the pick trials set the detector's count)
 
@@ -86,6 +91,8 @@ struct OutlineRefineOptions {
     v("face_margin", face_margin, "m", "measured points this close to the face's edges are left out of the face fit");
     v("face_max_shift", face_max_shift, "m", "face fit: a larger correction along the normal is not applied");
     v("face_max_tilt", face_max_tilt, "rad", "face fit: a larger tilt correction is not applied");
+    v("evidence_shift", evidence_shift, "m", "slide along the length whose agreement loss measures the along evidence (0: not measured)");
+    v("min_along_evidence", min_along_evidence, "1", "detect: a best board with less along evidence is held back while the next regions down are tried (0: off)");
     v("threads", threads, "count", "worker threads scoring the candidate poses (0: every core; the result does not depend on it)");
   }
   std::string Check() const;
@@ -96,6 +103,13 @@ struct OutlineFit {
   double agreement = 0;   // (agree - free space - continuing) / rendered pixels, at the best pose
   double initial = 0;     // the same at the input pose
   int rendered = 0;       // pixels of the rendering at the best pose
+  // How well the outline fixes the board along its length: the agreement lost by the worse of the
+  // two slides of `evidence_shift` along x from the best pose, per the loss that one clear end
+  // gives (shift / length: the slide uncovers as many pixels of free space beyond that end).
+  // About 2 when both ends are seen, 1 when one is (the other hidden or out of the image), near 0
+  // when the board could lie anywhere along a stretch (both ends hidden, or continued by a flush
+  // neighbour). -1 when not measured (evidence_shift 0, or no rendering).
+  double along_evidence = -1;
 };
 
 

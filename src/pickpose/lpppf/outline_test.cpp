@@ -204,6 +204,45 @@ TEST(Outline, ThreadsGiveTheSerialResult) {
   EXPECT_THROW(RefineOutline(board, start, depth, Camera(), bad), Error);
 }
 
+// The along evidence counts the ends that fix the board along its length: about 2 for a board
+// whose two ends are seen, about 1 when a board lying across covers one end, near 0 when boards
+// across cover both (the outline cannot place it: PlankDetector holds such a board back).
+TEST(Outline, TheAlongEvidenceCountsTheBoardsClearEnds) {
+  const Mesh board = Box(0.6f, 0.1f, 0.02f);
+  const Pose truth = BoardPose();
+  // A board across the end at +-x, lying on it (its face 22 mm nearer the camera).
+  const auto across = [&](double x) {
+    Pose p = truth;
+    p.translation() += truth.linear() * Vec3d(x, 0, 0.022);
+    p.linear() = truth.linear() * Eigen::AngleAxisd(M_PI / 2, Vec3d::UnitZ()).toRotationMatrix();
+    return p;
+  };
+  ImageF free_ends = Scene(board, truth);
+  ImageF one_end = free_ends;
+  AddBoard(one_end, board, across(0.28));
+  ImageF both_ends = one_end;
+  AddBoard(both_ends, board, across(-0.28));
+  const double two = RefineOutline(board, truth, free_ends, Camera()).along_evidence;
+  const double one = RefineOutline(board, truth, one_end, Camera()).along_evidence;
+  const double none = RefineOutline(board, truth, both_ends, Camera()).along_evidence;
+  EXPECT_GT(two, 1.6);
+  EXPECT_LT(two, 2.6);
+  EXPECT_GT(one, 0.6);
+  EXPECT_LT(one, 1.4);
+  EXPECT_LT(none, 0.3);
+  EXPECT_GE(none, 0.0);
+  // Not measured without a slide.
+  OutlineRefineOptions off;
+  off.evidence_shift = 0;
+  off.min_along_evidence = 0;
+  EXPECT_EQ(RefineOutline(board, truth, free_ends, Camera(), off).along_evidence, -1.0);
+  off.min_along_evidence = 0.3;  // a threshold on what is not measured
+  EXPECT_NE(off.Check(), "");
+  OutlineRefineOptions bad;
+  bad.min_along_evidence = 3;
+  EXPECT_NE(bad.Check(), "");
+}
+
 TEST(Outline, BadInputIsRefused) {
   const Mesh board = Box(0.6f, 0.1f, 0.02f);
   ImageF small(320, 240, 1, 1.0f);

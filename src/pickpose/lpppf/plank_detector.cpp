@@ -58,14 +58,14 @@ void RequireValidConfig(const PlankDetectorConfig& config) {
 }  // namespace
 
 PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder,
-                             const PatchOptions& patch, const PlankDetectorConfig& config)
+                             const PatchOptions& patch, const PlankDetectorConfig& config, std::vector<Pose> symmetries)
     : PlankDetector(board,
                     [&] {
                       Require(encoder != nullptr, "PlankDetector: no encoder");
                       RequireValidConfig(config);
                       return std::make_shared<LpppfModel>(LpppfModel::Build(board, config.model, *encoder, patch));
                     }(),
-                    encoder, config) {}
+                    encoder, config, std::move(symmetries)) {}
 
 PlankDetector::PlankDetector(const Mesh& board, std::shared_ptr<const LpppfModel> model,
                              std::shared_ptr<const PatchAutoencoder> encoder, const PlankDetectorConfig& config,
@@ -95,15 +95,23 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
   const ImageF grey = check ? GreyImage(frame.color) : ImageF();
   double seconds = 0;
   std::vector<double> ncc;
+  // The first region whose best board the outline could not fix along its length (too little
+  // along evidence, outline.h): kept aside, with its NCCs, while the next regions down are tried,
+  // and returned only when none of them gives a board.
+  std::vector<Detection> held_back;
+  std::vector<double> held_back_ncc;
   // Each region's detections: the outline, then the appearance check; an empty result sends the
   // engine to the next region down.
   const auto region_step = [&](std::vector<Detection>& dets) {
     const auto t0 = std::chrono::steady_clock::now();
     OutlineRefineOptions outline = config_.outline;
     outline.threads = detector_->options().threads;  // the detector's thread policy
-    for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d)
-      dets[d].camera_from_object =
-          RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline).camera_from_object;
+    std::vector<double> evidence(dets.size(), -1.0);  // each detection's along evidence (-1: not refined)
+    for (int d = 0; d < std::min<int>(outline.detections, static_cast<int>(dets.size())); ++d) {
+      const OutlineFit fit = RefineOutline(board_, dets[d].camera_from_object, frame.depth, frame.intrinsics, outline);
+      dets[d].camera_from_object = fit.camera_from_object;
+      evidence[d] = fit.along_evidence;
+    }
     ncc.assign(dets.size(), 0.0);
     if (check) {
       // The print decides: refined in the plane, checked, ranked by NCC (appearance.h). The
@@ -116,27 +124,43 @@ std::vector<Detection> PlankDetector::Detect(const RgbdFrame& frame, PpfStats* s
           fits[d] = RefineAppearance(appearance_, dets[d].camera_from_object, grey, frame.depth, frame.intrinsics,
                                      config_.appearance);
       });
-      std::vector<std::pair<double, Detection>> kept;
-      for (int d = 0; d < n; ++d) {
-        if (fits[d].ncc < config_.appearance.min_ncc) continue;
+      std::vector<std::pair<double, int>> kept;  // NCC, index
+      for (int d = 0; d < n; ++d)
+        if (fits[d].ncc >= config_.appearance.min_ncc) kept.emplace_back(fits[d].ncc, d);
+      std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      std::vector<Detection> ranked;
+      std::vector<double> ranked_evidence;
+      ncc.clear();
+      for (const auto& [value, d] : kept) {
         Detection det = dets[d];
         det.camera_from_object = fits[d].camera_from_object;
-        det.confidence = fits[d].ncc;  // the ranking value (written as the result's score)
-        kept.emplace_back(fits[d].ncc, det);
+        det.confidence = value;  // the ranking value (written as the result's score)
+        ncc.push_back(value);
+        ranked.push_back(std::move(det));
+        ranked_evidence.push_back(evidence[d]);
       }
-      std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      dets = std::move(ranked);
+      evidence = std::move(ranked_evidence);
+    }
+    // The best board cannot be placed along its length: the next region down first.
+    const double min_evidence = config_.outline.min_along_evidence;
+    if (min_evidence > 0 && !dets.empty() && evidence[0] >= 0 && evidence[0] < min_evidence) {
+      if (held_back.empty()) {
+        held_back = std::move(dets);
+        held_back_ncc = ncc;
+      }
       dets.clear();
       ncc.clear();
-      for (auto& [value, det] : kept) {
-        ncc.push_back(value);
-        dets.push_back(std::move(det));
-      }
     }
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };
   PpfStats total;
   std::vector<Detection> dets =
       detector_->Detect(*cloud, &frame.intrinsics, &total, region_step, frame.up ? &*frame.up : nullptr);
+  if (dets.empty() && !held_back.empty()) {
+    dets = std::move(held_back);
+    ncc = std::move(held_back_ncc);
+  }
   if (stats) *stats = total;
   if (outline_seconds) *outline_seconds = seconds;
   if (appearance) *appearance = ncc;

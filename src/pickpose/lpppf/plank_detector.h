@@ -44,10 +44,11 @@ PatchOptions PatchOptionsOf(const PatchAutoencoder& encoder, const std::string& 
 
 class PlankDetector {
  public:
-  // `board`: the textured model in metres (its scan). Throws Error for invalid options, an
-  // unknown method or a board without texture.
+  // `board`: the textured model in metres (its scan); `symmetries`: its discrete symmetries
+  // (object_from_object) for pose clustering, as dataset mode reads them from models_info.json.
+  // Throws Error for invalid options, an unknown method or a board without texture.
   PlankDetector(const Mesh& board, std::shared_ptr<const PatchAutoencoder> encoder, const PatchOptions& patch,
-                const PlankDetectorConfig& config);
+                const PlankDetectorConfig& config, std::vector<Pose> symmetries = {});
   // The same with a database built or loaded before (a cache; LpppfModel::Load), and the
   // model's discrete symmetries (object_from_object) for pose clustering.
   PlankDetector(const Mesh& board, std::shared_ptr<const LpppfModel> model, std::shared_ptr<const PatchAutoencoder> encoder,
@@ -57,7 +58,10 @@ class PlankDetector {
   // config.outline.detections outline-refined, then, with config.appearance.enabled, the best
   // config.appearance.detections refined by their appearance, those under min_ncc dropped and
   // the rest ranked by NCC, which becomes their `confidence` (the ranking value that results
-  // and the choice between models use; the NCC also goes to `appearance` when given). `cloud`: the frame's back-projection
+  // and the choice between models use; the NCC also goes to `appearance` when given). A region
+  // whose best board has less along evidence than config.outline.min_along_evidence (the
+  // outline cannot place it along its length: both ends hidden or continued) counts as giving
+  // nothing; the first such region's detections are returned when no region gives a board. `cloud`: the frame's back-projection
   // (CloudFromDepth with colour) when the caller has it.
   std::vector<Detection> Detect(const RgbdFrame& frame, PpfStats* stats = nullptr, double* outline_seconds = nullptr,
                                 const PointCloud* cloud = nullptr, std::vector<double>* appearance = nullptr) const;
