@@ -549,6 +549,8 @@ TEST(Cli, LpppfFindsTheTopBoardOfSimulatedPiles) {
   const CliRun one = Pickpose(frame + " --overlay " + (dir / "overlay.png").string());
   ASSERT_EQ(one.code, 0) << one.output;
   EXPECT_NE(one.output.find("\"method\": \"lpppf\""), std::string::npos) << one.output;
+  // The board's symmetries come from the models_info.json beside it, as in dataset mode.
+  EXPECT_NE(one.output.find("\"symmetries\": 3"), std::string::npos) << one.output;
   EXPECT_TRUE(fs::exists(dir / "overlay.png"));
   {
     std::ofstream bad(dir / "bad.pae", std::ios::binary);

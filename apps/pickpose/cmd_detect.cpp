@@ -158,6 +158,22 @@ RgbdFrame FrameFromCloud(const DetectArgs& a) {
   return frame;
 }
 
+// The model's discrete symmetries when it lies in a BOP models folder (obj_NNNNNN.<ext> beside a
+// models_info.json that lists that object), as dataset mode clusters poses with them; none
+// otherwise. A malformed models_info.json there is an Error naming it.
+std::vector<Pose> SymmetriesBesideModel(const std::string& model_path) {
+  const fs::path path(model_path);
+  const std::string name = path.stem().string();
+  if (name.size() != 10 || name.rfind("obj_", 0) != 0 ||
+      !std::all_of(name.begin() + 4, name.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+    return {};
+  const fs::path folder = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+  if (!fs::exists(folder / "models_info.json")) return {};
+  const BopModels models = ReadBopModels(folder.string());
+  const auto it = models.objects.find(std::stoi(name.substr(4)));
+  return it == models.objects.end() ? std::vector<Pose>{} : it->second.symmetries_discrete;
+}
+
 void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   Require(!a.model.empty() && (!a.cloud.empty() || (!a.depth.empty() && !a.camera.empty())),
           "detect on one frame needs --model and either --depth with --camera (and --rgb for cppf or --overlay) "
@@ -178,6 +194,7 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   Require(c.method != "lpi" || !frame.color.Empty(),
           "detect --method lpi needs a colour image (--rgb, or a --cloud with colours) for the patch codes");
   const Intrinsics& k = frame.intrinsics;
+  const std::vector<Pose> symmetries = SymmetriesBesideModel(a.model);
   std::shared_ptr<const PpfModel> model;
   PpfStats stats;
   std::vector<Detection> dets;
@@ -199,7 +216,7 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
     const PlankDetectorConfig plank = PlankConfigOf(c);
     auto lpppf = std::make_shared<LpppfModel>(LpppfModel::Build(board, c.model, *encoder, patch));
     model = lpppf->geometry();
-    const PlankDetector detector(board, lpppf, encoder, plank);
+    const PlankDetector detector(board, lpppf, encoder, plank, symmetries);
     const auto t0 = Clock::now();
     dets = detector.Detect(frame, &stats, &outline_seconds, nullptr, &appearance);
     appearance_on = plank.appearance.enabled;
@@ -209,14 +226,14 @@ void RunDetectFrame(const DetectArgs& a, const DetectorConfig& c) {
   if (!model) {
     if (fs::path(a.model).extension() == ".ppf") model = std::make_shared<PpfModel>(PpfModel::Load(a.model));
     else model = std::make_shared<PpfModel>(BuildPpfModel(a.model, a.scale, c.model));
-    const PpfDetector detector(model, c.detect);
+    const PpfDetector detector(model, c.detect, symmetries);
     const auto t0 = Clock::now();
     dets = detector.Detect(frame, &stats);
     seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   }
   const double describe_seconds = stats.describe;
   nlohmann::json out = {{"model", a.model}, {"method", c.method}, {"time_s", seconds},
-                        {"threads", c.detect.threads}};
+                        {"threads", c.detect.threads}, {"symmetries", symmetries.size()}};
   out["detections"] = nlohmann::json::array();
   for (std::size_t i = 0; i < dets.size(); ++i) {
     nlohmann::json d = DetectionJson(dets[i]);

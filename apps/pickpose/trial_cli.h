@@ -14,6 +14,7 @@
 #include "pickpose/io/config.h"
 #include "pickpose/io/image_io.h"
 #include "pickpose/ppf/detector.h"
+#include "pickpose/sim/content.h"
 #include "pickpose/trial/plank_trial.h"
 #if defined(PICKPOSE_HAS_LPPPF)
 #include "pickpose/lpppf/plank_detector.h"
@@ -67,7 +68,8 @@ inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std:
     ApplyConfigSection(config, "lpppf_match", c.match, config_path);
     ApplyConfigSection(config, "lpppf_outline", c.outline, config_path);
     ApplyConfigSection(config, "lpi", c.lpi, config_path);
-    auto detector = std::make_shared<PlankDetector>(model, encoder, PatchOptionsOf(*encoder, path), c);
+    // The board's symmetries, as sim writes them to models_info.json and dataset mode uses them.
+    auto detector = std::make_shared<PlankDetector>(model, encoder, PatchOptionsOf(*encoder, path), c, BoxSymmetriesOf(model));
     return [detector](const RgbdFrame& frame) {
       std::vector<PoseCandidate> out;
       for (const Detection& d : detector->Detect(frame)) out.push_back({d.camera_from_object, d.score});
@@ -84,7 +86,8 @@ inline PlankRecognizer MakePlankRecognizer(const std::string& method, const std:
     po.threads = threads;
     ApplyConfigSection(config, "ppf_model", mo, config_path);
     ApplyConfigSection(config, "ppf", po, config_path);
-    auto detector = std::make_shared<PpfDetector>(std::make_shared<PpfModel>(PpfModel::FromMesh(model, mo)), po);
+    auto detector = std::make_shared<PpfDetector>(std::make_shared<PpfModel>(PpfModel::FromMesh(model, mo)), po,
+                                                  BoxSymmetriesOf(model));
     return [detector](const RgbdFrame& frame) {
       std::vector<PoseCandidate> out;
       for (const Detection& d : detector->Detect(frame)) out.push_back({d.camera_from_object, d.score});

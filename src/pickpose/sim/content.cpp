@@ -371,4 +371,21 @@ std::vector<Pose> BoxSymmetries() {
           MakePose(AxisAngle(Vec3d::UnitZ(), kPi), Vec3d::Zero())};
 }
 
+std::vector<Pose> BoxSymmetriesOf(const Mesh& mesh, double tolerance) {
+  std::vector<Pose> out;
+  if (mesh.vertices.empty()) return out;
+  const double tol2 = tolerance * tolerance;
+  for (const Pose& s : BoxSymmetries()) {
+    const Mat3d r = s.linear();
+    bool maps = true;
+    for (std::size_t i = 0; i < mesh.vertices.size() && maps; ++i) {
+      const Vec3d q = r * mesh.vertices[i].cast<double>();
+      maps = std::any_of(mesh.vertices.begin(), mesh.vertices.end(),
+                         [&](const Vec3f& v) { return (v.cast<double>() - q).squaredNorm() <= tol2; });
+    }
+    if (maps) out.push_back(s);
+  }
+  return out;
+}
+
 }  // namespace pickpose

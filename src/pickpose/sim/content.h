@@ -136,5 +136,10 @@ Mesh MakePhotoCard(const ImageU8& photo, double width_x, double height_y, double
 // Discrete symmetries of a box centred on its origin: the rotations by pi about x, y and z
 // (object_from_object, metres; identity not included).
 std::vector<Pose> BoxSymmetries();
+// Those of BoxSymmetries() that map every vertex of `mesh` onto one of its vertices within
+// `tolerance` (m): all three for a box centred on its origin and aligned with its axes (a board
+// of sim planks), none for a shape they do not fit. What sim writes to models_info.json for
+// such a board, for callers that have only the mesh (the pick trials' recogniser).
+std::vector<Pose> BoxSymmetriesOf(const Mesh& mesh, double tolerance = 1e-5);
 
 }  // namespace pickpose

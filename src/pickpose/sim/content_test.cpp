@@ -124,6 +124,29 @@ TEST(Content, BoxSymmetriesMapTheBoxOntoItself) {
   }
 }
 
+// A centred box has all three; the same box off its origin, or with an edge raised, has none; one
+// end longer keeps only the turn about the long axis.
+TEST(Content, BoxSymmetriesOfAMeshAreThoseThatMapItsVerticesOntoThemselves) {
+  const Mesh box = MakeColoredBox(Vec3d(0.6, 0.1, 0.02), Rgb8(1, 2, 3));
+  EXPECT_EQ(BoxSymmetriesOf(box).size(), 3u);
+  Mesh off = box;
+  for (auto& v : off.vertices) v += Vec3f(0.01f, 0.01f, 0.01f);  // off its origin along every axis
+  EXPECT_TRUE(BoxSymmetriesOf(off).empty());
+  Mesh raised = box;  // the edge at +x, +z raised 5 mm
+  for (auto& v : raised.vertices)
+    if (v.x() > 0 && v.z() > 0) v.z() += 0.005f;
+  // Rz(pi) maps (+x, +z) to (-x, +z) (not raised) and Rx(pi) maps it to (+x, -z); Ry(pi) maps
+  // it to (-x, -z): none keeps the raised corner edge.
+  EXPECT_TRUE(BoxSymmetriesOf(raised).empty());
+  Mesh long_end = box;  // the +x end 5 mm longer: only the turn about x keeps it
+  for (auto& v : long_end.vertices)
+    if (v.x() > 0) v.x() += 0.005f;
+  const std::vector<Pose> kept = BoxSymmetriesOf(long_end);
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_TRUE(kept[0].isApprox(BoxSymmetries()[0]));
+  EXPECT_TRUE(BoxSymmetriesOf(Mesh{}).empty());
+}
+
 TEST(Content, BinPartsDoNotOverlap) {
   const auto bin = MakeBin(BinOptions{}, Vec3d(0.5, 0, 0));
   for (std::size_t i = 0; i < bin.size(); ++i)
