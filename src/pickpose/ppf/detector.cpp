@@ -434,6 +434,7 @@ std::string PpfOptions::Check() const {
   if (!(nms_distance >= 0)) return "nms_distance must be >= 0";
   if (max_detections < 1) return "max_detections must be >= 1";
   if (max_refined < 0) return "max_refined must be >= 0";
+  if (!(refine_max_drop >= -1 && refine_max_drop <= 2)) return "refine_max_drop must be in [-1, 2]";
   if (!(segment_tolerance > 0)) return "segment_tolerance must be positive (metres)";
   if (!(segment_normal_angle >= 0 && segment_normal_angle < M_PI)) return "segment_normal_angle must be in [0, pi) radians (0: off)";
   if (!(segment_max_view_angle >= 0 && segment_max_view_angle <= M_PI)) return "segment_max_view_angle must be in [0, pi] radians (0: off)";
@@ -947,7 +948,7 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
         const IcpResult r = RefineIcp(model.cloud(), icp_scene, det.camera_from_object, icp, intrinsics);
         if (!r.camera_from_model.matrix().allFinite()) continue;
         const Score s = ScorePose(model, r.camera_from_model, view, verify, options_.boundary_gap, options_.boundary_weight);
-        if (s.score >= det.score - 0.05) {
+        if (s.score >= det.score - options_.refine_max_drop) {
           det.camera_from_object = r.camera_from_model;
           det.score = s.score;
           det.fitness = s.fitness;

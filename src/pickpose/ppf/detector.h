@@ -70,6 +70,7 @@ struct PpfOptions {
   bool refine = true;                // ICP refinement of the verified detections
   int max_refined = 5;               // refine at most this many best detections
   bool refine_full_resolution = true; // organised frames: ICP on every pixel (else the subsampled scene)
+  double refine_max_drop = 0.05;     // ICP's pose is kept unless its verification score is lower by more than this
   bool remove_support_plane = true;  // drop the dominant plane when it is much larger than the model
   double plane_distance = 0.006;     // metres: support-plane inlier distance ...
   double plane_noise = 0.006;        // ... or this times depth^2 (m per m^2: depth noise grows with z^2), if larger
@@ -117,6 +118,7 @@ struct PpfOptions {
     v("max_detections", max_detections, "count", "most detections returned");
     v("refine", refine, "-", "refine detections with ICP");
     v("max_refined", max_refined, "count", "refine at most this many best detections");
+    v("refine_max_drop", refine_max_drop, "1", "keep ICP's pose unless its verification score drops by more than this");
     v("refine_full_resolution", refine_full_resolution, "-", "organised frames: ICP against every pixel with projective association");
     v("remove_support_plane", remove_support_plane, "-", "remove the dominant plane (table, bin floor) when it is much larger than the model");
     v("plane_distance", plane_distance, "m", "support-plane inlier distance");

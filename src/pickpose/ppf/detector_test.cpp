@@ -620,7 +620,7 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   // Every field is visited once (config files and `pickpose config --print` rely on it).
   FieldCounter c;
   o.Visit(c);
-  EXPECT_EQ(c.n, 46);
+  EXPECT_EQ(c.n, 47);
   o = PpfOptions{};
   o.vote_weight = -0.1;
   EXPECT_NE(o.Check().find("vote_weight"), std::string::npos);
@@ -633,6 +633,9 @@ TEST(PpfOptions, DefaultsAreValidAndChecksExplain) {
   o = PpfOptions{};
   o.segment_regions = 0;
   EXPECT_NE(o.Check().find("segment_regions"), std::string::npos);
+  o = PpfOptions{};
+  o.refine_max_drop = 3;
+  EXPECT_NE(o.Check().find("refine_max_drop"), std::string::npos);
 }
 
 }  // namespace
