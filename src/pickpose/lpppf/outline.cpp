@@ -345,11 +345,9 @@ OutlineFit RefineOutline(const Mesh& mesh, const Pose& input_pose, const ImageF&
   const double length = 2.0 * half_length;
   if (options.evidence_shift > 0 && best.rendered > 0 && length > 0) {
     double loss = 1e9;
-    for (const double s : {-options.evidence_shift, options.evidence_shift}) {
-      Pose slid = fit.camera_from_object;
-      slid.translation() += slid.linear().col(0) * s;
-      loss = std::min(loss, best.value - Score(mesh, slid, depth, intrinsics, options, norm).value);
-    }
+    for (const double s : {-options.evidence_shift, options.evidence_shift})
+      loss = std::min(loss, best.value - Score(mesh, Shifted(fit.camera_from_object, s, 0, 0), depth, intrinsics,
+                                               options, norm).value);
     fit.along_evidence = std::max(0.0, loss) / (options.evidence_shift / length);
   }
   return fit;
