@@ -22,6 +22,13 @@ Pose Offset(const Vec3d& t) { return MakePose(Mat3d::Identity(), t); }
 // ending kLipInset short of the lip so that its collision margin (1 mm) does not press on the
 // surface the lip rests on (the seal test works on the lip itself, by rays).
 constexpr double kLipInset = 0.002;
+
+// A body for the records: the grasp's own, another movable body, or a fixed one (bin, floor).
+std::string BodyName(const PhysicsWorld& world, int body, int target) {
+  if (body < 0 || !world.Contains(body)) return "nothing";
+  if (body == target) return "the board under the grasp";
+  return world.IsDynamic(body) ? "another movable body (" + std::to_string(body) + ")" : "a fixed body (" + std::to_string(body) + ")";
+}
 PhysicsBody CupShape(const SuctionGripper& g, double friction) {
   PhysicsBody b;
   const double r = g.CupRadius() - 0.001, h = g.cup_height;
@@ -154,6 +161,15 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
   Pose tool = base_from_pregrasp;
   tool.linear() = base_from_tool.linear();
   double s = 0;
+  std::string stopped_by;  // what stopped the arm early, for the record
+  // The body a middle cup meets at the planned grasp: the one the grasp is for (for the records).
+  int seal_target = -1;
+  {
+    const std::size_t mid = n / 2;
+    const CupSeal m = MeasureCupSeal(world, g, base_from_tool * Offset(Vec3d(cups[mid].x(), cups[mid].y(), 0)), -1, exclude,
+                                     12, g.cup_height, half_stroke + 0.01);
+    if (m.touched) seal_target = m.body;
+  }
   while (true) {
     s = std::min(distance, s + o.approach_speed * dt);
     tool.translation() = base_from_pregrasp.translation() + s * dir;
@@ -164,7 +180,10 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
       if (!m.touched) {
         ext[i] = half_stroke;
       } else {
-        if (m.first_contact < -half_stroke) bottom = true;
+        if (m.first_contact < -half_stroke && !bottom) {
+          bottom = true;
+          stopped_by = "cup " + std::to_string(i) + " bottomed out on " + BodyName(world, m.body, seal_target);
+        }
         ext[i] = std::clamp(m.first_contact, -half_stroke, half_stroke);
       }
     }
@@ -173,7 +192,10 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
     run.simulated_time += dt;
     bool palm_hit = false;
     for (const WorldContact& c : world.Contacts(palm_id))
-      if (c.distance < -0.002 && std::find(exclude.begin(), exclude.end(), c.other) == exclude.end()) palm_hit = true;
+      if (c.distance < -0.002 && std::find(exclude.begin(), exclude.end(), c.other) == exclude.end() && !palm_hit) {
+        palm_hit = true;
+        if (!bottom) stopped_by = "the palm touched " + BodyName(world, c.other, seal_target);
+      }
     if (bottom || palm_hit) {
       run.bottomed = true;
       break;
@@ -208,7 +230,7 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
     double best_cov = 0, best_tilt = 90;
     for (const auto& c : seal) { best_cov = std::max(best_cov, c.coverage); best_tilt = std::min(best_tilt, c.tilt_deg); }
     run.outcome = vented ? "leak" : "no_seal";
-    run.detail = std::string(run.bottomed ? "stopped early (a cup bottomed out); " : "") +
+    run.detail = std::string(run.bottomed ? "stopped early (" + stopped_by + "); " : "") +
                  (vented ? std::to_string(n - run.cups_sealed_at_contact) + " of " + std::to_string(n) +
                                " cups open: the shared vacuum line vents (" + open_cups() + ")"
                          : "no cup sealed (best rim coverage " + std::to_string(best_cov) + ", smallest tilt " +
@@ -255,6 +277,7 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
   const int lift_steps = std::max(1, static_cast<int>(std::round(o.lift_height / o.lift_speed / dt)));
   const int hold_steps = static_cast<int>(std::round(o.hold_time / dt));
   const Vec3d top = tool.translation();
+  std::string lost;  // how the first seal was lost, for the record
   for (int k = 0; k < dwell_steps + lift_steps + hold_steps; ++k) {
     const int lifted = std::clamp(k - dwell_steps + 1, 0, lift_steps);
     const bool lifting = k >= dwell_steps && k < dwell_steps + lift_steps;
@@ -280,9 +303,41 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
       if (!sealed[i]) continue;
       const int body = seal[i].body;
       if (!world.Contains(body)) { sealed[i] = false; continue; }
-      const CupSeal again = MeasureCupSeal(world, g, now * tool_from_lip(i), body, exclude, o.rim_samples, 0.01,
-                                           g.seal_tolerance + 0.003);
-      if (!again.sealed) sealed[i] = false;
+      // The sealed lip stays on the surface as the bellows stretches under the load (the springs
+      // above), out to the end of its stroke: the seal is re-tested with the lip where the
+      // surface now is along the axis, within what is left of the stroke. It is lost when the
+      // surface moves past that (the load exceeds what the bellows gives), tilts past the limit
+      // or no longer meets the rim (slid over an edge).
+      const double reach = std::max(0.0, half_stroke - ext[i]);
+      CupSeal again = MeasureCupSeal(world, g, now * tool_from_lip(i), body, exclude, o.rim_samples, 0.01,
+                                     reach + g.seal_tolerance + 0.003);
+      if (!again.sealed && again.touched && again.gap > 0) {
+        const double follow = std::min(again.gap, reach);
+        again = MeasureCupSeal(world, g, now * tool_from_lip(i) * Offset(Vec3d(0, 0, follow)), body, exclude,
+                               o.rim_samples, 0.01, g.seal_tolerance + 0.003);
+        again.gap += follow;
+      }
+      if (!again.sealed) {
+        sealed[i] = false;
+        if (lost.empty()) {  // the first seal lost: where, and what else the body touched then
+          char buf[200];
+          std::snprintf(buf, sizeof(buf), "cup %zu lost its seal %.0f mm up (rim %.0f %%, tilt %.1f deg, gap %.1f mm)", i,
+                        1000 * o.lift_height * lifted / lift_steps, 100 * again.coverage, again.tilt_deg,
+                        1000 * again.gap);
+          lost = buf;
+          double load = 0;
+          std::set<int> touching;
+          for (const WorldContact& c : world.Contacts(body))
+            if (world.Contains(c.other) && world.IsDynamic(c.other) &&
+                std::find(exclude.begin(), exclude.end(), c.other) == exclude.end()) {
+              touching.insert(c.other);
+              load += c.impulse;
+            }
+          std::snprintf(buf, sizeof(buf), "; touching %zu other bodies (%.2f N s of contact impulse in the step)",
+                        touching.size(), load);
+          lost += buf;
+        }
+      }
     }
     if (g.shared_vacuum && std::find(sealed.begin(), sealed.end(), false) != sealed.end())
       std::fill(sealed.begin(), sealed.end(), false);  // the line vents: every cup lets go
@@ -304,7 +359,8 @@ SuctionRun RunSuctionGrasp(PhysicsWorld& world, const SuctionGripper& g, const P
   } else {
     run.outcome = "dropped";
     run.detail = std::to_string(run.cups_sealed_at_contact) + " cups sealed at contact, " +
-                 std::to_string(run.cups_sealed_at_end) + " at the end: the body peeled off or slid away";
+                 std::to_string(run.cups_sealed_at_end) + " at the end: the body peeled off or slid away" +
+                 (lost.empty() ? "" : " (" + lost + ")");
   }
   remove_gripper();
   return run;

@@ -12,8 +12,11 @@
 // on through its bellows: spring-dampers from three surface points under the lip towards the
 // lip, their force capped at vacuum_pressure times the lip's area (60 kPa: 42 N per 30 mm cup),
 // so a cup resists a pull and a moment only up to what its vacuum gives. No joint or fixed
-// constraint links gripper and body. The seal is checked again every step, so a board that peels
-// off (tilts over 10 degrees or lifts 1.5 mm off the rim) or slides away is dropped. With
+// constraint links gripper and body. The seal is checked again every step with the lip where the
+// surface is along the cup's axis, as far as the bellows' remaining stroke lets it follow (a sealed
+// lip stays on the surface while the bellows stretch under the load), so a board that peels off
+// (tilts over 10 degrees, or pulls further than the stroke gives: a load past the vacuum) or
+// slides away is dropped; the record says which cup let go first, how far up, and how. With
 // shared_vacuum (one line for all cups) nothing pulls unless every cup seals, and the first cup
 // that loses its seal vents them all.
 // The body must come up lift_height (10 cm) and stay held for hold_time (1 s).

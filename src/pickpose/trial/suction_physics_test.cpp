@@ -16,15 +16,15 @@ struct Table {
   Vec3d size = Vec3d(0.6, 0.1, 0.02);
 };
 
-// A 600 x 100 x 20 mm pine plank (0.6 kg) lying on a table, settled.
-void MakeTable(Table& t, const Pose& base_from_plank) {
+// A 600 x 100 x 20 mm pine plank (0.6 kg at 500 kg/m^3) lying on a table, settled.
+void MakeTable(Table& t, const Pose& base_from_plank, double density = 500) {
   PhysicsBody table;
   table.box_size = Vec3d(2, 2, 0.1);
   table.mass = 0;
   t.world.Add(table, MakePose(Mat3d::Identity(), Vec3d(0.6, 0, -0.05)));
   PhysicsBody plank;
   plank.box_size = t.size;
-  plank.mass = 500 * t.size.prod();
+  plank.mass = density * t.size.prod();
   t.plank = t.world.Add(plank, base_from_plank);
   t.world.Settle(2.0);
 }
@@ -86,6 +86,33 @@ TEST(SuctionPhysics, AGraspOffTheEdgeOrShiftedAlongThePlankFails) {
     valves.shared_vacuum = false;
     const SuctionRun r = RunSuctionGrasp(t.world, valves, pre, tool);
     EXPECT_EQ(r.outcome, "held") << r.detail;
+  }
+}
+
+TEST(SuctionPhysics, TheSealedLipFollowsTheSurfaceAsTheBellowsStretchesUntilTheLoadExceedsTheVacuum) {
+  // A 3.6 kg board (0.6 kg per cup: 5.9 N, a seventh of a cup's 42 N of vacuum) stretches
+  // each bellows about 3 mm: beyond the 1.5 mm seal tolerance, within the stroke. The lips stay
+  // on the board and it is held (before the lip followed the surface, it was dropped).
+  {
+    Table t;
+    MakeTable(t, MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.012)), 3000);
+    Pose tool, pre;
+    GraspAt(t, 0, 0, &tool, &pre);
+    const SuctionRun r = RunSuctionGrasp(t.world, SuctionGripper(), pre, tool);
+    EXPECT_EQ(r.outcome, "held") << r.detail;
+    EXPECT_EQ(r.cups_sealed_at_end, 6);
+  }
+  // 36 kg (59 N per cup against 42 N of vacuum each): the bellows stretch past their stroke and
+  // the board is dropped.
+  {
+    Table t;
+    MakeTable(t, MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.012)), 30000);
+    Pose tool, pre;
+    GraspAt(t, 0, 0, &tool, &pre);
+    const SuctionRun r = RunSuctionGrasp(t.world, SuctionGripper(), pre, tool);
+    EXPECT_EQ(r.outcome, "dropped") << r.detail;
+    EXPECT_EQ(r.cups_sealed_at_contact, 6);
+    EXPECT_NE(r.detail.find("lost its seal"), std::string::npos) << r.detail;
   }
 }
 
