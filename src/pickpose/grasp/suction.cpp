@@ -19,6 +19,7 @@ struct HeightMap {
   int nx = 0, ny = 0;
   std::vector<float> top;        // -inf where empty
   std::vector<std::uint8_t> on;  // a point on the face plane
+  std::vector<float> fixed;      // highest point of a known obstacle box over the cell (-inf: none)
 
   int Index(double x, double y) const {
     const int i = static_cast<int>(std::floor((x - x0) / cell));
@@ -76,6 +77,10 @@ std::string SuctionPlanOptions::Check() const {
   if (!(turn_step_deg > 0 && turn_step_deg <= 15)) return "turn_step_deg must be in (0, 15]";
   if (!(pregrasp_distance >= 0 && pregrasp_distance <= 1)) return "pregrasp_distance must be in [0, 1] m";
   if (!(max_face_tilt_deg >= 0 && max_face_tilt_deg <= 90)) return "max_face_tilt_deg must be in [0, 90]";
+  if (obstacles.size() % 6 != 0) return "obstacles must be 6 numbers per box (centre x, y, z, size x, y, z)";
+  for (std::size_t i = 0; i < obstacles.size(); ++i)
+    if (!std::isfinite(obstacles[i]) || (i % 6 >= 3 && obstacles[i] < 0))
+      return "obstacles must be finite, with sizes >= 0";
   return "";
 }
 
@@ -129,6 +134,33 @@ SuctionGrasp PlanOnFace(const Pose& base_from_object, const Vec3d& lo, const Vec
     if (idx < 0) continue;
     map.top[idx] = std::max(map.top[idx], static_cast<float>(q.z()));
     if (std::abs(q.z()) <= o.support_distance) map.on[idx] = 1;
+  }
+  // The known obstacle boxes: over each cell, the highest point of the cell's centre line (along
+  // the face normal, the same -0.1 .. 0.5 m as the measured points) inside a box (slab method).
+  map.fixed.assign(map.top.size(), -1e30f);
+  if (!o.obstacles.empty()) {
+    const Vec3d up = out.base_from_face.linear().col(2);
+    for (int j = 0; j < map.ny; ++j)
+      for (int i = 0; i < map.nx; ++i) {
+        const Vec3d start = out.base_from_face * Vec3d(map.x0 + (i + 0.5) * map.cell, map.y0 + (j + 0.5) * map.cell, 0.0);
+        float& top = map.fixed[static_cast<std::size_t>(j) * map.nx + i];
+        for (std::size_t b = 0; b + 5 < o.obstacles.size(); b += 6) {
+          double t0 = -0.1, t1 = 0.5;
+          for (int a = 0; a < 3 && t0 <= t1; ++a) {
+            const double lo_a = o.obstacles[b + a] - 0.5 * o.obstacles[b + 3 + a];
+            const double hi_a = o.obstacles[b + a] + 0.5 * o.obstacles[b + 3 + a];
+            if (std::abs(up[a]) < 1e-12) {
+              if (start[a] < lo_a || start[a] > hi_a) t0 = 1, t1 = 0;
+              continue;
+            }
+            double ta = (lo_a - start[a]) / up[a], tb = (hi_a - start[a]) / up[a];
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+          }
+          if (t0 <= t1) top = std::max(top, static_cast<float>(t1));
+        }
+      }
   }
 
   // Candidate grasps: the face turned about its normal through its centre by up to
@@ -215,12 +247,18 @@ SuctionGrasp PlanOnFace(const Pose& base_from_object, const Vec3d& lo, const Vec
           first_reason = "a cup is not on a measured surface of the face (support " + std::to_string(min_support) + ")";
         continue;
       }
-      // 3. Nothing measured in the gripper's way (palm_cells' limits).
-      int blocking = 0;
+      // 3. Nothing measured in the gripper's way (palm_cells' limits), and no known obstacle.
+      int blocking = 0, fixed = 0;
       for (const PalmCell& cell : palm_cells) {
         const Vec2d p = place(cell.x, cell.y);
         const int idx = map.Index(p.x(), p.y());
         if (idx >= 0 && map.top[idx] > cell.limit) ++blocking;
+        if (idx >= 0 && map.fixed[idx] > cell.limit) ++fixed;
+      }
+      if (fixed > 0) {
+        if (first_reason.empty()) first_reason = "the gripper would meet a known obstacle box (the bin, a wall) over " +
+                                                 std::to_string(fixed) + " cells";
+        continue;
       }
       if (blocking > 2) {
         if (first_reason.empty()) first_reason = "something lies above the face under the gripper (" +

@@ -89,6 +89,11 @@ struct SuctionPlanOptions {
   double turn_step_deg = 1;         // deg: ... in these steps
   double pregrasp_distance = 0.20;  // m: pre-grasp this far back along the approach
   double max_face_tilt_deg = 60;    // deg: the top face's normal at most this far from the base's +z
+  // m: the cell's known static boxes in the base frame (a bin's walls and floor), 6 numbers each:
+  // centre x, y, z, size x, y, z, axis-aligned, as LinkCheckOptions::obstacles. The gripper's
+  // footprint must clear them as it must clear what is measured: a board's end reaching out of the
+  // camera's view along a wall puts the wall under the outer cups where no depth was measured.
+  std::vector<double> obstacles;
   template <class V> void Visit(V& v) {
     v("edge_margin", edge_margin, "m", "every cup rim this far inside the estimated face");
     v("support_distance", support_distance, "m", "a measured point this close to the face plane supports a cup");
@@ -102,6 +107,7 @@ struct SuctionPlanOptions {
     v("turn_step_deg", turn_step_deg, "deg", "turn step");
     v("pregrasp_distance", pregrasp_distance, "m", "pre-grasp distance back along the approach");
     v("max_face_tilt_deg", max_face_tilt_deg, "deg", "largest tilt of the top face from horizontal");
+    v("obstacles", obstacles, "m", "known static boxes in the base frame the gripper must clear, 6 numbers each: centre x, y, z, size x, y, z (axis-aligned)");
   }
   std::string Check() const;
 };
@@ -127,7 +133,8 @@ struct SuctionGrasp {
 // position where every cup lies on the turned face with `edge_margin`, the measured points (`points_in_base`, e.g.
 // the depth image's cloud moved to the base frame) support every cup, nothing measured rises
 // more than `clearance` above the face near a cup, and nothing under the palm reaches up to it
-// (a neighbour lying across may pass under the palm between the cups). Ties go to the smallest
+// (a neighbour lying across may pass under the palm between the cups); the options' known
+// obstacle boxes count as measured there. Ties go to the smallest
 // slide and turn. Throws Error for invalid
 // options or a non-finite pose; returns feasible = false with the most upward face's reason
 // when nothing fits.

@@ -169,6 +169,31 @@ TEST(PlanSuctionGrasp, ALeaningBoardIsGraspedOnItsBroadFaceAlongItsNormal) {
   EXPECT_NE(refused.reason.find("fit"), std::string::npos) << refused.reason;  // the edge's reason
 }
 
+TEST(PlanSuctionGrasp, KnownObstacleBoxesBlockTheGripperWhereNothingWasMeasured) {
+  // A board sloping 25 degrees down towards a bin wall (its low end 13 mm from the wall): the
+  // approach along its face normal leans into the wall, which the depth did not see.
+  const SuctionGripper g;
+  const Pose board = MakePose(AxisAngle(Vec3d::UnitY(), 25 * kPi / 180), Vec3d(0.6, 0, 0.2));
+  const std::vector<Vec3f> face = TopFacePoints(board);
+  const SuctionGrasp blind = PlanSuctionGrasp(board, PlankBounds(), face, g);
+  ASSERT_TRUE(blind.feasible) << blind.reason;
+  SuctionPlanOptions o;
+  o.obstacles = {0.895, 0, 0.25, 0.02, 1.0, 0.5};  // the wall: x 0.885 .. 0.905, 0.5 m high
+  const SuctionGrasp walled = PlanSuctionGrasp(board, PlankBounds(), face, g, o);
+  EXPECT_FALSE(walled.feasible);
+  EXPECT_NE(walled.reason.find("known obstacle"), std::string::npos) << walled.reason;
+  // The same wall behind the board's high end, which the approach leans away from: no matter.
+  o.obstacles = {0.31, 0, 0.25, 0.02, 1.0, 0.5};
+  const SuctionGrasp behind = PlanSuctionGrasp(board, PlankBounds(), face, g, o);
+  ASSERT_TRUE(behind.feasible) << behind.reason;
+  EXPECT_NEAR((behind.base_from_tool.translation() - blind.base_from_tool.translation()).norm(), 0.0, 1e-12);
+  SuctionPlanOptions bad;
+  bad.obstacles = {0, 0, 0, 1, 1};
+  EXPECT_THROW(PlanSuctionGrasp(board, PlankBounds(), face, g, bad), Error);
+  bad.obstacles = {0, 0, 0, 1, -1, 1};
+  EXPECT_THROW(PlanSuctionGrasp(board, PlankBounds(), face, g, bad), Error);
+}
+
 TEST(PlanSuctionGrasp, RefusesSmallFacesSteepFacesAndBadInput) {
   const SuctionGripper g;
   const Pose p = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));

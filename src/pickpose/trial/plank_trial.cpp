@@ -293,6 +293,7 @@ TrialSummary RunPlankTrial(PlankCell& cell, const PlankTrialOptions& o, const Pl
   PlankControllerOptions controller_options = o.controller;
   if (controller_options.workspace.empty()) controller_options.workspace = cell.BinRegion();
   if (controller_options.links.obstacles.empty()) controller_options.links.obstacles = cell.ObstacleBoxes();
+  if (controller_options.plan.obstacles.empty()) controller_options.plan.obstacles = cell.ObstacleBoxes();
   const PlankController controller(recognize, bounds, cell.arm(), controller_options);
   std::vector<PickRecord> records;
   int pile = o.first_pile;
