@@ -83,10 +83,12 @@ CupSeal MeasureCupSeal(const PhysicsWorld& world, const SuctionGripper& g, const
   if (hits.empty()) return s;
   s.touched = true;
   s.first_contact = first;
+  // hits[0] is the centre's when its ray hit; the rim samples follow.
+  const std::size_t rim_begin = centre_body >= 0 ? 1 : 0;
   int target = body >= 0 ? body : centre_body;
   if (target < 0) {  // nothing under the centre: the body most rim samples hit
     std::map<int, int> count;
-    for (std::size_t i = 1; i < hits.size(); ++i) ++count[hits[i].body];
+    for (std::size_t i = rim_begin; i < hits.size(); ++i) ++count[hits[i].body];
     int best = 0;
     for (const auto& [id, n] : count)
       if (n > best) { best = n; target = id; }
@@ -109,7 +111,7 @@ CupSeal MeasureCupSeal(const PhysicsWorld& world, const SuctionGripper& g, const
   s.tilt_deg = std::atan(slope) * 180 / kPi;
   s.gap = abc[0];
   int good = 0;
-  for (std::size_t i = 1; i < hits.size(); ++i) {  // rim samples only
+  for (std::size_t i = rim_begin; i < hits.size(); ++i) {  // rim samples only
     const auto& h = hits[i];
     if (h.body == target && std::abs(h.d - (abc[0] + abc[1] * h.x + abc[2] * h.y)) <= g.seal_tolerance) ++good;
   }
