@@ -50,11 +50,11 @@ TEST(PlanPush, TurnsToTheOtherSideWhenTheWallLeavesNoRoomAndRefusesWhenNeitherFi
   const SuctionGripper g;
   // Near the -y wall the start of a sweep towards the middle (+y) would leave the bin: the
   // pusher goes in from the middle's side and sweeps towards the wall.
-  const Pose near_wall = OnEdge(Vec2d(0.65, -0.22));
+  const Pose near_wall = OnEdge(Vec2d(0.65, -0.23));
   const PushPlan p = PlanPush(near_wall, PlankBounds(), {}, g, kRegion);
   ASSERT_TRUE(p.feasible) << p.reason;
   EXPECT_NEAR(p.direction.y(), -1.0, 1e-9);
-  EXPECT_GT(p.base_from_start.translation().y(), -0.22);
+  EXPECT_GT(p.base_from_start.translation().y(), -0.23);
   const std::vector<double> narrow{0.20, -0.09, 0.0, 1.10, 0.09, 0.5};
   const PushPlan n = PlanPush(OnEdge(Vec2d(0.65, 0.0)), PlankBounds(), {}, g, narrow);
   EXPECT_FALSE(n.feasible);

@@ -3,11 +3,13 @@
 //
 // Plank paper, section 5 and Figure 11: "the robot hand device is a suction gripper with six
 // suction points"; the paper gives no layout. Ours (recorded in docs/trials.md): cups of 30 mm
-// diameter in two rows of three, rows 55 mm apart (across a 100 mm board: 7.5 mm of board left
-// beyond each rim) on a frame no wider than the rows (85 mm: a higher neighbour beside the
-// board does not stop it), cups 250 mm apart along a row (a 600 mm board is held at its middle and
-// 35 mm from its ends), all on one vacuum line: the vacuum holds only while every cup seals (an
-// open cup vents the line), so a grasp 5 cm off along the board, or 8 mm off across it, fails.
+// diameter in two rows of three, rows 35 mm apart (across a 100 mm board: 17.5 mm of board left
+// beyond each rim, room for a recogniser's yaw error of 4 degrees at the outer cups) on a frame no
+// wider than the rows (65 mm: a higher neighbour beside the board does not stop it), cups 250 mm
+// apart along a row (a 600 mm board is held at its middle and 35 mm from its ends), all on one
+// vacuum line: the vacuum holds only while every cup seals (an open cup vents the line), so a
+// grasp 5 cm off along the board, or 18 mm off across it, fails. (Rows 55 mm apart until the
+// twenty-first session: 0.596 of 1000 picks held against 0.654 over 901 at 35 mm, docs/trials.md.)
 //
 // Tool frame ("tool"): origin at the centre of the cups' lips at half compression, z along the
 // approach (out of the gripper, into the object), x along the rows (the board's length). The
@@ -27,7 +29,7 @@ struct SuctionGripper {
   double cup_diameter = 0.030;    // m, outer lip diameter
   int rows = 2;                   // rows of cups (across the board)
   int columns = 3;                // cups per row (along the board)
-  double row_spacing = 0.055;     // m between the two rows' centres
+  double row_spacing = 0.035;     // m between the two rows' centres
   double column_spacing = 0.250;  // m between neighbouring cups of a row
   double cup_height = 0.045;      // m: bellows length, lip to palm, at half compression
   double stroke = 0.010;          // m: bellows travel (half of it either side of the tool frame)

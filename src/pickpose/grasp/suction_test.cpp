@@ -30,9 +30,9 @@ TEST(SuctionGripper, LayoutIsTwoRowsOfThreeAndTheForceIsPressureTimesArea) {
   const auto cups = g.CupCentres();
   ASSERT_EQ(cups.size(), 6u);
   EXPECT_NEAR(cups[0].x(), -0.25, 1e-12);
-  EXPECT_NEAR(cups[0].y(), -0.0275, 1e-12);
+  EXPECT_NEAR(cups[0].y(), -0.0175, 1e-12);
   EXPECT_NEAR(cups[5].x(), 0.25, 1e-12);
-  EXPECT_NEAR(cups[5].y(), 0.0275, 1e-12);
+  EXPECT_NEAR(cups[5].y(), 0.0175, 1e-12);
   EXPECT_NEAR(g.CupForce(), 60000 * kPi * 0.015 * 0.015, 1e-9);  // 42.4 N
   SuctionGripper bad = g;
   bad.row_spacing = 0.01;
@@ -127,7 +127,10 @@ TEST(PlanSuctionGrasp, CupsOffTheMeasuredBoardAreRefused) {
 
 TEST(PlanSuctionGrasp, AYawErrorIsTurnedBackOntoTheMeasuredBoard) {
   // The estimate is turned 2.5 degrees about the vertical: the outer cups (250 mm out) swing
-  // 11 mm across, a rim 3 mm over the board's edge, where the floor 2 cm below is measured.
+  // 11 mm across; with rows 55 mm apart a rim lies 3 mm over the board's edge, where the floor
+  // 2 cm below is measured. (The default rows, 35 mm apart, keep 6 mm inside: no turn needed.)
+  SuctionGripper wide;
+  wide.row_spacing = 0.055;
   const Pose truth = MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.05));
   const Pose estimate = MakePose(AxisAngle(Vec3d::UnitZ(), 2.5 * kPi / 180), Vec3d(0.6, 0, 0.05));
   std::vector<Vec3f> pts = TopFacePoints(truth);
@@ -137,7 +140,7 @@ TEST(PlanSuctionGrasp, AYawErrorIsTurnedBackOntoTheMeasuredBoard) {
   SuctionPlanOptions turning;
   turning.max_turn_deg = 3;
   turning.full_support = 0.95;
-  const SuctionGrasp s = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper(), turning);
+  const SuctionGrasp s = PlanSuctionGrasp(estimate, PlankBounds(), pts, wide, turning);
   ASSERT_TRUE(s.feasible) << s.reason;
   EXPECT_GE(s.min_support, 0.95);
   EXPECT_LE(s.turn_deg, -1.0);  // turned back towards the measured board
@@ -147,9 +150,13 @@ TEST(PlanSuctionGrasp, AYawErrorIsTurnedBackOntoTheMeasuredBoard) {
   // Without turns (the default) only the estimate's own direction is tried: a weaker support
   // (a lip over the edge) is all it finds.
   const SuctionPlanOptions fixed;
-  const SuctionGrasp f = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper(), fixed);
+  const SuctionGrasp f = PlanSuctionGrasp(estimate, PlankBounds(), pts, wide, fixed);
   EXPECT_TRUE(!f.feasible || f.min_support < 0.95) << f.min_support;
   EXPECT_EQ(f.turn_deg, 0.0);
+  // The default layout takes the same estimate unturned, every lip on the measured board.
+  const SuctionGrasp narrow = PlanSuctionGrasp(estimate, PlankBounds(), pts, SuctionGripper(), fixed);
+  ASSERT_TRUE(narrow.feasible) << narrow.reason;
+  EXPECT_GE(narrow.min_support, 0.99);
 }
 
 TEST(PlanSuctionGrasp, ALeaningBoardIsGraspedOnItsBroadFaceAlongItsNormal) {
