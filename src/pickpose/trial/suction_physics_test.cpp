@@ -90,30 +90,26 @@ TEST(SuctionPhysics, AGraspOffTheEdgeOrShiftedAlongThePlankFails) {
 }
 
 TEST(SuctionPhysics, TheSealedLipFollowsTheSurfaceAsTheBellowsStretchesUntilTheLoadExceedsTheVacuum) {
+  // A grasp at the centre of a plank of the given density, lying flat on the table.
+  const auto grasp_board = [](double density) {
+    Table t;
+    MakeTable(t, MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.012)), density);
+    Pose tool, pre;
+    GraspAt(t, 0, 0, &tool, &pre);
+    return RunSuctionGrasp(t.world, SuctionGripper(), pre, tool);
+  };
   // A 3.6 kg board (0.6 kg per cup: 5.9 N, a seventh of a cup's 42 N of vacuum) stretches
   // each bellows about 3 mm: beyond the 1.5 mm seal tolerance, within the stroke. The lips stay
   // on the board and it is held (before the lip followed the surface, it was dropped).
-  {
-    Table t;
-    MakeTable(t, MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.012)), 3000);
-    Pose tool, pre;
-    GraspAt(t, 0, 0, &tool, &pre);
-    const SuctionRun r = RunSuctionGrasp(t.world, SuctionGripper(), pre, tool);
-    EXPECT_EQ(r.outcome, "held") << r.detail;
-    EXPECT_EQ(r.cups_sealed_at_end, 6);
-  }
+  const SuctionRun light = grasp_board(3000);
+  EXPECT_EQ(light.outcome, "held") << light.detail;
+  EXPECT_EQ(light.cups_sealed_at_end, 6);
   // 36 kg (59 N per cup against 42 N of vacuum each): the bellows stretch past their stroke and
   // the board is dropped.
-  {
-    Table t;
-    MakeTable(t, MakePose(Mat3d::Identity(), Vec3d(0.6, 0, 0.012)), 30000);
-    Pose tool, pre;
-    GraspAt(t, 0, 0, &tool, &pre);
-    const SuctionRun r = RunSuctionGrasp(t.world, SuctionGripper(), pre, tool);
-    EXPECT_EQ(r.outcome, "dropped") << r.detail;
-    EXPECT_EQ(r.cups_sealed_at_contact, 6);
-    EXPECT_NE(r.detail.find("lost its seal"), std::string::npos) << r.detail;
-  }
+  const SuctionRun heavy = grasp_board(30000);
+  EXPECT_EQ(heavy.outcome, "dropped") << heavy.detail;
+  EXPECT_EQ(heavy.cups_sealed_at_contact, 6);
+  EXPECT_NE(heavy.detail.find("lost its seal"), std::string::npos) << heavy.detail;
 }
 
 TEST(SuctionPhysics, TooHighMissesAndTooLowStopsOnTheBellows) {
