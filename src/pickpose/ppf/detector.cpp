@@ -709,7 +709,6 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
     }
     // Plank paper 4.1: the top cluster (highest along up, else nearest to the camera).
     std::vector<std::pair<double, std::size_t>> ranked;  // (height, cluster) of the qualifying clusters
-    std::vector<std::pair<double, std::size_t>> too_large;  // ... and of those beyond segment_max_extent
     double model_middle_side = 0;
     {
       const Bounds mb = ComputeBounds(model.cloud().points);
@@ -740,7 +739,7 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
       if (options_.segment_max_tilt > 0 && up_dir && normal.norm() > 0 &&
           normal.normalized().dot(*up_dir) < std::cos(options_.segment_max_tilt))
         continue;
-      const bool oversize = options_.segment_max_extent > 0 && (box.max - box.min).norm() > options_.segment_max_extent * d;
+      if (options_.segment_max_extent > 0 && (box.max - box.min).norm() > options_.segment_max_extent * d) continue;
       if (options_.segment_min_width > 0) {
         // Second principal extent of the cluster (uniform spread: 2 sqrt(3) sigma).
         Mat3d cov = Mat3d::Zero();
@@ -753,15 +752,10 @@ std::vector<Detection> PpfDetector::DetectInRegion(const PointCloud& scene_in, c
         if (2.0 * std::sqrt(3.0 * std::max(ev[1], 0.0)) < options_.segment_min_width * model_middle_side) continue;
       }
       const double height = up_dir ? mean.dot(*up_dir) : -mean.z();
-      (oversize ? too_large : ranked).emplace_back(height, c);
+      ranked.emplace_back(height, c);
     }
-    // The top one, or the region-th below it (stable: equal heights keep cluster order). Regions
-    // larger than segment_max_extent come after every other (highest first): boards lying flush
-    // side by side at one height grow into one smooth region, which voting can still split into
-    // its boards' peaks, where skipping it left nothing to look at.
+    // The top one, or the region-th below it (stable: equal heights keep cluster order).
     std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-    std::stable_sort(too_large.begin(), too_large.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-    ranked.insert(ranked.end(), too_large.begin(), too_large.end());
     if (static_cast<int>(ranked.size()) <= region) {
       st.preprocess = Seconds(t0, Clock::now());
       *no_region = true;

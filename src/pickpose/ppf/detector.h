@@ -84,7 +84,7 @@ struct PpfOptions {
   double segment_normal_angle = 0.0; // radians: > 0 grows smooth regions (a plank's top face) instead of distance clusters
   double segment_max_view_angle = 0.0; // radians: > 0 skips clusters whose mean normal turns further from the camera (bin walls)
   double segment_max_tilt = 0.0;     // radians: > 0, with an up direction (the frame's or up_axis), skips clusters whose mean normal is further from up (walls, boards on an edge)
-  double segment_max_extent = 0.0;   // diameters: > 0 ranks clusters whose bounding box diagonal is larger after all others
+  double segment_max_extent = 0.0;   // diameters: > 0 skips clusters whose bounding box diagonal is larger
   double segment_plane_distance = 0.0; // metres: with segment_normal_angle, neighbours lie within this of the tangent plane
   double segment_min_width = 0.0;    // > 0: clusters narrower than this times the model's middle bounding-box side are not the top (bin rims)
   double segment_margin = 0.0;       // metres: the top cluster also takes the scene points this close to it (a board's sides)
@@ -132,7 +132,7 @@ struct PpfOptions {
     v("segment_min_points", segment_min_points, "points", "smaller clusters (subsampled points) are ignored");
     v("segment_max_tilt", segment_max_tilt, "rad", "> 0: with an up direction (the frame's or up_axis), clusters whose mean normal is further than this from up are not the top (bin walls, boards on an edge)");
     v("segment_max_view_angle", segment_max_view_angle, "rad", "> 0: clusters whose mean normal is further than this from the direction to the camera are not the top (bin walls)");
-    v("segment_max_extent", segment_max_extent, "diameters", "> 0: clusters larger than this (bounding box diagonal) are not the top: they are tried after every other region");
+    v("segment_max_extent", segment_max_extent, "diameters", "> 0: clusters larger than this (bounding box diagonal) are not the top");
     v("segment_plane_distance", segment_plane_distance, "m", "with segment_normal_angle: neighbours must lie within this of a point's tangent plane (a depth step ends a region)");
     v("segment_min_width", segment_min_width, "1", "> 0: clusters narrower (second principal extent) than this times the model's middle bounding-box side are not the top (rims, cables)");
     v("segment_margin", segment_margin, "m", "the top cluster also takes the scene points this close to it (a smooth region's edges and sides)");

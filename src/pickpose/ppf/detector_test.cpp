@@ -571,40 +571,6 @@ TEST(PpfDetector, SegmentTriesTheNextRegionWhenTheTopOneGivesNothing) {
   EXPECT_GT(stats.preprocess, 0);
 }
 
-// segment_max_extent: three boards lying flush side by side at one height grow into one smooth
-// region larger than the limit (a 0.38 m diagonal against 1.15 diameters, 0.36 m). It is no
-// longer skipped (nothing left to search) but tried after every other region; its votes still
-// give the boards.
-TEST(PpfDetector, SegmentTriesARegionBeyondTheExtentLimitLast) {
-  const Mesh board = BoxMesh(Vec3f(0.3f, 0.08f, 0.02f));
-  auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(board));
-  Rng rng(34);
-  std::vector<SceneObject> objects(3);
-  for (int i = 0; i < 3; ++i) {
-    objects[i].surface = DenseSurface(board, 0.0015, rng);
-    objects[i].camera_from_object = MakePose(Mat3d::Identity(), Vec3d(0.0, 0.08 * (i - 1), 0.9));
-    objects[i].id = i + 1;
-  }
-  const RenderedScene s = Render(objects, LmoIntrinsics(), 0, true, rng);
-  std::vector<Pose> sym;
-  for (int a = 0; a < 3; ++a) sym.push_back(MakePose(AxisAngle(Vec3d::Unit(a), M_PI), Vec3d::Zero()));
-  PpfOptions options;
-  options.segment = true;
-  options.segment_tolerance = 0.025;
-  options.segment_normal_angle = 0.35;
-  options.segment_plane_distance = 0.005;
-  options.segment_max_extent = 1.15;  // one board's face spans about one diameter; the three more
-  options.boundary_weight = 0;        // a flush layer: the neighbours touch every side
-  PpfStats stats;
-  const auto found = PpfDetector(model, options, sym).Detect(s.frame, &stats);
-  ASSERT_FALSE(found.empty()) << "the only region is beyond the extent limit";
-  EXPECT_GT(stats.scene_points, 0);
-  double best = 1e9;
-  for (const SceneObject& o : objects)
-    best = std::min(best, AddS(model->cloud().points, found[0].camera_from_object, o.camera_from_object));
-  EXPECT_LT(best, 0.05 * model->diameter());
-}
-
 TEST(PpfDetector, SceneWithoutTheObjectGivesNoAcceptedEstimate) {
   if (!LmoAvailable()) GTEST_SKIP() << "LM-O models not found";
   auto model = std::make_shared<PpfModel>(PpfModel::FromMesh(LoadLmo(8)));  // driller
